@@ -1,0 +1,491 @@
+"""Parameters of every subsystem, and scenario files that override them.
+
+One frozen-free dataclass per subsystem, SI units in every field name. Values marked
+"paper" come from the GA Urban Maglev controls paper or ``physics.md``; every other
+value is a choice of ours, with the reason in its ``doc`` (shown by ``maglev check``).
+
+A scenario is a TOML file whose tables are the sections below (``[vehicle]``,
+``[wheels]``, ...) and whose keys are the fields; anything not given keeps its default.
+The same ``section.key`` names serve command-line overrides (``--set vehicle.mass_kg=6000``).
+
+Sign conventions used throughout the package are defined once, in :mod:`maglev_mj.track`
+(guideway frame) and :mod:`maglev_mj.magnetics` (forces and currents).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+__all__ = [
+    "Params",
+    "ScenarioError",
+    "load_scenario",
+    "params_from_mapping",
+    "SECTIONS",
+]
+
+STANDARD_GRAVITY_M_S2 = 9.80665
+
+
+class ScenarioError(ValueError):
+    """Bad scenario input. ``str(err)`` is the one-line message shown to the user."""
+
+
+def p(default, doc, *, gt=None, ge=None, lt=None, le=None, choices=None):
+    """A parameter field: default value, one-line doc, and its admissible range."""
+    meta = dict(doc=doc, gt=gt, ge=ge, lt=lt, le=le, choices=choices)
+    if isinstance(default, list):
+        return field(default_factory=lambda: list(default), metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+# --------------------------------------------------------------------------- sections
+
+
+@dataclass
+class ScenarioMeta:
+    """What the scenario is and how it is run."""
+
+    description: str = p("", "one line shown by `maglev list`")
+    mode: str = p(
+        "run", "run: rest-to-rest trip; locked_rotor: Figs 9-10; static_lift: Fig 8",
+        choices=("run", "locked_rotor", "static_lift"),
+    )
+
+
+@dataclass
+class VehicleParams:
+    """Mass and geometry of the test vehicle (paper Table 1, Sec 3.5.1)."""
+
+    mass_kg: float = p(9000.0, "total vehicle mass; paper baseline, midway between 6000 and 11500", gt=0)
+    primary_mass_kg: float = p(4137.0, "primary (magnet-carrying) body mass; paper", gt=0)
+    length_m: float = p(4.0, "vehicle length; paper Table 1", gt=0)
+    width_m: float = p(2.6, "vehicle width; paper Table 1", gt=0)
+    height_m: float = p(3.0, "vehicle height; paper Table 1", gt=0)
+    primary_height_m: float = p(0.7, "height of the primary chassis box (brackets wrap the guideway beam)", gt=0)
+    primary_cg_height_m: float = p(
+        0.35, "primary centre of mass above the ladder track at rest on unshimmed wheels; low-slung chassis", gt=0)
+    secondary_cg_height_m: float = p(
+        1.6, "secondary centre of mass above the ladder track; cabin and water ballast mid-height of the 3 m body", gt=0)
+
+    @property
+    def secondary_mass_kg(self) -> float:
+        return self.mass_kg - self.primary_mass_kg
+
+    @property
+    def weight_n(self) -> float:
+        return self.mass_kg * STANDARD_GRAVITY_M_S2
+
+
+@dataclass
+class SuspensionParams:
+    """Secondary suspension between primary and secondary body (paper gives no values).
+
+    Given as natural frequencies of the secondary mass on it and damping ratios, as an
+    air-spring suspension with levelling would be specified; the stiffness follows from
+    the secondary mass and inertia of the scenario.
+    """
+
+    vertical_hz: float = p(1.2, "vertical (bounce) frequency; 1-1.5 Hz is the comfort range for rail vehicles", gt=0)
+    lateral_hz: float = p(1.0, "lateral frequency; softer than vertical as on passenger bogies", gt=0)
+    roll_hz: float = p(1.0, "roll frequency of the secondary about the suspension roll axis", gt=0)
+    pitch_hz: float = p(1.2, "pitch frequency; matched to bounce so pitch is not excited more than heave", gt=0)
+    damping_ratio: float = p(0.25, "damping ratio of every suspension mode; 0.2-0.3 typical with hydraulic dampers", gt=0, lt=2)
+
+
+@dataclass
+class WheelParams:
+    """Start-off, lateral guidance and vertical limiting wheels ("a high spring rate")."""
+
+    shim_m: float = p(0.0, "shim beneath the start-off wheels; paper tests 0, 5 and 10 mm", ge=0)
+    guidance_travel_m: float = p(0.02, "lateral travel before the guidance wheels touch; paper +-0.02 m", gt=0)
+    vertical_travel_m: float = p(
+        0.02, "travel above the unshimmed rest before the vertical limiting wheels touch; paper +-0.02 m", gt=0)
+    start_off_stiffness_n_m: float = p(
+        2.0e7, "radial stiffness per start-off wheel; polyurethane tyre, 0.4 mm static deflection, ~15 Hz bounce", gt=0)
+    guidance_stiffness_n_m: float = p(1.0e7, "radial stiffness per guidance or limiting wheel; polyurethane tyre", gt=0)
+    damping_ratio: float = p(0.3, "damping ratio of a wheel on the vehicle mass it carries; well damped tyre", ge=0, lt=2)
+    wheelbase_m: float = p(3.2, "longitudinal distance between front and rear wheels on each side", gt=0)
+    radius_m: float = p(0.15, "wheel radius (visual, and for the wheel spin shown in the viewer)", gt=0)
+
+
+@dataclass
+class TrackParams:
+    """Guideway alignment: straight, 50 m radius flat curve, straight (paper Sec 2.2)."""
+
+    straight_in_m: float = p(40.0, "straight before the curve; curve placed midway of the 120 m track", ge=0)
+    arc_length_m: float = p(40.0, "length of the circular arc (and its transitions)", ge=0)
+    arc_radius_m: float = p(50.0, "radius of the curve; paper", gt=0)
+    straight_out_m: float = p(40.0, "straight after the curve", ge=0)
+    transition_m: float = p(0.0, "clothoid length at each end of the arc, taken out of arc_length_m; 0 = none", ge=0)
+    turn: str = p("left", "direction of the curve", choices=("left", "right"))
+    grade: float = p(0.0, "constant grade (rise/run); test track is flat, full-size design 7%", ge=-0.15, le=0.15)
+
+    @property
+    def length_m(self) -> float:
+        return self.straight_in_m + self.arc_length_m + self.straight_out_m
+
+
+@dataclass
+class MagnetParams:
+    """Halbach arrays on the primary body and their gaps (physics.md Sec 1)."""
+
+    segments_per_side: int = p(2, "magnet segments per side, each with its own gaps; 2 = front and rear", ge=1, le=16)
+    array_length_m: float = p(3.888, "length of each Halbach array: 9 wavelengths of 0.432 m in the 4 m vehicle", gt=0)
+    array_lateral_offset_m: float = p(
+        0.85, "lateral offset of each array from the guideway centreline (arrays either side of the beam)", gt=0)
+    lev_gap_rest_m: float = p(0.0175, "levitation gap g1 at rest on unshimmed wheels; paper 17-18 mm", gt=0)
+    lsm_gap_rest_m: float = p(0.0361, "LSM gap g3 at rest on unshimmed wheels; paper 36.1 mm", gt=0)
+
+    @property
+    def gap_sum_m(self) -> float:
+        """g1 + g3, a constant of the interlocked geometry."""
+        return self.lev_gap_rest_m + self.lsm_gap_rest_m
+
+
+@dataclass
+class LSMParams:
+    """Electrical parameters of the long-stator LSM (paper gives none).
+
+    Non-salient machine (Ld = Lq = L): the Halbach mover has no iron saliency.
+    The back-EMF constant psi follows from the thrust law by power balance
+    (physics.md): psi(g3, d) = Th_per_unit(g3, d) / (1.5 * k * i_ref_a).
+    """
+
+    i_ref_a: float = p(
+        600.0, "1 pu current of the force laws, peak winding current; drag peak needs ~1.2 pu = 720 A", gt=0)
+    resistance_ohm: float = p(
+        0.05, "winding resistance per phase of the energised block; 27 kW copper loss at 1 pu (~9% of peak power)", gt=0)
+    inductance_h: float = p(1.5e-3, "synchronous inductance per phase; L/R = 30 ms, wL = 0.22 ohm at 10 m/s", gt=0)
+    connection: str = p("y", "stator connection the paper tests: parallel Y or series delta", choices=("y", "delta"))
+
+
+@dataclass
+class InverterParams:
+    """Three-phase five-level voltage-source inverter (paper Sec 2.3)."""
+
+    pwm_hz: float = p(5000.0, "PWM (and control) rate; 5 kHz is usual for a ~300 kW multilevel drive", gt=0)
+    dc_link_v: float = p(1200.0, "DC-link voltage; ~20% margin over the 500 V peak phase voltage at 10 m/s", gt=0)
+    levels: int = p(5, "output levels per leg; paper: five-level", ge=2, le=9)
+    model: str = p("average", "average: voltage held over each period; switched: carrier PWM instants",
+                   choices=("average", "switched"))
+
+
+@dataclass
+class SensorParams:
+    """What the controller sees (paper Sec 3.4)."""
+
+    position_step_m: float = p(0.018, "forward position resolution; paper 18 mm", gt=0)
+    position_reset_m: float = p(0.432, "absolute position reset interval; paper one motor wavelength", gt=0)
+    gap_noise_m: float = p(1.0e-4, "laser gap sensor noise, rms; 0.1 mm is typical of triangulation sensors", ge=0)
+    gap_delay_s: float = p(2.0e-4, "gap sensor latency; one 5 kHz period of conversion and transfer", ge=0)
+    current_noise_a: float = p(2.0, "phase current sensor noise, rms; ~0.3% of 1 pu", ge=0)
+    dc_link_noise_v: float = p(1.0, "DC-link voltage sensor noise, rms", ge=0)
+
+
+@dataclass
+class ControllerParams:
+    """Vector controller of the paper's Figure 7: gains as bandwidths, limits in pu."""
+
+    mass_preset_kg: float = p(0.0, "vehicle mass the operator presets; 0 = the true vehicle.mass_kg", ge=0)
+    lev_gap_ref_m: float = p(0.025, "levitation gap the vertical loop holds while flying", gt=0)
+    speed_bandwidth_hz: float = p(1.0, "velocity loop bandwidth; well below the heave loop", gt=0)
+    gap_bandwidth_hz: float = p(6.0, "heave (gap) loop natural frequency; above the 1.2 Hz suspension", gt=0)
+    gap_damping_ratio: float = p(0.7, "heave loop damping ratio", gt=0)
+    current_bandwidth_hz: float = p(400.0, "d and q current loop bandwidth; 12 PWM periods per cycle at 5 kHz", gt=0)
+    estimator_bandwidth_hz: float = p(8.0, "position observer bandwidth; smooths the 18 mm steps", gt=0)
+    current_limit_pu: float = p(1.6, "current magnitude limit; inverter transient rating over the drag peak", gt=0)
+    liftoff_speed_m_s: float = p(0.0, "speed above which the vertical loop engages; 0 = from the force laws", ge=0)
+
+
+@dataclass
+class ProfileParams:
+    """Jerk-limited rest-to-rest velocity profile (paper Sec 3.5.1)."""
+
+    v_max_m_s: float = p(10.0, "maximum speed; paper", gt=0)
+    a_max_m_s2: float = p(1.6, "maximum acceleration and deceleration; paper", gt=0)
+    jerk_m_s3: float = p(1.6, "jerk limit; paper input parameter 1-1.6", gt=0)
+    start_station_m: float = p(3.0, "station of the vehicle centre at rest before the run; rear 1 m from track start", ge=0)
+    stop_margin_m: float = p(3.0, "distance from the vehicle centre at stop to the end of the track", ge=0)
+    start_delay_s: float = p(0.5, "time at rest before the profile starts; lets the wheels settle", ge=0)
+
+
+@dataclass
+class SimParams:
+    """Time stepping and recording."""
+
+    duration_s: float = p(21.0, "simulated time; the paper's run lasts about 20 s", gt=0)
+    physics_substeps: int = p(1, "physics steps per PWM period", ge=1, le=100)
+    record_every: int = p(1, "record one sample every N PWM periods", ge=1)
+    seed: int = p(0, "seed of every sensor noise source", ge=0)
+
+
+@dataclass
+class FaultParams:
+    """Sensor faults; first of all the paper's Figure 6 missing location pulses."""
+
+    missing_pulse_period_s: float = p(0.0, "a location pulse goes missing every this many seconds; 0 = never", ge=0)
+    missing_pulse_error_m: float = p(0.02, "position error while a pulse is missing; paper 20 mm", ge=0)
+    missing_pulse_duration_s: float = p(0.05, "how long the error lasts; paper 50 ms", ge=0)
+
+
+@dataclass
+class Params:
+    """The full parameter set of one scenario."""
+
+    scenario: ScenarioMeta = field(default_factory=ScenarioMeta)
+    vehicle: VehicleParams = field(default_factory=VehicleParams)
+    suspension: SuspensionParams = field(default_factory=SuspensionParams)
+    wheels: WheelParams = field(default_factory=WheelParams)
+    track: TrackParams = field(default_factory=TrackParams)
+    magnets: MagnetParams = field(default_factory=MagnetParams)
+    lsm: LSMParams = field(default_factory=LSMParams)
+    inverter: InverterParams = field(default_factory=InverterParams)
+    sensors: SensorParams = field(default_factory=SensorParams)
+    controller: ControllerParams = field(default_factory=ControllerParams)
+    profile: ProfileParams = field(default_factory=ProfileParams)
+    sim: SimParams = field(default_factory=SimParams)
+    faults: FaultParams = field(default_factory=FaultParams)
+    name: str = "default"
+    source: str = "<defaults>"
+
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        """Section -> key -> value, every parameter resolved (the scenario file format)."""
+        return {s: dataclasses.asdict(getattr(self, s)) for s in SECTIONS}
+
+    def replace(self, overrides: Mapping[str, Any], *, source: str = "<overrides>") -> "Params":
+        """A copy with dotted-key overrides applied and validated."""
+        return params_from_mapping(_merge(self.to_dict(), _dotted_to_nested(overrides, source)),
+                                   source=source, name=self.name)
+
+    @property
+    def mass_preset_kg(self) -> float:
+        return self.controller.mass_preset_kg or self.vehicle.mass_kg
+
+    @property
+    def pwm_period_s(self) -> float:
+        return 1.0 / self.inverter.pwm_hz
+
+    @property
+    def timestep_s(self) -> float:
+        return self.pwm_period_s / self.sim.physics_substeps
+
+
+SECTIONS: tuple[str, ...] = tuple(
+    f.name for f in dataclasses.fields(Params) if f.name not in ("name", "source"))
+_SECTION_TYPES = {f.name: f.default_factory for f in dataclasses.fields(Params) if f.name in SECTIONS}
+
+
+# --------------------------------------------------------------------------- loading
+
+
+def load_scenario(path: str | Path, overrides: Mapping[str, Any] | None = None) -> Params:
+    """Read a scenario TOML file, apply dotted-key overrides, validate.
+
+    Raises :class:`ScenarioError` with a one-line message naming file, key and value.
+    """
+    path = Path(path)
+    source = str(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ScenarioError(f"{source}: cannot read scenario file: {exc.strerror or exc}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{source}: invalid TOML: {exc}") from None
+    if overrides:
+        data = _merge(data, _dotted_to_nested(overrides, f"{source} (override)"))
+    return params_from_mapping(data, source=source, name=path.stem)
+
+
+def parse_override(text: str, *, source: str = "--set") -> tuple[str, Any]:
+    """Parse ``section.key=value`` with the value as a TOML literal (never evaluated as code).
+
+    A bare word that is not a TOML literal is taken as a string (``lsm.connection=delta``).
+    """
+    key, sep, raw = text.partition("=")
+    key = key.strip()
+    if not sep or not key:
+        raise ScenarioError(f"{source}: {text!r}: expected section.key=value")
+    raw = raw.strip()
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        if raw and all(c.isalnum() or c in "_-." for c in raw):
+            value = raw
+        else:
+            raise ScenarioError(f"{source}: {key} = {raw}: not a TOML value") from None
+    return key, value
+
+
+def params_from_mapping(data: Mapping[str, Any], *, source: str = "<mapping>", name: str = "scenario") -> Params:
+    """Build and validate :class:`Params` from a section -> key -> value mapping."""
+    sections: dict[str, Any] = {}
+    for sec_name, table in data.items():
+        if sec_name not in _SECTION_TYPES:
+            raise ScenarioError(
+                f"{source}: [{sec_name}]: unknown section (known: {', '.join(SECTIONS)})")
+        if not isinstance(table, Mapping):
+            raise ScenarioError(f"{source}: {sec_name} = {table!r}: expected a table of keys")
+        sections[sec_name] = _build_section(sec_name, table, source)
+    params = Params(**sections, name=name, source=source)
+    _check_cross(params, source)
+    return params
+
+
+def _build_section(sec_name: str, table: Mapping[str, Any], source: str):
+    cls = _SECTION_TYPES[sec_name]
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    defaults = cls()
+    values = {}
+    for key, value in table.items():
+        dotted = f"{sec_name}.{key}"
+        if key not in fields:
+            raise ScenarioError(
+                f"{source}: {dotted} = {value!r}: unknown key (known: {', '.join(fields)})")
+        values[key] = _check_value(dotted, value, getattr(defaults, key), fields[key].metadata, source)
+    return cls(**values)
+
+
+def _check_value(dotted: str, value: Any, default: Any, meta: Mapping[str, Any], source: str) -> Any:
+    def bad(why: str) -> ScenarioError:
+        return ScenarioError(f"{source}: {dotted} = {value!r}: {why}")
+
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise bad("expected true or false")
+    elif isinstance(default, int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise bad("expected an integer")
+    elif isinstance(default, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise bad("expected a number")
+        value = float(value)
+        if not math.isfinite(value):
+            raise bad("must be finite")
+    elif isinstance(default, str):
+        if not isinstance(value, str):
+            raise bad("expected a string")
+    elif isinstance(default, list):
+        if not isinstance(value, list) or not all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+            raise bad("expected a list of numbers")
+        value = [float(v) for v in value]
+    choices = meta.get("choices")
+    if choices is not None and value not in choices:
+        raise bad(f"must be one of {', '.join(map(str, choices))}")
+    for op, test, word in (("gt", lambda a, b: a > b, ">"), ("ge", lambda a, b: a >= b, ">="),
+                           ("lt", lambda a, b: a < b, "<"), ("le", lambda a, b: a <= b, "<=")):
+        bound = meta.get(op)
+        if bound is None:
+            continue
+        items = value if isinstance(value, list) else [value]
+        if not all(test(v, bound) for v in items):
+            raise bad(f"must be {word} {bound:g}")
+    return value
+
+
+def _check_cross(pr: Params, source: str) -> None:
+    """Rules that involve more than one parameter."""
+
+    def bad(dotted: str, value: Any, why: str) -> ScenarioError:
+        return ScenarioError(f"{source}: {dotted} = {value!r}: {why}")
+
+    v, w, m, t = pr.vehicle, pr.wheels, pr.magnets, pr.track
+    if v.mass_kg <= v.primary_mass_kg:
+        raise bad("vehicle.mass_kg", v.mass_kg,
+                  f"must be greater than vehicle.primary_mass_kg ({v.primary_mass_kg:g}): the secondary needs mass")
+    if w.shim_m >= w.vertical_travel_m:
+        raise bad("wheels.shim_m", w.shim_m,
+                  f"must be less than wheels.vertical_travel_m ({w.vertical_travel_m:g}): the shim would "
+                  "lift the vehicle onto its vertical limiting wheels")
+    if w.shim_m >= m.lsm_gap_rest_m:
+        raise bad("wheels.shim_m", w.shim_m, f"must be less than magnets.lsm_gap_rest_m ({m.lsm_gap_rest_m:g})")
+    if w.vertical_travel_m >= m.lsm_gap_rest_m:
+        raise bad("wheels.vertical_travel_m", w.vertical_travel_m,
+                  f"must be less than magnets.lsm_gap_rest_m ({m.lsm_gap_rest_m:g}): arrays would touch the LSM")
+    if w.wheelbase_m > v.length_m:
+        raise bad("wheels.wheelbase_m", w.wheelbase_m, f"must not exceed vehicle.length_m ({v.length_m:g})")
+    if m.array_length_m > v.length_m:
+        raise bad("magnets.array_length_m", m.array_length_m, f"must not exceed vehicle.length_m ({v.length_m:g})")
+    if 2 * m.array_lateral_offset_m > v.width_m:
+        raise bad("magnets.array_lateral_offset_m", m.array_lateral_offset_m,
+                  f"arrays must lie within vehicle.width_m ({v.width_m:g})")
+    if v.primary_cg_height_m >= v.secondary_cg_height_m:
+        raise bad("vehicle.secondary_cg_height_m", v.secondary_cg_height_m,
+                  f"must be above vehicle.primary_cg_height_m ({v.primary_cg_height_m:g})")
+    if t.length_m <= 0:
+        raise bad("track.straight_in_m", t.straight_in_m, "the track has no length")
+    if 2 * t.transition_m > t.arc_length_m:
+        raise bad("track.transition_m", t.transition_m,
+                  f"two transitions must fit in track.arc_length_m ({t.arc_length_m:g})")
+    need = 10.0 * pr.controller.current_bandwidth_hz
+    if pr.inverter.pwm_hz < need:
+        raise bad("inverter.pwm_hz", pr.inverter.pwm_hz,
+                  f"must be at least 10 x controller.current_bandwidth_hz = {need:g} Hz for the digital current loop")
+    if pr.controller.gap_bandwidth_hz * 10 > pr.controller.current_bandwidth_hz:
+        raise bad("controller.gap_bandwidth_hz", pr.controller.gap_bandwidth_hz,
+                  "must be at most a tenth of controller.current_bandwidth_hz")
+    pr_ = pr.profile
+    usable = t.length_m - pr_.start_station_m - pr_.stop_margin_m
+    if pr.scenario.mode == "run" and usable <= 0:
+        raise bad("profile.start_station_m", pr_.start_station_m,
+                  f"leaves no room to run on a {t.length_m:g} m track with profile.stop_margin_m = {pr_.stop_margin_m:g}")
+    half = v.length_m / 2
+    if pr.scenario.mode == "run" and pr_.start_station_m < half:
+        raise bad("profile.start_station_m", pr_.start_station_m,
+                  f"the vehicle (half length {half:g} m) would overhang the start of the track")
+    if pr.scenario.mode == "run" and pr_.stop_margin_m < half:
+        raise bad("profile.stop_margin_m", pr_.stop_margin_m,
+                  f"the vehicle (half length {half:g} m) would overhang the end of the track")
+
+
+def _dotted_to_nested(overrides: Mapping[str, Any], source: str) -> dict[str, dict[str, Any]]:
+    nested: dict[str, dict[str, Any]] = {}
+    for key, value in overrides.items():
+        sec, dot, name = key.partition(".")
+        if not dot or not sec or not name or "." in name:
+            raise ScenarioError(f"{source}: {key} = {value!r}: expected a section.key name")
+        nested.setdefault(sec, {})[name] = value
+    return nested
+
+
+def _merge(base: Mapping[str, Any], extra: Mapping[str, Any]) -> dict[str, Any]:
+    out = {k: dict(v) if isinstance(v, Mapping) else v for k, v in base.items()}
+    for sec, table in extra.items():
+        if isinstance(out.get(sec), dict) and isinstance(table, Mapping):
+            out[sec].update(table)
+        else:
+            out[sec] = dict(table) if isinstance(table, Mapping) else table
+    return out
+
+
+def describe(params: Params) -> str:
+    """Human-readable listing of every resolved parameter with its unit-bearing name and doc."""
+    lines = [f"# {params.name} ({params.source})"]
+    for sec in SECTIONS:
+        obj = getattr(params, sec)
+        lines.append(f"[{sec}]")
+        for f in dataclasses.fields(obj):
+            val = getattr(obj, f.name)
+            lit = _toml_literal(val)
+            lines.append(f"{f.name} = {lit:<14} # {f.metadata.get('doc', '')}")
+    return "\n".join(lines)
+
+
+def _toml_literal(val: Any) -> str:
+    if isinstance(val, bool):
+        return "true" if val else "false"
+    if isinstance(val, str):
+        return '"' + val.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(val, float):
+        return repr(val)
+    if isinstance(val, list):
+        return "[" + ", ".join(_toml_literal(v) for v in val) + "]"
+    return str(val)
