@@ -1,0 +1,157 @@
+"""Three-phase N-level voltage-source inverter (paper: five-level), one PWM period at a time.
+
+Each leg (pole) connects its terminal to one of ``N`` levels evenly spaced between
+``-Vdc/2`` and ``+Vdc/2`` (``levels`` in :class:`~maglev_mj.params.InverterParams`).
+The command, held over the period, is the paper's: the magnitude ``|V|`` (phase peak, V)
+and the angle (rad, stationary frame) of the pole-voltage space vector
+``V = |V| exp(j angle)`` (conventions in :mod:`maglev_mj.drive.lsm`). For a delta-connected
+LSM the winding voltage is ``sqrt(3) exp(j pi/6)`` times this vector
+(:func:`maglev_mj.drive.lsm.winding_voltage`): the controller accounts for that.
+
+The pole voltages' common mode does not enter the space vector (Y: floating neutral;
+delta: line-to-line windings), so min-max (third-harmonic-equivalent) common-mode
+injection extends the linear range to ``|V| <= Vdc / sqrt(3)``
+(:meth:`Inverter.max_phase_voltage`). A longer command is shortened to that limit at its
+angle, and :attr:`Inverter.saturated` records it for the last call.
+
+Models (``InverterParams.model``)
+---------------------------------
+``"average"``
+    One interval: the limited reference held over the period.
+``"switched"``
+    Level-shifted (phase-disposition) carrier PWM, regularly sampled: the reference of
+    each leg (phase reference plus min-max common mode) is held over the period and
+    compared with ``N - 1`` stacked, in-phase symmetric triangular carriers (valley at
+    mid-period). It lies in one band between adjacent levels ``n`` and ``n + 1``, at a
+    fraction ``f`` of the band, so the leg sits at level ``n + 1`` for the centred
+    fraction ``f`` of the period, ``[T (1 - f)/2, T (1 + f)/2]``, and at level ``n``
+    otherwise. Sorting the six instants gives at most seven intervals of constant
+    pole-voltage vector. Each leg's period average is its reference exactly, so the
+    period-average vector equals the average model's (volt-second balance).
+"""
+
+from __future__ import annotations
+
+import math
+from math import cos, sin
+
+from ..params import InverterParams
+
+__all__ = ["Inverter"]
+
+_SQRT3 = math.sqrt(3.0)
+_INV_SQRT3 = 1.0 / _SQRT3
+# (2/3) a^k, the space-vector weight of leg k = a, b, c
+_LEG_WEIGHT = (2.0 / 3.0 + 0j, complex(-1.0 / 3.0, _INV_SQRT3), complex(-1.0 / 3.0, -_INV_SQRT3))
+
+
+class Inverter:
+    """N-level inverter; :meth:`period` turns one voltage command into voltage intervals.
+
+    Attributes set by each :meth:`period` call: :attr:`saturated` (the command exceeded
+    the linear range and was shortened), :attr:`v_ab` (the limited reference vector, V) and,
+    for the switched model, :attr:`pole_levels`: per returned interval the level indices
+    ``(n_a, n_b, n_c)`` (0 .. N-1; pole voltage ``-Vdc/2 + n Vdc/(N-1)``).
+    """
+
+    __slots__ = ("params", "levels", "model", "saturated", "v_ab", "pole_levels")
+
+    def __init__(self, params: InverterParams):
+        if params.model not in ("average", "switched"):
+            raise ValueError(f"model must be 'average' or 'switched', not {params.model!r}")
+        if int(params.levels) < 2:
+            raise ValueError(f"levels must be at least 2, not {params.levels!r}")
+        self.params = params
+        self.levels = int(params.levels)
+        self.model = params.model
+        self.saturated = False
+        self.v_ab = 0j
+        self.pole_levels: list[tuple[int, int, int]] = []
+
+    @staticmethod
+    def max_phase_voltage(dc_link_v: float) -> float:
+        """Largest phase-peak voltage vector in the linear range, ``Vdc / sqrt(3)``."""
+        return dc_link_v * _INV_SQRT3
+
+    def level_voltages(self, dc_link_v: float) -> tuple[float, ...]:
+        """The N pole-voltage levels, ``-Vdc/2`` to ``+Vdc/2``."""
+        n = self.levels - 1
+        return tuple(dc_link_v * (k / n - 0.5) for k in range(n + 1))
+
+    def period(self, v_mag: float, angle: float, *, dc_link_v: float,
+               period_s: float) -> list[tuple[float, complex]]:
+        """Pole-voltage space vector over one period: ``[(duration_s, v_ab), ...]``.
+
+        The durations sum to ``period_s``; zero-length intervals are left out.
+        """
+        if not dc_link_v > 0.0:
+            raise ValueError(f"dc_link_v must be > 0, got {dc_link_v!r}")
+        if not period_s > 0.0:
+            raise ValueError(f"period_s must be > 0, got {period_s!r}")
+        v = complex(v_mag * cos(angle), v_mag * sin(angle))
+        vmax = dc_link_v * _INV_SQRT3
+        mag = abs(v_mag)
+        if mag > vmax:
+            v *= vmax / mag
+            self.saturated = True
+        else:
+            self.saturated = False
+        self.v_ab = v
+        if self.model == "average":
+            return [(period_s, v)]
+        return self._switched(v, dc_link_v, period_s)
+
+    def _switched(self, v: complex, dc_link_v: float, period_s: float) -> list[tuple[float, complex]]:
+        top = self.levels - 1
+        step = dc_link_v / top
+        # phase references with zero sum, then min-max common mode
+        half_sqrt3_im = 0.5 * _SQRT3 * v.imag
+        ra = v.real
+        rb = -0.5 * ra + half_sqrt3_im
+        rc = -0.5 * ra - half_sqrt3_im
+        offset = 0.5 * dc_link_v - 0.5 * (max(ra, rb, rc) + min(ra, rb, rc))
+        legs = []  # (t_on, leg index, lower level)
+        base = 0j
+        lower = [0, 0, 0]
+        half_t = 0.5 * period_s
+        for k, r in enumerate((ra, rb, rc)):
+            m = (r + offset) / step  # reference in level units, 0 .. N-1
+            if m <= 0.0:
+                n, f = 0, 0.0
+            elif m >= top:
+                n, f = top - 1, 1.0
+            else:
+                n = int(m)
+                if n > top - 1:
+                    n = top - 1
+                f = m - n
+            lower[k] = n
+            base += n * _LEG_WEIGHT[k]
+            legs.append((half_t * (1.0 - f), k))
+        legs.sort()
+        (t1, k1), (t2, k2), (t3, k3) = legs
+        s0 = step * base
+        s1 = s0 + step * _LEG_WEIGHT[k1]
+        s2 = s1 + step * _LEG_WEIGHT[k2]
+        s3 = s2 + step * _LEG_WEIGHT[k3]
+        n0 = tuple(lower)
+        up = lower[:]
+        up[k1] += 1
+        n1 = tuple(up)
+        up[k2] += 1
+        n2 = tuple(up)
+        up[k3] += 1
+        n3 = tuple(up)
+        d0 = t1
+        d1 = t2 - t1
+        d2 = t3 - t2
+        d3 = period_s - 2.0 * t3
+        out = []
+        poles = []
+        for d, sv, nl in ((d0, s0, n0), (d1, s1, n1), (d2, s2, n2), (d3, s3, n3),
+                          (d2, s2, n2), (d1, s1, n1), (d0, s0, n0)):
+            if d > 0.0:
+                out.append((d, sv))
+                poles.append(nl)
+        self.pole_levels = poles
+        return out
