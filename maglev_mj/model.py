@@ -1,0 +1,265 @@
+"""The MuJoCo model of the vehicle on its guideway, built for a parameter set via MjSpec.
+
+``models/scene.xml`` includes ``models/vehicle.xml`` and holds the structure, classes and
+materials; this module writes every scenario-dependent value (masses, inertias, suspension
+springs, magnet-segment and wheel sites, the start pose, the guideway geometry along the
+alignment) through :class:`mujoco.MjSpec`.
+
+Vertical layout in the guideway frame (heights above the ladder track surface, the datum)::
+
+    LSM stator face        gap_sum + stack        (faces down)
+      g3
+    propulsion array top   g1 + stack
+    levitation array       g1 .. g1 + lev height
+      g1
+    ladder track surface   0
+    start-off running face RUNNING_FACE_M (shim raises the wheel by shim_m)
+
+Every geom is visual; forces come from :mod:`maglev_mj.plant`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from .params import STANDARD_GRAVITY_M_S2, Params
+from .track import Alignment
+
+MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
+SCENE_XML = MODELS_DIR / "scene.xml"
+
+LEV_ARRAY_HEIGHT_M = 0.05  # one row of 50 mm square NdFeB magnets (paper Table 1)
+LSM_ARRAY_HEIGHT_M = 0.05  # propulsion Halbach array, same 50 mm magnets
+ARRAY_WIDTH_M = 0.10  # two magnets wide
+RUNNING_FACE_M = -0.10  # start-off wheels run on the beam's shoulders 100 mm below the ladder track
+BEAM_HALF_WIDTH_M = 0.50  # guideway beam: the guidance wheels roll on its side faces
+BEAM_DEPTH_M = 0.9  # beam depth below the datum (visual)
+WHEEL_LATERAL_M = 0.65  # start-off / vertical limiting wheels, between beam face and arrays
+STATOR_HEIGHT_M = 0.12  # LSM stator iron + coils (visual)
+
+SIDES = ("left", "right")
+ENDS = ("front", "rear")
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Where things are on the primary body (body frame, m), derived from the parameters.
+
+    Sites are named ``lev_<side>_<i>`` (levitation array bottom of segment i, i = 0 at the
+    front), ``lsm_<side>_<i>`` (propulsion array top), ``wheel_<side>_<end>`` (start-off
+    wheel contact point; the vertical limiting wheel bears at the same plan position) and
+    ``guide_<side>_<end>`` (guidance wheel contact point on the beam face).
+    """
+
+    segment_x_m: tuple[float, ...]  # segment centres along x, front first
+    array_y_m: float  # |y| of the arrays
+    lev_site_z_m: float  # body z of the levitation array bottom
+    lsm_site_z_m: float  # body z of the propulsion array top
+    wheel_x_m: float  # |x| of front/rear wheels
+    wheel_site_z_m: float  # body z of the start-off wheel contact point
+    guide_site_y_m: float  # |y| of the guidance wheel contact points
+    guide_site_z_m: float
+    lsm_face_height_m: float  # LSM stator face above the datum
+    running_face_m: float  # start-off running face above the datum (without shim)
+    upstop_face_m: float  # underside the vertical limiting wheels bear on, relative to the wheel site at rest
+    primary_rest_height_m: float  # primary CoM above the datum at rest on unshimmed wheels
+
+    @staticmethod
+    def from_params(params: Params) -> "Layout":
+        v, mg, w = params.vehicle, params.magnets, params.wheels
+        n = mg.segments_per_side
+        seg_len = mg.array_length_m / n
+        xs = tuple(mg.array_length_m / 2 - seg_len * (i + 0.5) for i in range(n))
+        h = v.primary_cg_height_m
+        return Layout(
+            segment_x_m=xs,
+            array_y_m=mg.array_lateral_offset_m,
+            lev_site_z_m=mg.lev_gap_rest_m - h,
+            lsm_site_z_m=mg.lev_gap_rest_m + LEV_ARRAY_HEIGHT_M + LSM_ARRAY_HEIGHT_M - h,
+            wheel_x_m=w.wheelbase_m / 2,
+            wheel_site_z_m=RUNNING_FACE_M - h,
+            guide_site_y_m=BEAM_HALF_WIDTH_M + w.guidance_travel_m,
+            guide_site_z_m=-0.25 - h + mg.lev_gap_rest_m,
+            lsm_face_height_m=mg.gap_sum_m + LEV_ARRAY_HEIGHT_M + LSM_ARRAY_HEIGHT_M,
+            running_face_m=RUNNING_FACE_M,
+            upstop_face_m=RUNNING_FACE_M + w.vertical_travel_m,
+            primary_rest_height_m=h,
+        )
+
+
+def box_inertia(mass_kg: float, size_m: tuple[float, float, float]) -> list[float]:
+    """Principal moments (kg m^2) of a uniform box of full side lengths ``size_m``."""
+    a, b, c = size_m
+    return [mass_kg * (b * b + c * c) / 12, mass_kg * (a * a + c * c) / 12, mass_kg * (a * a + b * b) / 12]
+
+
+def secondary_size_m(params: Params) -> tuple[float, float, float]:
+    v = params.vehicle
+    return (v.length_m, v.width_m, v.height_m - v.primary_height_m)
+
+
+def suspension_constants(params: Params) -> dict[str, tuple[float, float]]:
+    """Joint name -> (stiffness, damping) of the secondary suspension, SI (N/m or N m/rad)."""
+    s = params.suspension
+    m = params.vehicle.secondary_mass_kg
+    ixx, iyy, _ = box_inertia(m, secondary_size_m(params))
+    out = {}
+    for joint, inertia, hz in (("susp_vertical", m, s.vertical_hz), ("susp_lateral", m, s.lateral_hz),
+                               ("susp_roll", ixx, s.roll_hz), ("susp_pitch", iyy, s.pitch_hz)):
+        k = inertia * (2 * math.pi * hz) ** 2
+        out[joint] = (k, 2 * s.damping_ratio * math.sqrt(k * inertia))
+    return out
+
+
+def start_pose(params: Params, alignment: Alignment) -> tuple[np.ndarray, np.ndarray]:
+    """World position of the primary CoM and its quaternion at rest on the (shimmed) wheels."""
+    s0 = params.profile.start_station_m if params.scenario.mode == "run" else min(
+        params.profile.start_station_m, alignment.length_m / 2)
+    origin, rot = alignment.frame(np.array([s0]))
+    origin, rot = origin[0], rot[0]
+    height = params.vehicle.primary_cg_height_m + params.wheels.shim_m
+    # on a curve the straight vehicle is a chord: shift it inward by half the wheelbase
+    # sagitta so that its middle and its ends clear the beam equally
+    half_wb = params.wheels.wheelbase_m / 2
+    inward = float(alignment.curvature(np.array([s0]))[0]) * half_wb * half_wb / 4
+    pos = origin + height * rot[:, 2] + inward * rot[:, 1]
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, np.ascontiguousarray(rot).ravel())
+    return pos, quat
+
+
+def build_spec(params: Params, *, alignment: Alignment | None = None) -> mujoco.MjSpec:
+    """The full scene (vehicle + guideway) as an editable MjSpec for ``params``."""
+    alignment = alignment or Alignment.from_params(params.track)
+    spec = mujoco.MjSpec.from_file(str(SCENE_XML))
+    spec.modelname = f"urban_maglev_{params.name}"
+    spec.option.timestep = params.timestep_s
+    lay = Layout.from_params(params)
+    v = params.vehicle
+
+    primary = spec.body("primary")
+    primary.mass = v.primary_mass_kg
+    primary.inertia = box_inertia(v.primary_mass_kg, (v.length_m, v.width_m, v.primary_height_m))
+    primary.ipos = [0, 0, 0]
+    pos, quat = start_pose(params, alignment)
+    primary.pos, primary.quat = pos.tolist(), quat.tolist()
+
+    secondary = spec.body("secondary")
+    secondary.mass = v.secondary_mass_kg
+    secondary.inertia = box_inertia(v.secondary_mass_kg, secondary_size_m(params))
+    secondary.pos = [0, 0, v.secondary_cg_height_m - v.primary_cg_height_m]
+    spec.geom("cabin").size = [v.length_m / 2, v.width_m / 2, (v.height_m - v.primary_height_m) / 2]
+    for name, (k, c) in suspension_constants(params).items():
+        joint = spec.joint(name)
+        joint.stiffness = [k, 0, 0]
+        joint.damping = [c, 0, 0]
+    # the vertical spring carries the secondary's weight at zero deflection
+    k_vert = suspension_constants(params)["susp_vertical"][0]
+    spec.joint("susp_vertical").springref = v.secondary_mass_kg * STANDARD_GRAVITY_M_S2 / k_vert
+
+    _add_vehicle_geometry(spec, params, lay)
+    _add_guideway(spec, params, alignment, lay)
+    return spec
+
+
+def build_model(params: Params, *, alignment: Alignment | None = None) -> mujoco.MjModel:
+    """Compile the scene for ``params``."""
+    return build_spec(params, alignment=alignment).compile()
+
+
+def _add_vehicle_geometry(spec: mujoco.MjSpec, params: Params, lay: Layout) -> None:
+    primary = spec.body("primary")
+    seg_len = params.magnets.array_length_m / params.magnets.segments_per_side
+    for side, sign in zip(SIDES, (1.0, -1.0)):
+        y = sign * lay.array_y_m
+        for i, x in enumerate(lay.segment_x_m):
+            primary.add_site(name=f"lev_{side}_{i}", pos=[x, y, lay.lev_site_z_m])
+            primary.add_site(name=f"lsm_{side}_{i}", pos=[x, y, lay.lsm_site_z_m])
+            primary.add_geom(name=f"lev_array_{side}_{i}", default=spec.find_default("magnet"),
+                             size=[seg_len / 2 * 0.98, ARRAY_WIDTH_M / 2, LEV_ARRAY_HEIGHT_M / 2],
+                             pos=[x, y, lay.lev_site_z_m + LEV_ARRAY_HEIGHT_M / 2])
+            primary.add_geom(name=f"lsm_array_{side}_{i}", default=spec.find_default("magnet"),
+                             size=[seg_len / 2 * 0.98, ARRAY_WIDTH_M / 2, LSM_ARRAY_HEIGHT_M / 2],
+                             pos=[x, y, lay.lsm_site_z_m - LSM_ARRAY_HEIGHT_M / 2],
+                             rgba=[0.15, 0.15, 0.55, 1])
+        # bracket joining the arrays to the chassis side member
+        primary.add_geom(name=f"bracket_{side}", default=spec.find_default("chassis"),
+                         size=[params.magnets.array_length_m / 2, 0.03, 0.2],
+                         pos=[0, sign * (lay.array_y_m + 0.08), lay.lev_site_z_m + 0.15])
+        r = params.wheels.radius_m
+        for end, xsign in zip(ENDS, (1.0, -1.0)):
+            x = xsign * lay.wheel_x_m
+            primary.add_site(name=f"wheel_{side}_{end}", pos=[x, sign * WHEEL_LATERAL_M, lay.wheel_site_z_m])
+            primary.add_geom(name=f"start_off_wheel_{side}_{end}", default=spec.find_default("wheel"),
+                             size=[r, 0.04, 0], pos=[x, sign * WHEEL_LATERAL_M, lay.wheel_site_z_m + r])
+            primary.add_site(name=f"guide_{side}_{end}", pos=[x, sign * lay.guide_site_y_m, lay.guide_site_z_m])
+            primary.add_geom(name=f"guide_wheel_{side}_{end}", default=spec.find_default("guide_wheel"),
+                             size=[0.1, 0.04, 0],
+                             pos=[x, sign * (lay.guide_site_y_m + 0.1), lay.guide_site_z_m])
+
+
+def _add_guideway(spec: mujoco.MjSpec, params: Params, alignment: Alignment, lay: Layout) -> None:
+    """Visual guideway along the alignment: beam, ladder tracks, LSM stators, running faces."""
+    body = spec.body("guideway")
+    gclass = spec.find_default("guideway")
+    # Pieces: one per straight, short ones on curves (their chords only have to look smooth).
+    stations = _piece_stations(alignment)
+    mats = {"concrete": [0.70, 0.70, 0.68, 1], "copper": [0.72, 0.45, 0.20, 1],
+            "aluminium": [0.80, 0.82, 0.85, 1], "steel": [0.45, 0.47, 0.50, 1]}
+    parts = [  # (name, lateral centre, vertical centre, half width, half height, material)
+        ("beam", 0.0, -BEAM_DEPTH_M / 2 + RUNNING_FACE_M, BEAM_HALF_WIDTH_M, BEAM_DEPTH_M / 2, "concrete"),
+        ("shoulder", 0.0, RUNNING_FACE_M - 0.02, WHEEL_LATERAL_M + 0.06, 0.02, "steel"),
+    ]
+    for side, sign in zip(SIDES, (1.0, -1.0)):
+        y = sign * lay.array_y_m
+        parts += [
+            (f"ladder_{side}", y, -0.01, ARRAY_WIDTH_M * 0.75, 0.01, "aluminium"),
+            (f"lsm_{side}", y, lay.lsm_face_height_m + STATOR_HEIGHT_M / 2, ARRAY_WIDTH_M * 0.75,
+             STATOR_HEIGHT_M / 2, "copper"),
+            (f"support_{side}", sign * (lay.array_y_m + 0.2), 0.05, 0.03, 0.25, "steel"),
+            (f"flange_{side}", sign * (lay.array_y_m + 0.06), lay.lsm_face_height_m + STATOR_HEIGHT_M + 0.02,
+             0.18, 0.02, "steel"),
+        ]
+    origin, rot = alignment.frame(stations)
+    for name, lat, vert, hw, hh, mat in parts:
+        verts, faces = _extrude_box(origin, rot, lat, vert, hw, hh)
+        spec.add_mesh(name=f"mesh_{name}", uservert=verts.ravel().tolist(), userface=faces.ravel().tolist())
+        body.add_geom(name=name, default=gclass, type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"mesh_{name}",
+                      rgba=mats[mat])
+
+
+def _extrude_box(origin: np.ndarray, rot: np.ndarray, lat: float, vert: float, hw: float, hh: float):
+    """A closed box-section mesh swept along the alignment: vertices (4k, 3), faces (8k-4, 3)."""
+    corners = np.array([(lat - hw, vert - hh), (lat + hw, vert - hh), (lat + hw, vert + hh), (lat - hw, vert + hh)])
+    k = len(origin)
+    verts = (origin[:, None, :] + corners[None, :, 0, None] * rot[:, None, :, 1]
+             + corners[None, :, 1, None] * rot[:, None, :, 2]).reshape(-1, 3)
+    faces = []
+    for i in range(k - 1):
+        a, b = 4 * i, 4 * (i + 1)
+        for c in range(4):
+            c2 = (c + 1) % 4
+            faces += [(a + c, b + c, b + c2), (a + c, b + c2, a + c2)]
+    last = 4 * (k - 1)
+    faces += [(0, 2, 1), (0, 3, 2), (last, last + 1, last + 2), (last, last + 2, last + 3)]
+    return verts, np.array(faces)
+
+
+def _piece_stations(alignment: Alignment, *, curved_piece_m: float = 0.5) -> np.ndarray:
+    """Stations of the swept guideway meshes: element ends on straights, every ~0.5 m on curves."""
+    joints = [0.0, *alignment.joints_m, alignment.length_m]
+    out = [0.0]
+    for a, b in zip(joints[:-1], joints[1:]):
+        if b - a <= 0:
+            continue
+        mid = 0.5 * (a + b)
+        curved = abs(float(alignment.curvature(np.array([mid]))[0])) > 1e-12 or \
+            abs(float(alignment.curvature(np.array([a + 1e-6]))[0])) > 1e-12
+        n = max(1, math.ceil((b - a) / curved_piece_m)) if curved else 1
+        out.extend(np.linspace(a, b, n + 1)[1:].tolist())
+    return np.unique(np.array(out))
