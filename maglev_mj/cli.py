@@ -57,6 +57,18 @@ def cmd_list(args) -> int:
     return 0
 
 
+def cmd_snapshot(args) -> int:
+    from .render import snapshot
+
+    params = load_scenario(args.scenario, _overrides(args.set))
+    try:
+        out = snapshot(params, args.out, station_m=args.station)
+    except Exception as exc:  # no OpenGL on this machine, unwritable path...
+        raise ScenarioError(f"{args.out}: cannot render: {exc}") from None
+    print(out)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="maglev", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"maglev_mj {__version__}")
@@ -67,6 +79,13 @@ def build_parser() -> argparse.ArgumentParser:
     p_check.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE",
                          help="override a parameter (value is a TOML literal); repeatable")
     p_check.set_defaults(func=cmd_check)
+
+    p_snap = sub.add_parser("snapshot", help="render the vehicle on its guideway to a PNG (offscreen)")
+    p_snap.add_argument("scenario", help="scenario TOML file")
+    p_snap.add_argument("--out", default="runs/snapshot.png", help="PNG file to write")
+    p_snap.add_argument("--station", type=float, help="station of the vehicle centre, m (default: start)")
+    p_snap.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE", help="override a parameter")
+    p_snap.set_defaults(func=cmd_snapshot)
 
     p_list = sub.add_parser("list", help="list the shipped scenarios with their descriptions")
     p_list.add_argument("--dir", help="scenario directory (default: the shipped scenarios/)")

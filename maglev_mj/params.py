@@ -475,7 +475,7 @@ def describe(params: Params) -> str:
         for f in dataclasses.fields(obj):
             val = getattr(obj, f.name)
             lit = _toml_literal(val)
-            lines.append(f"{f.name} = {lit:<14} # {f.metadata.get('doc', '')}")
+            lines.append(f"{f.name + ' = ' + lit:<40} # {f.metadata.get('doc', '')}")
     return "\n".join(lines)
 
 

@@ -44,7 +44,7 @@
   <include file="vehicle.xml"/>
 
   <worldbody>
-    <light name="sun" pos="60 20 80" dir="-0.3 -0.2 -1" directional="true" castshadow="true"/>
+    <light name="sun" pos="60 20 80" dir="-0.3 -0.2 -1" directional="true" castshadow="false"/>
     <!-- ground 5 m below the guideway datum (elevated guideway) -->
     <geom name="ground" type="plane" size="200 200 0.1" pos="60 30 -5" material="ground"/>
     <body name="guideway"/>

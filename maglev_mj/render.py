@@ -1,0 +1,43 @@
+"""Offscreen pictures of the model (MuJoCo's renderer; EGL when no display is present)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from .params import Params
+
+
+def snapshot(params: Params, path: str | Path, *, station_m: float | None = None, width: int = 1280,
+             height: int = 720, distance_m: float = 16.0, azimuth_deg: float = -60.0,
+             elevation_deg: float = -25.0) -> Path:
+    """Render the vehicle at rest on its guideway to a PNG file and return its path.
+
+    ``station_m`` places the vehicle (default: the scenario's start station).
+    """
+    if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
+        os.environ["MUJOCO_GL"] = "egl"
+    import mujoco
+    import matplotlib.image
+
+    from .model import build_model
+
+    if station_m is not None:
+        params = params.replace({"profile.start_station_m": float(station_m)}, source=params.source)
+    model = build_model(params)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    cam = mujoco.MjvCamera()
+    cam.lookat[:] = data.body("primary").xpos
+    cam.distance, cam.azimuth, cam.elevation = distance_m, azimuth_deg, elevation_deg
+    with mujoco.Renderer(model, height, width) as renderer:
+        renderer.update_scene(data, cam)
+        image = renderer.render()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp.png")
+    matplotlib.image.imsave(tmp, np.asarray(image))
+    os.replace(tmp, path)
+    return path
