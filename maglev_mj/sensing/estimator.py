@@ -1,0 +1,92 @@
+"""Position observer: smooths the 18 mm position steps into position, speed and motor angle.
+
+The paper's "digital filter" and "position observer that weights the estimates by a
+thrust/mass/acceleration comparison": a two-state (position, speed) observer whose
+prediction integrates the model acceleration (commanded thrust minus estimated drag, over
+the preset mass), corrected by the position marks:
+
+* when the reading changes, the vehicle has just crossed a mark: that mark's position is a
+  measurement (exact to the distance travelled in one PWM period). The correction uses
+  gains placed for the time since the previous mark, so the observer keeps its bandwidth
+  ``estimator_bandwidth_hz`` at any speed (deadbeat when marks are rare);
+* between marks the true position lies in the cell ``[reading, reading + step)``: an
+  estimate that leaves the cell is pulled back to its edge (at standstill the estimate
+  cannot drift).
+
+The motor angle is ``theta = k * x_hat`` (electrical rad), k = 2 pi / 0.432 m.
+"""
+
+from __future__ import annotations
+
+import math
+
+from ..magnetics import WAVENUMBER_PER_M
+
+
+def observer_gains(omega_rad_s: float, damping: float, interval_s: float) -> tuple[float, float]:
+    """Current-estimator gains (L1, L2 in 1/s) placing both error poles at s = -w(z +- j sqrt(1-z^2)).
+
+    For the sampled double integrator with sampling interval T the error polynomial is
+    z^2 - (2 - L1 - L2 T) z + (1 - L1); matched to the discrete image of the poles.
+    """
+    wt = omega_rad_s * interval_s
+    r = math.exp(-damping * wt)
+    phi = min(wt * math.sqrt(max(1.0 - damping * damping, 0.0)), math.pi)
+    l1 = 1.0 - r * r
+    l2 = (1.0 + r * r - 2.0 * r * math.cos(phi)) / interval_s
+    return l1, l2
+
+
+class PositionEstimator:
+    """Position, speed and motor-angle estimate from quantised position marks.
+
+    Args:
+        period_s: update period (the PWM period).
+        bandwidth_hz: observer natural frequency.
+        initial_position_m: where the vehicle is known to stand at start (e.g. the station stop).
+        damping: observer damping ratio.
+    """
+
+    def __init__(self, *, period_s: float, bandwidth_hz: float, initial_position_m: float = 0.0,
+                 damping: float = 0.8):
+        self.dt = period_s
+        self.omega = 2.0 * math.pi * bandwidth_hz
+        self.damping = damping
+        self.x = initial_position_m
+        self.v = 0.0
+        self._last_reading: float | None = None
+        self._since_mark_s = 0.0
+        self._cell_l1, self._cell_l2 = observer_gains(self.omega, damping, period_s)
+
+    @property
+    def angle_rad(self) -> float:
+        """Estimated electrical angle theta = k x_hat (rad, not wrapped)."""
+        return WAVENUMBER_PER_M * self.x
+
+    def update(self, reading_m: float, mark_m: float, accel_m_s2: float) -> tuple[float, float]:
+        """Advance one period with model acceleration ``accel_m_s2``; returns (x_hat, v_hat)."""
+        dt = self.dt
+        self.x += self.v * dt + 0.5 * accel_m_s2 * dt * dt
+        self.v += accel_m_s2 * dt
+        self._since_mark_s += dt
+        last = self._last_reading
+        self._last_reading = reading_m
+        if last is None:
+            lo = reading_m
+            if not (lo <= self.x < lo + mark_m):
+                self.x = lo + 0.5 * mark_m
+            return self.x, self.v
+        if reading_m != last:
+            y = reading_m if reading_m > last else reading_m + mark_m  # the mark just crossed
+            l1, l2 = observer_gains(self.omega, self.damping, max(self._since_mark_s, dt))
+            err = y - self.x
+            self.x += l1 * err
+            self.v += l2 * err
+            self._since_mark_s = 0.0
+        else:
+            lo, hi = reading_m, reading_m + mark_m
+            err = lo - self.x if self.x < lo else (hi - self.x if self.x > hi else 0.0)
+            if err:
+                self.x += self._cell_l1 * err
+                self.v += self._cell_l2 * err
+        return self.x, self.v

@@ -1,0 +1,86 @@
+"""Sensors (quantisation, latency, faults) and the position observer against truth."""
+
+import math
+
+import numpy as np
+import pytest
+
+from maglev_mj.control.profile import Profile
+from maglev_mj.params import Params
+from maglev_mj.sensing.estimator import PositionEstimator, observer_gains
+from maglev_mj.sensing.sensors import Sensors
+
+
+def make_sensors(overrides=None, n_seg=4):
+    p = Params().replace(overrides or {})
+    return p, Sensors(p, n_segments=n_seg, n_drives=1, n_periods=1000)
+
+
+def test_position_is_quantised_to_the_last_mark():
+    p, s = make_sensors()
+    for x in np.linspace(0.0, 2.0, 777):
+        r = s.position_reading(float(x), 0.0)
+        assert r <= x + 1e-12 < r + p.sensors.position_step_m + 1e-12
+        assert abs(r / p.sensors.position_step_m - round(r / p.sensors.position_step_m)) < 1e-9
+
+
+def test_missing_pulse_fault_offsets_the_reading_for_its_duration():
+    p, s = make_sensors({"faults.missing_pulse_period_s": 2.0})
+    x = 10.0
+    clean = s.position_reading(x, 1.0)
+    assert s.position_reading(x, 2.01) == pytest.approx(clean - 0.02)
+    assert s.position_reading(x, 2.049) == pytest.approx(clean - 0.02)
+    assert s.position_reading(x, 2.051) == pytest.approx(clean)
+    assert s.position_reading(x, 4.02) == pytest.approx(clean - 0.02)
+
+
+def test_gap_sensor_latency_and_noise():
+    p, s = make_sensors({"sensors.gap_delay_s": 0.0006, "sensors.gap_noise_m": 1e-4, "sim.seed": 3})
+    delay = 3  # 0.6 ms at 5 kHz
+    outs = []
+    for k in range(600):
+        g = np.full(4, 0.02 + 1e-3 * k)
+        outs.append(s.read(time_s=k * 2e-4, station_m=3.0, lev_gap_m=g, lateral_m=np.zeros(4),
+                           line_current_a=[0j], dc_link_v=1200.0).lev_gap_m)
+    outs = np.array(outs)
+    err = outs[delay:, 0] - (0.02 + 1e-3 * np.arange(600 - delay))
+    assert abs(err.mean()) < 3 * 1e-4 / math.sqrt(len(err))
+    assert err.std() == pytest.approx(1e-4, rel=0.1)
+    # same seed, same noise
+    _, s2 = make_sensors({"sensors.gap_delay_s": 0.0006, "sensors.gap_noise_m": 1e-4, "sim.seed": 3})
+    r2 = s2.read(time_s=0.0, station_m=3.0, lev_gap_m=np.full(4, 0.02), lateral_m=np.zeros(4),
+                 line_current_a=[0j], dc_link_v=1200.0)
+    assert r2.lev_gap_m[0] == outs[0, 0]
+
+
+def test_observer_gains_reach_deadbeat_for_rare_marks():
+    l1, l2 = observer_gains(2 * math.pi * 8, 0.8, 10.0)
+    assert l1 == pytest.approx(1.0) and l2 * 10.0 == pytest.approx(1.0, abs=1e-6)
+    l1, l2 = observer_gains(2 * math.pi * 8, 0.8, 2e-4)
+    assert 0 < l1 < 0.02
+
+
+def test_estimator_tracks_the_baseline_profile_within_a_mark():
+    """Lag and error of the observer against truth over the jerk-limited run."""
+    p = Params()
+    prof = Profile.from_params(p)
+    dt = p.pwm_period_s
+    _, sens = make_sensors()
+    est = PositionEstimator(period_s=dt, bandwidth_hz=p.controller.estimator_bandwidth_hz,
+                            initial_position_m=p.profile.start_station_m)
+    errs, verrs = [], []
+    for k in range(int(prof.end_time_s / dt) + 2000):
+        t = k * dt
+        x, v, a, _ = prof.sample(t)
+        # the model acceleration is imperfect: 10% gain error, as a thrust/mass estimate would be
+        est.update(sens.position_reading(x, t), p.sensors.position_step_m, 0.9 * a)
+        errs.append(est.x - x)
+        verrs.append(est.v - v)
+    errs, verrs = np.array(errs), np.array(verrs)
+    # the paper: stable operation needs the position within 18 mm; the observer keeps it
+    # within a third of that (measured here: 2.4 mm max, 0.6 mm rms, 0.04 m/s)
+    assert np.max(np.abs(errs)) < p.sensors.position_step_m / 3
+    moving = slice(int(2.0 / dt), int((prof.end_time_s - 1.0) / dt))
+    assert np.sqrt(np.mean(errs[moving] ** 2)) < 0.0015
+    assert np.max(np.abs(verrs[moving])) < 0.1
+    assert abs(errs[-1]) < p.sensors.position_step_m and abs(verrs[-1]) < 0.02
