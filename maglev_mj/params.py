@@ -163,6 +163,11 @@ class LSMParams:
         0.05, "winding resistance per phase of the energised block; 27 kW copper loss at 1 pu (~9% of peak power)", gt=0)
     inductance_h: float = p(1.5e-3, "synchronous inductance per phase; L/R = 30 ms, wL = 0.22 ohm at 10 m/s", gt=0)
     connection: str = p("y", "stator connection the paper tests: parallel Y or series delta", choices=("y", "delta"))
+    drives: str = p(
+        "segment",
+        "segment: one inverter per magnet segment's stator section (R, L, psi, Vdc scaled 1/N), so id can "
+        "hold pitch and roll; single: the paper's one inverter (heave only: pitch and roll run away)",
+        choices=("segment", "single"))
 
 
 @dataclass
@@ -193,7 +198,9 @@ class ControllerParams:
     """Vector controller of the paper's Figure 7: gains as bandwidths, limits in pu."""
 
     mass_preset_kg: float = p(0.0, "vehicle mass the operator presets; 0 = the true vehicle.mass_kg", ge=0)
-    lev_gap_ref_m: float = p(0.025, "levitation gap the vertical loop holds while flying", gt=0)
+    lev_gap_ref_m: float = p(
+        0.0, "levitation gap the vertical loop holds while flying; 0 = 25 mm or 3 mm above the shimmed rest "
+        "gap, whichever is higher", ge=0)
     speed_bandwidth_hz: float = p(1.0, "velocity loop bandwidth; well below the heave loop", gt=0)
     gap_bandwidth_hz: float = p(6.0, "heave (gap) loop natural frequency; above the 1.2 Hz suspension", gt=0)
     gap_damping_ratio: float = p(0.7, "heave loop damping ratio", gt=0)
@@ -201,6 +208,11 @@ class ControllerParams:
     estimator_bandwidth_hz: float = p(8.0, "position observer bandwidth; smooths the 18 mm steps", gt=0)
     current_limit_pu: float = p(1.6, "current magnitude limit; inverter transient rating over the drag peak", gt=0)
     liftoff_speed_m_s: float = p(0.0, "speed above which the vertical loop engages; 0 = from the force laws", ge=0)
+    gap_observer_hz: float = p(40.0, "bandwidth of the gap observers that give gap rates; ~6x the gap loop", gt=0)
+    gap_ramp_m_s: float = p(
+        1.5, "speed band above lift-off over which the gap reference ramps from the rest gap to lev_gap_ref_m", gt=0)
+    position_gain: float = p(1.0, "position-error weight in the velocity loop, in units of the critically damped "
+                             "gain (0: pure speed loop)", ge=0)
 
 
 @dataclass
@@ -262,6 +274,12 @@ class Params:
         """A copy with dotted-key overrides applied and validated."""
         return params_from_mapping(_merge(self.to_dict(), _dotted_to_nested(overrides, source)),
                                    source=source, name=self.name)
+
+    @property
+    def lev_gap_ref_m(self) -> float:
+        """The flying gap reference (m), resolved from ``controller.lev_gap_ref_m``."""
+        rest = self.magnets.lev_gap_rest_m + self.wheels.shim_m
+        return self.controller.lev_gap_ref_m or max(0.025, rest + 0.003)
 
     @property
     def mass_preset_kg(self) -> float:
@@ -432,6 +450,15 @@ def _check_cross(pr: Params, source: str) -> None:
     if pr.controller.gap_bandwidth_hz * 10 > pr.controller.current_bandwidth_hz:
         raise bad("controller.gap_bandwidth_hz", pr.controller.gap_bandwidth_hz,
                   "must be at most a tenth of controller.current_bandwidth_hz")
+    c = pr.controller
+    rest_gap = m.lev_gap_rest_m + w.shim_m
+    if pr.lev_gap_ref_m < rest_gap + 0.001:
+        raise bad("controller.lev_gap_ref_m", c.lev_gap_ref_m,
+                  f"must be at least 1 mm above the rest gap on the shimmed wheels ({rest_gap:g} m)")
+    top = m.lev_gap_rest_m + w.vertical_travel_m
+    if pr.lev_gap_ref_m > top - 0.002:
+        raise bad("controller.lev_gap_ref_m", c.lev_gap_ref_m,
+                  f"must be at least 2 mm below the vertical limiting wheels (gap {top:g} m)")
     pr_ = pr.profile
     usable = t.length_m - pr_.start_station_m - pr_.stop_margin_m
     if pr.scenario.mode == "run" and usable <= 0:

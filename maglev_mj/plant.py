@@ -121,12 +121,18 @@ class Plant:
 
     # ------------------------------------------------------------------ one step
 
-    def apply(self, data: mujoco.MjData, id_pu: float, iq_pu: float) -> PlantState:
+    def apply(self, data: mujoco.MjData, id_pu, iq_pu) -> PlantState:
         """Compute every force for the current state and write ``data.xfrc_applied``.
 
         Call after ``mj_step1`` (positions and velocities current) and before ``mj_step2``.
-        ``id_pu``, ``iq_pu``: LSM winding currents per unit of ``lsm.i_ref_a``, held over the step.
+        ``id_pu``, ``iq_pu``: LSM winding currents per unit of ``lsm.i_ref_a``, held over the
+        step; scalars (one drive) or (n_seg,) arrays (the current each segment's drive carries).
         """
+        self.sense(data)
+        return self.apply_forces(data, id_pu, iq_pu)
+
+    def sense(self, data: mujoco.MjData) -> PlantState:
+        """Update the geometry: gaps, lateral offsets, speeds and stations per segment (truth)."""
         st = self.state
         b = self.body_id
         pts = data.site_xpos[self.proj_sites]
@@ -134,7 +140,6 @@ class Plant:
         _, frames = self.alignment.frame(s)  # (k, 3, 3), columns t, n, u
         tang, norm, up = frames[:, :, 0], frames[:, :, 1], frames[:, :, 2]
 
-        com = data.xipos[b]
         xmat = data.xmat[b].reshape(3, 3)
         omega = xmat @ data.qvel[3:6]  # free joint: angular velocity in the body frame
         vel = data.qvel[0:3] + np.cross(omega, pts - data.xpos[b])
@@ -144,10 +149,24 @@ class Plant:
 
         ns = self.n_seg
         g1 = vert[:ns]
-        g3 = self.gap_sum_m - g1
-        d = lat[:ns] - self.array_y
-        v = v_t[:ns]
-        st.lev_gap_m[:], st.lsm_gap_m[:], st.lateral_m[:], st.speed_m_s[:], st.station_m[:] = g1, g3, d, v, s[:ns]
+        st.lev_gap_m[:] = g1
+        st.lsm_gap_m[:] = self.gap_sum_m - g1
+        st.lateral_m[:] = lat[:ns] - self.array_y
+        st.speed_m_s[:] = v_t[:ns]
+        st.station_m[:] = s[:ns]
+        st.centre_station_m = float(s[:ns].mean())
+        st.centre_speed_m_s = float(v_t[:ns].mean())
+        self._geom = (pts, lat, vert, tang, norm, up, v_n, v_u)
+        return st
+
+    def apply_forces(self, data: mujoco.MjData, id_pu, iq_pu) -> PlantState:
+        """Forces from the geometry of the last :meth:`sense`, written to ``data.xfrc_applied``."""
+        st = self.state
+        b = self.body_id
+        pts, lat, vert, tang, norm, up, v_n, v_u = self._geom
+        com = data.xipos[b]
+        ns = self.n_seg
+        g1, g3, d, v = st.lev_gap_m, st.lsm_gap_m, st.lateral_m, st.speed_m_s
 
         laws = self.laws
         f_lift_eds = laws.eds_lift_n(g1, v)
@@ -195,8 +214,6 @@ class Plant:
         st.lift_lsm_active_n = float(f_la.sum())
         st.guidance_n = float(f_guid.sum())
         st.thrust_per_pu_n = float(th_pu.sum())
-        st.centre_station_m = float(s[:ns].mean())
-        st.centre_speed_m_s = float(v.mean())
         return st
 
     # ------------------------------------------------------------------ helpers

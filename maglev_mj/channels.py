@@ -1,0 +1,117 @@
+"""The recorded channels of a run: names, units, groups. The single list the recorder,
+the results file, the plots and the rerun viewer agree on.
+
+A channel is a 1-D float array, one value per recorded sample (``sim.record_every`` PWM
+periods). Per-segment and per-drive channels are families named ``<family>/<member>``:
+segments are ``left_0, left_1, ..., right_0, ...`` (front first), drives are the same
+names (one drive per segment) or ``all`` (the paper's single inverter), wheels are
+``<kind>_<side>_<end>`` (:data:`maglev_mj.plant.WHEEL_NAMES`).
+
+Sign conventions are those of :mod:`maglev_mj.track` (t forward, n left, u up) and
+:mod:`maglev_mj.magnetics` (forces); electrical quantities those of
+:mod:`maglev_mj.drive.lsm` (winding dq frame, amplitude-invariant).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+
+class Channel(NamedTuple):
+    unit: str
+    group: str  # mechanics | magnetics | drive | sensors | control
+    doc: str
+
+
+#: Scalar channels (one column each).
+SCALAR: dict[str, Channel] = {
+    "time_s": Channel("s", "time", "simulated time of the sample: the start of the PWM period the row describes"),
+    # mechanics (truth)
+    "station_m": Channel("m", "mechanics", "station of the primary's magnet-array centre along the guideway"),
+    "speed_m_s": Channel("m/s", "mechanics", "true forward speed of the primary along the guideway"),
+    "lev_gap_mean_m": Channel("m", "mechanics", "mean levitation gap g1 over the segments"),
+    "lsm_gap_mean_m": Channel("m", "mechanics", "mean LSM gap g3 over the segments"),
+    "secondary_gap_m": Channel("m", "mechanics",
+                               "secondary body's height change plus the primary's rest gap (Figure 5's second line)"),
+    "lateral_mean_m": Channel("m", "mechanics", "mean lateral displacement d of the arrays, positive left"),
+    "pitch_rad": Channel("rad", "mechanics", "primary pitch relative to the guideway, nose up positive"),
+    "roll_rad": Channel("rad", "mechanics", "primary roll relative to the guideway, left side up positive"),
+    "yaw_rad": Channel("rad", "mechanics", "primary yaw relative to the guideway tangent, nose left positive"),
+    "levitated": Channel("1", "mechanics", "1 while no start-off wheel carries load, else 0"),
+    "secondary_accel_x_m_s2": Channel("m/s^2", "mechanics", "secondary body acceleration, forward (vehicle frame)"),
+    "secondary_accel_y_m_s2": Channel("m/s^2", "mechanics", "secondary body acceleration, left (vehicle frame)"),
+    "secondary_accel_z_m_s2": Channel("m/s^2", "mechanics", "secondary body acceleration, up, gravity removed"),
+    # magnetics (truth, totals over the segments)
+    "thrust_n": Channel("N", "magnetics", "LSM thrust, forward"),
+    "drag_n": Channel("N", "magnetics", "EDS drag magnitude"),
+    "lift_eds_n": Channel("N", "magnetics", "EDS lift, up"),
+    "lift_lsm_passive_n": Channel("N", "magnetics", "LSM PM-iron attraction Lp (the stator is above the array: up)"),
+    "lift_lsm_active_n": Channel("N", "magnetics", "LSM active vertical force La from id, up positive"),
+    "lift_total_n": Channel("N", "magnetics", "EDS lift + Lp + La + start-off wheels - vertical limit wheels"),
+    "guidance_n": Channel("N", "magnetics", "LSM lateral guidance force, positive left"),
+    # drive (truth; means over the drives unless said otherwise)
+    "id_a": Channel("A", "drive", "d-axis winding current, mean over the drives"),
+    "iq_a": Channel("A", "drive", "q-axis winding current, mean over the drives"),
+    "current_pu": Channel("1", "drive", "largest current magnitude |i|/i_ref over the drives"),
+    "vd_v": Channel("V", "drive", "d-axis winding voltage (period mean), mean over the drives"),
+    "vq_v": Channel("V", "drive", "q-axis winding voltage (period mean), mean over the drives"),
+    "voltage_v": Channel("V", "drive", "largest winding voltage magnitude over the drives"),
+    "power_w": Channel("W", "drive", "electrical power into the windings, all drives"),
+    "copper_loss_w": Channel("W", "drive", "copper loss, all drives"),
+    # sensors and estimator (what the controller sees)
+    "pos_reading_m": Channel("m", "sensors", "forward position sensor reading (18 mm steps, faults included)"),
+    "pos_est_m": Channel("m", "sensors", "estimated position (observer)"),
+    "speed_est_m_s": Channel("m/s", "sensors", "estimated speed (observer)"),
+    "angle_error_rad": Channel("rad", "sensors", "estimated minus true electrical angle, wrapped to +-pi"),
+    "lev_gap_est_m": Channel("m", "sensors", "mean of the gap sensors' readings"),
+    # control
+    "pos_ref_m": Channel("m", "control", "profile position"),
+    "speed_ref_m_s": Channel("m/s", "control", "profile speed"),
+    "accel_ref_m_s2": Channel("m/s^2", "control", "profile acceleration"),
+    "thrust_cmd_n": Channel("N", "control", "velocity loop's thrust command"),
+    "iq_cmd_a": Channel("A", "control", "q-axis current command, mean over the drives"),
+    "id_cmd_a": Channel("A", "control", "d-axis current command, mean over the drives"),
+    "lift_active_cmd_n": Channel("N", "control", "vertical loop's active-force command, total"),
+    # pose in the world frame, for the 3D viewer
+    "primary_x_m": Channel("m", "pose", "primary body origin, world x"),
+    "primary_y_m": Channel("m", "pose", "primary body origin, world y"),
+    "primary_z_m": Channel("m", "pose", "primary body origin, world z"),
+    "primary_qw": Channel("1", "pose", "primary body orientation quaternion, w (MuJoCo order w x y z)"),
+    "primary_qx": Channel("1", "pose", "primary body orientation quaternion, x"),
+    "primary_qy": Channel("1", "pose", "primary body orientation quaternion, y"),
+    "primary_qz": Channel("1", "pose", "primary body orientation quaternion, z"),
+    "secondary_x_m": Channel("m", "pose", "secondary body origin, world x"),
+    "secondary_y_m": Channel("m", "pose", "secondary body origin, world y"),
+    "secondary_z_m": Channel("m", "pose", "secondary body origin, world z"),
+    "secondary_qw": Channel("1", "pose", "secondary body orientation quaternion, w"),
+    "secondary_qx": Channel("1", "pose", "secondary body orientation quaternion, x"),
+    "secondary_qy": Channel("1", "pose", "secondary body orientation quaternion, y"),
+    "secondary_qz": Channel("1", "pose", "secondary body orientation quaternion, z"),
+}
+
+#: Families: ``<family>/<member>`` columns, member sets named in the module docstring.
+SEGMENT_FAMILIES: dict[str, Channel] = {
+    "lev_gap_m": Channel("m", "mechanics", "levitation gap g1 at the segment"),
+    "lsm_gap_m": Channel("m", "mechanics", "LSM gap g3 at the segment"),
+    "lateral_m": Channel("m", "mechanics", "lateral displacement d at the segment, positive left"),
+    "lev_gap_sensor_m": Channel("m", "sensors", "gap sensor reading at the segment (noisy, delayed)"),
+}
+DRIVE_FAMILIES: dict[str, Channel] = {
+    "drive_id_a": Channel("A", "drive", "d-axis winding current of the drive"),
+    "drive_iq_a": Channel("A", "drive", "q-axis winding current of the drive"),
+    "drive_voltage_v": Channel("V", "drive", "winding voltage magnitude of the drive (period mean)"),
+}
+WHEEL_FAMILY: dict[str, Channel] = {
+    "wheel_force_n": Channel("N", "mechanics", "wheel contact force magnitude (>= 0)"),
+}
+
+
+def channel_info(name: str) -> Channel:
+    """Unit, group and doc of a channel name (scalar or ``family/member``)."""
+    if name in SCALAR:
+        return SCALAR[name]
+    family = name.split("/", 1)[0]
+    for table in (SEGMENT_FAMILIES, DRIVE_FAMILIES, WHEEL_FAMILY):
+        if family in table:
+            return table[family]
+    raise KeyError(name)
