@@ -238,6 +238,19 @@ class SimParams:
 
 
 @dataclass
+class StandParams:
+    """The anchored-vehicle tests: locked rotor (paper Figs 9-10) and static lift (Fig 8)."""
+
+    lev_gaps_m: list = p([0.017, 0.027], "levitation gaps of the locked-rotor test; paper 17 and 27 mm", gt=0)
+    current_pu: float = p(1.0, "current magnitude the drive holds in the locked-rotor test", gt=0)
+    angle_step_deg: float = p(30.0, "motor angle step, 0 to 360 deg; paper 30", gt=0, le=180)
+    settle_s: float = p(0.06, "time at each angle: two winding time constants L/R, then the mean of the last third", gt=0)
+    lift_gap_min_m: float = p(0.010, "smallest levitation gap of the static-lift test", gt=0)
+    lift_gap_max_m: float = p(0.036, "largest levitation gap of the static-lift test", gt=0)
+    lift_gap_step_m: float = p(0.001, "gap step of the static-lift test", gt=0)
+
+
+@dataclass
 class FaultParams:
     """Sensor faults; first of all the paper's Figure 6 missing location pulses."""
 
@@ -263,6 +276,7 @@ class Params:
     profile: ProfileParams = field(default_factory=ProfileParams)
     sim: SimParams = field(default_factory=SimParams)
     faults: FaultParams = field(default_factory=FaultParams)
+    stand: StandParams = field(default_factory=StandParams)
     name: str = "default"
     source: str = "<defaults>"
 

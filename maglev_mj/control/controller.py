@@ -2,7 +2,7 @@
 
 Once per PWM period, on a :class:`~maglev_mj.sensing.sensors.Readings` only:
 
-    position marks -> observer -> x_hat, v_hat, theta_hat
+    position marks -> angle observer -> theta_hat, omega_hat; gated motion observer -> x_hat, v_hat
     profile(t) -> velocity loop -> thrust command -> IqCMD = F / Th_per_pu(g3_hat)
     mass preset + gap sensors -> vertical loop -> La command per drive -> IdCMD = La / La_per_pu(g3_hat)
     current limit (d first) -> current loops (measured line currents in the estimated frame)
@@ -88,8 +88,12 @@ class Controller:
         self.connection = lsm.connection
         self.profile = Profile.from_params(params)
 
-        self.estimator = PositionEstimator(period_s=T, bandwidth_hz=c.estimator_bandwidth_hz,
-                                           initial_position_m=initial_position_m)
+        # the motor angle follows every position reading; the velocity loop's motion estimate
+        # rejects readings the thrust/mass model cannot explain (innovation > half a mark)
+        self.angle_estimator = PositionEstimator(period_s=T, bandwidth_hz=c.estimator_bandwidth_hz,
+                                                 initial_position_m=initial_position_m)
+        self.motion_estimator = PositionEstimator(period_s=T, bandwidth_hz=c.estimator_bandwidth_hz,
+                                                  initial_position_m=initial_position_m, gate_fraction=0.5)
         self.velocity = VelocityLoop(mass_kg=self.mass_kg, bandwidth_hz=c.speed_bandwidth_hz,
                                      position_gain=c.position_gain)
         self.vertical = VerticalLoop(
@@ -119,9 +123,10 @@ class Controller:
         st = self.state
         T = self.period_s
         laws = self.laws
-        x_hat, v_hat = self.estimator.update(r.position_m, r.position_mark_m, self._accel_model)
-        theta = WAVENUMBER_PER_M * x_hat
-        omega = WAVENUMBER_PER_M * v_hat
+        x_ang, v_ang = self.angle_estimator.update(r.position_m, r.position_mark_m, self._accel_model)
+        x_hat, v_hat = self.motion_estimator.update(r.position_m, r.position_mark_m, self._accel_model)
+        theta = WAVENUMBER_PER_M * x_ang
+        omega = WAVENUMBER_PER_M * v_ang
 
         # sensed gaps per drive
         g1 = r.lev_gap_m

@@ -128,7 +128,7 @@ class VerticalLoop:
             :class:`~maglev_mj.params.ControllerParams`.
     """
 
-    ENGAGE_FRACTION = 0.97  # engage when passive lift at the rest gap reaches 97% of the weight
+    ENGAGE_FRACTION = 0.99  # heave loop on at 99% of the weight: just before the passive lift-off
     ATTITUDE_FRACTION = 0.8  # pitch and roll loops on from 80%: thrust's pitch moment unloads the front first
     LIFT_DETECT_M = 0.0015  # 1.5 mm above the rest gap (3x the wheel deflection at rest) is lifting: heave engages
     RELEASE_MARGIN_M_S = 0.3  # hysteresis: release 0.3 m/s below the engagement speed

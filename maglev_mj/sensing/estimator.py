@@ -11,7 +11,15 @@ the preset mass), corrected by the position marks:
   ``estimator_bandwidth_hz`` at any speed (deadbeat when marks are rare);
 * between marks the true position lies in the cell ``[reading, reading + step)``: an
   estimate that leaves the cell is pulled back to its edge (at standstill the estimate
-  cannot drift).
+  cannot drift);
+* the model weighting (optional, ``gate_fraction``): a normal mark crossing disagrees
+  with the prediction by a few mm (the crossing is seen to a PWM period). An innovation
+  beyond, say, half a mark (9 mm) is more than the thrust over the mass could explain
+  since the last mark -- a missing or spurious pulse -- and is rejected.
+
+The controller runs two: an angle observer that follows every reading (the motor angle
+must track the marks), and a gated motion observer for the velocity loop. A position fault
+then shifts the motor angle -- and so the normal force -- but hardly the thrust (paper Fig 6).
 
 The motor angle is ``theta = k * x_hat`` (electrical rad), k = 2 pi / 0.432 m.
 """
@@ -45,10 +53,12 @@ class PositionEstimator:
         bandwidth_hz: observer natural frequency.
         initial_position_m: where the vehicle is known to stand at start (e.g. the station stop).
         damping: observer damping ratio.
+        gate_fraction: innovation (in marks) beyond which a reading is implausible for the
+            thrust/mass model and is rejected (default: trust every reading).
     """
 
     def __init__(self, *, period_s: float, bandwidth_hz: float, initial_position_m: float = 0.0,
-                 damping: float = 0.8):
+                 damping: float = 0.8, gate_fraction: float = math.inf):
         self.dt = period_s
         self.omega = 2.0 * math.pi * bandwidth_hz
         self.damping = damping
@@ -57,6 +67,7 @@ class PositionEstimator:
         self._last_reading: float | None = None
         self._since_mark_s = 0.0
         self._cell_l1, self._cell_l2 = observer_gains(self.omega, damping, period_s)
+        self.gate_fraction = gate_fraction
 
     @property
     def angle_rad(self) -> float:
@@ -76,17 +87,19 @@ class PositionEstimator:
             if not (lo <= self.x < lo + mark_m):
                 self.x = lo + 0.5 * mark_m
             return self.x, self.v
+        gate = self.gate_fraction * mark_m
         if reading_m != last:
             y = reading_m if reading_m > last else reading_m + mark_m  # the mark just crossed
-            l1, l2 = observer_gains(self.omega, self.damping, max(self._since_mark_s, dt))
             err = y - self.x
-            self.x += l1 * err
-            self.v += l2 * err
+            if abs(err) <= gate:  # plausible for the model: correct
+                l1, l2 = observer_gains(self.omega, self.damping, max(self._since_mark_s, dt))
+                self.x += l1 * err
+                self.v += l2 * err
             self._since_mark_s = 0.0
         else:
             lo, hi = reading_m, reading_m + mark_m
             err = lo - self.x if self.x < lo else (hi - self.x if self.x > hi else 0.0)
-            if err:
+            if err and abs(err) <= gate:
                 self.x += self._cell_l1 * err
                 self.v += self._cell_l2 * err
         return self.x, self.v
