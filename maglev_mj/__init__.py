@@ -6,6 +6,7 @@ the vector controller that closes the loop at the PWM rate.
 """
 
 from .params import Params, ScenarioError, load_scenario
+from .results import Result, load_result
 
 
 def build_model(params: Params):
@@ -14,6 +15,17 @@ def build_model(params: Params):
 
     return _build(params)
 
+
+def __getattr__(name: str):
+    # run_scenario lives in .sim, which imports the whole simulator: load it on first use
+    if name == "run_scenario":
+        from .sim import run_scenario
+
+        return run_scenario
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 __version__ = "0.1.0"
 
-__all__ = ["Params", "ScenarioError", "build_model", "load_scenario", "__version__"]
+__all__ = ["Params", "Result", "ScenarioError", "build_model", "load_result", "load_scenario", "run_scenario",
+           "__version__"]

@@ -2,18 +2,26 @@
 
 Every user error (bad scenario file, bad option) prints one line naming the file, the
 key and the value, and exits with code 2 -- never a traceback.
+
+``maglev run`` exits 0 when the run completed, 1 when it stopped early (diverged, left
+the guideway, interrupted: its results are still written, marked incomplete) and 2 for
+bad input (including an existing output directory without ``--force``).
 """
 
 from __future__ import annotations
 
 import argparse
+import math
+import shutil
 import sys
+import time
 from pathlib import Path
 
 from . import __version__
 from .params import ScenarioError, describe, load_scenario, parse_override
 
 EXIT_USAGE = 2
+EXIT_STOPPED = 1
 
 SCENARIO_DIR = Path(__file__).resolve().parent.parent / "scenarios"
 
@@ -69,10 +77,131 @@ def cmd_snapshot(args) -> int:
     return 0
 
 
+class Progress:
+    """Progress line on a terminal (stderr): simulated time, real-time factor, ETA.
+
+    Called as ``progress(sim_time_s, duration_s)`` by the simulation; redraws at most
+    ``redraw_hz`` times per second of wall time. :meth:`finish` clears the line.
+    """
+
+    def __init__(self, stream=None, *, redraw_hz: float = 10.0):
+        self.stream = stream if stream is not None else sys.stderr
+        self.start = time.perf_counter()
+        self.min_interval_s = 1.0 / redraw_hz
+        self.last_draw = -math.inf
+        self.drawn = False
+
+    def __call__(self, sim_time_s: float, duration_s: float) -> None:
+        now = time.perf_counter()
+        done = duration_s > 0 and sim_time_s >= duration_s
+        if now - self.last_draw < self.min_interval_s and not done:
+            return
+        self.last_draw = now
+        self.stream.write("\r" + self.line(sim_time_s, duration_s, now - self.start))
+        self.stream.flush()
+        self.drawn = True
+
+    @staticmethod
+    def line(sim_time_s: float, duration_s: float, wall_s: float, *, width: int | None = None) -> str:
+        """The progress text for ``sim_time_s`` of ``duration_s`` simulated in ``wall_s`` of wall time."""
+        width = width or shutil.get_terminal_size((80, 24)).columns
+        frac = min(max(sim_time_s / duration_s, 0.0), 1.0) if duration_s > 0 else 0.0
+        rtf = sim_time_s / wall_s if wall_s > 0 else 0.0
+        if rtf > 0 and frac < 1.0:
+            eta_s = (duration_s - sim_time_s) / rtf
+            eta = f"ETA {int(eta_s // 60):d}:{int(eta_s % 60):02d}"
+        else:
+            eta = "ETA --:--" if frac < 1.0 else "done     "
+        text = f" {sim_time_s:7.2f} / {duration_s:.2f} s simulated  {rtf:6.2f}x real time  {eta}"
+        bar_width = max(10, min(40, width - len(text) - 3))
+        filled = round(frac * bar_width)
+        bar = "[" + "#" * filled + "-" * (bar_width - filled) + "]"
+        return (bar + text)[: max(width - 1, 20)]
+
+    def finish(self) -> None:
+        if self.drawn:
+            width = shutil.get_terminal_size((80, 24)).columns
+            self.stream.write("\r" + " " * max(width - 1, 1) + "\r")
+            self.stream.flush()
+
+
+def cmd_run(args) -> int:
+    from .results import CHANNELS_FILE, RECORDING_FILE, SUMMARY_FILE, default_run_dir, directory_occupied
+
+    params = load_scenario(args.scenario, _overrides(args.set))
+    out = Path(args.out) if args.out else default_run_dir(params.name)
+    rrd_inside = args.rerun == ""  # --rerun without a file: into the results directory
+    rrd_file = Path(args.rerun) if args.rerun else None
+    if rrd_file is not None and rrd_file.suffix != ".rrd":
+        raise ScenarioError(f"--rerun {args.rerun}: the recording file must end in .rrd")
+    if directory_occupied(out) and not args.force:
+        raise ScenarioError(f"{out}: output directory exists and is not empty; use --force to replace it")
+    if rrd_file is not None and rrd_file.exists() and not args.force:
+        raise ScenarioError(f"{rrd_file}: recording file exists; use --force to replace it")
+
+    from .sim import run_scenario
+
+    progress = Progress() if sys.stderr.isatty() else None
+    try:
+        result = run_scenario(params, progress=progress)
+    finally:
+        if progress is not None:
+            progress.finish()
+    if progress is not None:
+        print(f"writing {out} ...", file=sys.stderr, flush=True)
+    try:
+        result.save(out, force=args.force, plots=not args.no_plots, recording=rrd_inside)
+    except FileExistsError as exc:
+        raise ScenarioError(f"{exc}; use --force to replace it") from None
+    rrd = out / RECORDING_FILE if rrd_inside else None
+    if rrd_file is not None:
+        from .viewer import record
+
+        rrd = record(result, rrd_path=rrd_file)
+    if args.spawn:
+        from .viewer import record
+
+        try:
+            record(result, spawn=True)
+        except Exception as exc:  # no viewer executable, no display...
+            first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+            print(f"maglev: warning: cannot spawn the rerun viewer: {first}", file=sys.stderr)
+
+    print(f"summary: {out / SUMMARY_FILE}")
+    print(f"channels: {out / CHANNELS_FILE}")
+    if not args.no_plots:
+        print(f"plots: {out}")
+    if rrd is not None:
+        print(f"rrd: {rrd}")
+    print(f"completed: {'true' if result.completed else 'false'}")
+    if not result.completed:
+        reason = " ".join(str(result.summary.get("reason") or "unknown").split())  # one line
+        print(f"reason: {reason}")
+    return 0 if result.completed else EXIT_STOPPED
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="maglev", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"maglev_mj {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    p_run = sub.add_parser(
+        "run", help="simulate a scenario and write its results directory (summary, channels, plots)",
+        description="Simulate a scenario; write summary.json, channels.parquet, scenario.toml and PNG plots "
+                    "into the output directory. Exit code 0: completed; 1: stopped early (results written); "
+                    "2: bad input.")
+    p_run.add_argument("scenario", help="scenario TOML file")
+    p_run.add_argument("--out", metavar="DIR", help="results directory (default: runs/<scenario>-<timestamp>)")
+    p_run.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE",
+                       help="override a parameter (value is a TOML literal); repeatable")
+    viewer = p_run.add_mutually_exclusive_group()
+    viewer.add_argument("--rerun", nargs="?", const="", metavar="FILE.rrd",
+                        help="write a rerun recording to FILE.rrd (without FILE: recording.rrd in the results "
+                             "directory)")
+    viewer.add_argument("--spawn", action="store_true", help="open the recording in a rerun viewer")
+    p_run.add_argument("--force", action="store_true", help="replace an existing output directory or .rrd file")
+    p_run.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
+    p_run.set_defaults(func=cmd_run)
 
     p_check = sub.add_parser("check", help="validate a scenario file and print the resolved parameters")
     p_check.add_argument("scenario", help="scenario TOML file")
@@ -104,6 +233,9 @@ def main(argv: list[str] | None = None) -> int:
     except ScenarioError as exc:
         print(f"maglev: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("maglev: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -32,6 +32,7 @@ import math
 from dataclasses import dataclass, fields
 from typing import NamedTuple
 
+import numba
 import numpy as np
 
 __all__ = [
@@ -101,6 +102,31 @@ class SegmentForces(NamedTuple):
     lift_lsm_active_n: float
     guidance_passive_n: float
     guidance_active_n: float
+
+
+N_CONSTANTS = 22  #: length of :attr:`ForceLaws.constants`
+
+
+@numba.njit(cache=True)
+def segment_forces(c, lev_gap_m, lsm_gap_m, lateral_m, speed_m_s, id_pu, iq_pu):
+    """EQ1-EQ8 at one set of gaps: the compiled kernel of :meth:`ForceLaws.segment`.
+
+    ``c``: :attr:`ForceLaws.constants` (SI, scale applied). Returns ``(lift_eds, drag_eds,
+    thrust, lift_lsm_passive, lift_lsm_active, guidance_passive, guidance_active)`` in N.
+    """
+    d2 = lateral_m * lateral_m
+    v2 = speed_m_s * speed_m_s
+    e2 = math.exp(-c[0] * lev_gap_m)
+    lift_amp = c[1] * e2 - c[2]
+    drag_amp = c[4] * e2 - c[5]
+    b3 = c[6]
+    return ((lift_amp if lift_amp > 0.0 else 0.0) * v2 / (v2 + c[3]),
+            (drag_amp if drag_amp > 0.0 else 0.0) * b3 * abs(speed_m_s) / (v2 + b3 * b3),
+            (c[7] + c[8] * d2) * math.exp(c[9] * lsm_gap_m) * iq_pu,
+            (c[10] + c[11] * d2) * math.exp(c[12] * lsm_gap_m),
+            (c[13] + c[14] * d2) * math.exp(c[15] * lsm_gap_m) * id_pu,
+            (c[16] + c[17] * d2) * lateral_m * math.exp(c[18] * lsm_gap_m),
+            (c[19] + c[20] * d2) * lateral_m * math.exp(c[21] * lsm_gap_m) * id_pu)
 
 
 def _is_scalar(x) -> bool:
@@ -234,21 +260,16 @@ class ForceLaws:
     def segment(self, lev_gap_m: float, lsm_gap_m: float, lateral_m: float, speed_m_s: float,
                 id_pu: float, iq_pu: float) -> SegmentForces:
         """Every force component at one set of gaps (Python floats; the per-step hot path)."""
-        d2 = lateral_m * lateral_m
-        v2 = speed_m_s * speed_m_s
-        e2 = math.exp(-self._k2 * lev_gap_m)
-        lift_amp = self._a1 * e2 - self._a2
-        drag_amp = self._b1sq * e2 - self._b2sq
-        av = abs(speed_m_s)
-        return SegmentForces(
-            lift_eds_n=(lift_amp if lift_amp > 0.0 else 0.0) * v2 / (v2 + self._a3sq),
-            drag_eds_n=(drag_amp if drag_amp > 0.0 else 0.0) * self._b3 * av / (v2 + self._b3 * self._b3),
-            thrust_n=(self._th0 + self._th2 * d2) * math.exp(self._thg * lsm_gap_m) * iq_pu,
-            lift_lsm_passive_n=(self._lp0 + self._lp2 * d2) * math.exp(self._lpg * lsm_gap_m),
-            lift_lsm_active_n=(self._la0 + self._la2 * d2) * math.exp(self._lag * lsm_gap_m) * id_pu,
-            guidance_passive_n=(self._gp1 + self._gp3 * d2) * lateral_m * math.exp(self._gpg * lsm_gap_m),
-            guidance_active_n=(self._ga1 + self._ga3 * d2) * lateral_m * math.exp(self._gag * lsm_gap_m) * id_pu,
-        )
+        return SegmentForces(*segment_forces(self.constants, lev_gap_m, lsm_gap_m, lateral_m, speed_m_s,
+                                             id_pu, iq_pu))
+
+    @property
+    def constants(self) -> np.ndarray:
+        """The pre-multiplied SI constants :func:`segment_forces` takes, shape (N_CONSTANTS,)."""
+        return np.array([self._k2, self._a1, self._a2, self._a3sq, self._b1sq, self._b2sq, self._b3,
+                         self._th0, self._th2, self._thg, self._lp0, self._lp2, self._lpg,
+                         self._la0, self._la2, self._lag, self._gp1, self._gp3, self._gpg,
+                         self._ga1, self._ga3, self._gag])
 
     def heave_stiffness_n_m(self, lev_gap_m, speed_m_s, *, gap_sum_m, id_pu=0.0, lateral_m=0.0):
         """Net vertical stiffness -d(total lift)/dz (N/m) with g1 = z, g3 = gap_sum - z.

@@ -28,15 +28,141 @@ import math
 from dataclasses import dataclass
 
 import mujoco
+import numba
 import numpy as np
 
-from .magnetics import WAVENUMBER_PER_M, ForceLaws
+from .magnetics import WAVENUMBER_PER_M, ForceLaws, segment_forces
 from .model import BEAM_HALF_WIDTH_M, ENDS, SIDES, Layout
 from .params import Params
-from .track import Alignment
+from .track import Alignment, frame_axes, project_point
 
 WHEEL_KINDS = ("start_off", "vertical_limit", "guidance")
 WHEEL_NAMES = tuple(f"{kind}_{side}_{end}" for kind in WHEEL_KINDS for side in SIDES for end in ENDS)
+
+
+# --------------------------------------------------------------------------- compiled kernels
+#
+# Point order of the geometry scratch ``geo`` (n_pts, 15): the levitation sites (one per
+# segment), the four start-off wheel sites, the four guidance wheel sites. Columns:
+# s, lat, vert, t (3), n (3), u (3), v_t, v_n, v_u (guideway-frame velocity of the point).
+# ``seg`` (6, n_seg): g1, g3, d, v, station, thrust_per_pu. ``tot`` (TOT_LEN,): totals in
+# the order of TOTALS. ``wheel`` (12,): WHEEL_NAMES order.
+
+TOTALS = ("thrust_n", "drag_n", "lift_eds_n", "lift_lsm_passive_n", "lift_lsm_active_n", "guidance_n",
+          "thrust_per_pu_n", "centre_station_m", "centre_speed_m_s")
+GEO_COLS = 15
+
+
+@numba.njit(cache=True)
+def plant_sense(site_xpos, proj_sites, xpos_b, xmat_b, qvel, rows, geom, newton, grade, gap_sum_m, array_y,
+                geo, seg, tot):
+    """Gaps, offsets and velocities of the projected points (truth) into ``geo``, ``seg``, ``tot``."""
+    n_seg = seg.shape[1]
+    # angular velocity in the world frame: xmat @ omega_body (free joint qvel[3:6] is body-frame)
+    wx = xmat_b[0] * qvel[3] + xmat_b[1] * qvel[4] + xmat_b[2] * qvel[5]
+    wy = xmat_b[3] * qvel[3] + xmat_b[4] * qvel[4] + xmat_b[5] * qvel[5]
+    wz = xmat_b[6] * qvel[3] + xmat_b[7] * qvel[4] + xmat_b[8] * qvel[5]
+    s_sum = 0.0
+    v_sum = 0.0
+    for k in range(proj_sites.shape[0]):
+        p = site_xpos[proj_sites[k]]
+        sk, lat, vert = project_point(rows, geom, newton, grade, p[0], p[1], p[2])
+        tx, ty, tz, nx, ny, nz, ux, uy, uz = frame_axes(geom, grade, sk)
+        rx, ry, rz = p[0] - xpos_b[0], p[1] - xpos_b[1], p[2] - xpos_b[2]
+        vx = qvel[0] + wy * rz - wz * ry
+        vy = qvel[1] + wz * rx - wx * rz
+        vz = qvel[2] + wx * ry - wy * rx
+        g = geo[k]
+        g[0], g[1], g[2] = sk, lat, vert
+        g[3], g[4], g[5], g[6], g[7], g[8], g[9], g[10], g[11] = tx, ty, tz, nx, ny, nz, ux, uy, uz
+        g[12] = vx * tx + vy * ty + vz * tz
+        g[13] = vx * nx + vy * ny + vz * nz
+        g[14] = vx * ux + vy * uy + vz * uz
+        if k < n_seg:
+            seg[0, k] = vert
+            seg[1, k] = gap_sum_m - vert
+            seg[2, k] = lat - array_y[k]
+            seg[3, k] = g[12]
+            seg[4, k] = sk
+            s_sum += sk
+            v_sum += g[12]
+    tot[7] = s_sum / n_seg
+    tot[8] = v_sum / n_seg
+
+
+@numba.njit(cache=True)
+def plant_forces(site_xpos, lev_sites, lsm_sites, wheel_sites, guide_sites, xipos_b, laws_c, wheel_c,
+                 id_seg, iq_seg, geo, seg, tot, wheel, wrench):
+    """Magnetic and wheel forces from the sensed geometry; the wrench about the CoM into ``wrench`` (6,).
+
+    ``wheel_c``: (k_start, c_start, k_guide, c_guide, running_face_m, upstop_m, guide_face_m).
+    ``id_seg``, ``iq_seg``: (n_seg,) per-unit currents of each segment's drive.
+    """
+    n_seg = seg.shape[1]
+    fx = fy = fz = mx = my = mz = 0.0
+    th_sum = dr_sum = fl_sum = lp_sum = la_sum = gd_sum = thpu_sum = 0.0
+    cx, cy, cz = xipos_b[0], xipos_b[1], xipos_b[2]
+    for k in range(n_seg):
+        g = geo[k]
+        g1, g3, d, v = seg[0, k], seg[1, k], seg[2, k], seg[3, k]
+        fl, dr, th, lp, la, gp, ga = segment_forces(laws_c, g1, g3, d, v, id_seg[k], iq_seg[k])
+        thpu = th / iq_seg[k] if iq_seg[k] != 0.0 else segment_forces(laws_c, g1, g3, d, v, 0.0, 1.0)[2]
+        seg[5, k] = thpu
+        sgn = 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)
+        # levitation array: EDS lift along u, drag against the motion along t
+        f_t, f_u = -sgn * dr, fl
+        px, py, pz = site_xpos[lev_sites[k]]
+        ax = f_t * g[3] + f_u * g[9]
+        ay = f_t * g[4] + f_u * g[10]
+        az = f_t * g[5] + f_u * g[11]
+        fx += ax; fy += ay; fz += az
+        mx += (py - cy) * az - (pz - cz) * ay
+        my += (pz - cz) * ax - (px - cx) * az
+        mz += (px - cx) * ay - (py - cy) * ax
+        # propulsion array: thrust along t, Lp + La along u, guidance along n
+        f_n = gp + ga
+        f_u = lp + la
+        px, py, pz = site_xpos[lsm_sites[k]]
+        ax = th * g[3] + f_u * g[9] + f_n * g[6]
+        ay = th * g[4] + f_u * g[10] + f_n * g[7]
+        az = th * g[5] + f_u * g[11] + f_n * g[8]
+        fx += ax; fy += ay; fz += az
+        mx += (py - cy) * az - (pz - cz) * ay
+        my += (pz - cz) * ax - (px - cx) * az
+        mz += (px - cx) * ay - (py - cy) * ax
+        th_sum += th; dr_sum += dr; fl_sum += fl; lp_sum += lp; la_sum += la; gd_sum += f_n; thpu_sum += thpu
+    k_start, c_start, k_guide, c_guide, face, upstop, guide_face = wheel_c
+    for j in range(4):
+        # start-off (up) and vertical limit (down) wheels at the wheel sites
+        g = geo[n_seg + j]
+        vert, v_u = g[2], g[14]
+        pen = face - vert
+        f_start = max(k_start * pen - c_start * v_u, 0.0) if pen > 0.0 else 0.0
+        pen = vert - upstop
+        f_up = max(k_guide * pen + c_guide * v_u, 0.0) if pen > 0.0 else 0.0
+        wheel[j], wheel[4 + j] = f_start, f_up
+        f = f_start - f_up
+        px, py, pz = site_xpos[wheel_sites[j]]
+        ax, ay, az = f * g[9], f * g[10], f * g[11]
+        fx += ax; fy += ay; fz += az
+        mx += (py - cy) * az - (pz - cz) * ay
+        my += (pz - cz) * ax - (px - cx) * az
+        mz += (px - cx) * ay - (py - cy) * ax
+        # guidance wheels: left ones (j < 2) bear when the vehicle moves right, and vice versa
+        g = geo[n_seg + 4 + j]
+        side = 1.0 if j < 2 else -1.0
+        pen = guide_face - g[1] * side
+        f_gd = max(k_guide * pen - c_guide * g[13] * side, 0.0) if pen > 0.0 else 0.0
+        wheel[8 + j] = f_gd
+        f = f_gd * side
+        px, py, pz = site_xpos[guide_sites[j]]
+        ax, ay, az = f * g[6], f * g[7], f * g[8]
+        fx += ax; fy += ay; fz += az
+        mx += (py - cy) * az - (pz - cz) * ay
+        my += (pz - cz) * ax - (px - cx) * az
+        mz += (px - cx) * ay - (py - cy) * ax
+    wrench[0], wrench[1], wrench[2], wrench[3], wrench[4], wrench[5] = fx, fy, fz, mx, my, mz
+    tot[0], tot[1], tot[2], tot[3], tot[4], tot[5], tot[6] = th_sum, dr_sum, fl_sum, lp_sum, la_sum, gd_sum, thpu_sum
 
 
 @dataclass
@@ -114,9 +240,18 @@ class Plant:
         self.upstop_m = lay.upstop_face_m
         self.guide_face_m = BEAM_HALF_WIDTH_M
 
+        # compiled-kernel buffers; the state's per-segment arrays are views of ``seg``
+        self.laws_c = self.laws.constants
+        self.wheel_c = np.array([self.k_start, self.c_start, self.k_guide, self.c_guide, self.running_face_m,
+                                 self.upstop_m, self.guide_face_m])
+        self.geo = np.zeros((len(self.proj_sites), GEO_COLS))
+        self.seg = np.zeros((6, self.n_seg))
+        self.tot = np.zeros(len(TOTALS))
+        self._id = np.zeros(self.n_seg)
+        self._iq = np.zeros(self.n_seg)
         self.state = PlantState(
-            lev_gap_m=np.zeros(self.n_seg), lsm_gap_m=np.zeros(self.n_seg), lateral_m=np.zeros(self.n_seg),
-            speed_m_s=np.zeros(self.n_seg), station_m=np.zeros(self.n_seg),
+            lev_gap_m=self.seg[0], lsm_gap_m=self.seg[1], lateral_m=self.seg[2],
+            speed_m_s=self.seg[3], station_m=self.seg[4],
             wheel_force_n=np.zeros(len(WHEEL_NAMES)), wrench=np.zeros(6))
 
     # ------------------------------------------------------------------ one step
@@ -133,87 +268,31 @@ class Plant:
 
     def sense(self, data: mujoco.MjData) -> PlantState:
         """Update the geometry: gaps, lateral offsets, speeds and stations per segment (truth)."""
-        st = self.state
         b = self.body_id
-        pts = data.site_xpos[self.proj_sites]
-        s, lat, vert = self.alignment.project(pts)
-        _, frames = self.alignment.frame(s)  # (k, 3, 3), columns t, n, u
-        tang, norm, up = frames[:, :, 0], frames[:, :, 1], frames[:, :, 2]
-
-        xmat = data.xmat[b].reshape(3, 3)
-        omega = xmat @ data.qvel[3:6]  # free joint: angular velocity in the body frame
-        vel = data.qvel[0:3] + np.cross(omega, pts - data.xpos[b])
-        v_t = np.einsum("ij,ij->i", vel, tang)
-        v_n = np.einsum("ij,ij->i", vel, norm)
-        v_u = np.einsum("ij,ij->i", vel, up)
-
-        ns = self.n_seg
-        g1 = vert[:ns]
-        st.lev_gap_m[:] = g1
-        st.lsm_gap_m[:] = self.gap_sum_m - g1
-        st.lateral_m[:] = lat[:ns] - self.array_y
-        st.speed_m_s[:] = v_t[:ns]
-        st.station_m[:] = s[:ns]
-        st.centre_station_m = float(s[:ns].mean())
-        st.centre_speed_m_s = float(v_t[:ns].mean())
-        self._geom = (pts, lat, vert, tang, norm, up, v_n, v_u)
+        rows, geom, newton = self.alignment.tables
+        plant_sense(data.site_xpos, self.proj_sites, data.xpos[b], data.xmat[b], data.qvel, rows, geom, newton,
+                    self.alignment.grade, self.gap_sum_m, self.array_y, self.geo, self.seg, self.tot)
+        st = self.state
+        st.centre_station_m = float(self.tot[7])
+        st.centre_speed_m_s = float(self.tot[8])
         return st
 
     def apply_forces(self, data: mujoco.MjData, id_pu, iq_pu) -> PlantState:
-        """Forces from the geometry of the last :meth:`sense`, written to ``data.xfrc_applied``."""
+        """Forces from the geometry of the last :meth:`sense`, written to ``data.xfrc_applied``.
+
+        ``id_pu``, ``iq_pu``: scalars or (n_seg,) arrays of per-unit currents.
+        """
         st = self.state
-        b = self.body_id
-        pts, lat, vert, tang, norm, up, v_n, v_u = self._geom
-        com = data.xipos[b]
-        ns = self.n_seg
-        g1, g3, d, v = st.lev_gap_m, st.lsm_gap_m, st.lateral_m, st.speed_m_s
-
-        laws = self.laws
-        f_lift_eds = laws.eds_lift_n(g1, v)
-        f_drag = laws.eds_drag_n(g1, v)
-        th_pu = laws.thrust_per_pu_n(g3, d)
-        f_thrust = th_pu * iq_pu
-        f_lp = laws.lift_lsm_passive_n(g3, d)
-        f_la = laws.lift_lsm_active_per_pu_n(g3, d) * id_pu
-        f_guid = laws.guidance_passive_n(g3, d) + laws.guidance_active_per_pu_n(g3, d) * id_pu
-
-        t_s, n_s, u_s = tang[:ns], norm[:ns], up[:ns]
-        f_lev = (-np.sign(v) * f_drag)[:, None] * t_s + f_lift_eds[:, None] * u_s
-        f_lsm = f_thrust[:, None] * t_s + (f_lp + f_la)[:, None] * u_s + f_guid[:, None] * n_s
-
-        # wheels ------------------------------------------------------------
-        wv = vert[ns:ns + 4]
-        wvel = v_u[ns:ns + 4]
-        pen_start = self.running_face_m - wv
-        f_start = np.where(pen_start > 0, np.maximum(self.k_start * pen_start - self.c_start * wvel, 0.0), 0.0)
-        pen_up = wv - self.upstop_m
-        f_up = np.where(pen_up > 0, np.maximum(self.k_guide * pen_up + self.c_guide * wvel, 0.0), 0.0)
-        glat = lat[ns + 4:] * self.side_sign4  # distance outward from the centreline
-        gvel = v_n[ns + 4:] * self.side_sign4
-        pen_guide = self.guide_face_m - glat
-        f_gd = np.where(pen_guide > 0, np.maximum(self.k_guide * pen_guide - self.c_guide * gvel, 0.0), 0.0)
-        st.wheel_force_n[0:4], st.wheel_force_n[4:8], st.wheel_force_n[8:12] = f_start, f_up, f_gd
-
-        f_wheel_v = (f_start - f_up)[:, None] * up[ns:ns + 4]
-        f_wheel_g = (f_gd * self.side_sign4)[:, None] * norm[ns + 4:]
-
-        # wrench about the CoM --------------------------------------------
-        lsm_pts = data.site_xpos[self.lsm_sites]
-        forces = np.concatenate([f_lev, f_lsm, f_wheel_v, f_wheel_g])
-        points = np.concatenate([pts[:ns], lsm_pts, pts[ns:]])
-        force = forces.sum(axis=0)
-        torque = np.cross(points - com, forces).sum(axis=0)
-        st.wrench[:3], st.wrench[3:] = force, torque
-        data.xfrc_applied[b, :3] = force
-        data.xfrc_applied[b, 3:] = torque
-
-        st.thrust_n = float(f_thrust.sum())
-        st.drag_n = float(f_drag.sum())
-        st.lift_eds_n = float(f_lift_eds.sum())
-        st.lift_lsm_passive_n = float(f_lp.sum())
-        st.lift_lsm_active_n = float(f_la.sum())
-        st.guidance_n = float(f_guid.sum())
-        st.thrust_per_pu_n = float(th_pu.sum())
+        self._id[:] = id_pu
+        self._iq[:] = iq_pu
+        plant_forces(data.site_xpos, self.lev_sites, self.lsm_sites, self.wheel_sites, self.guide_sites,
+                     data.xipos[self.body_id], self.laws_c, self.wheel_c, self._id, self._iq, self.geo, self.seg,
+                     self.tot, st.wheel_force_n, st.wrench)
+        data.xfrc_applied[self.body_id] = st.wrench
+        t = self.tot
+        (st.thrust_n, st.drag_n, st.lift_eds_n, st.lift_lsm_passive_n, st.lift_lsm_active_n, st.guidance_n,
+         st.thrust_per_pu_n) = (float(t[0]), float(t[1]), float(t[2]), float(t[3]), float(t[4]), float(t[5]),
+                                float(t[6]))
         return st
 
     # ------------------------------------------------------------------ helpers

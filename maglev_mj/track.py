@@ -33,6 +33,7 @@ import math
 from dataclasses import dataclass
 from typing import Sequence, Union
 
+import numba
 import numpy as np
 from .params import TrackParams
 
@@ -56,7 +57,8 @@ _GL_NODES = 8
 _gl_x, _gl_w = np.polynomial.legendre.leggauss(_GL_NODES)
 _GL_T = 0.5 * (_gl_x + 1.0)             # nodes on [0, 1]
 _GL_W = 0.5 * _gl_w                     # weights on [0, 1], sum 1
-_GL_PY = tuple(zip(_GL_T.tolist(), _GL_W.tolist()))
+_GL_T_NB = np.ascontiguousarray(_GL_T)   # module-level arrays are compile-time constants in numba
+_GL_W_NB = np.ascontiguousarray(_GL_W)
 _GL_T1 = np.append(_GL_T, 1.0)          # ... plus the end node, for the end heading
 _GL_W1 = np.append(_GL_W, 0.0)
 _GL_PHASE = np.array([_GL_T1, _GL_T1 ** 2])     # [k0 u, c u^2 / 2] @ this = heading
@@ -146,15 +148,85 @@ def _local_xy(u: np.ndarray, k0: np.ndarray, c: np.ndarray) -> np.ndarray:
     return (np.exp(1j * (t * (k0[:, None] + 0.5 * c[:, None] * t))) @ _GL_W) * u
 
 
-def _local_xy_scalar(u: float, k0: float, c: float) -> tuple[float, float]:
-    """Pure-Python :func:`_local_xy` for one station: (x, y) in m."""
+@numba.njit(cache=True)
+def _local_xy_scalar(u, k0, c):
+    """Compiled :func:`_local_xy` for one station: (x, y) in m."""
     x = y = 0.0
-    for tn, wn in _GL_PY:
-        t = u * tn
+    for j in range(_GL_T_NB.shape[0]):
+        t = u * _GL_T_NB[j]
         th = t * (k0 + 0.5 * c * t)
-        x += wn * math.cos(th)
-        y += wn * math.sin(th)
+        x += _GL_W_NB[j] * math.cos(th)
+        y += _GL_W_NB[j] * math.sin(th)
     return x * u, y * u
+
+
+@numba.njit(cache=True)
+def project_point(rows, geom, newton, grade, x, y, z):
+    """Compiled :meth:`Alignment.project` of one world point (m): ``(s, lat, vert)`` (m).
+
+    ``rows``, ``geom``, ``newton``: :attr:`Alignment.tables` (locating circles, row
+    geometry, rows Newton must finish). Same method as :meth:`Alignment.project`.
+    """
+    best, r, s, lat = math.inf, 0, 0.0, 0.0
+    for j in range(rows.shape[0]):
+        xa, ya, ca, sa, ka, s_a, loa, hia, weight = rows[j]
+        dx, dy = x - xa, y - ya
+        a, b = dx * ca + dy * sa, dy * ca - dx * sa
+        if ka == 0.0:
+            uj, lj = a, b
+        else:
+            vr, vi = 1.0 - ka * b, ka * a
+            uj = math.atan2(vi, vr) / ka
+            lj = (1.0 - math.hypot(vi, vr)) / ka
+        score = math.hypot(lj, weight * (min(max(uj, loa), hia) - uj))
+        if score < best:
+            best, r, s, lat = score, j, s_a + uj, lj
+    if grade == 0.0 and not newton[r]:
+        return s, lat, z
+    # Newton on the exact geometry, moving to the next row when the station leaves a row
+    w = math.hypot(1.0, grade)
+    u = s - geom[r, 0]
+    n_rows = geom.shape[0]
+    s0 = a = b = dz = 0.0
+    for attempt in range(n_rows):
+        s0, lo, hi, x0, y0, psi0, k0, c = geom[r]
+        c0, sn0 = math.cos(psi0), math.sin(psi0)
+        qx = (x - x0) * c0 + (y - y0) * sn0
+        qy = (y - y0) * c0 - (x - x0) * sn0
+        for _ in range(_NEWTON_MAX_IT):
+            lx, ly = _local_xy_scalar(u, k0, c)
+            th = u * (k0 + 0.5 * c * u)
+            ct, st = math.cos(th), math.sin(th)
+            a = (qx - lx) * ct + (qy - ly) * st
+            b = (qy - ly) * ct - (qx - lx) * st
+            dz = z - grade * (s0 + u)
+            kappa = k0 + c * u
+            step = (a + grade * dz) / (1.0 + grade * grade - kappa * b)
+            u += step
+            if abs(step) < _NEWTON_LAST_M:
+                a, b, dz = a - step * (1.0 - kappa * b), b - step * kappa * a, dz - grade * step
+                break
+        move = int(u > hi + _JOINT_EPS_M) - int(u < lo - _JOINT_EPS_M)
+        if move == 0 or attempt == n_rows - 1:
+            break
+        r += move
+        u += s0 - geom[r, 0]
+    return s0 + u, b, (dz - grade * a) / w
+
+
+@numba.njit(cache=True)
+def frame_axes(geom, grade, s):
+    """Compiled guideway axes at station ``s`` (m): ``(tx, ty, tz, nx, ny, nz, ux, uy, uz)``.
+
+    Columns t, n, u of :meth:`Alignment.frame` (the origin is not needed by the plant).
+    """
+    r = np.searchsorted(geom[1:, 0], s, side="right")
+    s0, k0, c = geom[r, 0], geom[r, 6], geom[r, 7]
+    u = s - s0
+    psi = geom[r, 5] + u * (k0 + 0.5 * c * u)
+    w = math.hypot(1.0, grade)
+    cs, sn = math.cos(psi), math.sin(psi)
+    return cs / w, sn / w, grade / w, -sn, cs, 0.0, -grade * cs / w, -grade * sn / w, 1.0 / w
 
 
 def _pieces(element: Element) -> list[tuple[float, float, float]]:
@@ -248,7 +320,6 @@ class Alignment:
         newton[:-1] |= approx[1:]
         newton[1:] |= approx[:-1]
         self._newton_rows = newton
-        self._newton_rows_py = tuple(bool(v) for v in newton)
         self._exact = self._grade == 0.0 and not newton.any()
         # Station ranges for picking a row. Approximate rows are padded by a bound on the
         # station error of their circle for |lat| <= 10 m (heading error over half the row
@@ -280,10 +351,11 @@ class Alignment:
         self._loc_c = np.concatenate([o for _, o in blocks])              # (4 * rows,)
         self._loc_rows = (inv_k, -inv_k, lo_s, hi_s, weight)
         self._bcast: dict[int, tuple[np.ndarray, ...]] = {}
-        self._rows_py = [tuple(float(v) for v in row) for row in zip(
-            xa, ya, ca, sa, ka, sa_, lo_s - sa_, hi_s - sa_, weight)]
-        self._geom_py = [tuple(float(v) for v in row) for row in zip(
-            s0, lo, hi, z0.real, z0.imag, psi0, k0, c)]
+        self._rows_nb = np.ascontiguousarray(np.column_stack(
+            [xa, ya, ca, sa, ka, sa_, lo_s - sa_, hi_s - sa_, weight]), dtype=float)
+        self._geom_nb = np.ascontiguousarray(np.column_stack(
+            [s0, lo, hi, z0.real, z0.imag, psi0, k0, c]), dtype=float)
+        self._newton_nb = np.ascontiguousarray(newton, dtype=np.bool_)
 
     # ----------------------------------------------------------------- properties
 
@@ -480,50 +552,16 @@ class Alignment:
         return s0 + u, b, (dz - g * a) / self._w
 
     def project_scalar(self, x: float, y: float, z: float) -> tuple[float, float, float]:
-        """:meth:`project` of one point (x, y, z) (m) in pure Python floats (no numpy);
-        returns ``(s, lat, vert)`` (m), equal to :meth:`project` to ~1e-12 m."""
-        x, y, z = float(x), float(y), float(z)
-        best, r, s, lat = math.inf, 0, 0.0, 0.0
-        for j, (xa, ya, ca, sa, ka, s_a, loa, hia, weight) in enumerate(self._rows_py):
-            dx, dy = x - xa, y - ya
-            a, b = dx * ca + dy * sa, dy * ca - dx * sa
-            if ka == 0.0:
-                uj, lj = a, b
-            else:
-                vr, vi = 1.0 - ka * b, ka * a
-                uj = math.atan2(vi, vr) / ka
-                lj = (1.0 - math.hypot(vi, vr)) / ka
-            score = math.hypot(lj, weight * (min(max(uj, loa), hia) - uj))
-            if score < best:
-                best, r, s, lat = score, j, s_a + uj, lj
-        if self._grade == 0.0 and not self._newton_rows_py[r]:
-            return s, lat, z
-        return self._newton_scalar(x, y, z, r, s - self._geom_py[r][0])
+        """:meth:`project` of one point (x, y, z) (m) by the compiled kernel
+        :func:`project_point`; returns ``(s, lat, vert)`` (m) as floats, equal to
+        :meth:`project` to ~1e-12 m."""
+        rows, geom, newton = self.tables
+        s, lat, vert = project_point(rows, geom, newton, self._grade, float(x), float(y), float(z))
+        return float(s), float(lat), float(vert)
 
-    def _newton_scalar(self, x: float, y: float, z: float, r: int, u: float):
-        """Pure-Python :meth:`_newton` for one point."""
-        g, rows = self._grade, self._geom_py
-        for attempt in range(len(rows)):
-            s0, lo, hi, x0, y0, psi0, k0, c = rows[r]
-            c0, s0_ = math.cos(psi0), math.sin(psi0)
-            qx = (x - x0) * c0 + (y - y0) * s0_
-            qy = (y - y0) * c0 - (x - x0) * s0_
-            for _ in range(_NEWTON_MAX_IT):
-                lx, ly = _local_xy_scalar(u, k0, c)
-                th = u * (k0 + 0.5 * c * u)
-                ct, st = math.cos(th), math.sin(th)
-                a = (qx - lx) * ct + (qy - ly) * st
-                b = (qy - ly) * ct - (qx - lx) * st
-                dz = z - g * (s0 + u)
-                kappa = k0 + c * u
-                step = (a + g * dz) / (1.0 + g * g - kappa * b)
-                u += step
-                if abs(step) < _NEWTON_LAST_M:
-                    a, b, dz = a - step * (1.0 - kappa * b), b - step * kappa * a, dz - g * step
-                    break
-            move = int(u > hi + _JOINT_EPS_M) - int(u < lo - _JOINT_EPS_M)
-            if not move or attempt == len(rows) - 1:
-                break
-            r += move
-            u += s0 - rows[r][0]
-        return s0 + u, b, (dz - g * a) / self._w
+    @property
+    def tables(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Row tables of the compiled kernels: locating circles (n, 9), geometry (n, 8)
+        ``(s0, lo, hi, x0, y0, psi0, k0, c)``, and the rows Newton finishes (n,) bool."""
+        return self._rows_nb, self._geom_nb, self._newton_nb
+

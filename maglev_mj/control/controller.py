@@ -89,11 +89,11 @@ class Controller:
         self.profile = Profile.from_params(params)
 
         # the motor angle follows every position reading; the velocity loop's motion estimate
-        # rejects readings the thrust/mass model cannot explain (innovation > half a mark)
+        # rejects readings the thrust/mass model cannot explain (innovation > a quarter mark)
         self.angle_estimator = PositionEstimator(period_s=T, bandwidth_hz=c.estimator_bandwidth_hz,
                                                  initial_position_m=initial_position_m)
         self.motion_estimator = PositionEstimator(period_s=T, bandwidth_hz=c.estimator_bandwidth_hz,
-                                                  initial_position_m=initial_position_m, gate_fraction=0.5)
+                                                  initial_position_m=initial_position_m, gate_fraction=0.25)
         self.velocity = VelocityLoop(mass_kg=self.mass_kg, bandwidth_hz=c.speed_bandwidth_hz,
                                      position_gain=c.position_gain)
         self.vertical = VerticalLoop(

@@ -14,8 +14,10 @@ the preset mass), corrected by the position marks:
   cannot drift);
 * the model weighting (optional, ``gate_fraction``): a normal mark crossing disagrees
   with the prediction by a few mm (the crossing is seen to a PWM period). An innovation
-  beyond, say, half a mark (9 mm) is more than the thrust over the mass could explain
-  since the last mark -- a missing or spurious pulse -- and is rejected.
+  beyond, say, a quarter mark (4.5 mm, twice the observer's worst error in a run) is
+  more than the thrust over the mass could explain since the last mark -- a missing or
+  spurious pulse -- and is rejected, as is a mark counted backwards while the model says
+  the vehicle moves forwards (or the reverse) faster than 0.2 m/s.
 
 The controller runs two: an angle observer that follows every reading (the motor angle
 must track the marks), and a gated motion observer for the velocity loop. A position fault
@@ -57,6 +59,8 @@ class PositionEstimator:
             thrust/mass model and is rejected (default: trust every reading).
     """
 
+    REVERSAL_SPEED_M_S = 0.2  # gated: a mark counted backwards above this speed is implausible
+
     def __init__(self, *, period_s: float, bandwidth_hz: float, initial_position_m: float = 0.0,
                  damping: float = 0.8, gate_fraction: float = math.inf):
         self.dt = period_s
@@ -91,7 +95,8 @@ class PositionEstimator:
         if reading_m != last:
             y = reading_m if reading_m > last else reading_m + mark_m  # the mark just crossed
             err = y - self.x
-            if abs(err) <= gate:  # plausible for the model: correct
+            backward = (reading_m - last) * self.v < 0.0 and abs(self.v) > self.REVERSAL_SPEED_M_S
+            if abs(err) <= gate and not (backward and self.gate_fraction < math.inf):  # plausible: correct
                 l1, l2 = observer_gains(self.omega, self.damping, max(self._since_mark_s, dt))
                 self.x += l1 * err
                 self.v += l2 * err

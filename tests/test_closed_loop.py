@@ -1,0 +1,162 @@
+"""The closed loop on the baseline trip (9000 kg, 5 mm shim): rest to rest on the 120 m track.
+
+One full run is shared by the module's tests (about a minute of simulation); each test
+states one thing the issue asks for, with the number it measured in its message.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from maglev_mj.control.profile import Profile
+from maglev_mj.magnetics import ForceLaws
+from maglev_mj.params import STANDARD_GRAVITY_M_S2, load_scenario
+from maglev_mj.sim import Simulation
+
+ROOT = Path(__file__).resolve().parent.parent
+pytestmark = pytest.mark.xdist_group("baseline")
+
+
+@pytest.fixture(scope="module")
+def run():
+    params = load_scenario(ROOT / "scenarios" / "baseline.toml")
+    sim = Simulation(params)
+    channels, completed, reason = sim.run()
+    return sim, channels, completed, reason
+
+
+def _flight(ch):
+    """Index range [i0, i1) of the (single) levitated interval."""
+    lev = ch["levitated"] > 0.5
+    lev[:10] = False  # the first samples, before the wheels take the load
+    idx = np.flatnonzero(lev)
+    assert idx.size, "never levitated"
+    return idx[0], idx[-1] + 1
+
+
+def passive_liftoff_speed_m_s(params) -> float:
+    """Speed at which EDS lift + Lp at the shimmed rest gap equal the weight (laws alone)."""
+    laws = ForceLaws()
+    g1 = params.magnets.lev_gap_rest_m + params.wheels.shim_m
+    g3 = params.magnets.gap_sum_m - g1
+    w = params.vehicle.mass_kg * STANDARD_GRAVITY_M_S2
+    lo, hi = 0.0, 30.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if laws.eds_lift_n(g1, mid) + laws.lift_lsm_passive_n(g3, 0.0) < w:
+            lo = mid
+        else:
+            hi = mid
+    return hi
+
+
+def test_completes(run):
+    _, ch, completed, reason = run
+    assert completed, reason
+    assert all(np.all(np.isfinite(v)) for v in ch.values())
+
+
+def test_lifts_off_near_the_passive_prediction(run):
+    sim, ch, _, _ = run
+    i0, _ = _flight(ch)
+    v_lift = ch["speed_m_s"][i0]
+    v_pred = passive_liftoff_speed_m_s(sim.params)
+    # the heave loop engages at 99 % of the weight, and the wheels' deflection shifts the rest gap
+    assert abs(v_lift - v_pred) < 0.35, f"lift-off at {v_lift:.2f} m/s, laws predict {v_pred:.2f} m/s"
+
+
+def test_follows_the_velocity_profile(run):
+    _, ch, _, _ = run
+    err_v = np.abs(ch["speed_m_s"] - ch["speed_ref_m_s"]).max()
+    err_x = np.abs(ch["station_m"] - ch["pos_ref_m"]).max()
+    assert err_v < 0.1, f"speed error {err_v:.3f} m/s"
+    assert err_x < 0.05, f"position error {err_x * 1e3:.1f} mm"
+    assert ch["speed_m_s"].max() == pytest.approx(10.0, abs=0.1)
+
+
+def test_passes_the_drag_peak_on_the_wheels_with_the_current_peak_there(run):
+    _, ch, _, _ = run
+    i0, _ = _flight(ch)
+    accel = slice(0, i0)
+    k = np.argmax(ch["drag_n"][accel])
+    v_drag_peak = ch["speed_m_s"][k]
+    assert 3.0 < v_drag_peak < 4.5, f"drag peaks at {v_drag_peak:.2f} m/s"
+    assert ch["speed_m_s"][i0] > v_drag_peak + 0.5
+    # the thrust current rises with the drag to its peak and falls after lift-off
+    k_i = np.argmax(ch["current_pu"][:i0 + 2500])
+    assert 2.5 < ch["speed_m_s"][k_i] < 5.5, f"current peaks at {ch['speed_m_s'][k_i]:.2f} m/s"
+    i_cruise = np.median(ch["iq_a"][ch["speed_m_s"] > 9.9])
+    assert i_cruise < 0.6 * ch["iq_a"][k_i], "q current does not fall after the drag peak"
+
+
+def test_stays_levitated_without_touching_the_vertical_limit_wheels(run):
+    sim, ch, _, _ = run
+    i0, i1 = _flight(ch)
+    limit = np.column_stack([v for k, v in ch.items() if k.startswith("wheel_force_n/vertical_limit")])
+    assert limit.max() == 0.0, f"vertical limit wheels loaded up to {limit.max():.0f} N"
+    lev = ch["levitated"][i0:i1]
+    assert lev.min() == 1.0, "touched down in mid-trip"
+    gaps = np.column_stack([v for k, v in ch.items() if k.startswith("lev_gap_m/")])[i0:i1]
+    top = sim.params.magnets.lev_gap_rest_m + sim.params.wheels.vertical_travel_m
+    assert gaps.max() < top - 0.004, f"largest gap {gaps.max() * 1e3:.1f} mm"
+    cruise = ch["speed_m_s"] > 9.9
+    g_cruise = ch["lev_gap_mean_m"][cruise]
+    ref = sim.params.lev_gap_ref_m
+    assert np.abs(g_cruise - ref).max() < 0.0005, f"cruise gap off its reference by {np.abs(g_cruise - ref).max() * 1e3:.2f} mm"
+
+
+def test_vertical_forces_sum_to_the_weight_while_levitated(run):
+    sim, ch, _, _ = run
+    w = sim.params.vehicle.mass_kg * STANDARD_GRAVITY_M_S2
+    cruise = ch["speed_m_s"] > 9.9
+    total = ch["lift_total_n"][cruise]
+    assert np.mean(total) == pytest.approx(w, rel=0.005)
+    parts = (ch["lift_eds_n"] + ch["lift_lsm_passive_n"] + ch["lift_lsm_active_n"])[cruise]
+    assert np.mean(parts) == pytest.approx(w, rel=0.005), "wheels carry load in cruise"
+
+
+def test_lands_and_stops_inside_the_track(run):
+    sim, ch, _, _ = run
+    _, i1 = _flight(ch)
+    assert ch["levitated"][-1] == 0.0
+    v_land = ch["speed_m_s"][i1]
+    assert 3.0 < v_land < 6.5, f"touch-down at {v_land:.2f} m/s"
+    profile = Profile.from_params(sim.params)
+    assert ch["station_m"][-1] == pytest.approx(profile.end_station_m, abs=0.02)
+    assert abs(ch["speed_m_s"][-1]) < 0.01
+    half = sim.params.vehicle.length_m / 2
+    assert ch["station_m"].max() < sim.params.track.length_m - half
+
+
+def test_drive_energy_balance_closes(run):
+    sim, ch, _, _ = run
+    e = sim.energy
+    stored = sum(lsm.stored_energy_j() for lsm in sim.lsm)
+    assert e["energy_in_j"] == pytest.approx(e["copper_loss_j"] + e["airgap_j"] + stored, rel=1e-9, abs=1e-6)
+    dt = np.diff(ch["time_s"]).mean()
+    mech = float(np.sum(ch["thrust_n"] * ch["speed_m_s"]) * dt)
+    # air-gap power 1.5 w psi iq is the thrust law times speed, to the period's sampling
+    assert e["airgap_j"] == pytest.approx(mech, rel=0.01)
+
+
+def test_current_stays_within_the_limit_and_the_inverter_within_its_range(run):
+    sim, ch, _, _ = run
+    assert ch["current_pu"].max() < sim.params.controller.current_limit_pu + 0.05
+    v_max = sim.params.inverter.dc_link_v / math.sqrt(3)
+    volts = np.column_stack([v for k, v in ch.items() if k.startswith("drive_voltage_v/")])
+    share = 1.0 / volts.shape[1]
+    assert volts.max() <= v_max * share * 1.001
+
+
+def test_controller_sees_only_sensors():
+    import maglev_mj.control.controller as c
+    import maglev_mj.control.loops as lo
+    import maglev_mj.sensing.estimator as e
+
+    for mod in (c, lo, e):
+        src = Path(mod.__file__).read_text()
+        assert "import mujoco" not in src and "MjData" not in src, mod.__name__
