@@ -208,6 +208,9 @@ class ControllerParams:
     estimator_bandwidth_hz: float = p(8.0, "position observer bandwidth; smooths the 18 mm steps", gt=0)
     current_limit_pu: float = p(1.6, "current magnitude limit; inverter transient rating over the drag peak", gt=0)
     liftoff_speed_m_s: float = p(0.0, "speed above which the vertical loop engages; 0 = from the force laws", ge=0)
+    lift_assist_pu: float = p(
+        0.5, "d current the vertical loop may spend lifting a vehicle too heavy to lift passively by v_max; "
+        "half the rating, the rest stays for thrust", ge=0)
     gap_observer_hz: float = p(40.0, "bandwidth of the gap observers that give gap rates; ~6x the gap loop", gt=0)
     gap_ramp_m_s: float = p(
         1.5, "speed band above lift-off over which the gap reference ramps from the rest gap to lev_gap_ref_m", gt=0)

@@ -164,6 +164,36 @@ def plant_forces(site_xpos, lev_sites, lsm_sites, wheel_sites, guide_sites, xipo
     wrench[0], wrench[1], wrench[2], wrench[3], wrench[4], wrench[5] = fx, fy, fz, mx, my, mz
     tot[0], tot[1], tot[2], tot[3], tot[4], tot[5], tot[6] = th_sum, dr_sum, fl_sum, lp_sum, la_sum, gd_sum, thpu_sum
 
+FAIL_NONE, FAIL_NOT_FINITE, FAIL_LEV_GAP, FAIL_LSM_GAP, FAIL_LATERAL, FAIL_STATION = range(6)
+
+
+@numba.njit(cache=True)
+def plant_failure(qpos, qvel, seg, tot, lateral_limit_m, station_min_m, station_max_m):
+    """(code, segment) of the first reason to stop, or (FAIL_NONE, -1): non-finite state, an
+    array through the ladder track or the stator, the vehicle off the beam or the track."""
+    for x in qpos:
+        if not math.isfinite(x):
+            return FAIL_NOT_FINITE, -1
+    for x in qvel:
+        if not math.isfinite(x):
+            return FAIL_NOT_FINITE, -1
+    n = seg.shape[1]
+    i = np.argmin(seg[0])
+    if seg[0, i] < 0.0:
+        return FAIL_LEV_GAP, i
+    i = np.argmin(seg[1])
+    if seg[1, i] < 0.0:
+        return FAIL_LSM_GAP, i
+    worst, i = 0.0, 0
+    for j in range(n):
+        if abs(seg[2, j]) > worst:
+            worst, i = abs(seg[2, j]), j
+    if worst > lateral_limit_m:
+        return FAIL_LATERAL, i
+    if tot[7] < station_min_m or tot[7] > station_max_m:
+        return FAIL_STATION, -1
+    return FAIL_NONE, -1
+
 
 @dataclass
 class PlantState:
@@ -307,29 +337,37 @@ class Plant:
 
     def check(self, data: mujoco.MjData) -> str | None:
         """A reason to stop if the state has diverged or left the guideway, else None."""
+        code, i = plant_failure(data.qpos, data.qvel, self.seg, self.tot, *self.check_limits())
+        return self.failure_reason(code, i, data.time)
+
+    def check_limits(self) -> tuple[float, float, float]:
+        """(lateral limit, lowest and highest centre station) of :func:`plant_failure` (m)."""
+        half = self.params.vehicle.length_m / 2
+        return (3.0 * self.params.wheels.guidance_travel_m, half - 1.0, self.alignment.length_m - half + 1.0)
+
+    def failure_reason(self, code: int, i: int, time_s: float) -> str | None:
+        """The one-line reason for a :func:`plant_failure` code (None for 0)."""
         st = self.state
-        t = data.time
-        if not (np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))):
-            return f"state is not finite at t = {t:.4f} s"
         names = self.segment_names()
-        i = int(np.argmin(st.lev_gap_m))
-        if st.lev_gap_m[i] < 0.0:
+        t = time_s
+        if code == FAIL_NONE:
+            return None
+        if code == FAIL_NOT_FINITE:
+            return f"state is not finite at t = {t:.4f} s"
+        if code == FAIL_LEV_GAP:
             return (f"segment {names[i]}: levitation gap {st.lev_gap_m[i] * 1e3:.1f} mm < 0 at t = {t:.4f} s "
                     "(array struck the ladder track)")
-        i = int(np.argmin(st.lsm_gap_m))
-        if st.lsm_gap_m[i] < 0.0:
+        if code == FAIL_LSM_GAP:
             return (f"segment {names[i]}: LSM gap {st.lsm_gap_m[i] * 1e3:.1f} mm < 0 at t = {t:.4f} s "
                     "(array struck the LSM stator)")
-        i = int(np.argmax(np.abs(st.lateral_m)))
-        limit = 3.0 * self.params.wheels.guidance_travel_m
-        if abs(st.lateral_m[i]) > limit:
+        if code == FAIL_LATERAL:
+            limit = self.check_limits()[0]
             return (f"segment {names[i]}: lateral displacement {st.lateral_m[i] * 1e3:.1f} mm beyond "
                     f"{limit * 1e3:.0f} mm at t = {t:.4f} s (vehicle left the guideway)")
-        s = st.centre_station_m
-        half = self.params.vehicle.length_m / 2
-        if s < half - 1.0 or s > self.alignment.length_m - half + 1.0:
-            return f"primary: station {s:.2f} m beyond the guideway (0 to {self.alignment.length_m:g} m) at t = {t:.4f} s"
-        return None
+        if code == FAIL_STATION:
+            return (f"primary: station {st.centre_station_m:.2f} m beyond the guideway "
+                    f"(0 to {self.alignment.length_m:g} m) at t = {t:.4f} s")
+        return f"unknown failure code {code} at t = {t:.4f} s"
 
     def segment_names(self) -> list[str]:
         return [f"{s}_{i}" for s in SIDES for i in range(self.params.magnets.segments_per_side)]

@@ -21,6 +21,7 @@ are identical.
 
 from __future__ import annotations
 
+import ctypes
 import dataclasses
 import math
 import time
@@ -28,17 +29,18 @@ from pathlib import Path
 from typing import Callable, Mapping
 
 import mujoco
+import numba
 import numpy as np
 
 from .channels import DRIVE_FAMILIES, SCALAR, SEGMENT_FAMILIES, WHEEL_FAMILY
-from .control.controller import Controller
-from .drive.inverter import Inverter
-from .drive.lsm import DELTA_VOLTAGE_FACTOR, LSM
-from .magnetics import WAVENUMBER_PER_M
+from .control.controller import Controller, controller_step
+from .drive.inverter import Inverter, inverter_period
+from .drive.lsm import LSM, lsm_step
+from .magnetics import WAVENUMBER_PER_M, segment_forces
 from .model import Layout, box_inertia, build_model, secondary_size_m
 from .params import STANDARD_GRAVITY_M_S2, Params, load_scenario
-from .plant import WHEEL_NAMES, Plant
-from .sensing.sensors import Sensors
+from .plant import FAIL_NONE, WHEEL_NAMES, Plant, plant_failure, plant_forces, plant_sense
+from .sensing.sensors import Sensors, position_reading, sample_sensors
 from .track import Alignment
 
 __all__ = ["Simulation", "run_scenario", "drive_assignment"]
@@ -77,24 +79,6 @@ def modal_design_mass(params: Params) -> tuple[float, float, float]:
     pitch = ip[1] + is_[1] * _transmissibility(w, 2 * math.pi * s.pitch_hz, z)
     roll = ip[0] + is_[0] * _transmissibility(w, 2 * math.pi * s.roll_hz, z)
     return heave, pitch, roll
-
-
-class Recorder:
-    """Preallocated channel arrays, one row per recorded period."""
-
-    def __init__(self, names: list[str], n_rows: int):
-        self.names = names
-        self.index = {n: i for i, n in enumerate(names)}
-        self.data = np.full((n_rows, len(names)), np.nan)
-        self.n = 0
-
-    def row(self) -> np.ndarray:
-        r = self.data[self.n]
-        self.n += 1
-        return r
-
-    def channels(self) -> dict[str, np.ndarray]:
-        return {name: self.data[: self.n, i].copy() for i, name in enumerate(self.names)}
 
 
 class Simulation:
@@ -150,196 +134,290 @@ class Simulation:
 
     # ------------------------------------------------------------------ the loop
 
-    def run(self, *, progress: ProgressFn | None = None) -> tuple[dict[str, np.ndarray], bool, str | None]:
+    def run(self, *, progress: ProgressFn | None = None, chunk_s: float = 0.1
+            ) -> tuple[dict[str, np.ndarray], bool, str | None]:
         """Run to ``sim.duration_s``; returns (channels, completed, reason).
 
-        A diverging state, a vehicle leaving the guideway or Ctrl-C stop the run early with
+        The periods run in the compiled :func:`run_periods`, ``chunk_s`` of simulated time per
+        call, so progress is reported and Ctrl-C is honoured between chunks. A diverging
+        state, a vehicle leaving the guideway or Ctrl-C stop the run early with
         ``completed = False`` and a reason naming what, where and when; what was simulated
         up to then is returned.
         """
         p = self.params
         m, d = self.model, self.data
-        plant, ctrl, sensors = self.plant, self.controller, self.sensors
-        st = plant.state
-        T = self.period_s
-        nsub = p.sim.physics_substeps
+        plant, ctrl, sens = self.plant, self.controller, self.sensors
         every = p.sim.record_every
-        nd, ns = self.n_drives, self.n_seg
-        dos = self.drive_of_segment
-        i_ref = p.lsm.i_ref_a
-        vdc = p.inverter.dc_link_v
-        share = self.share
-        laws_seg = plant.laws
-        k_w = WAVENUMBER_PER_M
-        rec = Recorder(self.channel_names, self.n_periods // every + 1)
-        ix = rec.index
-        segs = plant.segment_names()
-        ix_lev = [ix[f"lev_gap_m/{s}"] for s in segs]
-        ix_lsm = [ix[f"lsm_gap_m/{s}"] for s in segs]
-        ix_lat = [ix[f"lateral_m/{s}"] for s in segs]
-        ix_sens = [ix[f"lev_gap_sensor_m/{s}"] for s in segs]
-        ix_did = [ix[f"drive_id_a/{n}"] for n in self.drive_names]
-        ix_diq = [ix[f"drive_iq_a/{n}"] for n in self.drive_names]
-        ix_dv = [ix[f"drive_voltage_v/{n}"] for n in self.drive_names]
-        ix_wheel = [ix[f"wheel_force_n/{w}"] for w in WHEEL_NAMES]
-        weight_check = p.vehicle.mass_kg * STANDARD_GRAVITY_M_S2
-
+        rec = np.full((self.n_periods // every + 1, len(self.channel_names)), np.nan)
+        rows, geom, newton = self.alignment.tables
         prim, sec = plant.body_id, plant.secondary_id
         sec_site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "secondary_accel")
-        vel6 = np.zeros(6)
-        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_SITE, sec_site, vel6, 0)
-        sec_vel_prev = vel6[3:].copy()
-        rest_gap = float(st.lev_gap_m.mean())
-        sec_z0 = float(d.xpos[sec][2])
-
-        v_mag_prev = np.zeros(nd)
-        ang_prev = np.zeros(nd)
-        i_mean = np.zeros(nd, complex)
-        v_mean = np.zeros(nd, complex)
-        id_seg = np.zeros(ns)
-        iq_seg = np.zeros(ns)
-        power = 0.0
-        loss = 0.0
-        reason = None
-        wall0 = time.perf_counter()
-        next_progress = 0.0
+        lsm_p = p.lsm
+        drive_r = np.array([lsm.params.resistance_ohm for lsm in self.lsm])
+        drive_l = np.array([lsm.params.inductance_h for lsm in self.lsm])
+        i_dq = np.array([lsm.i_dq for lsm in self.lsm], complex)
+        v_fac = ctrl.v_fac
+        i_fac = ctrl.i_fac
+        inv = p.inverter
+        # scalars: time, last recorded row, energies (in, copper, air gap), rest gap, secondary z0
+        mujoco.mj_forward(m, d)
+        plant.sense(d)
+        scal = np.array([d.time, 0.0, 0.0, 0.0, 0.0, float(plant.state.lev_gap_m.mean()), float(d.xpos[sec][2])])
+        hist = np.zeros((2, 3))  # secondary site position one and two periods back
+        hist[0] = hist[1] = d.site_xpos[sec_site]
+        cmd_prev = np.zeros((2, self.n_drives))  # pole-voltage magnitude and angle applied this period
+        lim_lat, s_min, s_max = plant.check_limits()
         k = 0
+        reason = None
+        n_rec = 0
+        wall0 = time.perf_counter()
+        chunk = max(1, int(round(chunk_s / self.period_s)))
         try:
-            for k in range(self.n_periods):
-                mujoco.mj_step1(m, d)
-                plant.sense(d)
-                t = d.time
-                x_c = st.centre_station_m
-                v_c = st.centre_speed_m_s
-                theta = k_w * x_c
-                omega = k_w * v_c
-                lines = [self.lsm[j].line_current_ab(theta) for j in range(nd)]
-                r = sensors.read(time_s=t, station_m=x_c, lev_gap_m=st.lev_gap_m, lateral_m=st.lateral_m,
-                                 line_current_a=lines, dc_link_v=vdc)
-                cmd = ctrl.step(r)
-
-                # the previous command is what the inverters apply over this period
-                power = loss = 0.0
-                for j in range(nd):
-                    segs_j = dos == j
-                    th_pu = float(laws_seg.thrust_per_pu_n(st.lsm_gap_m[segs_j], st.lateral_m[segs_j]).sum())
-                    psi = th_pu / (1.5 * k_w * i_ref)
-                    intervals = self.inverters[j].period(v_mag_prev[j], ang_prev[j], dc_link_v=vdc * share[j],
-                                                         period_s=T)
-                    res = self.lsm[j].step(intervals, theta_e_start=theta, omega_e=omega, psi_wb=psi)
-                    i_mean[j] = res.i_dq_mean
-                    v_mean[j] = sum(dt * v for dt, v in intervals) / T
-                    power += res.energy_in_j
-                    loss += res.copper_loss_j
-                    self.energy["energy_in_j"] += res.energy_in_j
-                    self.energy["copper_loss_j"] += res.copper_loss_j
-                    self.energy["airgap_j"] += res.airgap_j
-                power /= T
-                loss /= T
-                v_mag_prev[:] = cmd.v_mag_v
-                ang_prev[:] = cmd.angle_rad
-                id_seg[:] = i_mean.real[dos] / i_ref
-                iq_seg[:] = i_mean.imag[dos] / i_ref
-                plant.apply_forces(d, id_seg, iq_seg)
-                mujoco.mj_step2(m, d)
-                for _ in range(nsub - 1):
-                    mujoco.mj_step1(m, d)
-                    plant.sense(d)
-                    plant.apply_forces(d, id_seg, iq_seg)
-                    mujoco.mj_step2(m, d)
-
-                reason = plant.check(d)
-                if reason is None and not math.isfinite(power):
-                    reason = f"drive: electrical power not finite at t = {t:.4f} s"
-                mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_SITE, sec_site, vel6, 0)
-                sec_acc_w = (vel6[3:] - sec_vel_prev) / T
-                sec_vel_prev[:] = vel6[3:]
-
-                if k % every == 0 or reason is not None:
-                    row = rec.row()
-                    self._record(row, ix, t, st, ctrl, r, i_mean, v_mean, power, loss, sec_acc_w,
-                                 rest_gap, sec_z0, ix_lev, ix_lsm, ix_lat, ix_sens, ix_did, ix_diq, ix_dv,
-                                 ix_wheel, weight_check)
-                if reason is not None:
+            while k < self.n_periods:
+                k_end = min(k + chunk, self.n_periods)
+                k_done, n_rec, code, idx = run_periods(
+                    m._address, d._address, k, k_end, p.sim.physics_substeps, m.opt.timestep, every, n_rec, rec,
+                    d.site_xpos, d.xpos, d.xmat, d.xquat, d.xipos, d.qpos, d.qvel, d.xfrc_applied, prim, sec,
+                    sec_site, plant.proj_sites, plant.lev_sites, plant.lsm_sites, plant.wheel_sites,
+                    plant.guide_sites, rows, geom, newton, self.alignment.grade, plant.gap_sum_m, plant.array_y,
+                    plant.laws_c, plant.wheel_c, plant.geo, plant.seg, plant.tot, plant.state.wheel_force_n,
+                    plant.state.wrench, lim_lat, s_min, s_max,
+                    sens.delay, sens._gap_buf, sens._lat_buf, sens._gap_noise, sens._cur_noise, sens._dc_noise,
+                    p.sensors.position_step_m, p.faults.missing_pulse_period_s, p.faults.missing_pulse_error_m,
+                    p.faults.missing_pulse_duration_s,
+                    *ctrl.kernel_args(), *ctrl.output_args(),
+                    self.drive_of_segment, self.share, drive_r, drive_l, i_dq, inv.model == "switched",
+                    inv.levels, inv.dc_link_v, lsm_p.i_ref_a, cmd_prev, scal, hist, self._plane_fit)
+                if code != FAIL_NONE:
+                    reason = plant.failure_reason(code, idx, d.time)
+                    if reason is None:
+                        reason = f"drive: electrical power not finite at t = {d.time:.4f} s"
+                    k = k_done
                     break
-                if progress is not None and t >= next_progress:
-                    progress(t, p.sim.duration_s)
-                    next_progress = t + 0.1
+                k = k_done
+                if progress is not None:
+                    progress(d.time, p.sim.duration_s)
         except KeyboardInterrupt:
             reason = f"interrupted at t = {d.time:.3f} s"
         self.wall_time_s = time.perf_counter() - wall0
-        if progress is not None:
-            progress(d.time, p.sim.duration_s)
-        return rec.channels(), reason is None, reason
+        for j, lsm in enumerate(self.lsm):
+            lsm.i_dq = complex(i_dq[j])
+        self.energy = dict(energy_in_j=float(scal[2]), copper_loss_j=float(scal[3]), airgap_j=float(scal[4]))
+        self.periods_run = k
+        channels = {name: rec[:n_rec, i].copy() for i, name in enumerate(self.channel_names)}
+        return channels, reason is None, reason
 
-    def _record(self, row, ix, t, st, ctrl, r, i_mean, v_mean, power, loss, sec_acc_w, rest_gap, sec_z0,
-                ix_lev, ix_lsm, ix_lat, ix_sens, ix_did, ix_diq, ix_dv, ix_wheel, weight):
-        d = self.data
-        cs = ctrl.state
-        prim, sec = self.plant.body_id, self.plant.secondary_id
-        row[ix["time_s"]] = t
-        row[ix["station_m"]] = st.centre_station_m
-        row[ix["speed_m_s"]] = st.centre_speed_m_s
-        row[ix["lev_gap_mean_m"]] = st.lev_gap_m.mean()
-        row[ix["lsm_gap_mean_m"]] = st.lsm_gap_m.mean()
-        row[ix["secondary_gap_m"]] = rest_gap + (d.xpos[sec][2] - sec_z0)
-        row[ix["lateral_mean_m"]] = st.lateral_m.mean()
-        # attitude relative to the guideway: rigid-plane fits of the true gaps and offsets
-        _, pitch, roll = self._plane_fit @ st.lev_gap_m
-        row[ix["pitch_rad"]] = pitch
-        row[ix["roll_rad"]] = roll
-        row[ix["yaw_rad"]] = (self._plane_fit @ st.lateral_m)[1]
-        wf = st.wheel_force_n
-        row[ix["levitated"]] = 1.0 if wf[0:4].max() <= 0.0 else 0.0
-        smat = d.xmat[sec].reshape(3, 3)
-        a_body = smat.T @ sec_acc_w
-        row[ix["secondary_accel_x_m_s2"]] = a_body[0]
-        row[ix["secondary_accel_y_m_s2"]] = a_body[1]
-        row[ix["secondary_accel_z_m_s2"]] = a_body[2]
-        row[ix["thrust_n"]] = st.thrust_n
-        row[ix["drag_n"]] = st.drag_n
-        row[ix["lift_eds_n"]] = st.lift_eds_n
-        row[ix["lift_lsm_passive_n"]] = st.lift_lsm_passive_n
-        row[ix["lift_lsm_active_n"]] = st.lift_lsm_active_n
-        row[ix["lift_total_n"]] = (st.lift_eds_n + st.lift_lsm_passive_n + st.lift_lsm_active_n
-                                   + wf[0:4].sum() - wf[4:8].sum())
-        row[ix["guidance_n"]] = st.guidance_n
-        row[ix["id_a"]] = i_mean.real.mean()
-        row[ix["iq_a"]] = i_mean.imag.mean()
-        row[ix["current_pu"]] = np.abs(i_mean).max() / self.params.lsm.i_ref_a
-        # winding voltage in the rotor frame (period mean, at the period's mid angle)
-        fac = 1.0 if self.params.lsm.connection == "y" else abs(DELTA_VOLTAGE_FACTOR)
-        v_dq = v_mean * fac
-        row[ix["vd_v"]] = (ctrl.v_dq.real).mean()
-        row[ix["vq_v"]] = (ctrl.v_dq.imag).mean()
-        row[ix["voltage_v"]] = np.abs(v_dq).max()
-        row[ix["power_w"]] = power
-        row[ix["copper_loss_w"]] = loss
-        row[ix["pos_reading_m"]] = r.position_m
-        row[ix["pos_est_m"]] = cs.x_hat_m
-        row[ix["speed_est_m_s"]] = cs.v_hat_m_s
-        err = cs.theta_hat_rad - WAVENUMBER_PER_M * st.centre_station_m
-        row[ix["angle_error_rad"]] = math.remainder(err, 2 * math.pi)
-        row[ix["lev_gap_est_m"]] = r.lev_gap_m.mean()
-        row[ix["pos_ref_m"]] = cs.x_ref_m
-        row[ix["speed_ref_m_s"]] = cs.v_ref_m_s
-        row[ix["accel_ref_m_s2"]] = cs.a_ref_m_s2
-        row[ix["thrust_cmd_n"]] = cs.thrust_cmd_n
-        row[ix["iq_cmd_a"]] = ctrl.iq_cmd_a.mean()
-        row[ix["id_cmd_a"]] = ctrl.id_cmd_a.mean()
-        row[ix["lift_active_cmd_n"]] = cs.lift_active_cmd_n
-        for name, b in (("primary", prim), ("secondary", sec)):
-            pos, q = d.xpos[b], d.xquat[b]
-            row[ix[f"{name}_x_m"]], row[ix[f"{name}_y_m"]], row[ix[f"{name}_z_m"]] = pos
-            row[ix[f"{name}_qw"]], row[ix[f"{name}_qx"]], row[ix[f"{name}_qy"]], row[ix[f"{name}_qz"]] = q
-        row[ix_lev] = st.lev_gap_m
-        row[ix_lsm] = st.lsm_gap_m
-        row[ix_lat] = st.lateral_m
-        row[ix_sens] = r.lev_gap_m
-        row[ix_did] = i_mean.real
-        row[ix_diq] = i_mean.imag
-        row[ix_dv] = np.abs(v_dq)
-        row[ix_wheel] = wf
+
+# column numbers of the scalar channels (compile-time constants of the loop kernel)
+_C = {name: i for i, name in enumerate(SCALAR)}
+(C_TIME, C_STATION, C_SPEED, C_GAP, C_G3, C_SEC_GAP, C_LAT, C_PITCH, C_ROLL, C_YAW, C_LEV, C_AX, C_AY, C_AZ,
+ C_THRUST, C_DRAG, C_LIFT_EDS, C_LP, C_LA, C_LIFT_TOTAL, C_GUID, C_ID, C_IQ, C_IPU, C_VD, C_VQ, C_VOLT, C_POWER,
+ C_LOSS, C_POS_READ, C_POS_EST, C_SPEED_EST, C_ANGLE_ERR, C_GAP_EST, C_POS_REF, C_SPEED_REF, C_ACC_REF,
+ C_THRUST_CMD, C_IQ_CMD, C_ID_CMD, C_LIFT_CMD, C_PX) = (
+    _C["time_s"], _C["station_m"], _C["speed_m_s"], _C["lev_gap_mean_m"], _C["lsm_gap_mean_m"],
+    _C["secondary_gap_m"], _C["lateral_mean_m"], _C["pitch_rad"], _C["roll_rad"], _C["yaw_rad"], _C["levitated"],
+    _C["secondary_accel_x_m_s2"], _C["secondary_accel_y_m_s2"], _C["secondary_accel_z_m_s2"], _C["thrust_n"],
+    _C["drag_n"], _C["lift_eds_n"], _C["lift_lsm_passive_n"], _C["lift_lsm_active_n"], _C["lift_total_n"],
+    _C["guidance_n"], _C["id_a"], _C["iq_a"], _C["current_pu"], _C["vd_v"], _C["vq_v"], _C["voltage_v"],
+    _C["power_w"], _C["copper_loss_w"], _C["pos_reading_m"], _C["pos_est_m"], _C["speed_est_m_s"],
+    _C["angle_error_rad"], _C["lev_gap_est_m"], _C["pos_ref_m"], _C["speed_ref_m_s"], _C["accel_ref_m_s2"],
+    _C["thrust_cmd_n"], _C["iq_cmd_a"], _C["id_cmd_a"], _C["lift_active_cmd_n"], _C["primary_x_m"])
+assert [_C[f"{b}_{q}"] for b in ("primary", "secondary") for q in ("x_m", "y_m", "z_m", "qw", "qx", "qy", "qz")] \
+    == list(range(C_PX, C_PX + 14)), "pose channels must be contiguous: primary x y z qw qx qy qz, then secondary"
+N_SCALAR = len(SCALAR)
+_LIB = ctypes.CDLL(str(next(Path(mujoco.__file__).parent.glob("libmujoco.so*"))))
+_mj_step1 = _LIB.mj_step1
+_mj_step2 = _LIB.mj_step2
+for _f in (_mj_step1, _mj_step2):
+    _f.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
+    _f.restype = None
+
+
+@numba.njit(cache=False)  # not cacheable: it holds MuJoCo's C function pointers; compiles in ~5 s per process
+def run_periods(m_ptr, d_ptr, k0, k1, nsub, timestep, every, n_rec, rec,
+                site_xpos, xpos, xmat, xquat, xipos, qpos, qvel, xfrc, prim, sec, sec_site,
+                proj_sites, lev_sites, lsm_sites, wheel_sites, guide_sites, rows, geom, newton, grade, gap_sum,
+                array_y, laws_c, wheel_c, geo, seg, tot, wheel, wrench, lim_lat, s_min, s_max,
+                delay, gap_buf, lat_buf, gap_noise, cur_noise, dc_noise, mark_m, f_period, f_error, f_duration,
+                cc, cs, est_a_cfg, est_a, est_m_cfg, est_m, profile_table, start_station, laws_tot, v_cfg, v_st,
+                m_pinv, alloc, drive_share, controlled, modal_mass, geom_sq, drive_segments, cur_kp, cur_ki, cur_l,
+                cur_int, v_fac, i_fac, out_vmag, out_angle, out_id, out_iq, out_vdq, out_lift, out_sat,
+                dos, share, drive_r, drive_l, i_dq, switched, levels, vdc, i_ref, cmd_prev, scal, hist, plane_fit):
+    """Periods ``k0 .. k1 - 1`` of the closed loop, compiled, MuJoCo stepped through its C API.
+
+    One period: mj_step1 -> plant_sense -> sensors -> controller_step -> inverter_period and
+    lsm_step per drive (the previous period's command) -> plant_forces -> mj_step2 (and the
+    extra physics substeps) -> failure check -> record. Returns ``(k_next, n_rec, code,
+    segment)`` with ``code`` a :data:`~maglev_mj.plant.FAIL_NONE`-style failure code.
+    """
+    n_seg = seg.shape[1]
+    nd = i_dq.shape[0]
+    T = timestep * nsub
+    gap_r = np.empty(n_seg)
+    lat_r = np.empty(n_seg)
+    cur_r = np.empty(nd, np.complex128)
+    lines = np.empty(nd, np.complex128)
+    i_mean = np.empty(nd, np.complex128)
+    v_mean = np.empty(nd, np.complex128)
+    id_seg = np.empty(n_seg)
+    iq_seg = np.empty(n_seg)
+    dts = np.empty(7)
+    vs = np.empty(7, np.complex128)
+    poles = np.empty((7, 3), np.int64)
+    t = scal[0]
+    for k in range(k0, k1):
+        _mj_step1(m_ptr, d_ptr)
+        plant_sense(site_xpos, proj_sites, xpos[prim], xmat[prim], qvel, rows, geom, newton, grade, gap_sum,
+                    array_y, geo, seg, tot)
+        x_c, v_c = tot[7], tot[8]
+        theta = WAVENUMBER_PER_M * x_c
+        omega = WAVENUMBER_PER_M * v_c
+        rot = complex(math.cos(theta), math.sin(theta))
+        for j in range(nd):
+            lines[j] = i_dq[j] * rot * i_fac
+        reading = position_reading(x_c, t, mark_m, 0.0, f_period, f_error, f_duration)
+        dc = sample_sensors(k, k, delay, gap_buf, lat_buf, gap_noise, cur_noise, dc_noise, seg[0], seg[2], lines,
+                            vdc, gap_r, lat_r, cur_r)
+        controller_step(cc, cs, est_a_cfg, est_a, est_m_cfg, est_m, profile_table, start_station, laws_tot,
+                        v_cfg, v_st, m_pinv, alloc, drive_share, controlled, modal_mass, geom_sq, drive_segments,
+                        cur_kp, cur_ki, cur_l, cur_int, v_fac, i_fac, t, reading, mark_m, gap_r, cur_r, dc,
+                        out_vmag, out_angle, out_id, out_iq, out_vdq, out_lift, out_sat)
+        # the previous command is what the inverters apply over this period
+        power = 0.0
+        loss = 0.0
+        for j in range(nd):
+            th_pu = 0.0
+            for i in range(n_seg):
+                if dos[i] == j:
+                    th_pu += segment_forces(laws_c, seg[0, i], seg[1, i], seg[2, i], 0.0, 0.0, 1.0)[2]
+            psi = th_pu / (1.5 * WAVENUMBER_PER_M * i_ref)
+            n_iv, _, _ = inverter_period(switched, levels, cmd_prev[0, j], cmd_prev[1, j], vdc * share[j], T, dts,
+                                         vs, poles)
+            i_end, i_avg, e_in, e_loss, e_gap, _ = lsm_step(drive_r[j], drive_l[j], v_fac, i_dq[j], theta, omega,
+                                                            psi, dts, vs, n_iv)
+            i_dq[j] = i_end
+            i_mean[j] = i_avg
+            acc = 0j
+            for q in range(n_iv):
+                acc += dts[q] * vs[q]
+            v_mean[j] = acc / T
+            power += e_in
+            loss += e_loss
+            scal[2] += e_in
+            scal[3] += e_loss
+            scal[4] += e_gap
+            cmd_prev[0, j] = out_vmag[j]
+            cmd_prev[1, j] = out_angle[j]
+        power /= T
+        loss /= T
+        for i in range(n_seg):
+            id_seg[i] = i_mean[dos[i]].real / i_ref
+            iq_seg[i] = i_mean[dos[i]].imag / i_ref
+        plant_forces(site_xpos, lev_sites, lsm_sites, wheel_sites, guide_sites, xipos[prim], laws_c, wheel_c,
+                     id_seg, iq_seg, geo, seg, tot, wheel, wrench)
+        for q in range(6):
+            xfrc[prim, q] = wrench[q]
+        _mj_step2(m_ptr, d_ptr)
+        for _ in range(nsub - 1):
+            _mj_step1(m_ptr, d_ptr)
+            plant_sense(site_xpos, proj_sites, xpos[prim], xmat[prim], qvel, rows, geom, newton, grade, gap_sum,
+                        array_y, geo, seg, tot)
+            plant_forces(site_xpos, lev_sites, lsm_sites, wheel_sites, guide_sites, xipos[prim], laws_c, wheel_c,
+                         id_seg, iq_seg, geo, seg, tot, wheel, wrench)
+            for q in range(6):
+                xfrc[prim, q] = wrench[q]
+            _mj_step2(m_ptr, d_ptr)
+        code, idx = plant_failure(qpos, qvel, seg, tot, lim_lat, s_min, s_max)
+        if code == FAIL_NONE and not math.isfinite(power):
+            code, idx = 99, -1
+        # secondary acceleration: second difference of its site position over the periods, body frame
+        p_now = site_xpos[sec_site]
+        ax = (p_now[0] - 2.0 * hist[0, 0] + hist[1, 0]) / (T * T)
+        ay = (p_now[1] - 2.0 * hist[0, 1] + hist[1, 1]) / (T * T)
+        az = (p_now[2] - 2.0 * hist[0, 2] + hist[1, 2]) / (T * T)
+        for q in range(3):
+            hist[1, q] = hist[0, q]
+            hist[0, q] = p_now[q]
+        if k % every == 0 or code != FAIL_NONE:
+            r = rec[n_rec]
+            n_rec += 1
+            r[C_TIME] = t
+            r[C_STATION] = x_c
+            r[C_SPEED] = v_c
+            g_sum = 0.0
+            g3_sum = 0.0
+            lat_sum = 0.0
+            gs_sum = 0.0
+            for i in range(n_seg):
+                g_sum += seg[0, i]
+                g3_sum += seg[1, i]
+                lat_sum += seg[2, i]
+                gs_sum += gap_r[i]
+                r[N_SCALAR + i] = seg[0, i]
+                r[N_SCALAR + n_seg + i] = seg[1, i]
+                r[N_SCALAR + 2 * n_seg + i] = seg[2, i]
+                r[N_SCALAR + 3 * n_seg + i] = gap_r[i]
+            r[C_GAP] = g_sum / n_seg
+            r[C_G3] = g3_sum / n_seg
+            r[C_LAT] = lat_sum / n_seg
+            r[C_GAP_EST] = gs_sum / n_seg
+            r[C_SEC_GAP] = scal[5] + (xpos[sec, 2] - scal[6])
+            pitch = roll = yaw = 0.0
+            for i in range(n_seg):
+                pitch += plane_fit[1, i] * seg[0, i]
+                roll += plane_fit[2, i] * seg[0, i]
+                yaw += plane_fit[1, i] * seg[2, i]
+            r[C_PITCH], r[C_ROLL], r[C_YAW] = pitch, roll, yaw
+            start_max = max(max(wheel[0], wheel[1]), max(wheel[2], wheel[3]))
+            r[C_LEV] = 1.0 if start_max <= 0.0 else 0.0
+            sm = xmat[sec]  # world -> secondary body frame: transpose of xmat
+            r[C_AX] = sm[0] * ax + sm[3] * ay + sm[6] * az
+            r[C_AY] = sm[1] * ax + sm[4] * ay + sm[7] * az
+            r[C_AZ] = sm[2] * ax + sm[5] * ay + sm[8] * az
+            r[C_THRUST], r[C_DRAG], r[C_LIFT_EDS], r[C_LP], r[C_LA], r[C_GUID] = (tot[0], tot[1], tot[2], tot[3],
+                                                                                  tot[4], tot[5])
+            r[C_LIFT_TOTAL] = (tot[2] + tot[3] + tot[4] + wheel[0] + wheel[1] + wheel[2] + wheel[3]
+                               - wheel[4] - wheel[5] - wheel[6] - wheel[7])
+            id_s = iq_s = ipu = vd = vq = vmax = idc = iqc = 0.0
+            off = N_SCALAR + 4 * n_seg
+            for j in range(nd):
+                id_s += i_mean[j].real
+                iq_s += i_mean[j].imag
+                ipu = max(ipu, abs(i_mean[j]) / i_ref)
+                vd += out_vdq[j].real
+                vq += out_vdq[j].imag
+                vw = abs(v_mean[j]) * abs(v_fac)
+                vmax = max(vmax, vw)
+                idc += out_id[j]
+                iqc += out_iq[j]
+                r[off + j] = i_mean[j].real
+                r[off + nd + j] = i_mean[j].imag
+                r[off + 2 * nd + j] = vw
+            r[C_ID], r[C_IQ], r[C_IPU] = id_s / nd, iq_s / nd, ipu
+            r[C_VD], r[C_VQ], r[C_VOLT] = vd / nd, vq / nd, vmax
+            r[C_POWER], r[C_LOSS] = power, loss
+            r[C_POS_READ] = reading
+            r[C_POS_EST], r[C_SPEED_EST] = cs[1], cs[2]
+            err = cs[3] - theta
+            r[C_ANGLE_ERR] = err - 2.0 * math.pi * round(err / (2.0 * math.pi))
+            r[C_POS_REF], r[C_SPEED_REF], r[C_ACC_REF] = cs[4], cs[5], cs[6]
+            r[C_THRUST_CMD], r[C_LIFT_CMD] = cs[7], cs[8]
+            r[C_IQ_CMD], r[C_ID_CMD] = iqc / nd, idc / nd
+            for q in range(3):
+                r[C_PX + q] = xpos[prim, q]
+                r[C_PX + 7 + q] = xpos[sec, q]
+            for q in range(4):
+                r[C_PX + 3 + q] = xquat[prim, q]
+                r[C_PX + 10 + q] = xquat[sec, q]
+            off += 3 * nd
+            for q in range(12):
+                r[off + q] = wheel[q]
+        for _ in range(nsub):
+            t += timestep  # as MuJoCo advances data.time
+        scal[0] = t
+        if code != FAIL_NONE:
+            return k + 1, n_rec, code, idx
+    return k1, n_rec, 0, -1
 
 
 def run_scenario(path_or_params: str | Path | Params, overrides: Mapping | None = None, *,

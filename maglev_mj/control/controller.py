@@ -12,6 +12,10 @@ The angle advance ``1.5 w_hat T`` accounts for the computation delay: the comman
 from the samples at ``t_k`` is applied over ``[t_k + T, t_k + 2T]``, whose mean rotor angle
 lies 1.5 periods ahead of the sample.
 
+The arithmetic is one compiled kernel, :func:`controller_step`, built from the loops'
+kernels; :class:`Controller` holds its vectors, and the compiled simulation loop calls the
+same kernel.
+
 The controller's model knowledge is design data (the fitted force laws, the layout of the
 segments, the operator's mass preset, the windings' nominal R and L) -- never MuJoCo's state.
 """
@@ -22,17 +26,105 @@ import cmath
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from ..drive.lsm import DELTA_CURRENT_FACTOR, DELTA_VOLTAGE_FACTOR
-from ..magnetics import WAVENUMBER_PER_M, ForceLaws
+from ..magnetics import WAVENUMBER_PER_M, ForceLaws, segment_forces
 from ..params import Params
-from ..sensing.estimator import PositionEstimator
+from ..sensing.estimator import PositionEstimator, estimator_update
 from ..sensing.sensors import Readings
-from .loops import CurrentLoop, VelocityLoop, VerticalLoop, limit_currents
-from .profile import Profile
+from .loops import CurrentLoop, VelocityLoop, VerticalLoop, current_update, limit_currents, vertical_update, \
+    velocity_command
+from .profile import Profile, sample_profile
 
 _SQRT3 = math.sqrt(3.0)
+
+# Controller.config indices
+CC_DT, CC_GAP_SUM, CC_I_REF, CC_LIMIT, CC_MASS, CC_KV, CC_KX = range(7)
+CC_LEN = 7
+# Controller.status indices (internal signals of the last period)
+(CS_ACCEL, CS_X, CS_V, CS_THETA, CS_XREF, CS_VREF, CS_AREF, CS_THRUST_CMD, CS_LIFT_CMD, CS_IQ_APPLIED) = range(10)
+CS_LEN = 10
+
+
+@numba.njit(cache=True)
+def controller_step(cc, cs, est_a_cfg, est_a, est_m_cfg, est_m, profile_table, start_station_m, laws_c,
+                    v_cfg, v_st, m_pinv, alloc, drive_share, controlled, modal_mass, geom_sq, drive_segments,
+                    cur_kp, cur_ki, cur_l, cur_int, v_fac, i_fac,
+                    time_s, position_m, mark_m, lev_gap_m, line_current_a, dc_link_v,
+                    out_vmag, out_angle, out_id, out_iq, out_vdq, out_lift, out_sat):
+    """One PWM period of the controller on sensor data (compiled).
+
+    Inputs after ``cur_int`` are the readings of the period; outputs (per drive) are the
+    pole-voltage magnitude and angle for the next period, the current commands (A), the
+    winding voltage dq (V), the active-force commands (N) and the voltage-limit flags.
+    ``drive_segments`` (n_drives, n_seg): 1 where the drive feeds the segment.
+    """
+    T = cc[CC_DT]
+    gap_sum = cc[CC_GAP_SUM]
+    i_ref = cc[CC_I_REF]
+    x_ang, v_ang = estimator_update(est_a, est_a_cfg, position_m, mark_m, cs[CS_ACCEL])
+    x_hat, v_hat = estimator_update(est_m, est_m_cfg, position_m, mark_m, cs[CS_ACCEL])
+    theta = WAVENUMBER_PER_M * x_ang
+    omega = WAVENUMBER_PER_M * v_ang
+    n_seg = lev_gap_m.shape[0]
+    g1_mean = 0.0
+    for j in range(n_seg):
+        g1_mean += lev_gap_m[j]
+    g1_mean /= n_seg
+    g3_mean = gap_sum - g1_mean
+
+    # profile and velocity loop
+    x_ref, v_ref, a_ref, _ = sample_profile(profile_table, start_station_m, time_s)
+    f_mean = segment_forces(laws_c, g1_mean, g3_mean, 0.0, v_hat, 0.0, 1.0)
+    drag_hat = f_mean[1]
+    th_pu_total = f_mean[2]
+    f_cmd = velocity_command(cc[CC_KV], cc[CC_KX], cc[CC_MASS], x_ref, v_ref, a_ref, x_hat, v_hat, drag_hat)
+    iq_pu = f_cmd / th_pu_total
+
+    # vertical loop
+    vertical_update(v_cfg, v_st, laws_c, m_pinv, alloc, drive_share, controlled, modal_mass, geom_sq, lev_gap_m,
+                    v_hat, out_lift)
+
+    n_drives = out_vmag.shape[0]
+    iq_applied = 0.0
+    lift_total = 0.0
+    for k in range(n_drives):
+        g = 0.0
+        cnt = 0.0
+        for j in range(n_seg):
+            if drive_segments[k, j] > 0.5:
+                g += lev_gap_m[j]
+                cnt += 1.0
+        g3_k = gap_sum - g / cnt
+        share = drive_share[k]
+        f_k = segment_forces(laws_c, gap_sum - g3_k, g3_k, 0.0, 0.0, 1.0, 1.0)
+        la_pu = f_k[4] * share
+        id_pu = out_lift[k] / la_pu if out_lift[k] != 0.0 else 0.0
+        id_pu, iq_k = limit_currents(id_pu, iq_pu, cc[CC_LIMIT])
+        iq_applied += iq_k * share
+        lift_total += out_lift[k]
+        i_cmd = complex(id_pu, iq_k) * i_ref
+        out_id[k], out_iq[k] = i_cmd.real, i_cmd.imag
+        # measured current in the estimated rotor frame (winding quantity)
+        i_w = line_current_a[k] / i_fac * cmath.exp(-1j * theta)
+        psi = f_k[2] * share / (1.5 * WAVENUMBER_PER_M * i_ref)
+        v_max = dc_link_v * share / _SQRT3 * abs(v_fac)
+        v_dq, cur_int[k], sat = current_update(cur_kp[k], cur_ki[k], cur_l[k], T, cur_int[k], i_cmd, i_w, omega,
+                                               psi, v_max)
+        out_vdq[k] = v_dq
+        out_sat[k] = sat
+        v_pole = v_dq / v_fac * cmath.exp(1j * (theta + 1.5 * omega * T))
+        out_vmag[k] = abs(v_pole)
+        out_angle[k] = cmath.phase(v_pole)
+
+    # observer's model acceleration: the thrust actually commanded, less the drag estimate
+    drag_signed = drag_hat if v_hat >= 0 else -drag_hat
+    cs[CS_ACCEL] = (iq_applied * th_pu_total - drag_signed) / cc[CC_MASS]
+    cs[CS_X], cs[CS_V], cs[CS_THETA] = x_hat, v_hat, theta
+    cs[CS_XREF], cs[CS_VREF], cs[CS_AREF] = x_ref, v_ref, a_ref
+    cs[CS_THRUST_CMD], cs[CS_LIFT_CMD], cs[CS_IQ_APPLIED] = f_cmd, lift_total, iq_applied
 
 
 @dataclass
@@ -60,7 +152,7 @@ class ControllerState:
 
 
 class Controller:
-    """Velocity, vertical and current loops around a position observer.
+    """Velocity, vertical and current loops around two position observers.
 
     Args:
         params: scenario parameters (the controller uses only design data from them).
@@ -72,22 +164,19 @@ class Controller:
 
     def __init__(self, params: Params, *, drive_of_segment: np.ndarray, segment_xy_m: np.ndarray,
                  modal_mass: tuple[float, float, float], initial_position_m: float):
-        c, lsm, inv = params.controller, params.lsm, params.inverter
+        c, lsm = params.controller, params.lsm
         self.params = params
         self.period_s = T = params.pwm_period_s
-        self.drive_of_segment = np.asarray(drive_of_segment, int)
-        self.n_seg = len(self.drive_of_segment)
-        self.n_drives = nd = int(self.drive_of_segment.max()) + 1
-        self.seg_count = np.bincount(self.drive_of_segment, minlength=nd).astype(float)
-        self.share = self.seg_count / self.n_seg  # each drive's share of the machine
+        self.drive_of_segment = dos = np.asarray(drive_of_segment, int)
+        self.n_seg = len(dos)
+        self.n_drives = nd = int(dos.max()) + 1
+        self.share = np.bincount(dos, minlength=nd).astype(float) / self.n_seg  # each drive's share
         self.laws = ForceLaws()
-        self.gap_sum_m = params.magnets.gap_sum_m
+        self.laws_c = self.laws.constants
         self.i_ref_a = lsm.i_ref_a
-        self.limit_pu = c.current_limit_pu
         self.mass_kg = params.mass_preset_kg
-        self.connection = lsm.connection
         self.profile = Profile.from_params(params)
-
+        self.profile_table = self.profile.table
         # the motor angle follows every position reading; the velocity loop's motion estimate
         # rejects readings the thrust/mass model cannot explain (innovation > a quarter mark)
         self.angle_estimator = PositionEstimator(period_s=T, bandwidth_hz=c.estimator_bandwidth_hz,
@@ -97,87 +186,60 @@ class Controller:
         self.velocity = VelocityLoop(mass_kg=self.mass_kg, bandwidth_hz=c.speed_bandwidth_hz,
                                      position_gain=c.position_gain)
         self.vertical = VerticalLoop(
-            laws=self.laws, segment_xy_m=segment_xy_m, drive_of_segment=self.drive_of_segment,
-            mass_kg=self.mass_kg, modal_mass=modal_mass, gap_sum_m=self.gap_sum_m,
+            laws=self.laws, segment_xy_m=segment_xy_m, drive_of_segment=dos,
+            mass_kg=self.mass_kg, modal_mass=modal_mass, gap_sum_m=params.magnets.gap_sum_m,
             lev_gap_ref_m=params.lev_gap_ref_m, bandwidth_hz=c.gap_bandwidth_hz,
             damping_ratio=c.gap_damping_ratio, observer_hz=c.gap_observer_hz, period_s=T,
-            gap_ramp_m_s=c.gap_ramp_m_s, liftoff_speed_m_s=c.liftoff_speed_m_s)
-        self.current = [CurrentLoop(resistance_ohm=lsm.resistance_ohm * s, inductance_h=lsm.inductance_h * s,
-                                    bandwidth_hz=c.current_bandwidth_hz, period_s=T) for s in self.share]
+            gap_ramp_m_s=c.gap_ramp_m_s, liftoff_speed_m_s=c.liftoff_speed_m_s,
+            v_max_m_s=params.profile.v_max_m_s, lift_assist_pu=c.lift_assist_pu)
+        loops = [CurrentLoop(resistance_ohm=lsm.resistance_ohm * s, inductance_h=lsm.inductance_h * s,
+                             bandwidth_hz=c.current_bandwidth_hz, period_s=T) for s in self.share]
+        self.cur_kp = np.array([lp.kp for lp in loops])
+        self.cur_ki = np.array([lp.ki for lp in loops])
+        self.cur_l = np.array([lp.l for lp in loops])
+        self.cur_int = np.zeros(nd, complex)
         # delta: winding voltage = DELTA_VOLTAGE_FACTOR * pole voltage, line current = DELTA_CURRENT_FACTOR * winding
-        self._v_fac = 1.0 + 0j if self.connection == "y" else DELTA_VOLTAGE_FACTOR
-        self._i_fac = 1.0 + 0j if self.connection == "y" else DELTA_CURRENT_FACTOR
-        self.dc_share = self.share  # each drive's DC link is its share of the nominal link
-        self.state = ControllerState()
+        self.v_fac = 1.0 + 0j if lsm.connection == "y" else DELTA_VOLTAGE_FACTOR
+        self.i_fac = 1.0 + 0j if lsm.connection == "y" else DELTA_CURRENT_FACTOR
+        self.drive_segments = np.zeros((nd, self.n_seg))
+        self.drive_segments[dos, np.arange(self.n_seg)] = 1.0
+        self.config = np.array([T, params.magnets.gap_sum_m, lsm.i_ref_a, c.current_limit_pu, self.mass_kg,
+                                self.velocity.kv, self.velocity.kx])
+        self.status = np.zeros(CS_LEN)
         self.id_cmd_a = np.zeros(nd)
         self.iq_cmd_a = np.zeros(nd)
         self.v_dq = np.zeros(nd, complex)
-        self.i_meas_dq = np.zeros(nd, complex)
-        self.saturated = np.zeros(nd, bool)
-        self._accel_model = 0.0
-        self._segments_of_drive = [np.flatnonzero(self.drive_of_segment == k).tolist() for k in range(nd)]
+        self.lift_cmd_n = np.zeros(nd)
+        self.saturated = np.zeros(nd, np.bool_)
         self._cmd = Command(np.zeros(nd), np.zeros(nd))
+
+    def kernel_args(self) -> tuple:
+        """The state and configuration arguments of :func:`controller_step`, in order."""
+        v = self.vertical
+        return (self.config, self.status, self.angle_estimator.config, self.angle_estimator.state,
+                self.motion_estimator.config, self.motion_estimator.state, self.profile_table,
+                self.profile.start_station_m, self.laws_c, v.config, v.state, v.m_pinv, v.alloc, v.drive_share,
+                v.controlled, v.modal_mass, v.geom_sq, self.drive_segments, self.cur_kp, self.cur_ki, self.cur_l,
+                self.cur_int, self.v_fac, self.i_fac)
+
+    def output_args(self) -> tuple:
+        """The output arrays of :func:`controller_step`, in order."""
+        return (self._cmd.v_mag_v, self._cmd.angle_rad, self.id_cmd_a, self.iq_cmd_a, self.v_dq, self.lift_cmd_n,
+                self.saturated)
+
+    @property
+    def state(self) -> ControllerState:
+        cs = self.status
+        return ControllerState(
+            x_hat_m=float(cs[CS_X]), v_hat_m_s=float(cs[CS_V]), theta_hat_rad=float(cs[CS_THETA]),
+            x_ref_m=float(cs[CS_XREF]), v_ref_m_s=float(cs[CS_VREF]), a_ref_m_s2=float(cs[CS_AREF]),
+            thrust_cmd_n=float(cs[CS_THRUST_CMD]), lift_active_cmd_n=float(cs[CS_LIFT_CMD]),
+            vertical_engaged=self.vertical.engaged,
+            lev_gap_ref_m=self.vertical.g_ref_m if self.vertical.engaged else float("nan"))
 
     def step(self, r: Readings) -> Command:
         """One PWM period: readings at ``t_k`` -> inverter command for the next period."""
-        st = self.state
-        T = self.period_s
-        laws = self.laws
-        x_ang, v_ang = self.angle_estimator.update(r.position_m, r.position_mark_m, self._accel_model)
-        x_hat, v_hat = self.motion_estimator.update(r.position_m, r.position_mark_m, self._accel_model)
-        theta = WAVENUMBER_PER_M * x_ang
-        omega = WAVENUMBER_PER_M * v_ang
-
-        # sensed gaps per drive
-        g1 = r.lev_gap_m
-        g1_mean = float(np.mean(g1))
-        g3_mean = self.gap_sum_m - g1_mean
-
-        # profile and velocity loop
-        x_ref, v_p, a_p, _ = self.profile.sample(r.time_s)
-        drag_hat = laws.eds_drag_n(g1_mean, v_hat)
-        f_cmd = self.velocity.thrust_command_n(x_ref_m=x_ref, v_ref_m_s=v_p, a_ref_m_s2=a_p,
-                                               x_hat_m=x_hat, v_hat_m_s=v_hat, drag_hat_n=drag_hat)
-        th_pu_total = laws.thrust_per_pu_n(g3_mean, 0.0)
-        iq_pu = f_cmd / th_pu_total
-
-        # vertical loop
-        lift_cmd = self.vertical.update(lev_gap_m=g1, speed_m_s=v_hat)
-
-        nd = self.n_drives
-        vdc = r.dc_link_v
-        iq_applied_pu = 0.0
-        g1_list = g1.tolist()
-        for k in range(nd):
-            segs = self._segments_of_drive[k]
-            g3_k = self.gap_sum_m - sum(g1_list[i] for i in segs) / len(segs)
-            share = self.share[k]
-            la_pu = laws.lift_lsm_active_per_pu_n(g3_k, 0.0) * share
-            id_pu = lift_cmd[k] / la_pu if lift_cmd[k] != 0.0 else 0.0
-            id_pu, iq_k = limit_currents(id_pu, iq_pu, self.limit_pu)
-            iq_applied_pu += iq_k * share
-            i_cmd = complex(id_pu, iq_k) * self.i_ref_a
-            self.id_cmd_a[k], self.iq_cmd_a[k] = i_cmd.real, i_cmd.imag
-            # measured current in the estimated rotor frame (winding quantity)
-            i_w = r.line_current_a[k] / self._i_fac * cmath.exp(-1j * theta)
-            self.i_meas_dq[k] = i_w
-            psi = laws.thrust_per_pu_n(g3_k, 0.0) * share / (1.5 * WAVENUMBER_PER_M * self.i_ref_a)
-            v_max = vdc * self.dc_share[k] / _SQRT3 * abs(self._v_fac)
-            v_dq = self.current[k].update(i_cmd=i_cmd, i_meas=i_w, omega_e=omega, psi_wb=psi, v_max=v_max)
-            self.v_dq[k] = v_dq
-            self.saturated[k] = self.current[k].saturated
-            v_pole = v_dq / self._v_fac * cmath.exp(1j * (theta + 1.5 * omega * T))
-            self._cmd.v_mag_v[k] = abs(v_pole)
-            self._cmd.angle_rad[k] = cmath.phase(v_pole)
-
-        # observer's model acceleration: the thrust actually commanded, less the drag estimate
-        drag_signed = drag_hat if v_hat >= 0 else -drag_hat
-        self._accel_model = (iq_applied_pu * th_pu_total - drag_signed) / self.mass_kg
-
-        st.x_hat_m, st.v_hat_m_s, st.theta_hat_rad = x_hat, v_hat, theta
-        st.x_ref_m, st.v_ref_m_s, st.a_ref_m_s2 = x_ref, v_p, a_p
-        st.thrust_cmd_n = f_cmd
-        st.lift_active_cmd_n = float(lift_cmd.sum())
-        st.vertical_engaged = self.vertical.engaged
-        st.lev_gap_ref_m = self.vertical.g_ref_m if self.vertical.engaged else float("nan")
+        controller_step(*self.kernel_args(), float(r.time_s), float(r.position_m), float(r.position_mark_m),
+                        np.asarray(r.lev_gap_m, float), np.asarray(r.line_current_a, complex), float(r.dc_link_v),
+                        *self.output_args())
         return self._cmd

@@ -8,7 +8,10 @@
 * :class:`CurrentLoop` -- d and q PI current control with decoupling and back-EMF
   feed-forward -> the winding voltage vector of one drive.
 
-Everything here runs once per PWM period on sensor-derived quantities only. Signs follow
+Everything here runs once per PWM period on sensor-derived quantities only. The arithmetic
+of each loop is a numba-compiled kernel (``*_update`` / ``*_command`` functions) over
+state and configuration vectors; the classes hold those vectors and wrap the kernels, and
+the compiled controller (:mod:`maglev_mj.control.controller`) calls the same kernels. Signs follow
 :mod:`maglev_mj.magnetics` (lift up, La per unit id negative) and :mod:`maglev_mj.drive.lsm`
 (dq frame, amplitude-invariant vectors).
 """
@@ -17,15 +20,25 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
-from ..magnetics import WAVENUMBER_PER_M, ForceLaws
+from ..magnetics import WAVENUMBER_PER_M, ForceLaws, segment_forces
+from ..sensing.estimator import observer_gains
 from ..params import STANDARD_GRAVITY_M_S2
 
 TWO_PI = 2.0 * math.pi
 
 
 # --------------------------------------------------------------------------- velocity
+
+
+@numba.njit(cache=True)
+def velocity_command(kv, kx, mass_kg, x_ref_m, v_ref_m_s, a_ref_m_s2, x_hat_m, v_hat_m_s, drag_hat_n):
+    """Thrust command (N, forward): ``m (a_ref + kv ev + kx ex) + D_hat sign(v_hat)``."""
+    acc = a_ref_m_s2 + kv * (v_ref_m_s - v_hat_m_s) + kx * (x_ref_m - x_hat_m)
+    drag = drag_hat_n if v_hat_m_s >= 0.0 else -drag_hat_n
+    return mass_kg * acc + drag
 
 
 class VelocityLoop:
@@ -54,41 +67,160 @@ class VelocityLoop:
     def thrust_command_n(self, *, x_ref_m: float, v_ref_m_s: float, a_ref_m_s2: float,
                          x_hat_m: float, v_hat_m_s: float, drag_hat_n: float) -> float:
         """Thrust command (N, forward)."""
-        acc = a_ref_m_s2 + self.kv * (v_ref_m_s - v_hat_m_s) + self.kx * (x_ref_m - x_hat_m)
-        drag = drag_hat_n if v_hat_m_s >= 0.0 else -drag_hat_n
-        return self.mass_kg * acc + drag
+        return velocity_command(self.kv, self.kx, self.mass_kg, x_ref_m, v_ref_m_s, a_ref_m_s2, x_hat_m,
+                                v_hat_m_s, drag_hat_n)
 
 
 # --------------------------------------------------------------------------- vertical
 
+# VerticalLoop.config indices
+(VC_WEIGHT, VC_GAP_SUM, VC_GREF, VC_RAMP, VC_LIFTOFF, VC_DT, VC_KP, VC_KD, VC_KI, VC_OBS_L1, VC_OBS_L2,
+ VC_ENGAGE, VC_ATTITUDE, VC_LIFT_DETECT, VC_RELEASE, VC_VMAX, VC_ASSIST) = range(17)
+VC_LEN = 17
+# VerticalLoop.state indices (the observers' x, v and the integrals are 3-vectors)
+(VS_ENGAGED, VS_ATT, VS_REST, VS_SPEEDS_FOR, VS_ENGAGE_V, VS_ATT_V, VS_GREF, VS_PRESET) = range(8)
+VS_INT, VS_OBX, VS_OBV, VS_LAST, VS_MODAL = 8, 11, 14, 17, 20
+VS_LEN = 23
 
-class GapObserver:
-    """Position and rate of one modal gap coordinate from noisy, sampled gap readings.
 
-    A two-state observer (coordinate, rate) driven by the modelled modal acceleration and
-    corrected by the reading, poles at ``bandwidth_hz`` (damping 0.8). Differentiating the
-    0.1 mm sensor noise directly at 5 kHz would put metres per second of noise on the rate.
+@numba.njit(cache=True)
+def passive_lift_n(laws_c, gap_sum_m, lev_gap_m, speed_m_s):
+    """EDS lift + Lp (N, total laws ``laws_c``) at an even gap."""
+    f = segment_forces(laws_c, lev_gap_m, gap_sum_m - lev_gap_m, 0.0, speed_m_s, 0.0, 0.0)
+    return f[0] + f[3]
+
+
+@numba.njit(cache=True)
+def heave_stiffness(laws_c, gap_sum_m, lev_gap_m, speed_m_s):
+    """Net heave stiffness -d(EDS + Lp)/dz (N/m) at an even gap; negative: unstable.
+
+    The same as :meth:`maglev_mj.magnetics.ForceLaws.heave_stiffness_n_m` at id = 0, d = 0:
+    ks = k2 a1 e^{-k2 g1} v^2/(v^2 + a3^2) where the lift is not clamped, plus dLp/dg3 = lpg Lp.
     """
+    e = laws_c[1] * math.exp(-laws_c[0] * lev_gap_m)
+    v2 = speed_m_s * speed_m_s
+    ks = (laws_c[0] * e if e > laws_c[2] else 0.0) * v2 / (v2 + laws_c[3])
+    lp = segment_forces(laws_c, lev_gap_m, gap_sum_m - lev_gap_m, 0.0, 0.0, 0.0, 0.0)[3]
+    return ks + laws_c[12] * lp
 
-    def __init__(self, *, period_s: float, bandwidth_hz: float, initial: float = 0.0):
-        from ..sensing.estimator import observer_gains
 
-        self.dt = period_s
-        self.l1, self.l2 = observer_gains(TWO_PI * bandwidth_hz, 0.8, period_s)
-        self.x = initial
-        self.v = 0.0
+@numba.njit(cache=True)
+def _engage_speed(cfg, laws_c, rest_gap_m, fraction):
+    """Speed (m/s) at which the passive lift at the rest gap reaches ``fraction`` of the weight."""
+    if cfg[VC_LIFTOFF] > 0.0:
+        return cfg[VC_LIFTOFF] * fraction / cfg[VC_ENGAGE]
+    target = fraction * cfg[VC_WEIGHT]
+    lo, hi = 0.0, 100.0
+    if passive_lift_n(laws_c, cfg[VC_GAP_SUM], rest_gap_m, cfg[VC_VMAX]) < target:
+        # too heavy to lift passively within the profile: the LSM assists with up to VC_ASSIST pu of id
+        la_pu = segment_forces(laws_c, rest_gap_m, cfg[VC_GAP_SUM] - rest_gap_m, 0.0, 0.0, 1.0, 0.0)[4]
+        target -= cfg[VC_ASSIST] * abs(la_pu)
+    if passive_lift_n(laws_c, cfg[VC_GAP_SUM], rest_gap_m, hi) < target:
+        return math.inf  # never lifts at this mass
+    for _ in range(60):  # bisection: passive lift rises with speed
+        mid = 0.5 * (lo + hi)
+        if passive_lift_n(laws_c, cfg[VC_GAP_SUM], rest_gap_m, mid) < target:
+            lo = mid
+        else:
+            hi = mid
+    return hi
 
-    def reset(self, value: float) -> None:
-        self.x, self.v = value, 0.0
 
-    def update(self, reading: float, accel: float) -> tuple[float, float]:
-        dt = self.dt
-        self.x += self.v * dt + 0.5 * accel * dt * dt
-        self.v += accel * dt
-        err = reading - self.x
-        self.x += self.l1 * err
-        self.v += self.l2 * err
-        return self.x, self.v
+@numba.njit(cache=True)
+def gap_reference(cfg, st, speed_m_s):
+    """Heave gap reference (m) for the estimated speed: smoothstep from rest + 1 mm to the flying gap."""
+    rest = st[VS_REST] if st[VS_REST] == st[VS_REST] else cfg[VC_GREF]  # NaN before the rest gap is known
+    g0 = rest + 0.001
+    if not math.isfinite(st[VS_ENGAGE_V]):
+        return g0
+    frac = (abs(speed_m_s) - st[VS_ENGAGE_V]) / cfg[VC_RAMP]
+    frac = min(max(frac, 0.0), 1.0)
+    return g0 + (cfg[VC_GREF] - g0) * frac * frac * (3.0 - 2.0 * frac)
+
+
+@numba.njit(cache=True)
+def vertical_update(cfg, st, laws_c, m_pinv, alloc, drive_share, controlled, modal_mass, geom_sq, lev_gap_m,
+                    speed_m_s, out):
+    """One period of :class:`VerticalLoop` (compiled): active-force command per drive into ``out``.
+
+    ``m_pinv`` (3, n_seg) fits heave/pitch/roll to the gaps; ``alloc`` (n_drives, 3) maps
+    modal forces to drive forces (zero columns for uncontrolled modes); ``drive_share``
+    (n_drives,) each drive's share of the segments; ``controlled``, ``modal_mass``,
+    ``geom_sq`` (3,). ``st`` is updated in place.
+    """
+    n_seg = lev_gap_m.shape[0]
+    q = np.zeros(3)
+    for i in range(3):
+        acc = 0.0
+        for j in range(n_seg):
+            acc += m_pinv[i, j] * lev_gap_m[j]
+        q[i] = acc
+    v = abs(speed_m_s)
+    engaged = st[VS_ENGAGED] > 0.5
+    if st[VS_REST] != st[VS_REST] or (not engaged and v < 0.5):
+        # on the wheels at standstill: learn the rest gap
+        g = q[0]
+        st[VS_REST] = g if st[VS_REST] != st[VS_REST] else st[VS_REST] + 0.01 * (g - st[VS_REST])
+        if abs(st[VS_REST] - st[VS_SPEEDS_FOR]) > 2e-5:  # re-solve only when the rest gap moved
+            st[VS_SPEEDS_FOR] = st[VS_REST]
+            st[VS_ENGAGE_V] = _engage_speed(cfg, laws_c, st[VS_REST], cfg[VC_ENGAGE])
+            st[VS_ATT_V] = min(_engage_speed(cfg, laws_c, st[VS_REST], cfg[VC_ATTITUDE]), st[VS_ENGAGE_V])
+    lifting = np.max(lev_gap_m) > st[VS_REST] + cfg[VC_LIFT_DETECT]
+    if not engaged and (v >= st[VS_ENGAGE_V] or (lifting and v >= st[VS_ATT_V])):
+        engaged = True
+        st[VS_INT] = 0.0
+        st[VS_OBX], st[VS_OBV] = q[0], 0.0
+    elif engaged and v < st[VS_ENGAGE_V] - cfg[VC_RELEASE]:
+        engaged = False
+    st[VS_ENGAGED] = 1.0 if engaged else 0.0
+    attitude = v >= st[VS_ATT_V]
+    if attitude and st[VS_ATT] < 0.5:
+        for i in (1, 2):
+            st[VS_INT + i] = 0.0
+            st[VS_OBX + i], st[VS_OBV + i] = q[i], 0.0
+    st[VS_ATT] = 1.0 if attitude else 0.0
+    active = (controlled[0] > 0.5 and engaged, controlled[1] > 0.5 and attitude, controlled[2] > 0.5 and attitude)
+
+    # modal observers, predicting with the last modal command and the stiffness model
+    k_net = heave_stiffness(laws_c, cfg[VC_GAP_SUM], st[VS_GREF], v)
+    dt = cfg[VC_DT]
+    q_ref = (st[VS_GREF], 0.0, 0.0)
+    for i in range(3):
+        x, xd = st[VS_OBX + i], st[VS_OBV + i]
+        acc = (st[VS_LAST + i] - k_net * geom_sq[i] * (x - q_ref[i])) / modal_mass[i] if active[i] else 0.0
+        x += xd * dt + 0.5 * acc * dt * dt
+        xd += acc * dt
+        err = q[i] - x
+        st[VS_OBX + i] = x + cfg[VC_OBS_L1] * err
+        st[VS_OBV + i] = xd + cfg[VC_OBS_L2] * err
+    n_drives = out.shape[0]
+    if not (active[0] or active[1] or active[2]):
+        st[VS_PRESET] = 0.0
+        for i in range(3):
+            st[VS_LAST + i] = 0.0
+            st[VS_MODAL + i] = 0.0
+        for k in range(n_drives):
+            out[k] = 0.0
+        return
+    g_ref = gap_reference(cfg, st, v)
+    st[VS_GREF] = g_ref
+    q_ref = (g_ref, 0.0, 0.0)
+    st[VS_PRESET] = cfg[VC_WEIGHT] - passive_lift_n(laws_c, cfg[VC_GAP_SUM], g_ref, v) if engaged else 0.0
+    for i in range(3):
+        f = 0.0
+        if active[i]:
+            m = modal_mass[i]
+            e = q_ref[i] - st[VS_OBX + i]
+            st[VS_INT + i] += e * dt
+            kp = m * cfg[VC_KP] - k_net * geom_sq[i]  # k_net < 0 adds the unstable stiffness back
+            f = kp * e - m * cfg[VC_KD] * st[VS_OBV + i] + m * cfg[VC_KI] * st[VS_INT + i]
+        st[VS_LAST + i] = f
+        st[VS_MODAL + i] = f
+    for k in range(n_drives):
+        acc = st[VS_PRESET] * drive_share[k]
+        for i in range(3):
+            acc += alloc[k, i] * st[VS_MODAL + i]
+        out[k] = acc
 
 
 class VerticalLoop:
@@ -96,26 +228,30 @@ class VerticalLoop:
 
     The segment gaps ``g_i`` (from the gap sensors) are fitted by a rigid-body plane
     ``g_i = h + x_i theta + y_i phi`` (heave h, pitch theta nose-up, roll phi left-up; x_i,
-    y_i the segments' body positions). With one drive (``drive_matrix`` of one row of ones)
-    only heave is controlled; with one drive per segment, all three.
+    y_i the segments' body positions). With one drive only heave is controlled; with one
+    drive per segment, all three.
 
     Per mode a PID places ``(s^2 + 2 z w s + w^2)(s + w/4)`` for the modal mass or inertia
     the design data give (primary plus the share of the secondary the suspension passes at
     ``w``), the negative magnetic stiffness at the reference gap compensated in the
-    proportional gain. The preset: the force the laws say the operator's mass needs at the
-    reference gap and estimated speed, ``W - FL(g_ref, v) - Lp(g_ref)``, split over the
-    segments. The command is the preset plus the modal forces, mapped back to the segments
-    by least squares.
+    proportional gain. The rates come from modal observers (``observer_hz``) predicting
+    with the last command and the stiffness model. The preset: the force the laws say the
+    operator's mass needs at the reference gap and estimated speed,
+    ``W - FL(g_ref, v) - Lp(g_ref)``, shared over the drives. The command is the preset plus
+    the modal forces, mapped back to the drives by least squares.
 
     Engagement: the pitch and roll loops run from the speed at which the passive lift at
     the sensed rest gap reaches :attr:`ATTITUDE_FRACTION` of the weight (the thrust's pitch
     moment unloads the front wheels before the rear, and pitch is as unstable as heave);
     the heave loop takes over at :attr:`ENGAGE_FRACTION` (``liftoff_speed_m_s`` overrides)
     or as soon as a segment's gap rises off the wheels, and releases below the engagement
-    speed minus :attr:`RELEASE_MARGIN_M_S`. Its gap reference ramps
-    with speed from 1 mm above the sensed rest gap at engagement to ``lev_gap_ref_m`` over
-    ``gap_ramp_m_s``, so lift-off and landing are gentle on the reference but sudden in
-    the physics, as in the paper.
+    speed minus :attr:`RELEASE_MARGIN_M_S`. A vehicle too heavy to lift passively by
+    ``v_max_m_s`` (the profile's top speed) is lifted with the LSM's help: the loop engages
+    where the passive lift plus ``lift_assist_pu`` of active lift reaches the weight. Its gap reference ramps with speed from 1 mm
+    above the sensed rest gap at engagement to ``lev_gap_ref_m`` over ``gap_ramp_m_s``, so
+    lift-off and landing are gentle on the reference but sudden in the physics, as in the paper.
+
+    The arithmetic is the compiled :func:`vertical_update` on :attr:`config` and :attr:`state`.
 
     Args:
         laws: total force laws (vehicle totals).
@@ -124,8 +260,9 @@ class VerticalLoop:
         mass_kg: the operator's mass preset (total vehicle).
         modal_mass: (3,) heave mass (kg), pitch and roll inertia (kg m^2) for the PD design.
         gap_sum_m: g1 + g3 (m).
-        lev_gap_ref_m, bandwidth_hz, damping_ratio, observer_hz, period_s: see
-            :class:`~maglev_mj.params.ControllerParams`.
+        lev_gap_ref_m, bandwidth_hz, damping_ratio, observer_hz, period_s, gap_ramp_m_s,
+            liftoff_speed_m_s, lift_assist_pu: see :class:`~maglev_mj.params.ControllerParams`.
+        v_max_m_s: the profile's top speed.
     """
 
     ENGAGE_FRACTION = 0.99  # heave loop on at 99% of the weight: just before the passive lift-off
@@ -136,96 +273,58 @@ class VerticalLoop:
     def __init__(self, *, laws: ForceLaws, segment_xy_m: np.ndarray, drive_of_segment: np.ndarray,
                  mass_kg: float, modal_mass: tuple[float, float, float], gap_sum_m: float,
                  lev_gap_ref_m: float, bandwidth_hz: float, damping_ratio: float, observer_hz: float,
-                 period_s: float, gap_ramp_m_s: float, liftoff_speed_m_s: float = 0.0):
-        self.laws = laws
+                 period_s: float, gap_ramp_m_s: float, liftoff_speed_m_s: float = 0.0,
+                 v_max_m_s: float = math.inf, lift_assist_pu: float = 0.0):
+        self.laws_c = laws.constants
         xy = np.asarray(segment_xy_m, float)
-        self.n_seg = n = len(xy)
-        self.drive_of_segment = np.asarray(drive_of_segment, int)
-        self.n_drives = int(self.drive_of_segment.max()) + 1
-        self.weight_n = mass_kg * STANDARD_GRAVITY_M_S2
-        self.gap_sum_m = gap_sum_m
-        self.g_ref_final = lev_gap_ref_m
-        self.ramp_m_s = gap_ramp_m_s
-        self.liftoff_override = liftoff_speed_m_s
-        self.dt = period_s
-
+        n = len(xy)
+        dos = np.asarray(drive_of_segment, int)
+        self.n_drives = nd = int(dos.max()) + 1
         # modal geometry: g = M q, q = (h, theta, phi)
-        self.M = np.column_stack([np.ones(n), xy[:, 0], xy[:, 1]])
-        self.M_pinv = np.linalg.pinv(self.M)  # (3, n): q from gaps
-        # drive-level allocation: a drive's force acts on its segments equally
-        B = np.zeros((n, self.n_drives))
-        B[np.arange(n), self.drive_of_segment] = 1.0
-        self.B = B
-        gen = self.M.T @ B  # (3, n_drives): modal generalized force per unit drive force
-        rank = np.linalg.matrix_rank(gen)
-        self.controlled = np.zeros(3, bool)
-        if rank >= 3:
-            self.controlled[:] = True
-        else:
-            self.controlled[0] = True  # heave only (single drive, or too few drives)
-        G = gen[self.controlled]
-        self.alloc = np.linalg.pinv(G)  # (n_drives, n_controlled): drive forces from modal forces
+        M = np.column_stack([np.ones(n), xy[:, 0], xy[:, 1]])
+        self.m_pinv = np.ascontiguousarray(np.linalg.pinv(M))  # (3, n): q from gaps
+        B = np.zeros((n, nd))
+        B[np.arange(n), dos] = 1.0  # a drive's force acts on its segments equally
+        gen = M.T @ B  # (3, n_drives): modal generalised force per unit drive force
+        self.controlled = np.zeros(3)
+        self.controlled[:] = 1.0 if np.linalg.matrix_rank(gen) >= 3 else 0.0
+        self.controlled[0] = 1.0  # heave always (single drive: heave only)
+        ctrl = self.controlled > 0.5
+        self.alloc = np.zeros((nd, 3))
+        self.alloc[:, ctrl] = np.linalg.pinv(gen[ctrl])
+        self.drive_share = B.sum(axis=0) / n
         self.modal_mass = np.asarray(modal_mass, float)
         self.geom_sq = np.array([n, np.sum(xy[:, 0] ** 2), np.sum(xy[:, 1] ** 2)]) / n  # stiffness scaling
         w = TWO_PI * bandwidth_hz
         z = damping_ratio
-        # (s^2 + 2 z w s + w^2)(s + a), a = w/4
-        a = w / 4.0
-        self.kp_c = w * w + 2.0 * z * w * a
-        self.kd_c = 2.0 * z * w + a
-        self.ki_c = w * w * a
-        self.observers = [GapObserver(period_s=period_s, bandwidth_hz=observer_hz) for _ in range(3)]
-        self.integral = np.zeros(3)
-        self.engaged = False
-        self.rest_gap_m: float | None = None
-        self.engage_speed_m_s = float("nan")
-        self.attitude_speed_m_s = float("nan")
-        self.attitude_active = False
-        self._speeds_for_gap = -1.0
-        self.g_ref_m = lev_gap_ref_m
-        self.preset_n = 0.0
-        self.modal_force = np.zeros(3)
-        self._last_modal_cmd = np.zeros(3)
+        a = w / 4.0  # (s^2 + 2 z w s + w^2)(s + a)
+        l1, l2 = observer_gains(TWO_PI * observer_hz, 0.8, period_s)
+        self.config = np.array([mass_kg * STANDARD_GRAVITY_M_S2, gap_sum_m, lev_gap_ref_m, gap_ramp_m_s,
+                                liftoff_speed_m_s, period_s, w * w + 2.0 * z * w * a, 2.0 * z * w + a, w * w * a,
+                                l1, l2, self.ENGAGE_FRACTION, self.ATTITUDE_FRACTION, self.LIFT_DETECT_M,
+                                self.RELEASE_MARGIN_M_S, v_max_m_s, lift_assist_pu])
+        self.state = np.zeros(VS_LEN)
+        self.state[VS_REST] = math.nan
+        self.state[VS_SPEEDS_FOR] = -1.0
+        self.state[VS_ENGAGE_V] = self.state[VS_ATT_V] = math.nan
+        self.state[VS_GREF] = lev_gap_ref_m
+        self._out = np.zeros(nd)
 
-    # ---------------------------------------------------------------- helpers
+    @property
+    def engaged(self) -> bool:
+        return bool(self.state[VS_ENGAGED] > 0.5)
+
+    @property
+    def g_ref_m(self) -> float:
+        return float(self.state[VS_GREF])
+
+    @property
+    def preset_n(self) -> float:
+        return float(self.state[VS_PRESET])
 
     def passive_lift_n(self, lev_gap_m: float, speed_m_s: float) -> float:
         """EDS lift + Lp (vehicle total, N) the laws give at an even gap."""
-        return (self.laws.eds_lift_n(lev_gap_m, speed_m_s)
-                + self.laws.lift_lsm_passive_n(self.gap_sum_m - lev_gap_m, 0.0))
-
-    def _engage_speed(self, rest_gap_m: float, fraction: float) -> float:
-        """Speed at which the passive lift at the rest gap reaches ``fraction`` of the weight."""
-        if self.liftoff_override > 0:
-            return self.liftoff_override * fraction / self.ENGAGE_FRACTION
-        target = fraction * self.weight_n
-        lo, hi = 0.0, 100.0
-        if self.passive_lift_n(rest_gap_m, hi) < target:
-            return float("inf")  # never lifts at this mass
-        for _ in range(60):  # bisection on speed: passive lift rises with speed
-            mid = 0.5 * (lo + hi)
-            if self.passive_lift_n(rest_gap_m, mid) < target:
-                lo = mid
-            else:
-                hi = mid
-        return hi
-
-    def gap_reference_m(self, speed_m_s: float) -> float:
-        """Heave gap reference for the estimated speed (ramped above engagement)."""
-        g0 = (self.rest_gap_m or self.g_ref_final) + 0.001
-        if not math.isfinite(self.engage_speed_m_s):
-            return g0
-        frac = (abs(speed_m_s) - self.engage_speed_m_s) / self.ramp_m_s
-        frac = min(max(frac, 0.0), 1.0)
-        s = frac * frac * (3.0 - 2.0 * frac)  # smoothstep: no rate step at either end
-        return g0 + (self.g_ref_final - g0) * s
-
-    def modal_stiffness(self, gap_m: float, speed_m_s: float) -> np.ndarray:
-        """Net magnetic stiffness (N/m, N m/rad) of heave, pitch, roll at an even gap (negative: unstable)."""
-        k = self.laws.heave_stiffness_n_m(gap_m, speed_m_s, gap_sum_m=self.gap_sum_m)
-        return k * self.geom_sq
-
-    # ---------------------------------------------------------------- one period
+        return float(passive_lift_n(self.laws_c, self.config[VC_GAP_SUM], lev_gap_m, speed_m_s))
 
     def update(self, *, lev_gap_m: np.ndarray, speed_m_s: float) -> np.ndarray:
         """Active-force command per drive (N, up) for this period.
@@ -233,79 +332,37 @@ class VerticalLoop:
         ``lev_gap_m``: (n_seg,) gap sensor readings (m); ``speed_m_s``: estimated speed.
         Returns (n_drives,) forces; zeros while the loop is not engaged.
         """
-        q_meas = self.M_pinv @ lev_gap_m
-        v = abs(speed_m_s)
-        if self.rest_gap_m is None or (not self.engaged and v < 0.5):
-            # on the wheels at standstill: learn the rest gap
-            g = float(q_meas[0])
-            self.rest_gap_m = g if self.rest_gap_m is None else self.rest_gap_m + 0.01 * (g - self.rest_gap_m)
-            if abs(self.rest_gap_m - self._speeds_for_gap) > 2e-5:  # re-solve only when the rest gap moved
-                self._speeds_for_gap = self.rest_gap_m
-                self.engage_speed_m_s = self._engage_speed(self.rest_gap_m, self.ENGAGE_FRACTION)
-                self.attitude_speed_m_s = min(self._engage_speed(self.rest_gap_m, self.ATTITUDE_FRACTION),
-                                              self.engage_speed_m_s)
-        lifting = float(np.max(lev_gap_m)) > self.rest_gap_m + self.LIFT_DETECT_M
-        if not self.engaged and (v >= self.engage_speed_m_s or (lifting and v >= self.attitude_speed_m_s)):
-            self.engaged = True
-            self.integral[0] = 0.0
-            self.observers[0].reset(float(q_meas[0]))
-        elif self.engaged and v < self.engage_speed_m_s - self.RELEASE_MARGIN_M_S:
-            self.engaged = False
-        attitude = v >= self.attitude_speed_m_s
-        if attitude and not self.attitude_active:
-            self.integral[1:] = 0.0
-            for i in (1, 2):
-                self.observers[i].reset(float(q_meas[i]))
-        self.attitude_active = attitude
-
-        m = self.modal_mass
-        # observers: predicted modal acceleration from the last modal command and the stiffness model
-        k_modal = self.modal_stiffness(self.g_ref_m, v)
-        q_ref = np.array([self.g_ref_m, 0.0, 0.0])
-        for i, ob in enumerate(self.observers):
-            acc = (self._last_modal_cmd[i] - k_modal[i] * (ob.x - q_ref[i])) / m[i] if self.engaged else 0.0
-            ob.update(float(q_meas[i]), acc)
-        active = self.controlled & np.array([self.engaged, self.attitude_active, self.attitude_active])
-        if not active.any():
-            self.preset_n = 0.0
-            self.modal_force[:] = 0.0
-            self._last_modal_cmd[:] = 0.0
-            return np.zeros(self.n_drives)
-
-        self.g_ref_m = g_ref = self.gap_reference_m(v)
-        q_ref[0] = g_ref
-        self.preset_n = self.weight_n - self.passive_lift_n(g_ref, v) if self.engaged else 0.0
-        out = np.zeros(3)
-        for i in range(3):
-            if not active[i]:
-                continue
-            ob = self.observers[i]
-            e = q_ref[i] - ob.x
-            self.integral[i] += e * self.dt
-            kp = m[i] * self.kp_c - k_modal[i]  # k_modal < 0 adds the unstable stiffness back
-            out[i] = kp * e - m[i] * self.kd_c * ob.v + m[i] * self.ki_c * self.integral[i]
-        self.modal_force[:] = out
-        self._last_modal_cmd[:] = out
-        modal = out[self.controlled]
-        drive_f = self.alloc @ modal
-        # preset: shared over the drives in proportion to their segments
-        seg_count = self.B.sum(axis=0)
-        drive_f += self.preset_n * seg_count / self.n_seg
-        return drive_f
+        vertical_update(self.config, self.state, self.laws_c, self.m_pinv, self.alloc, self.drive_share,
+                        self.controlled, self.modal_mass, self.geom_sq, np.asarray(lev_gap_m, float),
+                        float(speed_m_s), self._out)
+        return self._out.copy()
 
 
 # --------------------------------------------------------------------------- current
 
 
+@numba.njit(cache=True)
+def current_update(kp, ki, l, dt, integral, i_cmd, i_meas, omega_e, psi_wb, v_max):
+    """One period of :class:`CurrentLoop` (compiled): ``(v_dq, integral, saturated)``."""
+    err = i_cmd - i_meas
+    ff = 1j * omega_e * (l * i_meas + psi_wb)
+    v_int = integral + ki * err * dt
+    v = ff + kp * err + v_int
+    mag = abs(v)
+    if mag > v_max:
+        return v * (v_max / mag), integral, True  # hold the integrator: no wind-up
+    return v, v_int, False
+
+
 class CurrentLoop:
     """d and q PI current control of one drive, in the estimated rotor frame.
 
-    ``v = R_hat i* + j w L_hat i + j w psi_hat + L_hat wc (i* - i) + R_hat wc Int(i* - i)``:
+    ``v = j w L_hat i + j w psi_hat + L_hat wc (i* - i) + R_hat wc Int(i* - i)``:
     the PI zero cancels the winding pole (``kp = L wc``, ``ki = R wc``) so each axis
     follows its command at bandwidth ``wc``; the cross-coupling ``j w L i`` and the back-EMF
     ``j w psi`` are fed forward. The voltage is limited to ``v_max`` (the inverter's linear
     range) by shortening it at its angle; the integrator then holds (conditional
-    integration), so it does not wind up.
+    integration), so it does not wind up. Kernel: :func:`current_update`.
 
     Args:
         resistance_ohm, inductance_h: the drive's winding R and L (design values).
@@ -324,21 +381,13 @@ class CurrentLoop:
 
     def update(self, *, i_cmd: complex, i_meas: complex, omega_e: float, psi_wb: float, v_max: float) -> complex:
         """Winding voltage vector command (dq, V) for this period."""
-        err = i_cmd - i_meas
-        ff = 1j * omega_e * (self.l * i_meas + psi_wb)
-        v_int = self.integral + self.ki * err * self.dt
-        v = ff + self.kp * err + v_int
-        mag = abs(v)
-        if mag > v_max:
-            self.saturated = True
-            v *= v_max / mag
-        else:
-            self.saturated = False
-            self.integral = v_int
-        return v
+        v, self.integral, self.saturated = current_update(self.kp, self.ki, self.l, self.dt, self.integral,
+                                                          i_cmd, i_meas, omega_e, psi_wb, v_max)
+        return complex(v)
 
 
-def limit_currents(id_pu: float, iq_pu: float, limit_pu: float) -> tuple[float, float]:
+@numba.njit(cache=True)
+def limit_currents(id_pu, iq_pu, limit_pu):
     """Limit the current vector to ``limit_pu`` with d-axis priority (vertical stability first)."""
     if id_pu > limit_pu:
         id_pu = limit_pu

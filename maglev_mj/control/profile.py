@@ -28,6 +28,7 @@ import math
 from bisect import bisect_right
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
 __all__ = ["Profile"]
@@ -212,6 +213,14 @@ class Profile:
             return self.start_station_m, 0.0, 0.0, 0.0
         raise ValueError(f"t = {t!r}: not a time")
 
+    @property
+    def table(self) -> np.ndarray:
+        """(8, 5) rows ``(start_time, station, speed, accel, jerk)`` of the seven segments and
+        the end (at rest), the input of the compiled :func:`sample_profile`."""
+        rows = [(t, *st, j) for t, st, j in zip(self._times, self._states, self._jerks)]
+        rows.append((self._end_time, self._end_station, 0.0, 0.0, 0.0))
+        return np.array(rows, float)
+
     def sample_array(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Vectorised :meth:`sample`: four float arrays shaped like ``t`` (NaN in, NaN out)."""
         t = np.asarray(t, dtype=float)
@@ -236,3 +245,17 @@ class Profile:
             for arr in (pos, vel, acc, jk):
                 arr[nan] = np.nan
         return pos, vel, acc, jk
+
+
+@numba.njit(cache=True)
+def sample_profile(table, start_station_m, t):
+    """Compiled :meth:`Profile.sample` on :attr:`Profile.table`: ``(station, speed, accel, jerk)``."""
+    n = table.shape[0] - 1
+    if t >= table[n, 0]:
+        return table[n, 1], 0.0, 0.0, 0.0
+    if t < table[0, 0]:
+        return start_station_m, 0.0, 0.0, 0.0
+    k = np.searchsorted(table[:n, 0], t, side="right") - 1
+    s, v, a, jk = table[k, 1], table[k, 2], table[k, 3], table[k, 4]
+    dt = t - table[k, 0]
+    return (s + dt * (v + dt * (0.5 * a + dt * jk / 6.0)), v + dt * (a + 0.5 * dt * jk), a + dt * jk, jk)

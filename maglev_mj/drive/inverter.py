@@ -35,6 +35,9 @@ from __future__ import annotations
 import math
 from math import cos, sin
 
+import numba
+import numpy as np
+
 from ..params import InverterParams
 
 __all__ = ["Inverter"]
@@ -42,7 +45,7 @@ __all__ = ["Inverter"]
 _SQRT3 = math.sqrt(3.0)
 _INV_SQRT3 = 1.0 / _SQRT3
 # (2/3) a^k, the space-vector weight of leg k = a, b, c
-_LEG_WEIGHT = (2.0 / 3.0 + 0j, complex(-1.0 / 3.0, _INV_SQRT3), complex(-1.0 / 3.0, -_INV_SQRT3))
+_LEG_WEIGHT = np.array([2.0 / 3.0 + 0j, complex(-1.0 / 3.0, _INV_SQRT3), complex(-1.0 / 3.0, -_INV_SQRT3)])
 
 
 class Inverter:
@@ -54,7 +57,7 @@ class Inverter:
     ``(n_a, n_b, n_c)`` (0 .. N-1; pole voltage ``-Vdc/2 + n Vdc/(N-1)``).
     """
 
-    __slots__ = ("params", "levels", "model", "saturated", "v_ab", "pole_levels")
+    __slots__ = ("params", "levels", "model", "saturated", "v_ab", "pole_levels", "_dts", "_vs", "_poles")
 
     def __init__(self, params: InverterParams):
         if params.model not in ("average", "switched"):
@@ -67,6 +70,9 @@ class Inverter:
         self.saturated = False
         self.v_ab = 0j
         self.pole_levels: list[tuple[int, int, int]] = []
+        self._dts = np.zeros(7)  # interval buffers of the compiled kernel
+        self._vs = np.zeros(7, complex)
+        self._poles = np.zeros((7, 3), np.int64)
 
     @staticmethod
     def max_phase_voltage(dc_link_v: float) -> float:
@@ -88,70 +94,75 @@ class Inverter:
             raise ValueError(f"dc_link_v must be > 0, got {dc_link_v!r}")
         if not period_s > 0.0:
             raise ValueError(f"period_s must be > 0, got {period_s!r}")
-        v = complex(v_mag * cos(angle), v_mag * sin(angle))
-        vmax = dc_link_v * _INV_SQRT3
-        mag = abs(v_mag)
-        if mag > vmax:
-            v *= vmax / mag
-            self.saturated = True
-        else:
-            self.saturated = False
-        self.v_ab = v
-        if self.model == "average":
-            return [(period_s, v)]
-        return self._switched(v, dc_link_v, period_s)
+        n, sat, v = inverter_period(self.model == "switched", self.levels, v_mag, angle, dc_link_v, period_s,
+                                    self._dts, self._vs, self._poles)
+        self.saturated = bool(sat)
+        self.v_ab = complex(v)
+        self.pole_levels = [tuple(int(x) for x in self._poles[k]) for k in range(n)] if self.model == "switched" else []
+        return [(float(self._dts[k]), complex(self._vs[k])) for k in range(n)]
 
-    def _switched(self, v: complex, dc_link_v: float, period_s: float) -> list[tuple[float, complex]]:
-        top = self.levels - 1
-        step = dc_link_v / top
-        # phase references with zero sum, then min-max common mode
-        half_sqrt3_im = 0.5 * _SQRT3 * v.imag
-        ra = v.real
-        rb = -0.5 * ra + half_sqrt3_im
-        rc = -0.5 * ra - half_sqrt3_im
-        offset = 0.5 * dc_link_v - 0.5 * (max(ra, rb, rc) + min(ra, rb, rc))
-        legs = []  # (t_on, leg index, lower level)
-        base = 0j
-        lower = [0, 0, 0]
-        half_t = 0.5 * period_s
-        for k, r in enumerate((ra, rb, rc)):
-            m = (r + offset) / step  # reference in level units, 0 .. N-1
-            if m <= 0.0:
-                n, f = 0, 0.0
-            elif m >= top:
-                n, f = top - 1, 1.0
-            else:
-                n = int(m)
-                if n > top - 1:
-                    n = top - 1
-                f = m - n
-            lower[k] = n
-            base += n * _LEG_WEIGHT[k]
-            legs.append((half_t * (1.0 - f), k))
-        legs.sort()
-        (t1, k1), (t2, k2), (t3, k3) = legs
-        s0 = step * base
-        s1 = s0 + step * _LEG_WEIGHT[k1]
-        s2 = s1 + step * _LEG_WEIGHT[k2]
-        s3 = s2 + step * _LEG_WEIGHT[k3]
-        n0 = tuple(lower)
-        up = lower[:]
-        up[k1] += 1
-        n1 = tuple(up)
-        up[k2] += 1
-        n2 = tuple(up)
-        up[k3] += 1
-        n3 = tuple(up)
-        d0 = t1
-        d1 = t2 - t1
-        d2 = t3 - t2
-        d3 = period_s - 2.0 * t3
-        out = []
-        poles = []
-        for d, sv, nl in ((d0, s0, n0), (d1, s1, n1), (d2, s2, n2), (d3, s3, n3),
-                          (d2, s2, n2), (d1, s1, n1), (d0, s0, n0)):
-            if d > 0.0:
-                out.append((d, sv))
-                poles.append(nl)
-        self.pole_levels = poles
-        return out
+
+@numba.njit(cache=True)
+def inverter_period(switched, levels, v_mag, angle, dc_link_v, period_s, dts, vs, poles):
+    """Compiled :meth:`Inverter.period`: intervals into ``dts`` (7,), ``vs`` (7,) complex and
+    the level indices into ``poles`` (7, 3); returns ``(n, saturated, v_limited)``."""
+    v = complex(v_mag * cos(angle), v_mag * sin(angle))
+    vmax = dc_link_v * _INV_SQRT3
+    mag = abs(v_mag)
+    saturated = mag > vmax
+    if saturated:
+        v *= vmax / mag
+    if not switched:
+        dts[0], vs[0] = period_s, v
+        return 1, saturated, v
+    top = levels - 1
+    step = dc_link_v / top
+    # phase references with zero sum, then min-max common mode
+    half_sqrt3_im = 0.5 * _SQRT3 * v.imag
+    ra = v.real
+    rb = -0.5 * ra + half_sqrt3_im
+    rc = -0.5 * ra - half_sqrt3_im
+    offset = 0.5 * dc_link_v - 0.5 * (max(ra, rb, rc) + min(ra, rb, rc))
+    refs = (ra, rb, rc)
+    t_on = np.empty(3)
+    lower = np.empty(3, np.int64)
+    base = 0j
+    half_t = 0.5 * period_s
+    for k in range(3):
+        m = (refs[k] + offset) / step  # reference in level units, 0 .. N-1
+        if m <= 0.0:
+            n_k, f = 0, 0.0
+        elif m >= top:
+            n_k, f = top - 1, 1.0
+        else:
+            n_k = int(m)
+            if n_k > top - 1:
+                n_k = top - 1
+            f = m - n_k
+        lower[k] = n_k
+        base += n_k * _LEG_WEIGHT[k]
+        t_on[k] = half_t * (1.0 - f)  # leg k steps up at t_on and back down at T - t_on
+    order = np.argsort(t_on, kind="mergesort")  # ties keep leg order a, b, c
+    k1, k2, k3 = order[0], order[1], order[2]
+    t1, t2, t3 = t_on[k1], t_on[k2], t_on[k3]
+    s0 = step * base
+    s1 = s0 + step * _LEG_WEIGHT[k1]
+    s2 = s1 + step * _LEG_WEIGHT[k2]
+    s3 = s2 + step * _LEG_WEIGHT[k3]
+    durations = (t1, t2 - t1, t3 - t2, period_s - 2.0 * t3, t3 - t2, t2 - t1, t1)
+    vectors = (s0, s1, s2, s3, s2, s1, s0)
+    ups = (0, 1, 2, 3, 2, 1, 0)  # legs stepped up (in order k1, k2, k3) in each interval
+    n = 0
+    for j in range(7):
+        if durations[j] > 0.0:
+            dts[n], vs[n] = durations[j], vectors[j]
+            for k in range(3):
+                poles[n, k] = lower[k]
+            if ups[j] >= 1:
+                poles[n, k1] += 1
+            if ups[j] >= 2:
+                poles[n, k2] += 1
+            if ups[j] >= 3:
+                poles[n, k3] += 1
+            n += 1
+    return n, saturated, v

@@ -54,18 +54,19 @@ which is evaluated in the equivalent, well-conditioned form (no ``1/R``)
 same functions (derived in the comments of :meth:`LSM.step` and ``_interval_terms``);
 stored energy changes by exactly ``energy_in - copper_loss - airgap`` (to rounding).
 
-Cost: plain ``complex`` and :mod:`math`, no numpy. The functions of ``(R T/L, w T)`` are
-cached, so repeated interval lengths at one speed (the average model at constant speed,
-the symmetric halves of a switched period) are not recomputed.
+Cost: the step is a numba-compiled kernel (:func:`lsm_step`), the same code the compiled
+simulation loop calls; :class:`LSM` holds the state and wraps it.
 """
 
 from __future__ import annotations
 
 import cmath
 import math
-from functools import lru_cache
 from math import cos, expm1, sin
 from typing import Iterable, NamedTuple
+
+import numba
+import numpy as np
 
 from ..magnetics import WAVENUMBER_PER_M
 from ..params import LSMParams
@@ -152,12 +153,13 @@ def _coef_h(n: int) -> float:  # H(x) = 2 (2 phi3(2x) - phi3(x))
 
 
 # x < 0.02: 8 terms leave < 1e-17 relative; x < 0.5: 19 terms leave < 1e-19
-_SHORT = tuple(zip(_series(8, _coef_p2), _series(8, _coef_k), _series(8, _coef_h)))
-_LONG = tuple(zip(_series(19, _coef_p2), _series(19, _coef_k), _series(19, _coef_h)))
+# (terms, 3) Horner coefficients of phi2, K, H: short series below x = 0.02, long below 0.5
+_SHORT = np.array(list(zip(_series(8, _coef_p2), _series(8, _coef_k), _series(8, _coef_h))))
+_LONG = np.array(list(zip(_series(19, _coef_p2), _series(19, _coef_k), _series(19, _coef_h))))
 
 
-@lru_cache(maxsize=64)
-def _real_terms(x: float) -> tuple[float, float, float, float, float, float, float]:
+@numba.njit(cache=True)
+def _real_terms(x):
     """Functions of the real argument x = R T / L > 0 of one interval.
 
     Returns ``(exp(-x) - 1, exp(-x), phi1(x), phi1(2x), phi2(x), K(x), H(x))`` with
@@ -171,10 +173,11 @@ def _real_terms(x: float) -> tuple[float, float, float, float, float, float, flo
     if x < 0.5:
         mx = -x
         p2 = k = h = 0.0
-        for c2, ck, ch in (_SHORT if x < 0.02 else _LONG):
-            p2 = p2 * mx + c2
-            k = k * mx + ck
-            h = h * mx + ch
+        coef = _SHORT if x < 0.02 else _LONG
+        for j in range(coef.shape[0]):
+            p2 = p2 * mx + coef[j, 0]
+            k = k * mx + coef[j, 1]
+            h = h * mx + coef[j, 2]
     else:
         x2 = x * x
         p2 = (x + em1) / x2
@@ -185,8 +188,8 @@ def _real_terms(x: float) -> tuple[float, float, float, float, float, float, flo
     return em1, 1.0 + em1, p1, p1_2, p2, k, h
 
 
-@lru_cache(maxsize=64)
-def _interval_terms(x: float, y: float) -> tuple:
+@numba.njit(cache=True)
+def _interval_terms(x, y):
     """Everything of one interval that depends only on x = R T / L > 0 and y = w T.
 
     Returns ``(exp(-aT), exp(-jy) phi1(x), phi1(aT), D, phi1(jy), phi1(x), phi2(x),
@@ -251,7 +254,7 @@ class LSM:
     ``i_dq`` (complex, A) is the winding current in the rotor frame; assign it to reset.
     """
 
-    __slots__ = ("params", "i_dq", "_r", "_l", "_s", "_inv_l", "_vfac", "_connection")
+    __slots__ = ("params", "i_dq", "_r", "_l", "_s", "_inv_l", "_vfac", "_connection", "_dts", "_vs")
 
     def __init__(self, params: LSMParams, *, i_dq: complex = 0j):
         if params.connection not in ("y", "delta"):
@@ -264,6 +267,8 @@ class LSM:
         self._inv_l = 1.0 / self._l
         self._connection = params.connection
         self._vfac = 1.0 + 0j if params.connection == "y" else DELTA_VOLTAGE_FACTOR
+        self._dts = np.zeros(8)  # interval buffers for the compiled step
+        self._vs = np.zeros(8, complex)
 
     # ------------------------------------------------------------------ helpers
 
@@ -291,47 +296,69 @@ class LSM:
         angle at the start of the first piece; ``omega_e`` (rad/s) and ``psi_wb`` are held
         over all pieces. Updates :attr:`i_dq` and returns a :class:`StepResult`.
         """
-        r = self._r
-        w = omega_e
-        psi = psi_wb
-        wl = w * self._l
-        den = r * r + wl * wl
-        wpsi = w * psi
-        c = complex(-wpsi * wl / den, -wpsi * r / den)  # C = -j w psi / (R + j w L)
-        cc = c.conjugate()
-        c_sq = c.real * c.real + c.imag * c.imag
-        i = self.i_dq
-        rot = self._vfac * complex(cos(theta_e_start), -sin(theta_e_start))  # vfac exp(-j theta_s)
-        s = self._s
-        inv_l = self._inv_l
-        t_tot = 0.0
-        sum_mean = 0j
-        e_in = 0.0
-        i_sq = 0.0
+        n = 0
+        dts, vs = self._dts, self._vs
         for t, v in intervals:
-            if not t > 0.0:
-                if t < 0.0:
-                    raise ValueError(f"interval duration {t!r} s is negative")
-                continue
-            e_at, ez_p1x, p1a, dd, p1z, p1x, p2x, p1_2x, kx, hx, ez = _interval_terms(s * t, w * t)
-            v1 = v * rot  # V1 = winding voltage in the rotor frame at the interval start
-            wv = v1 * (t * inv_l)  # W = V1 T / L
-            u0 = i - c
-            # end value: i(T) = C + u0 e^{-aT} + W e^{-jwT} phi1(x)
-            i = c + u0 * e_at + wv * ez_p1x
-            # mean: C + u0 phi1(aT) + W D
-            mean = c + u0 * p1a + wv * dd
-            # (1/T) Int v conj(i) = V1 (conj(C) phi1(z) + conj(u0) phi1(x) + conj(W) phi2(x))
-            e_in += t * (v1 * (cc * p1z + u0.conjugate() * p1x + wv.conjugate() * p2x)).real
-            # (1/T) Int |i|^2 = |C|^2 + 2 Re(C conj(mean - C)) + |u0|^2 phi1(2x)
-            #                   + |W|^2 H(x) + 2 Re(u0 conj(W)) K(x)
-            i_sq += t * (2.0 * (c * mean.conjugate()).real - c_sq
-                         + (u0.real * u0.real + u0.imag * u0.imag) * p1_2x
-                         + (wv.real * wv.real + wv.imag * wv.imag) * hx
-                         + 2.0 * kx * (u0 * wv.conjugate()).real)
-            sum_mean += t * mean
-            t_tot += t
-            rot *= ez
+            if t < 0.0:
+                raise ValueError(f"interval duration {t!r} s is negative")
+            if n == len(dts):
+                self._dts = dts = np.concatenate([dts, np.zeros(len(dts))])
+                self._vs = vs = np.concatenate([vs, np.zeros(len(vs), complex)])
+            dts[n], vs[n] = t, v
+            n += 1
+        i, i_mean, e_in, loss, airgap, t_tot = lsm_step(self._r, self._l, self._vfac, self.i_dq, theta_e_start,
+                                                        omega_e, psi_wb, dts, vs, n)
         self.i_dq = i
-        i_mean = sum_mean / t_tot if t_tot > 0.0 else i
-        return _new_result(StepResult, (i, i_mean, 1.5 * e_in, 1.5 * r * i_sq, 1.5 * wpsi * sum_mean.imag, t_tot))
+        return _new_result(StepResult, (i, i_mean, e_in, loss, airgap, t_tot))
+
+
+
+@numba.njit(cache=True)
+def lsm_step(r, l, vfac, i, theta_e_start, omega_e, psi_wb, dts, vs, n):
+    """Compiled core of :meth:`LSM.step` over the first ``n`` intervals ``(dts[k], vs[k])``.
+
+    ``r``, ``l``: winding R (ohm), L (H); ``vfac``: winding/pole voltage factor of the
+    connection; ``i``: current at the start (complex, A). Returns ``(i_end, i_mean,
+    energy_in_j, copper_loss_j, airgap_j, duration_s)``.
+    """
+    w = omega_e
+    psi = psi_wb
+    s = r / l
+    inv_l = 1.0 / l
+    wl = w * l
+    den = r * r + wl * wl
+    wpsi = w * psi
+    c = complex(-wpsi * wl / den, -wpsi * r / den)  # C = -j w psi / (R + j w L)
+    cc = c.conjugate()
+    c_sq = c.real * c.real + c.imag * c.imag
+    rot = vfac * complex(cos(theta_e_start), -sin(theta_e_start))  # vfac exp(-j theta_s)
+    t_tot = 0.0
+    sum_mean = 0j
+    e_in = 0.0
+    i_sq = 0.0
+    for k in range(n):
+        t = dts[k]
+        v = vs[k]
+        if not t > 0.0:
+            continue
+        e_at, ez_p1x, p1a, dd, p1z, p1x, p2x, p1_2x, kx, hx, ez = _interval_terms(s * t, w * t)
+        v1 = v * rot  # V1 = winding voltage in the rotor frame at the interval start
+        wv = v1 * (t * inv_l)  # W = V1 T / L
+        u0 = i - c
+        # end value: i(T) = C + u0 e^{-aT} + W e^{-jwT} phi1(x)
+        i = c + u0 * e_at + wv * ez_p1x
+        # mean: C + u0 phi1(aT) + W D
+        mean = c + u0 * p1a + wv * dd
+        # (1/T) Int v conj(i) = V1 (conj(C) phi1(z) + conj(u0) phi1(x) + conj(W) phi2(x))
+        e_in += t * (v1 * (cc * p1z + u0.conjugate() * p1x + wv.conjugate() * p2x)).real
+        # (1/T) Int |i|^2 = |C|^2 + 2 Re(C conj(mean - C)) + |u0|^2 phi1(2x)
+        #                   + |W|^2 H(x) + 2 Re(u0 conj(W)) K(x)
+        i_sq += t * (2.0 * (c * mean.conjugate()).real - c_sq
+                     + (u0.real * u0.real + u0.imag * u0.imag) * p1_2x
+                     + (wv.real * wv.real + wv.imag * wv.imag) * hx
+                     + 2.0 * kx * (u0 * wv.conjugate()).real)
+        sum_mean += t * mean
+        t_tot += t
+        rot *= ez
+    i_mean = sum_mean / t_tot if t_tot > 0.0 else i
+    return i, i_mean, 1.5 * e_in, 1.5 * r * i_sq, 1.5 * wpsi * sum_mean.imag, t_tot

@@ -30,10 +30,14 @@ from __future__ import annotations
 
 import math
 
+import numba
+import numpy as np
+
 from ..magnetics import WAVENUMBER_PER_M
 
 
-def observer_gains(omega_rad_s: float, damping: float, interval_s: float) -> tuple[float, float]:
+@numba.njit(cache=True)
+def observer_gains(omega_rad_s, damping, interval_s):
     """Current-estimator gains (L1, L2 in 1/s) placing both error poles at s = -w(z +- j sqrt(1-z^2)).
 
     For the sampled double integrator with sampling interval T the error polynomial is
@@ -47,6 +51,50 @@ def observer_gains(omega_rad_s: float, damping: float, interval_s: float) -> tup
     return l1, l2
 
 
+# state and configuration vectors of the compiled observer
+X, V, LAST, HAS_LAST, SINCE = range(5)  # state: x_hat (m), v_hat (m/s), last reading (m), 0/1, time since a mark (s)
+STATE_LEN = 5
+DT, OMEGA, DAMPING, CELL_L1, CELL_L2, GATE, REVERSAL = range(7)  # configuration
+CONFIG_LEN = 7
+
+
+@numba.njit(cache=True)
+def estimator_update(st, cfg, reading_m, mark_m, accel_m_s2):
+    """One period of the observer (compiled; the kernel of :meth:`PositionEstimator.update`).
+
+    ``st`` (STATE_LEN,) is updated in place; ``cfg`` (CONFIG_LEN,). Returns (x_hat, v_hat).
+    """
+    dt = cfg[DT]
+    x = st[X] + st[V] * dt + 0.5 * accel_m_s2 * dt * dt
+    v = st[V] + accel_m_s2 * dt
+    since = st[SINCE] + dt
+    gated = cfg[GATE] < math.inf
+    gate = cfg[GATE] * mark_m
+    if st[HAS_LAST] == 0.0:
+        lo = reading_m
+        if not (lo <= x < lo + mark_m):
+            x = lo + 0.5 * mark_m
+    else:
+        last = st[LAST]
+        if reading_m != last:
+            y = reading_m if reading_m > last else reading_m + mark_m  # the mark just crossed
+            err = y - x
+            backward = (reading_m - last) * v < 0.0 and abs(v) > cfg[REVERSAL]
+            if abs(err) <= gate and not (backward and gated):  # plausible: correct
+                l1, l2 = observer_gains(cfg[OMEGA], cfg[DAMPING], max(since, dt))
+                x += l1 * err
+                v += l2 * err
+            since = 0.0
+        else:
+            lo, hi = reading_m, reading_m + mark_m
+            err = lo - x if x < lo else (hi - x if x > hi else 0.0)
+            if err != 0.0 and abs(err) <= gate:
+                x += cfg[CELL_L1] * err
+                v += cfg[CELL_L2] * err
+    st[X], st[V], st[LAST], st[HAS_LAST], st[SINCE] = x, v, reading_m, 1.0, since
+    return x, v
+
+
 class PositionEstimator:
     """Position, speed and motor-angle estimate from quantised position marks.
 
@@ -57,54 +105,33 @@ class PositionEstimator:
         damping: observer damping ratio.
         gate_fraction: innovation (in marks) beyond which a reading is implausible for the
             thrust/mass model and is rejected (default: trust every reading).
+
+    The arithmetic is the compiled :func:`estimator_update` on :attr:`state` and :attr:`config`.
     """
 
     REVERSAL_SPEED_M_S = 0.2  # gated: a mark counted backwards above this speed is implausible
 
     def __init__(self, *, period_s: float, bandwidth_hz: float, initial_position_m: float = 0.0,
                  damping: float = 0.8, gate_fraction: float = math.inf):
-        self.dt = period_s
-        self.omega = 2.0 * math.pi * bandwidth_hz
-        self.damping = damping
-        self.x = initial_position_m
-        self.v = 0.0
-        self._last_reading: float | None = None
-        self._since_mark_s = 0.0
-        self._cell_l1, self._cell_l2 = observer_gains(self.omega, damping, period_s)
-        self.gate_fraction = gate_fraction
+        omega = 2.0 * math.pi * bandwidth_hz
+        l1, l2 = observer_gains(omega, damping, period_s)
+        self.config = np.array([period_s, omega, damping, l1, l2, gate_fraction, self.REVERSAL_SPEED_M_S])
+        self.state = np.array([initial_position_m, 0.0, 0.0, 0.0, 0.0])
+
+    @property
+    def x(self) -> float:
+        return float(self.state[X])
+
+    @property
+    def v(self) -> float:
+        return float(self.state[V])
 
     @property
     def angle_rad(self) -> float:
         """Estimated electrical angle theta = k x_hat (rad, not wrapped)."""
-        return WAVENUMBER_PER_M * self.x
+        return WAVENUMBER_PER_M * float(self.state[X])
 
     def update(self, reading_m: float, mark_m: float, accel_m_s2: float) -> tuple[float, float]:
         """Advance one period with model acceleration ``accel_m_s2``; returns (x_hat, v_hat)."""
-        dt = self.dt
-        self.x += self.v * dt + 0.5 * accel_m_s2 * dt * dt
-        self.v += accel_m_s2 * dt
-        self._since_mark_s += dt
-        last = self._last_reading
-        self._last_reading = reading_m
-        if last is None:
-            lo = reading_m
-            if not (lo <= self.x < lo + mark_m):
-                self.x = lo + 0.5 * mark_m
-            return self.x, self.v
-        gate = self.gate_fraction * mark_m
-        if reading_m != last:
-            y = reading_m if reading_m > last else reading_m + mark_m  # the mark just crossed
-            err = y - self.x
-            backward = (reading_m - last) * self.v < 0.0 and abs(self.v) > self.REVERSAL_SPEED_M_S
-            if abs(err) <= gate and not (backward and self.gate_fraction < math.inf):  # plausible: correct
-                l1, l2 = observer_gains(self.omega, self.damping, max(self._since_mark_s, dt))
-                self.x += l1 * err
-                self.v += l2 * err
-            self._since_mark_s = 0.0
-        else:
-            lo, hi = reading_m, reading_m + mark_m
-            err = lo - self.x if self.x < lo else (hi - self.x if self.x > hi else 0.0)
-            if err and abs(err) <= gate:
-                self.x += self._cell_l1 * err
-                self.v += self._cell_l2 * err
-        return self.x, self.v
+        x, v = estimator_update(self.state, self.config, reading_m, mark_m, accel_m_s2)
+        return float(x), float(v)

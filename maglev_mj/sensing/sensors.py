@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from ..params import Params
@@ -78,32 +79,57 @@ class Sensors:
 
     def position_reading(self, station_m: float, time_s: float) -> float:
         """Quantised position the pulse counter reports for the true ``station_m``."""
-        step = self.p.position_step_m
-        reading = math.floor((station_m - self.origin_m) / step) * step + self.origin_m
         f = self.f
-        if f.missing_pulse_period_s > 0 and time_s >= f.missing_pulse_period_s:
-            if time_s % f.missing_pulse_period_s < f.missing_pulse_duration_s:
-                reading -= f.missing_pulse_error_m  # the count is short while the pulse is missing
-        return reading
+        return float(position_reading(station_m, time_s, self.p.position_step_m, self.origin_m,
+                                      f.missing_pulse_period_s, f.missing_pulse_error_m, f.missing_pulse_duration_s))
 
     def read(self, *, time_s: float, station_m: float, lev_gap_m: np.ndarray, lateral_m: np.ndarray,
              line_current_a, dc_link_v: float) -> Readings:
         """Sample every sensor for the true quantities of this period."""
         if self._i >= self._n_periods:
             self._draw()
-        i = self._i
+        gap, lat = np.empty(self.n_seg), np.empty(self.n_seg)
+        cur = np.empty(self.n_drives, complex)
+        dc = sample_sensors(self._i, self._k, self.delay, self._gap_buf, self._lat_buf, self._gap_noise,
+                            self._cur_noise, self._dc_noise, np.asarray(lev_gap_m, float),
+                            np.asarray(lateral_m, float), np.asarray(line_current_a, complex), dc_link_v,
+                            gap, lat, cur)
         self._i += 1
-        k = self._k % (self.delay + 1)
-        self._gap_buf[k] = lev_gap_m + self._gap_noise[i, : self.n_seg]
-        self._lat_buf[k] = lateral_m + self._gap_noise[i, self.n_seg:]
         self._k += 1
-        old = (self._k) % (self.delay + 1) if self._k > self.delay else 0
-        return Readings(
-            time_s=time_s,
-            position_m=self.position_reading(station_m, time_s),
-            position_mark_m=self.p.position_step_m,
-            lev_gap_m=self._gap_buf[old].copy(),
-            lateral_m=self._lat_buf[old].copy(),
-            line_current_a=np.asarray(line_current_a, complex) + self._cur_noise[i],
-            dc_link_v=dc_link_v + float(self._dc_noise[i]),
-        )
+        return Readings(time_s=time_s, position_m=self.position_reading(station_m, time_s),
+                        position_mark_m=self.p.position_step_m, lev_gap_m=gap, lateral_m=lat,
+                        line_current_a=cur, dc_link_v=float(dc))
+
+
+@numba.njit(cache=True)
+def position_reading(station_m, time_s, step_m, origin_m, fault_period_s, fault_error_m, fault_duration_s):
+    """The pulse counter's reading (m): the last mark passed, short by the fault while a pulse is missing."""
+    reading = math.floor((station_m - origin_m) / step_m) * step_m + origin_m
+    if fault_period_s > 0.0 and time_s >= fault_period_s:
+        if time_s % fault_period_s < fault_duration_s:
+            reading -= fault_error_m  # the count is short while the pulse is missing
+    return reading
+
+
+@numba.njit(cache=True)
+def sample_sensors(i, k, delay, gap_buf, lat_buf, gap_noise, cur_noise, dc_noise, lev_gap_m, lateral_m,
+                   line_current_a, dc_link_v, out_gap, out_lat, out_cur):
+    """Period ``i`` of the gap, current and DC-link sensors (compiled).
+
+    Gap and lateral readings pass through the ``delay``-period ring buffers
+    (``gap_buf``, ``lat_buf``: (delay + 1, n_seg)) at slot ``k``; noise rows ``i`` of the
+    pre-drawn arrays. Writes ``out_gap``, ``out_lat`` (n_seg,), ``out_cur`` (n_drives,)
+    and returns the DC-link reading (V).
+    """
+    n_seg = lev_gap_m.shape[0]
+    slot = k % (delay + 1)
+    for j in range(n_seg):
+        gap_buf[slot, j] = lev_gap_m[j] + gap_noise[i, j]
+        lat_buf[slot, j] = lateral_m[j] + gap_noise[i, n_seg + j]
+    old = (k + 1) % (delay + 1) if k + 1 > delay else 0
+    for j in range(n_seg):
+        out_gap[j] = gap_buf[old, j]
+        out_lat[j] = lat_buf[old, j]
+    for j in range(line_current_a.shape[0]):
+        out_cur[j] = line_current_a[j] + cur_noise[i, j]
+    return dc_link_v + dc_noise[i]
