@@ -236,7 +236,9 @@ class SimParams:
 
     duration_s: float = p(21.0, "simulated time; the paper's run lasts about 20 s", gt=0)
     physics_substeps: int = p(1, "physics steps per PWM period", ge=1, le=100)
-    record_every: int = p(1, "record one sample every N PWM periods", ge=1)
+    record_every: int = p(
+        5, "record one sample every N PWM periods; 5 = 1 kHz at 5 kHz PWM, 60x the wheel-impact frequency "
+        "(set 1 to see the PWM ripple)", ge=1)
     seed: int = p(0, "seed of every sensor noise source", ge=0)
 
 

@@ -116,7 +116,9 @@ class Reduced2D:
         names = ["time_s", "station_m", "speed_m_s", "lev_gap_mean_m", "secondary_gap_m", "thrust_n", "drag_n",
                  "lift_eds_n", "lift_lsm_passive_n", "lift_lsm_active_n", "id_a", "iq_a", "current_pu",
                  "power_w", "levitated", "speed_ref_m_s", "speed_est_m_s", "wheel_start_off_n", "wheel_limit_n"]
-        out = np.full((self.n_periods, len(names)), np.nan)
+        every = p.sim.record_every
+        out = np.full((self.n_periods // every + 1, len(names)), np.nan)
+        n_rec = 0
         i_ref = p.lsm.i_ref_a
         vdc = p.inverter.dc_link_v
         v_mag, ang = 0.0, 0.0
@@ -140,9 +142,12 @@ class Reduced2D:
             solver.integrate(t + T)
             if not solver.successful():
                 raise RuntimeError(f"2D model: integrator failed at t = {t:.4f} s")
+            if k % every:
+                continue
             cs = self.controller.state
-            out[k] = (t, x, v, g1, g1_0 + zs, th, dr, fl, lp, la, i.real, i.imag, abs(i) / i_ref,
+            out[n_rec] = (t, x, v, g1, g1_0 + zs, th, dr, fl, lp, la, i.real, i.imag, abs(i) / i_ref,
                       res.energy_in_j / T, 1.0 if f_start <= 0.0 else 0.0, cs.v_ref_m_s, cs.v_hat_m_s,
                       f_start, f_up)
+            n_rec += 1
         self.wall_time_s = time.perf_counter() - wall0
-        return {name: out[:, j].copy() for j, name in enumerate(names)}
+        return {name: out[:n_rec, j].copy() for j, name in enumerate(names)}

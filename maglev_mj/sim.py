@@ -170,24 +170,28 @@ class Simulation:
         k = 0
         reason = None
         n_rec = 0
+        args = (d.site_xpos, d.xpos, d.xmat, d.xquat, d.xipos, d.qpos, d.qvel, d.xfrc_applied, prim, sec,
+                sec_site, plant.proj_sites, plant.lev_sites, plant.lsm_sites, plant.wheel_sites,
+                plant.guide_sites, rows, geom, newton, self.alignment.grade, plant.gap_sum_m, plant.array_y,
+                plant.laws_c, plant.wheel_c, plant.geo, plant.seg, plant.tot, plant.state.wheel_force_n,
+                plant.state.wrench, lim_lat, s_min, s_max,
+                sens.delay, sens._gap_buf, sens._lat_buf, sens._gap_noise, sens._cur_noise, sens._dc_noise,
+                p.sensors.position_step_m, p.faults.missing_pulse_period_s, p.faults.missing_pulse_error_m,
+                p.faults.missing_pulse_duration_s,
+                *ctrl.kernel_args(), *ctrl.output_args(),
+                self.drive_of_segment, self.share, drive_r, drive_l, i_dq, inv.model == "switched",
+                inv.levels, inv.dc_link_v, lsm_p.i_ref_a, cmd_prev, scal, hist, self._plane_fit)
+        step = m.opt.timestep
+        nsub = p.sim.physics_substeps
+        # zero periods: compiles the kernel (once per process) outside the timed run
+        run_periods(m._address, d._address, 0, 0, nsub, step, every, 0, rec, *args)
         wall0 = time.perf_counter()
         chunk = max(1, int(round(chunk_s / self.period_s)))
         try:
             while k < self.n_periods:
                 k_end = min(k + chunk, self.n_periods)
-                k_done, n_rec, code, idx = run_periods(
-                    m._address, d._address, k, k_end, p.sim.physics_substeps, m.opt.timestep, every, n_rec, rec,
-                    d.site_xpos, d.xpos, d.xmat, d.xquat, d.xipos, d.qpos, d.qvel, d.xfrc_applied, prim, sec,
-                    sec_site, plant.proj_sites, plant.lev_sites, plant.lsm_sites, plant.wheel_sites,
-                    plant.guide_sites, rows, geom, newton, self.alignment.grade, plant.gap_sum_m, plant.array_y,
-                    plant.laws_c, plant.wheel_c, plant.geo, plant.seg, plant.tot, plant.state.wheel_force_n,
-                    plant.state.wrench, lim_lat, s_min, s_max,
-                    sens.delay, sens._gap_buf, sens._lat_buf, sens._gap_noise, sens._cur_noise, sens._dc_noise,
-                    p.sensors.position_step_m, p.faults.missing_pulse_period_s, p.faults.missing_pulse_error_m,
-                    p.faults.missing_pulse_duration_s,
-                    *ctrl.kernel_args(), *ctrl.output_args(),
-                    self.drive_of_segment, self.share, drive_r, drive_l, i_dq, inv.model == "switched",
-                    inv.levels, inv.dc_link_v, lsm_p.i_ref_a, cmd_prev, scal, hist, self._plane_fit)
+                k_done, n_rec, code, idx = run_periods(m._address, d._address, k, k_end, nsub, step, every, n_rec,
+                                                       rec, *args)
                 if code != FAIL_NONE:
                     reason = plant.failure_reason(code, idx, d.time)
                     if reason is None:

@@ -1,0 +1,103 @@
+"""`maglev run` end to end on a shortened baseline, and the runner's failure behaviour."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from maglev_mj import load_result, load_scenario, run_scenario
+from maglev_mj.cli import main
+
+ROOT = Path(__file__).resolve().parent.parent
+BASELINE = str(ROOT / "scenarios" / "baseline.toml")
+pytestmark = pytest.mark.xdist_group("cli")
+
+KEYS = ["completed", "reason", "scenario", "sim_time_s", "wall_time_s", "real_time_factor", "final_station_m",
+        "max_speed_m_s", "max_abs_speed_error_m_s", "liftoff_speed_m_s", "touchdown_speed_m_s", "min_lev_gap_m",
+        "max_lev_gap_m", "peak_current_pu", "peak_current_speed_m_s", "time_above_rated_current_s",
+        "peak_thrust_n", "peak_power_w", "max_lateral_displacement_m", "max_guidance_wheel_force_n",
+        "guidance_wheel_contact_time_s", "vertical_limit_contact_time_s", "ride_comfort_av_m_s2", "params"]
+
+
+def test_run_writes_the_results_directory_and_says_where(tmp_path, capsys):
+    out = tmp_path / "run"
+    code = main(["run", BASELINE, "--set", "sim.duration_s=1.5", "--out", str(out), "--rerun"])
+    assert code == 0
+    lines = dict(line.split(": ", 1) for line in capsys.readouterr().out.strip().splitlines())
+    assert lines["completed"] == "true"
+    assert Path(lines["summary"]) == out / "summary.json"
+    summary = json.loads((out / "summary.json").read_text())
+    for key in KEYS:
+        assert key in summary, key
+        v = summary[key]
+        assert v is None or not isinstance(v, float) or math.isfinite(v), key
+    assert summary["sim_time_s"] == pytest.approx(1.5, abs=0.002)
+    assert summary["liftoff_speed_m_s"] is None  # 1.5 s is still on the wheels
+    table = pq.read_table(out / "channels.parquet")
+    assert table.schema.field("speed_m_s").metadata[b"unit"] == b"m/s"
+    assert table.num_rows == summary["samples"]
+    for png in ("figure5.png", "drive.png", "lateral.png"):
+        assert (out / png).stat().st_size > 10_000
+    assert Path(lines["rrd"]).stat().st_size > 0
+    # the directory loads back, and the resolved scenario re-runs to the same result
+    res = load_result(out)
+    assert np.array_equal(res.channels["station_m"], table.column("station_m").to_numpy())
+    again = run_scenario(load_scenario(out / "scenario.toml"))
+    assert np.array_equal(again.channels["station_m"], res.channels["station_m"])
+    # an existing directory is never overwritten without --force
+    assert main(["run", BASELINE, "--set", "sim.duration_s=0.1", "--out", str(out)]) == 2
+    assert "use --force" in capsys.readouterr().err
+
+
+def test_same_inputs_give_the_same_summary():
+    a = run_scenario(BASELINE, {"sim.duration_s": 1.0, "sim.seed": 3}).summary
+    b = run_scenario(BASELINE, {"sim.duration_s": 1.0, "sim.seed": 3}).summary
+    for key in ("wall_time_s", "real_time_factor"):
+        a.pop(key), b.pop(key)
+    assert a == b
+
+
+def test_a_diverging_run_stops_with_what_where_and_when(tmp_path, capsys):
+    # start-off wheels too soft to carry the vehicle: the arrays sink into the ladder track
+    out = tmp_path / "sink"
+    code = main(["run", BASELINE, "--set", "sim.duration_s=2.0", "--set", "wheels.start_off_stiffness_n_m=1000.0",
+                 "--out", str(out), "--no-plots"])
+    assert code == 1
+    text = capsys.readouterr().out
+    assert "completed: false" in text
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["completed"] is False
+    assert "levitation gap" in summary["reason"] and "segment" in summary["reason"] and "t = " in summary["reason"]
+    assert summary["sim_time_s"] < 2.0  # stopped early, and kept what it simulated
+
+
+def test_ctrl_c_keeps_what_was_simulated():
+    calls = []
+
+    def progress(t, total):
+        calls.append(t)
+        if t > 0.25:
+            raise KeyboardInterrupt
+
+    res = run_scenario(BASELINE, {"sim.duration_s": 5.0}, progress=progress)
+    assert res.summary["completed"] is False
+    assert res.summary["reason"].startswith("interrupted at t = ")
+    assert 0.25 < res.summary["sim_time_s"] < 1.0
+    assert len(res.channels["time_s"]) > 100
+
+
+def test_bad_input_is_one_line_exit_2_without_traceback():
+    for args in (["--set", "vehicle.mass_kg=heavy"], ["--set", "vehicle.mass_kg=-1.0"],
+                 ["--set", "vehicle.no_such_key=1"], ["--set", "__import__('os')"]):
+        proc = subprocess.run([sys.executable, "-m", "maglev_mj", "run", BASELINE, *args, "--out", "/nonexistent/x"],
+                              capture_output=True, text=True)
+        assert proc.returncode == 2, (args, proc.stderr)
+        err = proc.stderr.strip()
+        assert len(err.splitlines()) == 1 and "Traceback" not in err, err
