@@ -34,7 +34,7 @@ import numpy as np
 from .magnetics import WAVENUMBER_PER_M, ForceLaws, segment_forces
 from .model import BEAM_HALF_WIDTH_M, ENDS, SIDES, Layout
 from .params import Params
-from .track import Alignment, frame_axes, project_point
+from .track import Alignment, frame_axes, project_point_near
 
 WHEEL_KINDS = ("start_off", "vertical_limit", "guidance")
 WHEEL_NAMES = tuple(f"{kind}_{side}_{end}" for kind in WHEEL_KINDS for side in SIDES for end in ENDS)
@@ -44,13 +44,14 @@ WHEEL_NAMES = tuple(f"{kind}_{side}_{end}" for kind in WHEEL_KINDS for side in S
 #
 # Point order of the geometry scratch ``geo`` (n_pts, 15): the levitation sites (one per
 # segment), the four start-off wheel sites, the four guidance wheel sites. Columns:
-# s, lat, vert, t (3), n (3), u (3), v_t, v_n, v_u (guideway-frame velocity of the point).
+# s, lat, vert, t (3), n (3), u (3), v_t, v_n, v_u (guideway-frame velocity of the point),
+# and the alignment row the point was found in (warm start of the next projection; -1: none).
 # ``seg`` (6, n_seg): g1, g3, d, v, station, thrust_per_pu. ``tot`` (TOT_LEN,): totals in
 # the order of TOTALS. ``wheel`` (12,): WHEEL_NAMES order.
 
 TOTALS = ("thrust_n", "drag_n", "lift_eds_n", "lift_lsm_passive_n", "lift_lsm_active_n", "guidance_n",
           "thrust_per_pu_n", "centre_station_m", "centre_speed_m_s")
-GEO_COLS = 15
+GEO_COLS = 16
 
 
 @numba.njit(cache=True)
@@ -66,7 +67,8 @@ def plant_sense(site_xpos, proj_sites, xpos_b, xmat_b, qvel, rows, geom, newton,
     v_sum = 0.0
     for k in range(proj_sites.shape[0]):
         p = site_xpos[proj_sites[k]]
-        sk, lat, vert = project_point(rows, geom, newton, grade, p[0], p[1], p[2])
+        sk, lat, vert, row = project_point_near(rows, geom, newton, grade, p[0], p[1], p[2], int(geo[k, 15]))
+        geo[k, 15] = row
         tx, ty, tz, nx, ny, nz, ux, uy, uz = frame_axes(geom, grade, sk)
         rx, ry, rz = p[0] - xpos_b[0], p[1] - xpos_b[1], p[2] - xpos_b[2]
         vx = qvel[0] + wy * rz - wz * ry
@@ -275,6 +277,7 @@ class Plant:
         self.wheel_c = np.array([self.k_start, self.c_start, self.k_guide, self.c_guide, self.running_face_m,
                                  self.upstop_m, self.guide_face_m])
         self.geo = np.zeros((len(self.proj_sites), GEO_COLS))
+        self.geo[:, 15] = -1.0  # no row known yet
         self.seg = np.zeros((6, self.n_seg))
         self.tot = np.zeros(len(TOTALS))
         self._id = np.zeros(self.n_seg)

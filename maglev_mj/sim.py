@@ -268,6 +268,7 @@ def run_periods(m_ptr, d_ptr, k0, k1, nsub, timestep, every, n_rec, rec,
     dts = np.empty(7)
     vs = np.empty(7, np.complex128)
     poles = np.empty((7, 3), np.int64)
+    psi_d = np.empty(nd)
     t = scal[0]
     for k in range(k0, k1):
         _mj_step1(m_ptr, d_ptr)
@@ -290,11 +291,11 @@ def run_periods(m_ptr, d_ptr, k0, k1, nsub, timestep, every, n_rec, rec,
         power = 0.0
         loss = 0.0
         for j in range(nd):
-            th_pu = 0.0
-            for i in range(n_seg):
-                if dos[i] == j:
-                    th_pu += segment_forces(laws_c, seg[0, i], seg[1, i], seg[2, i], 0.0, 0.0, 1.0)[2]
-            psi = th_pu / (1.5 * WAVENUMBER_PER_M * i_ref)
+            psi_d[j] = 0.0
+        for i in range(n_seg):  # back-EMF constant of each drive from the thrust law at its segments' gaps
+            psi_d[dos[i]] += segment_forces(laws_c, seg[0, i], seg[1, i], seg[2, i], 0.0, 0.0, 1.0)[2]
+        for j in range(nd):
+            psi = psi_d[j] / (1.5 * WAVENUMBER_PER_M * i_ref)
             n_iv, _, _ = inverter_period(switched, levels, cmd_prev[0, j], cmd_prev[1, j], vdc * share[j], T, dts,
                                          vs, poles)
             i_end, i_avg, e_in, e_loss, e_gap, _ = lsm_step(drive_r[j], drive_l[j], v_fac, i_dq[j], theta, omega,

@@ -167,6 +167,31 @@ def project_point(rows, geom, newton, grade, x, y, z):
     ``rows``, ``geom``, ``newton``: :attr:`Alignment.tables` (locating circles, row
     geometry, rows Newton must finish). Same method as :meth:`Alignment.project`.
     """
+    s, lat, vert, _ = project_point_near(rows, geom, newton, grade, x, y, z, -1)
+    return s, lat, vert
+
+
+@numba.njit(cache=True)
+def project_point_near(rows, geom, newton, grade, x, y, z, r_guess):
+    """:func:`project_point` warm-started at row ``r_guess`` (-1: none); also returns the row.
+
+    On a level track a straight or circular row is exact in closed form: if the point
+    projects inside the guessed row's station range, that is the projection (it is unique
+    within the tube), and the scan over all rows is skipped. A point moving along the
+    track stays in its row for many steps, so this is the usual case.
+    """
+    if r_guess >= 0 and grade == 0.0 and not newton[r_guess]:
+        xa, ya, ca, sa, ka, s_a, loa, hia, weight = rows[r_guess]
+        dx, dy = x - xa, y - ya
+        a, b = dx * ca + dy * sa, dy * ca - dx * sa
+        if ka == 0.0:
+            uj, lj = a, b
+        else:
+            vr, vi = 1.0 - ka * b, ka * a
+            uj = math.atan2(vi, vr) / ka
+            lj = (1.0 - math.hypot(vi, vr)) / ka
+        if loa <= uj <= hia:
+            return s_a + uj, lj, z, r_guess
     best, r, s, lat = math.inf, 0, 0.0, 0.0
     for j in range(rows.shape[0]):
         xa, ya, ca, sa, ka, s_a, loa, hia, weight = rows[j]
@@ -182,7 +207,7 @@ def project_point(rows, geom, newton, grade, x, y, z):
         if score < best:
             best, r, s, lat = score, j, s_a + uj, lj
     if grade == 0.0 and not newton[r]:
-        return s, lat, z
+        return s, lat, z, r
     # Newton on the exact geometry, moving to the next row when the station leaves a row
     w = math.hypot(1.0, grade)
     u = s - geom[r, 0]
@@ -211,7 +236,7 @@ def project_point(rows, geom, newton, grade, x, y, z):
             break
         r += move
         u += s0 - geom[r, 0]
-    return s0 + u, b, (dz - grade * a) / w
+    return s0 + u, b, (dz - grade * a) / w, r
 
 
 @numba.njit(cache=True)

@@ -344,3 +344,21 @@ def test_polyline_offsets():
     np.testing.assert_allclose(vert, 0.1, atol=1e-9)
     centre = al.polyline(spacing_m=1.0)
     np.testing.assert_allclose(centre, al.position(np.linspace(0.0, al.length_m, len(centre))), atol=1e-12)
+
+
+def test_warm_started_projection_equals_the_full_scan():
+    """project_point_near with any row guess gives the full scan's answer (it only skips work)."""
+    from maglev_mj.params import TrackParams
+    from maglev_mj.track import project_point, project_point_near
+
+    al = Alignment.from_params(TrackParams())
+    rows, geom, newton = al.tables
+    rng = np.random.default_rng(7)
+    s = rng.uniform(-2.0, al.length_m + 2.0, 400)
+    origin, rot = al.frame(s)
+    pts = origin + rng.uniform(-1.5, 1.5, (400, 1)) * rot[:, :, 1] + rng.uniform(-0.5, 0.5, (400, 1)) * rot[:, :, 2]
+    for p in pts:
+        full = project_point(rows, geom, newton, al.grade, *p)
+        for guess in range(-1, len(rows)):
+            near = project_point_near(rows, geom, newton, al.grade, *p, guess)
+            assert np.allclose(near[:3], full, atol=1e-9), (p, guess, near, full)

@@ -90,6 +90,9 @@ def controller_step(cc, cs, est_a_cfg, est_a, est_m_cfg, est_m, profile_table, s
     n_drives = out_vmag.shape[0]
     iq_applied = 0.0
     lift_total = 0.0
+    to_rotor = complex(math.cos(theta), -math.sin(theta)) / i_fac  # line current -> winding, rotor frame
+    ahead = theta + 1.5 * omega * T  # mean rotor angle over the period the command will be applied in
+    to_pole = complex(math.cos(ahead), math.sin(ahead)) / v_fac
     for k in range(n_drives):
         g = 0.0
         cnt = 0.0
@@ -108,14 +111,14 @@ def controller_step(cc, cs, est_a_cfg, est_a, est_m_cfg, est_m, profile_table, s
         i_cmd = complex(id_pu, iq_k) * i_ref
         out_id[k], out_iq[k] = i_cmd.real, i_cmd.imag
         # measured current in the estimated rotor frame (winding quantity)
-        i_w = line_current_a[k] / i_fac * cmath.exp(-1j * theta)
+        i_w = line_current_a[k] * to_rotor
         psi = f_k[2] * share / (1.5 * WAVENUMBER_PER_M * i_ref)
         v_max = dc_link_v * share / _SQRT3 * abs(v_fac)
         v_dq, cur_int[k], sat = current_update(cur_kp[k], cur_ki[k], cur_l[k], T, cur_int[k], i_cmd, i_w, omega,
                                                psi, v_max)
         out_vdq[k] = v_dq
         out_sat[k] = sat
-        v_pole = v_dq / v_fac * cmath.exp(1j * (theta + 1.5 * omega * T))
+        v_pole = v_dq * to_pole
         out_vmag[k] = abs(v_pole)
         out_angle[k] = cmath.phase(v_pole)
 

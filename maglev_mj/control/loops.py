@@ -149,12 +149,15 @@ def vertical_update(cfg, st, laws_c, m_pinv, alloc, drive_share, controlled, mod
     ``geom_sq`` (3,). ``st`` is updated in place.
     """
     n_seg = lev_gap_m.shape[0]
-    q = np.zeros(3)
-    for i in range(3):
-        acc = 0.0
-        for j in range(n_seg):
-            acc += m_pinv[i, j] * lev_gap_m[j]
-        q[i] = acc
+    q0 = q1 = q2 = 0.0
+    g_max = -math.inf
+    for j in range(n_seg):
+        g = lev_gap_m[j]
+        q0 += m_pinv[0, j] * g
+        q1 += m_pinv[1, j] * g
+        q2 += m_pinv[2, j] * g
+        g_max = max(g_max, g)
+    q = (q0, q1, q2)
     v = abs(speed_m_s)
     engaged = st[VS_ENGAGED] > 0.5
     if st[VS_REST] != st[VS_REST] or (not engaged and v < 0.5):
@@ -165,7 +168,7 @@ def vertical_update(cfg, st, laws_c, m_pinv, alloc, drive_share, controlled, mod
             st[VS_SPEEDS_FOR] = st[VS_REST]
             st[VS_ENGAGE_V] = _engage_speed(cfg, laws_c, st[VS_REST], cfg[VC_ENGAGE])
             st[VS_ATT_V] = min(_engage_speed(cfg, laws_c, st[VS_REST], cfg[VC_ATTITUDE]), st[VS_ENGAGE_V])
-    lifting = np.max(lev_gap_m) > st[VS_REST] + cfg[VC_LIFT_DETECT]
+    lifting = g_max > st[VS_REST] + cfg[VC_LIFT_DETECT]
     if not engaged and (v >= st[VS_ENGAGE_V] or (lifting and v >= st[VS_ATT_V])):
         engaged = True
         st[VS_INT] = 0.0

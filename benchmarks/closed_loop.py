@@ -1,0 +1,100 @@
+"""Closed loop against bare MuJoCo stepping, on the project's own baseline model, in one run.
+
+Prints JSON: microseconds per PWM period of
+  * ``bare_python``  -- ``mujoco.mj_step`` in a Python loop (the floor the issue names),
+  * ``bare_c``       -- ``mj_step`` called from a compiled loop (MuJoCo's own cost),
+  * ``closed_loop``  -- the full loop (force laws, sensors, estimators, controller, inverter,
+                        LSM, failure checks, recording) of ``maglev_mj.sim.Simulation``,
+their ratios, the real-time factor of the baseline run, and the peak memory (RSS) of the
+process after the run. The same process, model and timestep for all, so the ratios hold
+on any machine.
+
+    python benchmarks/closed_loop.py [--scenario scenarios/baseline.toml] [--repeat 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import sys
+import time
+from pathlib import Path
+
+import mujoco
+import numba
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from maglev_mj.params import load_scenario  # noqa: E402
+from maglev_mj.sim import Simulation, _mj_step1, _mj_step2  # noqa: E402
+
+
+@numba.njit
+def _bare_c(m_ptr, d_ptr, n):
+    for _ in range(n):
+        _mj_step1(m_ptr, d_ptr)
+        _mj_step2(m_ptr, d_ptr)
+
+
+def bare_python_us(model, n):
+    data = mujoco.MjData(model)
+    t0 = time.perf_counter()
+    for _ in range(n):
+        mujoco.mj_step(model, data)
+    return (time.perf_counter() - t0) / n * 1e6
+
+
+def bare_c_us(model, n):
+    data = mujoco.MjData(model)
+    _bare_c(model._address, data._address, 10)
+    t0 = time.perf_counter()
+    _bare_c(model._address, data._address, n)
+    return (time.perf_counter() - t0) / n * 1e6
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenario", default=str(ROOT / "scenarios" / "baseline.toml"))
+    ap.add_argument("--repeat", type=int, default=3, help="take the best of N timings of each")
+    args = ap.parse_args(argv)
+    params = load_scenario(args.scenario)
+    Simulation(load_scenario(args.scenario, {"sim.duration_s": 0.01})).run()  # compile outside the timing
+    loops, walls, periods = [], [], 0
+    for _ in range(args.repeat):
+        sim = Simulation(params)
+        channels, completed, reason = sim.run()
+        if not completed:
+            raise SystemExit(f"baseline did not complete: {reason}")
+        walls.append(sim.wall_time_s)
+        periods = sim.periods_run
+        loops.append(sim.wall_time_s / periods * 1e6)
+    n = 20000
+    bare_py = min(bare_python_us(sim.model, n) for _ in range(args.repeat))
+    bare_c = min(bare_c_us(sim.model, n) for _ in range(args.repeat))
+    closed = min(loops)
+    nsub = params.sim.physics_substeps
+    out = {
+        "scenario": params.name,
+        "pwm_hz": params.inverter.pwm_hz,
+        "physics_substeps": nsub,
+        "sim_time_s": params.sim.duration_s,
+        "bare_python_us_per_step": round(bare_py, 3),
+        "bare_c_us_per_step": round(bare_c, 3),
+        "closed_loop_us_per_period": round(closed, 3),
+        "ratio_vs_bare_python": round(closed / (bare_py * nsub), 3),
+        "ratio_vs_bare_c": round(closed / (bare_c * nsub), 3),
+        "real_time_factor": round(params.sim.duration_s / min(walls), 2),
+        "recorded_samples": int(len(channels["time_s"])),
+        "recorded_mb": round(sum(v.nbytes for v in channels.values()) / 1e6, 1),
+        "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
+        "targets": {"ratio_vs_bare_python": 2.0, "real_time_factor": 5.0},
+    }
+    print(json.dumps(out, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
