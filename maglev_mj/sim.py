@@ -229,7 +229,16 @@ _C = {name: i for i, name in enumerate(SCALAR)}
 assert [_C[f"{b}_{q}"] for b in ("primary", "secondary") for q in ("x_m", "y_m", "z_m", "qw", "qx", "qy", "qz")] \
     == list(range(C_PX, C_PX + 14)), "pose channels must be contiguous: primary x y z qw qx qy qz, then secondary"
 N_SCALAR = len(SCALAR)
-_LIB = ctypes.CDLL(str(next(Path(mujoco.__file__).parent.glob("libmujoco.so*"))))
+def _mujoco_library() -> ctypes.CDLL:
+    """MuJoCo's shared library, as shipped inside the ``mujoco`` Python package."""
+    here = Path(mujoco.__file__).parent
+    for pattern in ("libmujoco.so*", "libmujoco*.dylib", "mujoco*.dll"):
+        for path in sorted(here.glob(pattern)):
+            return ctypes.CDLL(str(path))
+    raise ImportError(f"maglev_mj: no MuJoCo shared library (libmujoco) in {here}; reinstall the mujoco package")
+
+
+_LIB = _mujoco_library()
 _mj_step1 = _LIB.mj_step1
 _mj_step2 = _LIB.mj_step2
 for _f in (_mj_step1, _mj_step2):
