@@ -13,7 +13,8 @@ per-segment laws are all exercised -- not the formulae alone.
   ``stand.current_pu`` at motor angle alpha (from the d axis) for ``stand.settle_s``, for
   alpha = 0, step, ..., 360 deg; thrust and active lift are the means over the last third.
   The controller sees its sensors (quantised position at standstill, noisy currents).
-  Table rows ``{"angle_deg", "lev_gap_m", "current_pu", "thrust_n", "lift_active_n"}``.
+  Table rows ``{"angle_deg", "lev_gap_m", "current_pu" (set), "measured_current_pu", "thrust_n",
+  "lift_active_n"}``.
 """
 
 from __future__ import annotations
@@ -126,8 +127,8 @@ def locked_rotor_table(params: Params, *, model: mujoco.MjModel | None = None) -
                                   ("voltage_v", abs(v_dq))):
                     series[name].append(val)
             rows.append({"angle_deg": float(alpha), "lev_gap_m": float(st.lev_gap_m.mean()),
-                         "current_pu": float(abs(lsm.i_dq) / i_ref), "thrust_n": float(np.mean(thrust)),
-                         "lift_active_n": float(np.mean(lift))})
+                         "current_pu": float(s.current_pu), "measured_current_pu": float(abs(lsm.i_dq) / i_ref),
+                         "thrust_n": float(np.mean(thrust)), "lift_active_n": float(np.mean(lift))})
     return rows, {k: np.asarray(v, float) for k, v in series.items()}
 
 

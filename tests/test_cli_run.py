@@ -101,3 +101,23 @@ def test_bad_input_is_one_line_exit_2_without_traceback():
         assert proc.returncode == 2, (args, proc.stderr)
         err = proc.stderr.strip()
         assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+
+
+SCENARIOS = sorted((ROOT / "scenarios").glob("*.toml"))
+SHORT = {"run": {"sim.duration_s": 0.3},
+         "locked_rotor": {"stand.angle_step_deg": 90.0, "stand.settle_s": 0.02},
+         "static_lift": {}}
+
+
+@pytest.mark.parametrize("path", SCENARIOS, ids=[p.stem for p in SCENARIOS])
+def test_every_shipped_scenario_runs_finite_and_deterministic(path):
+    mode = load_scenario(path).scenario.mode
+    a = run_scenario(path, SHORT[mode])
+    b = run_scenario(path, SHORT[mode])
+    assert a.summary["completed"], a.summary["reason"]
+    assert a.channels, "no channels"
+    for name, values in a.channels.items():
+        assert np.all(np.isfinite(values)), name
+        assert np.array_equal(values, b.channels[name]), f"{name} differs between two identical runs"
+    if mode != "run":
+        assert a.summary["table"] == b.summary["table"] and len(a.summary["table"]) > 2

@@ -41,7 +41,8 @@ def test_locked_rotor_thrust_follows_sin_alpha_and_normal_force_cos_alpha():
         th1 = LAWS.thrust_per_pu_n(g3)
         la1 = LAWS.lift_lsm_active_per_pu_n(g3)
         # the current loop holds 1 pu to within noise and settling: 1 % of the peak
-        assert r["current_pu"] == pytest.approx(1.0, abs=0.01)
+        assert r["current_pu"] == 1.0
+        assert r["measured_current_pu"] == pytest.approx(1.0, abs=0.01)
         assert r["thrust_n"] == pytest.approx(th1 * math.sin(a), abs=0.01 * th1)
         assert r["lift_active_n"] == pytest.approx(la1 * math.cos(a), abs=0.01 * abs(la1))
     # thrust is larger at the larger levitation gap (smaller LSM gap): 27 mm vs 17 mm
