@@ -58,22 +58,23 @@ def bare_c_us(model, n):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default=str(ROOT / "scenarios" / "baseline.toml"))
-    ap.add_argument("--repeat", type=int, default=3, help="take the best of N timings of each")
+    ap.add_argument("--repeat", type=int, default=5, help="take the best of N interleaved timings of each")
     args = ap.parse_args(argv)
     params = load_scenario(args.scenario)
     Simulation(load_scenario(args.scenario, {"sim.duration_s": 0.01})).run()  # compile outside the timing
-    loops, walls, periods = [], [], 0
+    # interleaved, best of N: on a shared machine the minimum of each is the least disturbed
+    loops, walls, bare_py, bare_c_ = [], [], [], []
+    n = 20000
     for _ in range(args.repeat):
         sim = Simulation(params)
         channels, completed, reason = sim.run()
         if not completed:
             raise SystemExit(f"baseline did not complete: {reason}")
         walls.append(sim.wall_time_s)
-        periods = sim.periods_run
-        loops.append(sim.wall_time_s / periods * 1e6)
-    n = 20000
-    bare_py = min(bare_python_us(sim.model, n) for _ in range(args.repeat))
-    bare_c = min(bare_c_us(sim.model, n) for _ in range(args.repeat))
+        loops.append(sim.wall_time_s / sim.periods_run * 1e6)
+        bare_py.append(bare_python_us(sim.model, n))
+        bare_c_.append(bare_c_us(sim.model, n))
+    bare_py, bare_c = min(bare_py), min(bare_c_)
     closed = min(loops)
     nsub = params.sim.physics_substeps
     out = {

@@ -180,6 +180,56 @@ def cmd_run(args) -> int:
     return 0 if result.completed else EXIT_STOPPED
 
 
+def cmd_sweep(args) -> int:
+    from .sweep import SweepInterrupted, describe_result, sweep
+
+    try:
+        res = sweep(args.scenario, grid=args.grid, overrides=_overrides(args.set), out=args.out,
+                    workers=args.workers, scheduler=args.scheduler, sample=args.sample, seed=args.seed,
+                    summaries_only=args.summaries_only, case_plots=not args.no_case_plots)
+    except SweepInterrupted as exc:
+        res = exc.result
+        print(f"maglev: sweep interrupted: {res.n_done} of {res.n_cases} cases done, kept in {res.out}; "
+              f"table: {res.table_path}; run the same command again to resume", file=sys.stderr)
+        return EXIT_STOPPED
+    for line in describe_result(res):
+        print(line)
+    return 0
+
+
+def cmd_validate(args) -> int:
+    from .results import directory_occupied
+    from .validate import default_out_dir, describe, evaluate, write_report
+
+    out = Path(args.out) if args.out else default_out_dir()
+    if directory_occupied(out) and not args.force:
+        raise ScenarioError(f"{out}: output directory exists and is not empty; use --force to replace it")
+    if args.workers is not None and args.workers < 1:
+        raise ScenarioError(f"--workers {args.workers}: must be at least 1")
+    tty = sys.stderr.isatty()
+    wall0 = time.perf_counter()
+
+    def progress(done: int, total: int, run) -> None:
+        if tty:
+            state = "" if run.completed else "  (stopped early)"
+            print(f"\r[{done}/{total}] {run.key} {run.wall_s:.1f} s, {time.perf_counter() - wall0:.0f} s so far"
+                  f"{state}\033[K", end="" if done < total else "\n", file=sys.stderr, flush=True)
+
+    if tty:
+        print(f"maglev: validating ({'quick' if args.quick else 'full'}); compiling the simulation loop ...",
+              file=sys.stderr, flush=True)
+    report = evaluate(quick=args.quick, workers=args.workers or 2, progress=progress)
+    try:
+        write_report(report, out, force=args.force)
+    except FileExistsError as exc:
+        raise ScenarioError(f"{exc}; use --force to replace it") from None
+    for line in describe(report):
+        print(line)
+    print(f"report: {out / 'report.md'}")
+    print(f"wall time: {report.wall_s:.0f} s")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="maglev", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"maglev_mj {__version__}")
@@ -202,6 +252,49 @@ def build_parser() -> argparse.ArgumentParser:
     p_run.add_argument("--force", action="store_true", help="replace an existing output directory or .rrd file")
     p_run.add_argument("--no-plots", action="store_true", help="do not write the PNG plots")
     p_run.set_defaults(func=cmd_run)
+
+    p_sweep = sub.add_parser(
+        "sweep", help="run a scenario over a parameter grid or sample; table, heat maps, each case's results",
+        description="Run SCENARIO for every combination of the --grid values (full factorial) or for a "
+                    "Latin-hypercube --sample of them, on a local process pool (default: every core) or a Dask "
+                    "cluster (--scheduler). Writes DIR/cases.parquet and DIR/cases.csv (one row per case: "
+                    "parameters and summary metrics), DIR/plots/*.png and DIR/cases/<key>/. Re-running the same "
+                    "command reuses the finished cases. Exit code 0: every case ran (cases that stopped early "
+                    "or failed are rows of the table); 1: interrupted (finished cases kept); 2: bad input.")
+    p_sweep.add_argument("scenario", help="scenario TOML file")
+    p_sweep.add_argument("--grid", action="append", required=True, metavar="SECTION.KEY=VALUES",
+                         help="a swept parameter; VALUES: a comma list of TOML values (0,0.005,0.01) or an "
+                              "inclusive range start:stop:step (6000:11500:500); repeatable (full factorial)")
+    p_sweep.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE",
+                         help="override a parameter of every case (value is a TOML literal); repeatable")
+    p_sweep.add_argument("--out", metavar="DIR",
+                         help="sweep directory (default: runs/sweep-<scenario>-<hash of the cases>)")
+    p_sweep.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: every core)")
+    p_sweep.add_argument("--scheduler", metavar="ADDRESS",
+                         help="run on a Dask distributed scheduler, e.g. tcp://host:8786 (needs the cluster extra)")
+    p_sweep.add_argument("--sample", type=int, metavar="N",
+                         help="a Latin-hypercube sample of N cases instead of the full factorial: a float "
+                              "parameter given as one range is sampled continuously over it, lists and integer "
+                              "parameters by value")
+    p_sweep.add_argument("--seed", type=int, metavar="S", help="seed of the --sample (default 0)")
+    p_sweep.add_argument("--summaries-only", action="store_true",
+                         help="keep only each case's summary.json (no channels, no per-case plots)")
+    p_sweep.add_argument("--no-case-plots", action="store_true", help="do not write each case's PNG plots")
+    p_sweep.set_defaults(func=cmd_sweep)
+
+    p_val = sub.add_parser(
+        "validate", help="validate the simulator against the GA paper; writes a Markdown report with figures",
+        description="Run the validation against the GA Urban Maglev paper (Figures 5, 6, 8-10, the drag peak, "
+                    "the 3D curve, the mass trend, ISO 2631 ride quality, convergence and energy balance) and "
+                    "write DIR/report.md and its PNG figures: for each item the paper's statement, the simulator's "
+                    "result and a verdict (PASS / PARTIAL / FAIL) with its tolerance. Exit code 0: report written "
+                    "(whatever the verdicts); 2: bad input.")
+    p_val.add_argument("--out", metavar="DIR", help="report directory (default: runs/validation-<timestamp>)")
+    p_val.add_argument("--quick", action="store_true",
+                       help="fewer curve speeds, masses and convergence points, shorter convergence runs")
+    p_val.add_argument("--workers", type=int, metavar="N", help="worker processes for the runs (default 2)")
+    p_val.add_argument("--force", action="store_true", help="replace an existing output directory")
+    p_val.set_defaults(func=cmd_validate)
 
     p_check = sub.add_parser("check", help="validate a scenario file and print the resolved parameters")
     p_check.add_argument("scenario", help="scenario TOML file")

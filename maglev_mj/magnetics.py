@@ -107,7 +107,7 @@ class SegmentForces(NamedTuple):
 N_CONSTANTS = 22  #: length of :attr:`ForceLaws.constants`
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def segment_forces(c, lev_gap_m, lsm_gap_m, lateral_m, speed_m_s, id_pu, iq_pu):
     """EQ1-EQ8 at one set of gaps: the compiled kernel of :meth:`ForceLaws.segment`.
 
@@ -127,6 +127,26 @@ def segment_forces(c, lev_gap_m, lsm_gap_m, lateral_m, speed_m_s, id_pu, iq_pu):
             (c[13] + c[14] * d2) * math.exp(c[15] * lsm_gap_m) * id_pu,
             (c[16] + c[17] * d2) * lateral_m * math.exp(c[18] * lsm_gap_m),
             (c[19] + c[20] * d2) * lateral_m * math.exp(c[21] * lsm_gap_m) * id_pu)
+
+
+@numba.njit(cache=True, inline="always")
+def lsm_per_unit(c, lsm_gap_m, lateral_m):
+    """``(thrust, active lift)`` per unit iq and id (N) at (g3, d): EQ4 and EQ5 of :func:`segment_forces`."""
+    d2 = lateral_m * lateral_m
+    return ((c[7] + c[8] * d2) * math.exp(c[9] * lsm_gap_m), (c[13] + c[14] * d2) * math.exp(c[15] * lsm_gap_m))
+
+
+@numba.njit(cache=True)
+def passive_lift_and_stiffness(c, lev_gap_m, lsm_gap_m, speed_m_s):
+    """EDS lift + Lp (N) at d = 0 and the net heave stiffness -d(EDS + Lp)/dz (N/m) with
+    g3 = gap_sum - g1: ``ks`` of EQ3 where the lift is not clamped, plus ``dLp/dg3``."""
+    e = c[1] * math.exp(-c[0] * lev_gap_m)
+    v2 = speed_m_s * speed_m_s
+    vf = v2 / (v2 + c[3])
+    lift = (e - c[2] if e > c[2] else 0.0) * vf
+    ks = (c[0] * e if e > c[2] else 0.0) * vf
+    lp = c[10] * math.exp(c[12] * lsm_gap_m)
+    return lift + lp, ks + c[12] * lp
 
 
 def _is_scalar(x) -> bool:

@@ -54,7 +54,7 @@ TOTALS = ("thrust_n", "drag_n", "lift_eds_n", "lift_lsm_passive_n", "lift_lsm_ac
 GEO_COLS = 16
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def plant_sense(site_xpos, proj_sites, xpos_b, xmat_b, qvel, rows, geom, newton, grade, gap_sum_m, array_y,
                 geo, seg, tot):
     """Gaps, offsets and velocities of the projected points (truth) into ``geo``, ``seg``, ``tot``."""
@@ -92,7 +92,7 @@ def plant_sense(site_xpos, proj_sites, xpos_b, xmat_b, qvel, rows, geom, newton,
     tot[8] = v_sum / n_seg
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def plant_forces(site_xpos, lev_sites, lsm_sites, wheel_sites, guide_sites, xipos_b, laws_c, wheel_c,
                  id_seg, iq_seg, geo, seg, tot, wheel, wrench):
     """Magnetic and wheel forces from the sensed geometry; the wrench about the CoM into ``wrench`` (6,).
@@ -169,7 +169,7 @@ def plant_forces(site_xpos, lev_sites, lsm_sites, wheel_sites, guide_sites, xipo
 FAIL_NONE, FAIL_NOT_FINITE, FAIL_LEV_GAP, FAIL_LSM_GAP, FAIL_LATERAL, FAIL_STATION = range(6)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def plant_failure(qpos, qvel, seg, tot, lateral_limit_m, station_min_m, station_max_m):
     """(code, segment) of the first reason to stop, or (FAIL_NONE, -1): non-finite state, an
     array through the ladder track or the stator, the vehicle off the beam or the track."""

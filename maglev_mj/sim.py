@@ -21,13 +21,13 @@ are identical.
 
 from __future__ import annotations
 
-import ctypes
 import dataclasses
 import math
 import time
 from pathlib import Path
 from typing import Callable, Mapping
 
+import llvmlite.binding as llvm_binding
 import mujoco
 import numba
 import numpy as np
@@ -36,7 +36,7 @@ from .channels import DRIVE_FAMILIES, SCALAR, SEGMENT_FAMILIES, WHEEL_FAMILY
 from .control.controller import Controller, controller_step
 from .drive.inverter import Inverter, inverter_period
 from .drive.lsm import LSM, lsm_step
-from .magnetics import WAVENUMBER_PER_M, segment_forces
+from .magnetics import WAVENUMBER_PER_M, lsm_per_unit
 from .model import Layout, box_inertia, build_model, secondary_size_m
 from .params import STANDARD_GRAVITY_M_S2, Params, load_scenario
 from .plant import FAIL_NONE, WHEEL_NAMES, Plant, plant_failure, plant_forces, plant_sense
@@ -229,32 +229,31 @@ _C = {name: i for i, name in enumerate(SCALAR)}
 assert [_C[f"{b}_{q}"] for b in ("primary", "secondary") for q in ("x_m", "y_m", "z_m", "qw", "qx", "qy", "qz")] \
     == list(range(C_PX, C_PX + 14)), "pose channels must be contiguous: primary x y z qw qx qy qz, then secondary"
 N_SCALAR = len(SCALAR)
-def _mujoco_library() -> ctypes.CDLL:
-    """MuJoCo's shared library, as shipped inside the ``mujoco`` Python package."""
+def _load_mujoco_library() -> str:
+    """Load MuJoCo's shared library (shipped inside the ``mujoco`` package) into the JIT's
+    symbol table, so compiled code can call its C functions by name; returns its path."""
     here = Path(mujoco.__file__).parent
     for pattern in ("libmujoco.so*", "libmujoco*.dylib", "mujoco*.dll"):
         for path in sorted(here.glob(pattern)):
-            return ctypes.CDLL(str(path))
+            llvm_binding.load_library_permanently(str(path))
+            return str(path)
     raise ImportError(f"maglev_mj: no MuJoCo shared library (libmujoco) in {here}; reinstall the mujoco package")
 
 
-_LIB = _mujoco_library()
-_mj_step1 = _LIB.mj_step1
-_mj_step2 = _LIB.mj_step2
-for _f in (_mj_step1, _mj_step2):
-    _f.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
-    _f.restype = None
+MUJOCO_LIBRARY = _load_mujoco_library()
+# mj_step1(const mjModel*, mjData*), mj_step2(...): pointers passed as integers (MjModel._address)
+_mj_step1 = numba.types.ExternalFunction("mj_step1", numba.types.void(numba.types.intp, numba.types.intp))
+_mj_step2 = numba.types.ExternalFunction("mj_step2", numba.types.void(numba.types.intp, numba.types.intp))
 
 
-@numba.njit(cache=False)  # not cacheable: it holds MuJoCo's C function pointers; compiles in ~5 s per process
+@numba.njit(cache=True)  # compiled once per machine (about a minute), then loaded from numba's cache
 def run_periods(m_ptr, d_ptr, k0, k1, nsub, timestep, every, n_rec, rec,
                 site_xpos, xpos, xmat, xquat, xipos, qpos, qvel, xfrc, prim, sec, sec_site,
                 proj_sites, lev_sites, lsm_sites, wheel_sites, guide_sites, rows, geom, newton, grade, gap_sum,
                 array_y, laws_c, wheel_c, geo, seg, tot, wheel, wrench, lim_lat, s_min, s_max,
                 delay, gap_buf, lat_buf, gap_noise, cur_noise, dc_noise, mark_m, f_period, f_error, f_duration,
-                cc, cs, est_a_cfg, est_a, est_m_cfg, est_m, profile_table, start_station, laws_tot, v_cfg, v_st,
-                m_pinv, alloc, drive_share, controlled, modal_mass, geom_sq, drive_segments, cur_kp, cur_ki, cur_l,
-                cur_int, v_fac, i_fac, out_vmag, out_angle, out_id, out_iq, out_vdq, out_lift, out_sat,
+                cc, cs, est_a_cfg, est_a, est_m_cfg, est_m, profile_table, laws_tot, v_cfg, v_st,
+                m_pinv, alloc, drive_share, modal, drive_segments, cur, cur_int, fac, out, out_vdq, out_sat,
                 dos, share, drive_r, drive_l, i_dq, switched, levels, vdc, i_ref, cmd_prev, scal, hist, plane_fit):
     """Periods ``k0 .. k1 - 1`` of the closed loop, compiled, MuJoCo stepped through its C API.
 
@@ -266,6 +265,9 @@ def run_periods(m_ptr, d_ptr, k0, k1, nsub, timestep, every, n_rec, rec,
     n_seg = seg.shape[1]
     nd = i_dq.shape[0]
     T = timestep * nsub
+    v_fac, i_fac = fac[0], fac[1]
+    out_vmag, out_angle, out_id, out_iq = out[0], out[1], out[2], out[3]
+    rd = np.empty(4)
     gap_r = np.empty(n_seg)
     lat_r = np.empty(n_seg)
     cur_r = np.empty(nd, np.complex128)
@@ -292,17 +294,17 @@ def run_periods(m_ptr, d_ptr, k0, k1, nsub, timestep, every, n_rec, rec,
         reading = position_reading(x_c, t, mark_m, 0.0, f_period, f_error, f_duration)
         dc = sample_sensors(k, k, delay, gap_buf, lat_buf, gap_noise, cur_noise, dc_noise, seg[0], seg[2], lines,
                             vdc, gap_r, lat_r, cur_r)
-        controller_step(cc, cs, est_a_cfg, est_a, est_m_cfg, est_m, profile_table, start_station, laws_tot,
-                        v_cfg, v_st, m_pinv, alloc, drive_share, controlled, modal_mass, geom_sq, drive_segments,
-                        cur_kp, cur_ki, cur_l, cur_int, v_fac, i_fac, t, reading, mark_m, gap_r, cur_r, dc,
-                        out_vmag, out_angle, out_id, out_iq, out_vdq, out_lift, out_sat)
+        rd[0], rd[1], rd[2], rd[3] = t, reading, mark_m, dc
+        controller_step(cc, cs, est_a_cfg, est_a, est_m_cfg, est_m, profile_table, laws_tot, v_cfg, v_st, m_pinv,
+                        alloc, drive_share, modal, drive_segments, cur, cur_int, fac, rd, gap_r, cur_r, out, out_vdq,
+                        out_sat)
         # the previous command is what the inverters apply over this period
         power = 0.0
         loss = 0.0
         for j in range(nd):
             psi_d[j] = 0.0
         for i in range(n_seg):  # back-EMF constant of each drive from the thrust law at its segments' gaps
-            psi_d[dos[i]] += segment_forces(laws_c, seg[0, i], seg[1, i], seg[2, i], 0.0, 0.0, 1.0)[2]
+            psi_d[dos[i]] += lsm_per_unit(laws_c, seg[1, i], seg[2, i])[0]
         for j in range(nd):
             psi = psi_d[j] / (1.5 * WAVENUMBER_PER_M * i_ref)
             n_iv, _, _ = inverter_period(switched, levels, cmd_prev[0, j], cmd_prev[1, j], vdc * share[j], T, dts,

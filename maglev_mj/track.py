@@ -171,7 +171,7 @@ def project_point(rows, geom, newton, grade, x, y, z):
     return s, lat, vert
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def project_point_near(rows, geom, newton, grade, x, y, z, r_guess):
     """:func:`project_point` warm-started at row ``r_guess`` (-1: none); also returns the row.
 
@@ -239,7 +239,7 @@ def project_point_near(rows, geom, newton, grade, x, y, z, r_guess):
     return s0 + u, b, (dz - grade * a) / w, r
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def frame_axes(geom, grade, s):
     """Compiled guideway axes at station ``s`` (m): ``(tx, ty, tz, nx, ny, nz, ux, uy, uz)``.
 

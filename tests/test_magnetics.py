@@ -177,3 +177,18 @@ def test_segment_share_sums_to_vehicle_total():
     piece = part.segment(0.02, 0.0336, 0.004, 7.0, 0.3, 0.9)
     for a, b in zip(whole, piece):
         assert n * b == pytest.approx(a, rel=1e-12, abs=1e-12)
+
+
+def test_compiled_helpers_agree_with_the_laws():
+    from maglev_mj.magnetics import lsm_per_unit, passive_lift_and_stiffness
+
+    laws = ForceLaws()
+    c = laws.constants
+    for g1, v, d in ((0.017, 0.0, 0.0), (0.025, 10.0, 0.004), (0.03, 4.0, -0.01)):
+        g3 = 0.0536 - g1
+        th, la = lsm_per_unit(c, g3, d)
+        assert th == pytest.approx(laws.thrust_per_pu_n(g3, d), rel=1e-12)
+        assert la == pytest.approx(laws.lift_lsm_active_per_pu_n(g3, d), rel=1e-12)
+        lift, k = passive_lift_and_stiffness(c, g1, g3, v)
+        assert lift == pytest.approx(laws.eds_lift_n(g1, v) + laws.lift_lsm_passive_n(g3, 0.0), rel=1e-12)
+        assert k == pytest.approx(laws.heave_stiffness_n_m(g1, v, gap_sum_m=0.0536), rel=1e-9)

@@ -30,7 +30,7 @@ import numba
 import numpy as np
 
 from ..drive.lsm import DELTA_CURRENT_FACTOR, DELTA_VOLTAGE_FACTOR
-from ..magnetics import WAVENUMBER_PER_M, ForceLaws, segment_forces
+from ..magnetics import WAVENUMBER_PER_M, ForceLaws, lsm_per_unit, segment_forces
 from ..params import Params
 from ..sensing.estimator import PositionEstimator, estimator_update
 from ..sensing.sensors import Readings
@@ -41,29 +41,39 @@ from .profile import Profile, sample_profile
 _SQRT3 = math.sqrt(3.0)
 
 # Controller.config indices
-CC_DT, CC_GAP_SUM, CC_I_REF, CC_LIMIT, CC_MASS, CC_KV, CC_KX = range(7)
-CC_LEN = 7
+CC_DT, CC_GAP_SUM, CC_I_REF, CC_LIMIT, CC_MASS, CC_KV, CC_KX, CC_START = range(8)
+CC_LEN = 8
+# readings vector of controller_step, and its output rows
+RD_TIME, RD_POSITION, RD_MARK, RD_DC_LINK = range(4)
+RD_LEN = 4
+OUT_VMAG, OUT_ANGLE, OUT_ID, OUT_IQ, OUT_LIFT = range(5)
+OUT_LEN = 5
 # Controller.status indices (internal signals of the last period)
 (CS_ACCEL, CS_X, CS_V, CS_THETA, CS_XREF, CS_VREF, CS_AREF, CS_THRUST_CMD, CS_LIFT_CMD, CS_IQ_APPLIED) = range(10)
 CS_LEN = 10
 
 
-@numba.njit(cache=True)
-def controller_step(cc, cs, est_a_cfg, est_a, est_m_cfg, est_m, profile_table, start_station_m, laws_c,
-                    v_cfg, v_st, m_pinv, alloc, drive_share, controlled, modal_mass, geom_sq, drive_segments,
-                    cur_kp, cur_ki, cur_l, cur_int, v_fac, i_fac,
-                    time_s, position_m, mark_m, lev_gap_m, line_current_a, dc_link_v,
-                    out_vmag, out_angle, out_id, out_iq, out_vdq, out_lift, out_sat):
-    """One PWM period of the controller on sensor data (compiled).
+@numba.njit(cache=True, inline="always")
+def controller_step(cc, cs, est_a_cfg, est_a, est_m_cfg, est_m, profile_table, laws_c,
+                    v_cfg, v_st, m_pinv, alloc, drive_share, modal, drive_segments, cur, cur_int, fac,
+                    rd, lev_gap_m, line_current_a, out, out_vdq, out_sat):
+    """One PWM period of the controller on sensor data (compiled; at most 30 arguments, so it inlines).
 
-    Inputs after ``cur_int`` are the readings of the period; outputs (per drive) are the
-    pole-voltage magnitude and angle for the next period, the current commands (A), the
-    winding voltage dq (V), the active-force commands (N) and the voltage-limit flags.
+    ``rd`` (RD_LEN,): the scalar readings (time, position, mark, DC link); ``lev_gap_m``
+    (n_seg,) and ``line_current_a`` (n_drives,) complex the others. ``modal`` (3, 3): rows
+    controlled, modal mass, stiffness geometry of the vertical loop; ``cur`` (3, n_drives):
+    rows kp, ki, L of the current loops; ``fac``: (winding/pole voltage, line/winding current)
+    factors of the connection. Outputs per drive: ``out`` (OUT_LEN, n_drives) rows pole-voltage
+    magnitude and angle for the next period, id and iq commands (A), active-force command (N);
+    ``out_vdq`` the winding voltage dq (V); ``out_sat`` the voltage-limit flags.
     ``drive_segments`` (n_drives, n_seg): 1 where the drive feeds the segment.
     """
     T = cc[CC_DT]
     gap_sum = cc[CC_GAP_SUM]
     i_ref = cc[CC_I_REF]
+    time_s, position_m, mark_m, dc_link_v = rd[RD_TIME], rd[RD_POSITION], rd[RD_MARK], rd[RD_DC_LINK]
+    v_fac, i_fac = fac[0], fac[1]
+    out_vmag, out_angle, out_id, out_iq, out_lift = out[OUT_VMAG], out[OUT_ANGLE], out[OUT_ID], out[OUT_IQ], out[OUT_LIFT]
     x_ang, v_ang = estimator_update(est_a, est_a_cfg, position_m, mark_m, cs[CS_ACCEL])
     x_hat, v_hat = estimator_update(est_m, est_m_cfg, position_m, mark_m, cs[CS_ACCEL])
     theta = WAVENUMBER_PER_M * x_ang
@@ -76,7 +86,7 @@ def controller_step(cc, cs, est_a_cfg, est_a, est_m_cfg, est_m, profile_table, s
     g3_mean = gap_sum - g1_mean
 
     # profile and velocity loop
-    x_ref, v_ref, a_ref, _ = sample_profile(profile_table, start_station_m, time_s)
+    x_ref, v_ref, a_ref, _ = sample_profile(profile_table, cc[CC_START], time_s)
     f_mean = segment_forces(laws_c, g1_mean, g3_mean, 0.0, v_hat, 0.0, 1.0)
     drag_hat = f_mean[1]
     th_pu_total = f_mean[2]
@@ -84,7 +94,7 @@ def controller_step(cc, cs, est_a_cfg, est_a, est_m_cfg, est_m, profile_table, s
     iq_pu = f_cmd / th_pu_total
 
     # vertical loop
-    vertical_update(v_cfg, v_st, laws_c, m_pinv, alloc, drive_share, controlled, modal_mass, geom_sq, lev_gap_m,
+    vertical_update(v_cfg, v_st, laws_c, m_pinv, alloc, drive_share, modal[0], modal[1], modal[2], lev_gap_m,
                     v_hat, out_lift)
 
     n_drives = out_vmag.shape[0]
@@ -102,8 +112,8 @@ def controller_step(cc, cs, est_a_cfg, est_a, est_m_cfg, est_m, profile_table, s
                 cnt += 1.0
         g3_k = gap_sum - g / cnt
         share = drive_share[k]
-        f_k = segment_forces(laws_c, gap_sum - g3_k, g3_k, 0.0, 0.0, 1.0, 1.0)
-        la_pu = f_k[4] * share
+        th_pu_k, la_pu_k = lsm_per_unit(laws_c, g3_k, 0.0)
+        la_pu = la_pu_k * share
         id_pu = out_lift[k] / la_pu if out_lift[k] != 0.0 else 0.0
         id_pu, iq_k = limit_currents(id_pu, iq_pu, cc[CC_LIMIT])
         iq_applied += iq_k * share
@@ -112,9 +122,9 @@ def controller_step(cc, cs, est_a_cfg, est_a, est_m_cfg, est_m, profile_table, s
         out_id[k], out_iq[k] = i_cmd.real, i_cmd.imag
         # measured current in the estimated rotor frame (winding quantity)
         i_w = line_current_a[k] * to_rotor
-        psi = f_k[2] * share / (1.5 * WAVENUMBER_PER_M * i_ref)
+        psi = th_pu_k * share / (1.5 * WAVENUMBER_PER_M * i_ref)
         v_max = dc_link_v * share / _SQRT3 * abs(v_fac)
-        v_dq, cur_int[k], sat = current_update(cur_kp[k], cur_ki[k], cur_l[k], T, cur_int[k], i_cmd, i_w, omega,
+        v_dq, cur_int[k], sat = current_update(cur[0, k], cur[1, k], cur[2, k], T, cur_int[k], i_cmd, i_w, omega,
                                                psi, v_max)
         out_vdq[k] = v_dq
         out_sat[k] = sat
@@ -197,38 +207,39 @@ class Controller:
             v_max_m_s=params.profile.v_max_m_s, lift_assist_pu=c.lift_assist_pu)
         loops = [CurrentLoop(resistance_ohm=lsm.resistance_ohm * s, inductance_h=lsm.inductance_h * s,
                              bandwidth_hz=c.current_bandwidth_hz, period_s=T) for s in self.share]
-        self.cur_kp = np.array([lp.kp for lp in loops])
-        self.cur_ki = np.array([lp.ki for lp in loops])
-        self.cur_l = np.array([lp.l for lp in loops])
+        self.cur_gains = np.array([[lp.kp for lp in loops], [lp.ki for lp in loops], [lp.l for lp in loops]])
         self.cur_int = np.zeros(nd, complex)
         # delta: winding voltage = DELTA_VOLTAGE_FACTOR * pole voltage, line current = DELTA_CURRENT_FACTOR * winding
         self.v_fac = 1.0 + 0j if lsm.connection == "y" else DELTA_VOLTAGE_FACTOR
         self.i_fac = 1.0 + 0j if lsm.connection == "y" else DELTA_CURRENT_FACTOR
+        self.fac = np.array([self.v_fac, self.i_fac])
         self.drive_segments = np.zeros((nd, self.n_seg))
         self.drive_segments[dos, np.arange(self.n_seg)] = 1.0
+        v = self.vertical
+        self.modal = np.array([v.controlled, v.modal_mass, v.geom_sq])
         self.config = np.array([T, params.magnets.gap_sum_m, lsm.i_ref_a, c.current_limit_pu, self.mass_kg,
-                                self.velocity.kv, self.velocity.kx])
+                                self.velocity.kv, self.velocity.kx, self.profile.start_station_m])
         self.status = np.zeros(CS_LEN)
-        self.id_cmd_a = np.zeros(nd)
-        self.iq_cmd_a = np.zeros(nd)
+        self.readings = np.zeros(RD_LEN)
+        self.out = np.zeros((OUT_LEN, nd))
+        self.id_cmd_a = self.out[OUT_ID]  # views of the output rows
+        self.iq_cmd_a = self.out[OUT_IQ]
+        self.lift_cmd_n = self.out[OUT_LIFT]
         self.v_dq = np.zeros(nd, complex)
-        self.lift_cmd_n = np.zeros(nd)
         self.saturated = np.zeros(nd, np.bool_)
-        self._cmd = Command(np.zeros(nd), np.zeros(nd))
+        self._cmd = Command(self.out[OUT_VMAG], self.out[OUT_ANGLE])
 
     def kernel_args(self) -> tuple:
         """The state and configuration arguments of :func:`controller_step`, in order."""
         v = self.vertical
         return (self.config, self.status, self.angle_estimator.config, self.angle_estimator.state,
-                self.motion_estimator.config, self.motion_estimator.state, self.profile_table,
-                self.profile.start_station_m, self.laws_c, v.config, v.state, v.m_pinv, v.alloc, v.drive_share,
-                v.controlled, v.modal_mass, v.geom_sq, self.drive_segments, self.cur_kp, self.cur_ki, self.cur_l,
-                self.cur_int, self.v_fac, self.i_fac)
+                self.motion_estimator.config, self.motion_estimator.state, self.profile_table, self.laws_c,
+                v.config, v.state, v.m_pinv, v.alloc, v.drive_share, self.modal, self.drive_segments,
+                self.cur_gains, self.cur_int, self.fac)
 
     def output_args(self) -> tuple:
         """The output arrays of :func:`controller_step`, in order."""
-        return (self._cmd.v_mag_v, self._cmd.angle_rad, self.id_cmd_a, self.iq_cmd_a, self.v_dq, self.lift_cmd_n,
-                self.saturated)
+        return (self.out, self.v_dq, self.saturated)
 
     @property
     def state(self) -> ControllerState:
@@ -242,7 +253,8 @@ class Controller:
 
     def step(self, r: Readings) -> Command:
         """One PWM period: readings at ``t_k`` -> inverter command for the next period."""
-        controller_step(*self.kernel_args(), float(r.time_s), float(r.position_m), float(r.position_mark_m),
-                        np.asarray(r.lev_gap_m, float), np.asarray(r.line_current_a, complex), float(r.dc_link_v),
-                        *self.output_args())
+        rd = self.readings
+        rd[RD_TIME], rd[RD_POSITION], rd[RD_MARK], rd[RD_DC_LINK] = r.time_s, r.position_m, r.position_mark_m, r.dc_link_v
+        controller_step(*self.kernel_args(), rd, np.asarray(r.lev_gap_m, float),
+                        np.asarray(r.line_current_a, complex), *self.output_args())
         return self._cmd

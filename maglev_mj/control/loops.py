@@ -23,7 +23,7 @@ import math
 import numba
 import numpy as np
 
-from ..magnetics import WAVENUMBER_PER_M, ForceLaws, segment_forces
+from ..magnetics import WAVENUMBER_PER_M, ForceLaws, passive_lift_and_stiffness, segment_forces
 from ..sensing.estimator import observer_gains
 from ..params import STANDARD_GRAVITY_M_S2
 
@@ -86,22 +86,7 @@ VS_LEN = 23
 @numba.njit(cache=True)
 def passive_lift_n(laws_c, gap_sum_m, lev_gap_m, speed_m_s):
     """EDS lift + Lp (N, total laws ``laws_c``) at an even gap."""
-    f = segment_forces(laws_c, lev_gap_m, gap_sum_m - lev_gap_m, 0.0, speed_m_s, 0.0, 0.0)
-    return f[0] + f[3]
-
-
-@numba.njit(cache=True)
-def heave_stiffness(laws_c, gap_sum_m, lev_gap_m, speed_m_s):
-    """Net heave stiffness -d(EDS + Lp)/dz (N/m) at an even gap; negative: unstable.
-
-    The same as :meth:`maglev_mj.magnetics.ForceLaws.heave_stiffness_n_m` at id = 0, d = 0:
-    ks = k2 a1 e^{-k2 g1} v^2/(v^2 + a3^2) where the lift is not clamped, plus dLp/dg3 = lpg Lp.
-    """
-    e = laws_c[1] * math.exp(-laws_c[0] * lev_gap_m)
-    v2 = speed_m_s * speed_m_s
-    ks = (laws_c[0] * e if e > laws_c[2] else 0.0) * v2 / (v2 + laws_c[3])
-    lp = segment_forces(laws_c, lev_gap_m, gap_sum_m - lev_gap_m, 0.0, 0.0, 0.0, 0.0)[3]
-    return ks + laws_c[12] * lp
+    return passive_lift_and_stiffness(laws_c, lev_gap_m, gap_sum_m - lev_gap_m, speed_m_s)[0]
 
 
 @numba.njit(cache=True)
@@ -138,7 +123,7 @@ def gap_reference(cfg, st, speed_m_s):
     return g0 + (cfg[VC_GREF] - g0) * frac * frac * (3.0 - 2.0 * frac)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def vertical_update(cfg, st, laws_c, m_pinv, alloc, drive_share, controlled, modal_mass, geom_sq, lev_gap_m,
                     speed_m_s, out):
     """One period of :class:`VerticalLoop` (compiled): active-force command per drive into ``out``.
@@ -185,7 +170,7 @@ def vertical_update(cfg, st, laws_c, m_pinv, alloc, drive_share, controlled, mod
     active = (controlled[0] > 0.5 and engaged, controlled[1] > 0.5 and attitude, controlled[2] > 0.5 and attitude)
 
     # modal observers, predicting with the last modal command and the stiffness model
-    k_net = heave_stiffness(laws_c, cfg[VC_GAP_SUM], st[VS_GREF], v)
+    _, k_net = passive_lift_and_stiffness(laws_c, st[VS_GREF], cfg[VC_GAP_SUM] - st[VS_GREF], v)
     dt = cfg[VC_DT]
     q_ref = (st[VS_GREF], 0.0, 0.0)
     for i in range(3):

@@ -102,7 +102,7 @@ class Inverter:
         return [(float(self._dts[k]), complex(self._vs[k])) for k in range(n)]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def inverter_period(switched, levels, v_mag, angle, dc_link_v, period_s, dts, vs, poles):
     """Compiled :meth:`Inverter.period`: intervals into ``dts`` (7,), ``vs`` (7,) complex and
     the level indices into ``poles`` (7, 3); returns ``(n, saturated, v_limited)``."""

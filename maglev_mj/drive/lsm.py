@@ -313,7 +313,7 @@ class LSM:
 
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def lsm_step(r, l, vfac, i, theta_e_start, omega_e, psi_wb, dts, vs, n):
     """Compiled core of :meth:`LSM.step` over the first ``n`` intervals ``(dts[k], vs[k])``.
 

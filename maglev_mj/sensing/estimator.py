@@ -36,7 +36,7 @@ import numpy as np
 from ..magnetics import WAVENUMBER_PER_M
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def observer_gains(omega_rad_s, damping, interval_s):
     """Current-estimator gains (L1, L2 in 1/s) placing both error poles at s = -w(z +- j sqrt(1-z^2)).
 
@@ -58,7 +58,7 @@ DT, OMEGA, DAMPING, CELL_L1, CELL_L2, GATE, REVERSAL = range(7)  # configuration
 CONFIG_LEN = 7
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def estimator_update(st, cfg, reading_m, mark_m, accel_m_s2):
     """One period of the observer (compiled; the kernel of :meth:`PositionEstimator.update`).
 

@@ -101,7 +101,7 @@ class Sensors:
                         line_current_a=cur, dc_link_v=float(dc))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def position_reading(station_m, time_s, step_m, origin_m, fault_period_s, fault_error_m, fault_duration_s):
     """The pulse counter's reading (m): the last mark passed, short by the fault while a pulse is missing."""
     reading = math.floor((station_m - origin_m) / step_m) * step_m + origin_m
@@ -111,7 +111,7 @@ def position_reading(station_m, time_s, step_m, origin_m, fault_period_s, fault_
     return reading
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def sample_sensors(i, k, delay, gap_buf, lat_buf, gap_noise, cur_noise, dc_noise, lev_gap_m, lateral_m,
                    line_current_a, dc_link_v, out_gap, out_lat, out_cur):
     """Period ``i`` of the gap, current and DC-link sensors (compiled).
