@@ -5,8 +5,9 @@ Prints JSON: microseconds per PWM period of
   * ``bare_c``       -- ``mj_step`` called from a compiled loop (MuJoCo's own cost),
   * ``closed_loop``  -- the full loop (force laws, sensors, estimators, controller, inverter,
                         LSM, failure checks, recording) of ``maglev_mj.sim.Simulation``,
-their ratios, the real-time factor of the baseline run, and the peak memory (RSS) of the
-process after the run. The same process, model and timestep for all, so the ratios hold
+their ratios, the real-time factor of the baseline run, and the peak memory (RSS) of a
+fresh process running the baseline once, recording at 1 kHz (the default) and at the
+PWM rate. The same process, model and timestep for all, so the ratios hold
 on any machine.
 
     python benchmarks/closed_loop.py [--scenario scenarios/baseline.toml] [--repeat 3]
@@ -55,6 +56,18 @@ def bare_c_us(model, n):
     return (time.perf_counter() - t0) / n * 1e6
 
 
+def _child_peak_rss_mb(scenario: str, overrides: dict) -> float:
+    """Peak RSS (MB) of a fresh process that runs one scenario (imports, model, run, channels)."""
+    import subprocess
+
+    code = ("import sys, resource; sys.path.insert(0, %r); from maglev_mj import run_scenario; "
+            "r = run_scenario(%r, %r); assert r.summary['completed'], r.summary['reason']; "
+            "print([l.split()[1] for l in open('/proc/self/status') if l.startswith('VmHWM')][0])"
+            ) % (str(ROOT), scenario, overrides)  # VmHWM: this process's own peak (ru_maxrss survives exec)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    return int(out.stdout.strip().splitlines()[-1]) / 1024
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default=str(ROOT / "scenarios" / "baseline.toml"))
@@ -90,7 +103,9 @@ def main(argv=None) -> int:
         "real_time_factor": round(params.sim.duration_s / min(walls), 2),
         "recorded_samples": int(len(channels["time_s"])),
         "recorded_mb": round(sum(v.nbytes for v in channels.values()) / 1e6, 1),
-        "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
+        "peak_rss_mb_this_process": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
+        "peak_rss_mb_one_run_1khz": round(_child_peak_rss_mb(args.scenario, {}), 1),
+        "peak_rss_mb_one_run_5khz": round(_child_peak_rss_mb(args.scenario, {"sim.record_every": 1}), 1),
         "targets": {"ratio_vs_bare_python": 2.0, "real_time_factor": 5.0},
     }
     print(json.dumps(out, indent=2))
