@@ -12,23 +12,38 @@ from pathlib import Path as _Path
 import numba as _numba
 
 
-def _numba_cache_dir() -> _Path:
-    """Where numba caches the compiled kernels: one directory per version of the sources.
+# modules whose code never runs compiled: editing them needs no recompilation
+_NOT_ENGINE = {"__init__.py", "__main__.py", "cli.py", "sweep.py", "plots.py", "viewer.py", "validate.py",
+               "results.py", "render.py", "comfort.py", "channels.py"}
 
-    numba's own cache notices edits to the file of a cached function but not to the files
-    of the functions it calls (the compiled loop inlines the controller, the plant ...), so
-    the cache is keyed by a hash of every source file of the package: edit any model and
-    the next run recompiles (about a minute), never runs stale code. ``MAGLEV_CACHE_DIR``
-    moves the cache (default ``$XDG_CACHE_HOME/maglev_mj`` or ``~/.cache/maglev_mj``).
-    """
+
+def _engine_digest() -> str:
+    """16 hex digits of SHA-256 over the sources of every module the compiled kernels come from."""
     digest = _hashlib.sha256()
     here = _Path(__file__).resolve().parent
     for path in sorted(here.rglob("*.py")):
+        if path.name in _NOT_ENGINE and path.parent == here:
+            continue
         digest.update(path.relative_to(here).as_posix().encode())
         digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+ENGINE_DIGEST = _engine_digest()
+
+
+def _numba_cache_dir() -> _Path:
+    """Where numba caches the compiled kernels: one directory per version of the engine sources.
+
+    numba's own cache notices edits to the file of a cached function but not to the files
+    of the functions it calls (the compiled loop inlines the controller, the plant ...), so
+    the cache is keyed by :data:`ENGINE_DIGEST`: edit any model and the next run recompiles
+    (about a minute), never runs stale code. ``MAGLEV_CACHE_DIR`` moves the cache (default
+    ``$XDG_CACHE_HOME/maglev_mj`` or ``~/.cache/maglev_mj``).
+    """
     base = _os.environ.get("MAGLEV_CACHE_DIR") or _Path(
         _os.environ.get("XDG_CACHE_HOME") or _Path.home() / ".cache") / "maglev_mj"
-    return _Path(base) / f"numba-{_numba.__version__}-{digest.hexdigest()[:16]}"
+    return _Path(base) / f"numba-{_numba.__version__}-{ENGINE_DIGEST}"
 
 
 _numba.config.CACHE_DIR = str(_numba_cache_dir())  # before any kernel module is imported
@@ -60,6 +75,8 @@ def __getattr__(name: str):
 
 
 __version__ = "0.1.0"
+#: what results depend on: the release and the engine sources (sweep case keys use it)
+ENGINE_VERSION = f"{__version__}+{ENGINE_DIGEST}"
 
 __all__ = ["Params", "Result", "ScenarioError", "build_model", "load_result", "load_scenario", "run_scenario",
            "sweep", "__version__"]
