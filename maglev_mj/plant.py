@@ -93,6 +93,17 @@ def plant_sense(site_xpos, proj_sites, xpos_b, xmat_b, qvel, rows, geom, newton,
 
 
 @numba.njit(cache=True, inline="always")
+def _add_force(wrench, rx, ry, rz, fx, fy, fz):
+    """Add force (fx, fy, fz) (N) acting at offset (rx, ry, rz) (m) from the CoM to ``wrench`` (6,)."""
+    wrench[0] += fx
+    wrench[1] += fy
+    wrench[2] += fz
+    wrench[3] += ry * fz - rz * fy
+    wrench[4] += rz * fx - rx * fz
+    wrench[5] += rx * fy - ry * fx
+
+
+@numba.njit(cache=True, inline="always")
 def plant_forces(site_xpos, lev_sites, lsm_sites, wheel_sites, guide_sites, xipos_b, laws_c, wheel_c,
                  id_seg, iq_seg, geo, seg, tot, wheel, wrench):
     """Magnetic and wheel forces from the sensed geometry; the wrench about the CoM into ``wrench`` (6,).
@@ -101,7 +112,8 @@ def plant_forces(site_xpos, lev_sites, lsm_sites, wheel_sites, guide_sites, xipo
     ``id_seg``, ``iq_seg``: (n_seg,) per-unit currents of each segment's drive.
     """
     n_seg = seg.shape[1]
-    fx = fy = fz = mx = my = mz = 0.0
+    for q in range(6):
+        wrench[q] = 0.0
     th_sum = dr_sum = fl_sum = lp_sum = la_sum = gd_sum = thpu_sum = 0.0
     cx, cy, cz = xipos_b[0], xipos_b[1], xipos_b[2]
     for k in range(n_seg):
@@ -117,10 +129,7 @@ def plant_forces(site_xpos, lev_sites, lsm_sites, wheel_sites, guide_sites, xipo
         ax = f_t * g[3] + f_u * g[9]
         ay = f_t * g[4] + f_u * g[10]
         az = f_t * g[5] + f_u * g[11]
-        fx += ax; fy += ay; fz += az
-        mx += (py - cy) * az - (pz - cz) * ay
-        my += (pz - cz) * ax - (px - cx) * az
-        mz += (px - cx) * ay - (py - cy) * ax
+        _add_force(wrench, px - cx, py - cy, pz - cz, ax, ay, az)
         # propulsion array: thrust along t, Lp + La along u, guidance along n
         f_n = gp + ga
         f_u = lp + la
@@ -128,10 +137,7 @@ def plant_forces(site_xpos, lev_sites, lsm_sites, wheel_sites, guide_sites, xipo
         ax = th * g[3] + f_u * g[9] + f_n * g[6]
         ay = th * g[4] + f_u * g[10] + f_n * g[7]
         az = th * g[5] + f_u * g[11] + f_n * g[8]
-        fx += ax; fy += ay; fz += az
-        mx += (py - cy) * az - (pz - cz) * ay
-        my += (pz - cz) * ax - (px - cx) * az
-        mz += (px - cx) * ay - (py - cy) * ax
+        _add_force(wrench, px - cx, py - cy, pz - cz, ax, ay, az)
         th_sum += th; dr_sum += dr; fl_sum += fl; lp_sum += lp; la_sum += la; gd_sum += f_n; thpu_sum += thpu
     k_start, c_start, k_guide, c_guide, face, upstop, guide_face = wheel_c
     for j in range(4):
@@ -146,10 +152,7 @@ def plant_forces(site_xpos, lev_sites, lsm_sites, wheel_sites, guide_sites, xipo
         f = f_start - f_up
         px, py, pz = site_xpos[wheel_sites[j]]
         ax, ay, az = f * g[9], f * g[10], f * g[11]
-        fx += ax; fy += ay; fz += az
-        mx += (py - cy) * az - (pz - cz) * ay
-        my += (pz - cz) * ax - (px - cx) * az
-        mz += (px - cx) * ay - (py - cy) * ax
+        _add_force(wrench, px - cx, py - cy, pz - cz, ax, ay, az)
         # guidance wheels: left ones (j < 2) bear when the vehicle moves right, and vice versa
         g = geo[n_seg + 4 + j]
         side = 1.0 if j < 2 else -1.0
@@ -159,11 +162,7 @@ def plant_forces(site_xpos, lev_sites, lsm_sites, wheel_sites, guide_sites, xipo
         f = f_gd * side
         px, py, pz = site_xpos[guide_sites[j]]
         ax, ay, az = f * g[6], f * g[7], f * g[8]
-        fx += ax; fy += ay; fz += az
-        mx += (py - cy) * az - (pz - cz) * ay
-        my += (pz - cz) * ax - (px - cx) * az
-        mz += (px - cx) * ay - (py - cy) * ax
-    wrench[0], wrench[1], wrench[2], wrench[3], wrench[4], wrench[5] = fx, fy, fz, mx, my, mz
+        _add_force(wrench, px - cx, py - cy, pz - cz, ax, ay, az)
     tot[0], tot[1], tot[2], tot[3], tot[4], tot[5], tot[6] = th_sum, dr_sum, fl_sum, lp_sum, la_sum, gd_sum, thpu_sum
 
 FAIL_NONE, FAIL_NOT_FINITE, FAIL_LEV_GAP, FAIL_LSM_GAP, FAIL_LATERAL, FAIL_STATION = range(6)

@@ -172,6 +172,19 @@ def project_point(rows, geom, newton, grade, x, y, z):
 
 
 @numba.njit(cache=True, inline="always")
+def _on_circle(row, x, y):
+    """(station from the anchor, lateral offset) (m) of plan point (x, y) on a row's locating
+    circle (or line): exact in closed form, atan2 about the centre."""
+    xa, ya, ca, sa, ka = row[0], row[1], row[2], row[3], row[4]
+    dx, dy = x - xa, y - ya
+    a, b = dx * ca + dy * sa, dy * ca - dx * sa
+    if ka == 0.0:
+        return a, b
+    vr, vi = 1.0 - ka * b, ka * a
+    return math.atan2(vi, vr) / ka, (1.0 - math.hypot(vi, vr)) / ka
+
+
+@numba.njit(cache=True, inline="always")
 def project_point_near(rows, geom, newton, grade, x, y, z, r_guess):
     """:func:`project_point` warm-started at row ``r_guess`` (-1: none); also returns the row.
 
@@ -181,28 +194,13 @@ def project_point_near(rows, geom, newton, grade, x, y, z, r_guess):
     track stays in its row for many steps, so this is the usual case.
     """
     if r_guess >= 0 and grade == 0.0 and not newton[r_guess]:
-        xa, ya, ca, sa, ka, s_a, loa, hia, weight = rows[r_guess]
-        dx, dy = x - xa, y - ya
-        a, b = dx * ca + dy * sa, dy * ca - dx * sa
-        if ka == 0.0:
-            uj, lj = a, b
-        else:
-            vr, vi = 1.0 - ka * b, ka * a
-            uj = math.atan2(vi, vr) / ka
-            lj = (1.0 - math.hypot(vi, vr)) / ka
-        if loa <= uj <= hia:
-            return s_a + uj, lj, z, r_guess
+        uj, lj = _on_circle(rows[r_guess], x, y)
+        if rows[r_guess, 6] <= uj <= rows[r_guess, 7]:
+            return rows[r_guess, 5] + uj, lj, z, r_guess
     best, r, s, lat = math.inf, 0, 0.0, 0.0
     for j in range(rows.shape[0]):
-        xa, ya, ca, sa, ka, s_a, loa, hia, weight = rows[j]
-        dx, dy = x - xa, y - ya
-        a, b = dx * ca + dy * sa, dy * ca - dx * sa
-        if ka == 0.0:
-            uj, lj = a, b
-        else:
-            vr, vi = 1.0 - ka * b, ka * a
-            uj = math.atan2(vi, vr) / ka
-            lj = (1.0 - math.hypot(vi, vr)) / ka
+        uj, lj = _on_circle(rows[j], x, y)
+        loa, hia, weight, s_a = rows[j, 6], rows[j, 7], rows[j, 8], rows[j, 5]
         score = math.hypot(lj, weight * (min(max(uj, loa), hia) - uj))
         if score < best:
             best, r, s, lat = score, j, s_a + uj, lj
