@@ -172,6 +172,52 @@ def build_model(params: Params, *, alignment: Alignment | None = None) -> mujoco
     return build_spec(params, alignment=alignment).compile()
 
 
+#: parameters :func:`edit_model` changes in a compiled model; any other change needs a rebuild
+EDITABLE = ("vehicle.mass_kg", "vehicle.primary_mass_kg", "suspension.vertical_hz", "suspension.lateral_hz",
+            "suspension.roll_hz", "suspension.pitch_hz", "suspension.damping_ratio")
+
+
+def structure_key(params: Params) -> str:
+    """Everything of ``params`` but :data:`EDITABLE`, as text: models with equal keys differ
+    only in what :func:`edit_model` sets (masses, inertias, suspension constants)."""
+    import json
+
+    table = params.to_dict()
+    for dotted in EDITABLE:
+        section, key = dotted.split(".")
+        table[section].pop(key)
+    table.pop("scenario", None)
+    return json.dumps(table, sort_keys=True)
+
+
+def edit_model(model: mujoco.MjModel, params: Params) -> mujoco.MjModel:
+    """Set the masses, inertias and secondary-suspension constants of ``params`` in a model
+    built for the same :func:`structure_key`, then recompute MuJoCo's derived constants
+    (``mj_setConst``). Equal, array for array, to :func:`build_model` of ``params``."""
+    v = params.vehicle
+
+    def bid(name):
+        return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
+
+    def jid(name):
+        return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
+
+    for body, mass, inertia in (
+            ("primary", v.primary_mass_kg, box_inertia(v.primary_mass_kg, (v.length_m, v.width_m, v.primary_height_m))),
+            ("secondary", v.secondary_mass_kg, box_inertia(v.secondary_mass_kg, secondary_size_m(params)))):
+        model.body_mass[bid(body)] = mass
+        model.body_inertia[bid(body)] = inertia
+    for name, (k, c) in suspension_constants(params).items():
+        j = jid(name)
+        model.jnt_stiffness[j] = k
+        model.dof_damping[model.jnt_dofadr[j]] = c
+    j = jid("susp_vertical")
+    model.qpos_spring[model.jnt_qposadr[j]] = v.secondary_mass_kg * STANDARD_GRAVITY_M_S2 / suspension_constants(
+        params)["susp_vertical"][0]
+    mujoco.mj_setConst(model, mujoco.MjData(model))
+    return model
+
+
 def _add_vehicle_geometry(spec: mujoco.MjSpec, params: Params, lay: Layout) -> None:
     primary = spec.body("primary")
     seg_len = params.magnets.array_length_m / params.magnets.segments_per_side

@@ -437,8 +437,12 @@ def run_periods(m_ptr, d_ptr, k0, k1, nsub, timestep, every, n_rec, rec,
 
 
 def run_scenario(path_or_params: str | Path | Params, overrides: Mapping | None = None, *,
-                 progress: ProgressFn | None = None):
-    """Load (if a path), simulate and summarise a scenario; returns a :class:`~maglev_mj.results.Result`."""
+                 progress: ProgressFn | None = None, model: mujoco.MjModel | None = None):
+    """Load (if a path), simulate and summarise a scenario; returns a :class:`~maglev_mj.results.Result`.
+
+    ``model``: a compiled model of these parameters to reuse (e.g. built once and updated
+    with :func:`maglev_mj.model.edit_model`); default: built here.
+    """
     from .results import Result, summarize
 
     if isinstance(path_or_params, Params):
@@ -450,7 +454,7 @@ def run_scenario(path_or_params: str | Path | Params, overrides: Mapping | None 
         from .test_stand import run_test_stand
 
         return run_test_stand(params, progress=progress)
-    sim = Simulation(params)
+    sim = Simulation(params, model=model)
     channels, completed, reason = sim.run(progress=progress)
     summary = summarize(params, channels, completed=completed, reason=reason, wall_time_s=sim.wall_time_s,
                         extra={"energy": dict(sim.energy)})

@@ -34,9 +34,10 @@ scenario once, in its initializer, applies each case's overrides to it and write
 directory itself. ``scheduler="tcp://host:port"`` (or a :class:`distributed.Client`) runs
 the same cases on a Dask distributed cluster through ``Client.submit``/``as_completed``: the
 base scenario is scattered to the workers once; each worker returns the case's files and
-the client writes them, so the workers need no shared filesystem. The MuJoCo model is
-rebuilt for every case inside :func:`maglev_mj.sim.run_scenario` (a few tens of ms against
-seconds of simulation).
+the client writes them, so the workers need no shared filesystem. Each worker keeps one
+compiled MuJoCo model: a case that changes only masses or the suspension edits it in place
+(:func:`maglev_mj.model.edit_model`, then ``mj_setConst``); one that changes geometry
+(shim, track, segments ...) rebuilds it with MjSpec.
 
 **Robust.** A case that raises is recorded (status ``failed``, ``completed`` false, the
 error as ``reason``) and the sweep goes on; a worker process that dies is replaced and its
@@ -499,10 +500,24 @@ def _read_dir(directory: Path) -> dict[str, bytes]:
 # --------------------------------------------------------------------------- the case, in a worker
 
 
+_MODELS: dict[str, Any] = {}  # this worker's compiled model, by structure key
+
+
 def _default_run(params: Params):
+    """Run a case on this worker's model: built once, then edited in place (masses,
+    inertias, suspension: :func:`maglev_mj.model.edit_model`, ``mj_setConst``) while the
+    structure is the same, rebuilt with MjSpec when geometry changes (shim, track, ...)."""
+    from .model import build_model, edit_model, structure_key
     from .sim import run_scenario
 
-    return run_scenario(params)
+    key = structure_key(params)
+    model = _MODELS.get(key)
+    if model is None:
+        _MODELS.clear()
+        model = _MODELS[key] = build_model(params)
+    else:
+        edit_model(model, params)
+    return run_scenario(params, model=model)
 
 
 def _execute(base: Params, task: _Task, run: RunFn) -> dict:

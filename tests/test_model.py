@@ -87,3 +87,22 @@ def test_snapshot_shows_the_vehicle_on_the_curve(tmp_path):
     img = matplotlib.image.imread(out)
     assert img.shape[:2] == (180, 320)
     assert img[..., :3].std() > 0.05  # a scene, not a blank frame
+
+
+def test_edited_model_equals_the_rebuilt_one():
+    """edit_model (masses, inertias, suspension, then mj_setConst) gives build_model's arrays."""
+    from maglev_mj.model import build_model, edit_model, structure_key
+
+    a = Params().replace({"vehicle.mass_kg": 6000.0, "wheels.shim_m": 0.005})
+    b = Params().replace({"vehicle.mass_kg": 11500.0, "vehicle.primary_mass_kg": 4500.0,
+                          "suspension.vertical_hz": 1.5, "suspension.damping_ratio": 0.3, "wheels.shim_m": 0.005})
+    assert structure_key(a) == structure_key(b)
+    assert structure_key(a) != structure_key(a.replace({"wheels.shim_m": 0.01}))
+    edited, ref = edit_model(build_model(a), b), build_model(b)
+    compared = 0
+    for name in dir(ref):
+        x = getattr(ref, name) if not name.startswith("_") else None
+        if isinstance(x, np.ndarray) and x.dtype.kind in "fiu":
+            assert np.array_equal(x, getattr(edited, name)) or np.allclose(x, getattr(edited, name), rtol=1e-12), name
+            compared += 1
+    assert compared > 50
