@@ -24,7 +24,6 @@ from pathlib import Path
 
 import mujoco
 import numba
-import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))

@@ -25,6 +25,7 @@ Reading the channels without this package::
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import math
@@ -110,19 +111,9 @@ class Result:
         removed and an existing ``directory`` is left as it was.
         """
         _check_channels(self.channels)
-        target = Path(directory)
-        if directory_occupied(target) and not force:
-            raise FileExistsError(f"{target}: results directory exists and is not empty")
-        target.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.tmp-", dir=target.parent))
-        try:
-            os.chmod(tmp, default_mode(0o777))  # mkdtemp makes it private
+        with atomic_directory(directory, force=force, what="results directory") as tmp:
             self._write_into(tmp, plots=plots, recording=recording)
-            _move_into_place(tmp, target, force=force)
-        except BaseException:
-            shutil.rmtree(tmp, ignore_errors=True)
-            raise
-        return target
+        return Path(directory)
 
     def _write_into(self, directory: Path, *, plots: bool, recording: bool) -> None:
         (directory / SUMMARY_FILE).write_text(
@@ -137,6 +128,28 @@ class Result:
             from .viewer import record
 
             record(self, rrd_path=directory / RECORDING_FILE)
+
+
+@contextlib.contextmanager
+def atomic_directory(directory: str | Path, *, force: bool = False, what: str = "output directory"):
+    """Context manager: yields a temporary sibling directory to write into, then renames it
+    onto ``directory`` -- which is either complete or untouched, never half-written.
+
+    An existing non-empty ``directory`` raises :class:`FileExistsError` (one line) unless
+    ``force``; with ``force`` it is replaced. On any error the temporary directory is removed.
+    """
+    target = Path(directory)
+    if directory_occupied(target) and not force:
+        raise FileExistsError(f"{target}: {what} exists and is not empty")
+    target.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.tmp-", dir=target.parent))
+    try:
+        os.chmod(tmp, default_mode(0o777))  # mkdtemp makes it private
+        yield tmp
+        _move_into_place(tmp, target, force=force)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
 
 
 def load_result(directory: str | Path) -> Result:

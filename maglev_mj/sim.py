@@ -38,7 +38,7 @@ from .drive.inverter import Inverter, inverter_period
 from .drive.lsm import LSM, lsm_step
 from .magnetics import WAVENUMBER_PER_M, lsm_per_unit
 from .model import Layout, box_inertia, build_model, secondary_size_m
-from .params import STANDARD_GRAVITY_M_S2, Params, load_scenario
+from .params import Params, load_scenario
 from .plant import FAIL_NONE, WHEEL_NAMES, Plant, plant_failure, plant_forces, plant_sense
 from .sensing.sensors import Sensors, position_reading, sample_sensors
 from .track import Alignment
@@ -156,8 +156,6 @@ class Simulation:
         drive_r = np.array([lsm.params.resistance_ohm for lsm in self.lsm])
         drive_l = np.array([lsm.params.inductance_h for lsm in self.lsm])
         i_dq = np.array([lsm.i_dq for lsm in self.lsm], complex)
-        v_fac = ctrl.v_fac
-        i_fac = ctrl.i_fac
         inv = p.inverter
         # scalars: time, last recorded row, energies (in, copper, air gap), rest gap, secondary z0
         mujoco.mj_forward(m, d)

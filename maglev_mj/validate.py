@@ -44,10 +44,7 @@ the convergence runs; the items adapt to the runs they are given.
 from __future__ import annotations
 
 import math
-import os
-import shutil
 import sys
-import tempfile
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -1848,26 +1845,16 @@ def write_report(report: Report, out: str | Path, *, force: bool = False) -> Pat
 
     An existing non-empty ``out`` is replaced only with ``force`` (else :class:`FileExistsError`).
     """
-    from .results import _move_into_place, default_mode, directory_occupied
+    from .results import atomic_directory
 
-    target = Path(out)
-    if directory_occupied(target) and not force:
-        raise FileExistsError(f"{target}: output directory exists and is not empty")
-    target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.tmp-", dir=target.parent))
-    try:
-        os.chmod(tmp, default_mode(0o777))
+    with atomic_directory(out, force=force) as tmp:
         figs: dict[str, list[str]] = {}
         for it in report.items:
             for name, fn in it.figures.items():
                 fn(tmp / name)
                 figs.setdefault(it.key, []).append(name)
         (tmp / "report.md").write_text(format_markdown(report, figs), encoding="utf-8")
-        _move_into_place(tmp, target, force=force)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return target
+    return Path(out)
 
 
 def describe(report: Report) -> list[str]:

@@ -7,7 +7,6 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering; must precede importing mujoco
 
 import mujoco
-import numpy as np
 import pytest
 
 from maglev_mj.model import build_model

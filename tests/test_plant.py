@@ -11,8 +11,7 @@ from scipy.optimize import brentq
 
 from conftest import Harness, make_harness
 from maglev_mj.magnetics import ForceLaws
-from maglev_mj.model import ENDS, SIDES
-from maglev_mj.params import STANDARD_GRAVITY_M_S2, Params
+from maglev_mj.params import Params
 from maglev_mj.plant import WHEEL_NAMES
 
 LAWS = ForceLaws()
