@@ -51,7 +51,7 @@ which is evaluated in the equivalent, well-conditioned form (no ``1/R``)
 ``phi2(z) = (z - 1 + e^-z)/z^2``, ``phi3 = (1/2 - phi2)/z``, evaluated by series near 0 (so
 ``w -> 0`` and short intervals lose no digits). The interval mean of ``i`` and the integrals
 ``1.5 Int Re(v conj i)``, ``1.5 R Int |i|^2``, ``1.5 w psi Int iq`` are closed forms of the
-same functions (derived in the comments of :meth:`LSM.step` and ``_interval_terms``);
+same functions (derived in the comments of :func:`lsm_step` and ``_interval_terms``);
 stored energy changes by exactly ``energy_in - copper_loss - airgap`` (to rounding).
 
 Cost: the step is a numba-compiled kernel (:func:`lsm_step`), the same code the compiled
