@@ -178,7 +178,8 @@ class Simulation:
                 p.faults.missing_pulse_duration_s,
                 *ctrl.kernel_args(), *ctrl.output_args(),
                 self.drive_of_segment, self.share, drive_r, drive_l, i_dq, inv.model == "switched",
-                inv.levels, inv.dc_link_v, lsm_p.i_ref_a, cmd_prev, scal, hist, self._plane_fit)
+                inv.levels, inv.dc_link_v, lsm_p.i_ref_a, cmd_prev, scal, hist, self._plane_fit,
+                _loop_scratch(plant.n_seg, self.n_drives))
         step = m.opt.timestep
         nsub = p.sim.physics_substeps
         # zero periods: compiles the kernel (once per process) outside the timed run
@@ -244,7 +245,18 @@ _mj_step1 = numba.types.ExternalFunction("mj_step1", numba.types.void(numba.type
 _mj_step2 = numba.types.ExternalFunction("mj_step2", numba.types.void(numba.types.intp, numba.types.intp))
 
 
-@numba.njit(cache=True)  # compiled once per machine (about a minute), then loaded from numba's cache
+def _loop_scratch(n_seg: int, n_drives: int) -> tuple:
+    """Work arrays of :func:`run_periods`, allocated once per run: the loop itself never allocates."""
+    nd = n_drives
+    return (np.empty(4), np.empty(n_seg), np.empty(n_seg), np.empty(nd, complex), np.empty(nd, complex),
+            np.empty(nd, complex), np.empty(nd, complex), np.empty(n_seg), np.empty(n_seg), np.empty(7),
+            np.empty(7, complex), np.empty((7, 3), np.int64), np.empty(nd))
+
+
+# _nrt=False: no reference counting in the loop. Every array it touches is owned by the caller
+# for the whole call, and it allocates nothing, so numba's atomic incref/decref pairs on each
+# array view and inlined argument (a fifth of the period's time, measured with perf) buy nothing.
+@numba.njit(cache=True, _nrt=False)  # compiled once per machine (about a minute), then loaded from numba's cache
 def run_periods(m_ptr, d_ptr, k0, k1, nsub, timestep, every, n_rec, rec,
                 site_xpos, xpos, xmat, xquat, xipos, qpos, qvel, xfrc, prim, sec, sec_site,
                 proj_sites, lev_sites, lsm_sites, wheel_sites, guide_sites, rows, geom, newton, grade, gap_sum,
@@ -252,7 +264,7 @@ def run_periods(m_ptr, d_ptr, k0, k1, nsub, timestep, every, n_rec, rec,
                 delay, gap_buf, lat_buf, gap_noise, cur_noise, dc_noise, mark_m, f_period, f_error, f_duration,
                 cc, cs, est_a_cfg, est_a, est_m_cfg, est_m, profile_table, laws_tot, v_cfg, v_st,
                 m_pinv, alloc, drive_share, modal, drive_segments, cur, cur_int, fac, out, out_vdq, out_sat,
-                dos, share, drive_r, drive_l, i_dq, switched, levels, vdc, i_ref, cmd_prev, scal, hist, plane_fit):
+                dos, share, drive_r, drive_l, i_dq, switched, levels, vdc, i_ref, cmd_prev, scal, hist, plane_fit, scratch):
     """Periods ``k0 .. k1 - 1`` of the closed loop, compiled, MuJoCo stepped through its C API.
 
     One period: mj_step1 -> plant_sense -> sensors -> controller_step -> inverter_period and
@@ -265,19 +277,7 @@ def run_periods(m_ptr, d_ptr, k0, k1, nsub, timestep, every, n_rec, rec,
     T = timestep * nsub
     v_fac, i_fac = fac[0], fac[1]
     out_vmag, out_angle, out_id, out_iq = out[0], out[1], out[2], out[3]
-    rd = np.empty(4)
-    gap_r = np.empty(n_seg)
-    lat_r = np.empty(n_seg)
-    cur_r = np.empty(nd, np.complex128)
-    lines = np.empty(nd, np.complex128)
-    i_mean = np.empty(nd, np.complex128)
-    v_mean = np.empty(nd, np.complex128)
-    id_seg = np.empty(n_seg)
-    iq_seg = np.empty(n_seg)
-    dts = np.empty(7)
-    vs = np.empty(7, np.complex128)
-    poles = np.empty((7, 3), np.int64)
-    psi_d = np.empty(nd)
+    rd, gap_r, lat_r, cur_r, lines, i_mean, v_mean, id_seg, iq_seg, dts, vs, poles, psi_d = scratch
     t = scal[0]
     for k in range(k0, k1):
         _mj_step1(m_ptr, d_ptr)

@@ -103,6 +103,22 @@ class Inverter:
 
 
 @numba.njit(cache=True, inline="always")
+def _leg(ref_v, step_v, top, half_t):
+    """One leg of the N-level carrier comparison: ``(lower level, t_on)``. ``ref_v`` is the
+    leg's pole-voltage reference above the lowest level; the leg sits at ``lower`` and steps
+    up one level from ``t_on`` to ``T - t_on`` (symmetric, centre-aligned)."""
+    m = ref_v / step_v  # reference in level units, 0 .. N-1
+    if m <= 0.0:
+        return 0, half_t
+    if m >= top:
+        return top - 1, 0.0
+    n_k = int(m)
+    if n_k > top - 1:
+        n_k = top - 1
+    return n_k, half_t * (1.0 - (m - n_k))
+
+
+@numba.njit(cache=True, inline="always")
 def inverter_period(switched, levels, v_mag, angle, dc_link_v, period_s, dts, vs, poles):
     """Compiled :meth:`Inverter.period`: intervals into ``dts`` (7,), ``vs`` (7,) complex and
     the level indices into ``poles`` (7, 3); returns ``(n, saturated, v_limited)``."""
@@ -123,27 +139,21 @@ def inverter_period(switched, levels, v_mag, angle, dc_link_v, period_s, dts, vs
     rb = -0.5 * ra + half_sqrt3_im
     rc = -0.5 * ra - half_sqrt3_im
     offset = 0.5 * dc_link_v - 0.5 * (max(ra, rb, rc) + min(ra, rb, rc))
-    refs = (ra, rb, rc)
-    t_on = np.empty(3)
-    lower = np.empty(3, np.int64)
-    base = 0j
     half_t = 0.5 * period_s
-    for k in range(3):
-        m = (refs[k] + offset) / step  # reference in level units, 0 .. N-1
-        if m <= 0.0:
-            n_k, f = 0, 0.0
-        elif m >= top:
-            n_k, f = top - 1, 1.0
-        else:
-            n_k = int(m)
-            if n_k > top - 1:
-                n_k = top - 1
-            f = m - n_k
-        lower[k] = n_k
-        base += n_k * _LEG_WEIGHT[k]
-        t_on[k] = half_t * (1.0 - f)  # leg k steps up at t_on and back down at T - t_on
-    order = np.argsort(t_on, kind="mergesort")  # ties keep leg order a, b, c
-    k1, k2, k3 = order[0], order[1], order[2]
+    n_a, t_a = _leg(ra + offset, step, top, half_t)
+    n_b, t_b = _leg(rb + offset, step, top, half_t)
+    n_c, t_c = _leg(rc + offset, step, top, half_t)
+    lower = (n_a, n_b, n_c)
+    t_on = (t_a, t_b, t_c)
+    base = n_a * _LEG_WEIGHT[0] + n_b * _LEG_WEIGHT[1] + n_c * _LEG_WEIGHT[2]
+    # stable three-element sort of the legs by t_on (scalars, no allocation): ties keep order a, b, c
+    k1, k2, k3 = 0, 1, 2
+    if t_on[k2] < t_on[k1]:
+        k1, k2 = k2, k1
+    if t_on[k3] < t_on[k2]:
+        k2, k3 = k3, k2
+        if t_on[k2] < t_on[k1]:
+            k1, k2 = k2, k1
     t1, t2, t3 = t_on[k1], t_on[k2], t_on[k3]
     s0 = step * base
     s1 = s0 + step * _LEG_WEIGHT[k1]
