@@ -1,7 +1,10 @@
 """Closed loop against bare MuJoCo stepping, on the project's own baseline model, in one run.
 
 Prints JSON: microseconds per PWM period of
-  * ``bare_python``  -- ``mujoco.mj_step`` in a Python loop (the floor the issue names),
+  * ``bare_python``  -- ``mujoco.mj_step`` in a Python loop (the floor the issue names), with
+                        MuJoCo's profiling timers off, as the closed loop runs them,
+  * ``bare_python_timers_on`` -- the same with the timers the Python bindings install (the
+                        default of a plain ``mj_step`` loop; they cost a quarter of a step),
   * ``bare_c``       -- ``mj_step`` called from a compiled loop (MuJoCo's own cost),
   * ``closed_loop``  -- the full loop (force laws, sensors, estimators, controller, inverter,
                         LSM, failure checks, recording) of ``maglev_mj.sim.Simulation``,
@@ -29,7 +32,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from maglev_mj.params import load_scenario  # noqa: E402
-from maglev_mj.sim import Simulation, _mj_step1, _mj_step2  # noqa: E402
+from maglev_mj.sim import Simulation, _mj_step1, _mj_step2, mujoco_timers_off  # noqa: E402
 
 
 @numba.njit
@@ -75,7 +78,7 @@ def main(argv=None) -> int:
     params = load_scenario(args.scenario)
     Simulation(load_scenario(args.scenario, {"sim.duration_s": 0.01})).run()  # compile outside the timing
     # interleaved, best of N: on a shared machine the minimum of each is the least disturbed
-    loops, walls, bare_py, bare_c_ = [], [], [], []
+    loops, walls, bare_py, bare_on, bare_c_ = [], [], [], [], []
     n = 20000
     for _ in range(args.repeat):
         sim = Simulation(params)
@@ -84,9 +87,11 @@ def main(argv=None) -> int:
             raise SystemExit(f"baseline did not complete: {reason}")
         walls.append(sim.wall_time_s)
         loops.append(sim.wall_time_s / sim.periods_run * 1e6)
-        bare_py.append(bare_python_us(sim.model, n))
-        bare_c_.append(bare_c_us(sim.model, n))
-    bare_py, bare_c = min(bare_py), min(bare_c_)
+        bare_on.append(bare_python_us(sim.model, n))
+        with mujoco_timers_off():
+            bare_py.append(bare_python_us(sim.model, n))
+            bare_c_.append(bare_c_us(sim.model, n))
+    bare_py, bare_c, bare_on = min(bare_py), min(bare_c_), min(bare_on)
     closed = min(loops)
     nsub = params.sim.physics_substeps
     out = {
@@ -95,9 +100,11 @@ def main(argv=None) -> int:
         "physics_substeps": nsub,
         "sim_time_s": params.sim.duration_s,
         "bare_python_us_per_step": round(bare_py, 3),
+        "bare_python_timers_on_us_per_step": round(bare_on, 3),
         "bare_c_us_per_step": round(bare_c, 3),
         "closed_loop_us_per_period": round(closed, 3),
         "ratio_vs_bare_python": round(closed / (bare_py * nsub), 3),
+        "ratio_vs_bare_python_timers_on": round(closed / (bare_on * nsub), 3),
         "ratio_vs_bare_c": round(closed / (bare_c * nsub), 3),
         "real_time_factor": round(params.sim.duration_s / min(walls), 2),
         "recorded_samples": int(len(channels["time_s"])),

@@ -34,7 +34,7 @@ import numpy as np
 from .magnetics import WAVENUMBER_PER_M, ForceLaws, segment_forces
 from .model import BEAM_HALF_WIDTH_M, ENDS, SIDES, Layout
 from .params import Params
-from .track import Alignment, frame_axes, project_point_near
+from .track import Alignment, heading_axes, project_heading_near
 
 WHEEL_KINDS = ("start_off", "vertical_limit", "guidance")
 WHEEL_NAMES = tuple(f"{kind}_{side}_{end}" for kind in WHEEL_KINDS for side in SIDES for end in ENDS)
@@ -65,11 +65,13 @@ def plant_sense(site_xpos, proj_sites, xpos_b, xmat_b, qvel, rows, geom, newton,
     wz = xmat_b[6] * qvel[3] + xmat_b[7] * qvel[4] + xmat_b[8] * qvel[5]
     s_sum = 0.0
     v_sum = 0.0
+    inv_w = 1.0 / math.sqrt(1.0 + grade * grade)
     for k in range(proj_sites.shape[0]):
         p = site_xpos[proj_sites[k]]
-        sk, lat, vert, row = project_point_near(rows, geom, newton, grade, p[0], p[1], p[2], int(geo[k, 15]))
+        sk, lat, vert, row, cs, sn = project_heading_near(rows, geom, newton, grade, p[0], p[1], p[2],
+                                                           int(geo[k, 15]))
         geo[k, 15] = row
-        tx, ty, tz, nx, ny, nz, ux, uy, uz = frame_axes(geom, grade, sk)
+        tx, ty, tz, nx, ny, nz, ux, uy, uz = heading_axes(cs, sn, grade, inv_w)
         rx, ry, rz = p[0] - xpos_b[0], p[1] - xpos_b[1], p[2] - xpos_b[2]
         vx = qvel[0] + wy * rz - wz * ry
         vy = qvel[1] + wz * rx - wx * rz

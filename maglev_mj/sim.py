@@ -21,8 +21,11 @@ are identical.
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import dataclasses
 import math
+import threading
 import time
 from pathlib import Path
 from typing import Callable, Mapping
@@ -187,19 +190,20 @@ class Simulation:
         wall0 = time.perf_counter()
         chunk = max(1, int(round(chunk_s / self.period_s)))
         try:
-            while k < self.n_periods:
-                k_end = min(k + chunk, self.n_periods)
-                k_done, n_rec, code, idx = run_periods(m._address, d._address, k, k_end, nsub, step, every, n_rec,
-                                                       rec, *args)
-                if code != FAIL_NONE:
-                    reason = plant.failure_reason(code, idx, d.time)
-                    if reason is None:
-                        reason = f"drive: electrical power not finite at t = {d.time:.4f} s"
+            with mujoco_timers_off():  # MuJoCo's profiling timers cost a quarter of a bare step
+                while k < self.n_periods:
+                    k_end = min(k + chunk, self.n_periods)
+                    k_done, n_rec, code, idx = run_periods(m._address, d._address, k, k_end, nsub, step, every,
+                                                           n_rec, rec, *args)
+                    if code != FAIL_NONE:
+                        reason = plant.failure_reason(code, idx, d.time)
+                        if reason is None:
+                            reason = f"drive: electrical power not finite at t = {d.time:.4f} s"
+                        k = k_done
+                        break
                     k = k_done
-                    break
-                k = k_done
-                if progress is not None:
-                    progress(d.time, p.sim.duration_s)
+                    if progress is not None:
+                        progress(d.time, p.sim.duration_s)
         except KeyboardInterrupt:
             reason = f"interrupted at t = {d.time:.3f} s"
         self.wall_time_s = time.perf_counter() - wall0
@@ -240,6 +244,33 @@ def _load_mujoco_library() -> str:
 
 
 MUJOCO_LIBRARY = _load_mujoco_library()
+# MuJoCo's per-stage profiling timers (mjData.timer) read the clock through the global
+# hook mjcb_time, which the Python bindings always install: ~26 clock reads per step, a
+# quarter of a bare step here (perf; benchmarks/closed_loop.py measures it). The loop
+# does not use them, so it runs with the hook cleared and puts it back afterwards.
+_TIMER_HOOK = ctypes.c_void_p.in_dll(ctypes.CDLL(MUJOCO_LIBRARY), "mjcb_time")
+_timer_lock = threading.Lock()
+_timer_users = [0, None]  # runs in progress in this process, the hook they cleared
+
+
+@contextlib.contextmanager
+def mujoco_timers_off():
+    """Clear MuJoCo's timer hook ``mjcb_time`` inside the block (``mjData.timer`` stays at
+    zero); restored when the last concurrent user in this process leaves."""
+    with _timer_lock:
+        if _timer_users[0] == 0:
+            _timer_users[1] = _TIMER_HOOK.value
+            _TIMER_HOOK.value = None
+        _timer_users[0] += 1
+    try:
+        yield
+    finally:
+        with _timer_lock:
+            _timer_users[0] -= 1
+            if _timer_users[0] == 0:
+                _TIMER_HOOK.value = _timer_users[1]
+
+
 # mj_step1(const mjModel*, mjData*), mj_step2(...): pointers passed as integers (MjModel._address)
 _mj_step1 = numba.types.ExternalFunction("mj_step1", numba.types.void(numba.types.intp, numba.types.intp))
 _mj_step2 = numba.types.ExternalFunction("mj_step2", numba.types.void(numba.types.intp, numba.types.intp))

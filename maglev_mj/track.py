@@ -181,7 +181,7 @@ def _on_circle(row, x, y):
     if ka == 0.0:
         return a, b
     vr, vi = 1.0 - ka * b, ka * a
-    return math.atan2(vi, vr) / ka, (1.0 - math.hypot(vi, vr)) / ka
+    return math.atan2(vi, vr) / ka, (1.0 - math.sqrt(vi * vi + vr * vr)) / ka  # |v| ~ 1: no overflow to guard
 
 
 @numba.njit(cache=True, inline="always")
@@ -238,18 +238,35 @@ def project_point_near(rows, geom, newton, grade, x, y, z, r_guess):
 
 
 @numba.njit(cache=True, inline="always")
-def frame_axes(geom, grade, s):
-    """Compiled guideway axes at station ``s`` (m): ``(tx, ty, tz, nx, ny, nz, ux, uy, uz)``.
+def project_heading_near(rows, geom, newton, grade, x, y, z, r_guess):
+    """:func:`project_point_near` plus the plan heading there: ``(s, lat, vert, row, cos psi, sin psi)``.
 
-    Columns t, n, u of :meth:`Alignment.frame` (the origin is not needed by the plant).
+    On straight and circular rows of a level track the heading comes from the projection
+    itself (the centre-to-point direction), with no trigonometry and no row search; on the
+    rows Newton finishes, from the row's heading polynomial.
     """
-    r = np.searchsorted(geom[1:, 0], s, side="right")
-    s0, k0, c = geom[r, 0], geom[r, 6], geom[r, 7]
-    u = s - s0
-    psi = geom[r, 5] + u * (k0 + 0.5 * c * u)
-    w = math.hypot(1.0, grade)
-    cs, sn = math.cos(psi), math.sin(psi)
-    return cs / w, sn / w, grade / w, -sn, cs, 0.0, -grade * cs / w, -grade * sn / w, 1.0 / w
+    s, lat, vert, r = project_point_near(rows, geom, newton, grade, x, y, z, r_guess)
+    if grade == 0.0 and not newton[r]:
+        xa, ya, ca, sa, ka = rows[r, 0], rows[r, 1], rows[r, 2], rows[r, 3], rows[r, 4]
+        if ka == 0.0:
+            return s, lat, vert, r, ca, sa
+        dx, dy = x - xa, y - ya
+        vr, vi = 1.0 - ka * (dy * ca - dx * sa), ka * (dx * ca + dy * sa)
+        h = math.sqrt(vr * vr + vi * vi)  # (vr, vi) / h = (cos, sin) of the turn since the anchor
+        cf, sf = vr / h, vi / h
+        return s, lat, vert, r, ca * cf - sa * sf, sa * cf + ca * sf
+    u = s - geom[r, 0]
+    psi = geom[r, 5] + u * (geom[r, 6] + 0.5 * geom[r, 7] * u)
+    return s, lat, vert, r, math.cos(psi), math.sin(psi)
+
+
+@numba.njit(cache=True, inline="always")
+def heading_axes(cs, sn, grade, inv_w):
+    """Guideway axes ``(tx, ty, tz, nx, ny, nz, ux, uy, uz)`` from the plan heading's
+    ``cs = cos psi``, ``sn = sin psi`` and ``inv_w = 1 / sqrt(1 + grade**2)``: columns
+    t, n, u of :meth:`Alignment.frame` (the origin is not needed by the plant)."""
+    return (cs * inv_w, sn * inv_w, grade * inv_w, -sn, cs, 0.0, -grade * cs * inv_w, -grade * sn * inv_w,
+            inv_w)
 
 
 def _pieces(element: Element) -> list[tuple[float, float, float]]:

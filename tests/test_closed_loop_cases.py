@@ -114,3 +114,30 @@ def test_reduced_2d_model_agrees_with_the_6dof_model_on_the_straight():
     lift3 = np.argmax(c3["levitated"][settled] > 0)
     lift2 = np.argmax(c2["levitated"][settled] > 0)
     assert abs(c3["speed_m_s"][settled][lift3] - c2["speed_m_s"][settled][lift2]) < 0.3
+
+
+def test_mujoco_timer_hook_is_cleared_during_a_run_and_restored_after():
+    """The loop runs with MuJoCo's profiling-timer hook cleared (no clock reads per stage)
+    and hands it back: a plain mj_step afterwards records its timers again."""
+    import mujoco
+
+    from maglev_mj.sim import _TIMER_HOOK, mujoco_timers_off
+
+    before = _TIMER_HOOK.value
+    sim = Simulation(load_scenario(ROOT / "scenarios" / "baseline.toml", {"sim.duration_s": 0.05}))
+    timer = sim.data.timer[mujoco.mjtTimer.mjTIMER_POSITION]
+    seen = []  # at each progress report (every 50 periods): the hook, and the position stage's timer
+    sim.run(progress=lambda t, total: seen.append((_TIMER_HOOK.value, int(timer.number), float(timer.duration))),
+            chunk_s=0.01)
+    hooks, calls, spent = zip(*seen)
+    assert len(seen) == 5 and all(h is None for h in hooks)
+    assert np.all(np.diff(calls) == 50) and len(set(spent)) == 1  # stepped, never timed
+    assert _TIMER_HOOK.value == before
+    with mujoco_timers_off():
+        with mujoco_timers_off():  # nested (threads of one process): the outermost restores
+            pass
+        assert _TIMER_HOOK.value is None
+    assert _TIMER_HOOK.value == before
+    data = mujoco.MjData(sim.model)
+    mujoco.mj_step(sim.model, data)
+    assert (data.timer[mujoco.mjtTimer.mjTIMER_STEP].duration > 0.0) == (before is not None)

@@ -362,3 +362,26 @@ def test_warm_started_projection_equals_the_full_scan():
         for guess in range(-1, len(rows)):
             near = project_point_near(rows, geom, newton, al.grade, *p, guess)
             assert np.allclose(near[:3], full, atol=1e-9), (p, guess, near, full)
+
+
+@pytest.mark.parametrize("track", [dict(), dict(transition_m=10.0), dict(transition_m=10.0, grade=0.03)],
+                         ids=["arcs", "clothoids", "graded"])
+def test_projection_heading_is_the_frame_at_the_projected_station(track):
+    """The plant's axes (heading from the projection, no trig on lines and arcs) are the
+    alignment's frame at the station the point projects to, to rounding."""
+    from maglev_mj.params import TrackParams
+    from maglev_mj.track import heading_axes, project_heading_near
+
+    al = Alignment.from_params(TrackParams(**track))
+    rows, geom, newton = al.tables
+    rng = np.random.default_rng(11)
+    s = rng.uniform(0.0, al.length_m, 300)
+    origin, rot = al.frame(s)
+    pts = origin + rng.uniform(-1.5, 1.5, (300, 1)) * rot[:, :, 1] + rng.uniform(-0.5, 0.5, (300, 1)) * rot[:, :, 2]
+    inv_w = 1.0 / math.sqrt(1.0 + al.grade ** 2)
+    for p, guess in zip(pts, rng.integers(-1, len(rows), 300)):
+        sk, lat, vert, _, cs, sn = project_heading_near(rows, geom, newton, al.grade, *p, int(guess))
+        axes = np.array(heading_axes(cs, sn, al.grade, inv_w)).reshape(3, 3).T  # columns t, n, u
+        _, want = al.frame(np.array([sk]))
+        np.testing.assert_allclose(axes, want[0], atol=1e-12)
+        np.testing.assert_allclose(np.linalg.det(axes), 1.0, atol=1e-12)
