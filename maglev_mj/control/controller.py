@@ -103,6 +103,7 @@ def controller_step(cc, cs, est_a_cfg, est_a, est_m_cfg, est_m, profile_table, l
     to_rotor = complex(math.cos(theta), -math.sin(theta)) / i_fac  # line current -> winding, rotor frame
     ahead = theta + 1.5 * omega * T  # mean rotor angle over the period the command will be applied in
     to_pole = complex(math.cos(ahead), math.sin(ahead)) / v_fac
+    v_fac_abs = abs(v_fac)
     for k in range(n_drives):
         g = 0.0
         cnt = 0.0
@@ -123,13 +124,13 @@ def controller_step(cc, cs, est_a_cfg, est_a, est_m_cfg, est_m, profile_table, l
         # measured current in the estimated rotor frame (winding quantity)
         i_w = line_current_a[k] * to_rotor
         psi = th_pu_k * share / (1.5 * WAVENUMBER_PER_M * i_ref)
-        v_max = dc_link_v * share / _SQRT3 * abs(v_fac)
+        v_max = dc_link_v * share / _SQRT3 * v_fac_abs
         v_dq, cur_int[k], sat = current_update(cur[0, k], cur[1, k], cur[2, k], T, cur_int[k], i_cmd, i_w, omega,
                                                psi, v_max)
         out_vdq[k] = v_dq
         out_sat[k] = sat
         v_pole = v_dq * to_pole
-        out_vmag[k] = abs(v_pole)
+        out_vmag[k] = math.sqrt(v_pole.real * v_pole.real + v_pole.imag * v_pole.imag)
         out_angle[k] = cmath.phase(v_pole)
 
     # observer's model acceleration: the thrust actually commanded, less the drag estimate

@@ -336,7 +336,7 @@ def current_update(kp, ki, l, dt, integral, i_cmd, i_meas, omega_e, psi_wb, v_ma
     ff = 1j * omega_e * (l * i_meas + psi_wb)
     v_int = integral + ki * err * dt
     v = ff + kp * err + v_int
-    mag = abs(v)
+    mag = math.sqrt(v.real * v.real + v.imag * v.imag)  # |v| without hypot's call (no overflow at volts)
     if mag > v_max:
         return v * (v_max / mag), integral, True  # hold the integrator: no wind-up
     return v, v_int, False
