@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from .params import Params
+from .results import atomic_file
 
 
 def snapshot(params: Params, path: str | Path, *, station_m: float | None = None, width: int = 1280,
@@ -36,8 +37,6 @@ def snapshot(params: Params, path: str | Path, *, station_m: float | None = None
         renderer.update_scene(data, cam)
         image = renderer.render()
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp.png")
-    matplotlib.image.imsave(tmp, np.asarray(image))
-    os.replace(tmp, path)
+    with atomic_file(path) as tmp:
+        matplotlib.image.imsave(tmp, np.asarray(image))
     return path

@@ -131,6 +131,26 @@ class Result:
 
 
 @contextlib.contextmanager
+def atomic_file(path: str | Path):
+    """Context manager: yields a temporary sibling path (same suffix, so writers that go by
+    the extension still work) to write one file at, then renames it onto ``path`` -- which
+    is either complete or untouched, never half-written. The file gets the mode ``open``
+    would give; on any error the temporary file is removed."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, name = tempfile.mkstemp(prefix=f".{path.name}.tmp-", suffix=path.suffix, dir=path.parent)
+    os.close(fd)
+    tmp = Path(name)
+    try:
+        os.chmod(tmp, default_mode(0o666))  # mkstemp makes it private
+        yield tmp
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+@contextlib.contextmanager
 def atomic_directory(directory: str | Path, *, force: bool = False, what: str = "output directory"):
     """Context manager: yields a temporary sibling directory to write into, then renames it
     onto ``directory`` -- which is either complete or untouched, never half-written.

@@ -71,6 +71,7 @@ from pathlib import Path
 from typing import Any
 
 from .params import Params, ScenarioError, load_scenario
+from .results import atomic_file, default_mode
 
 __all__ = [
     "PLOT_METRICS",
@@ -465,7 +466,7 @@ def _write_dir_atomic(target: Path, files: Mapping[str, bytes]) -> None:
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.tmp-", dir=target.parent))
     try:
-        os.chmod(tmp, 0o777 & ~_umask())
+        os.chmod(tmp, default_mode(0o777))
         _write_files(tmp, files)
         _install_dir(tmp, target)
     except BaseException:
@@ -474,23 +475,8 @@ def _write_dir_atomic(target: Path, files: Mapping[str, bytes]) -> None:
 
 
 def _write_file_atomic(path: Path, data: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.tmp-", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-
-
-def _umask() -> int:
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
+    with atomic_file(path) as tmp:
+        tmp.write_bytes(data)
 
 
 def _read_dir(directory: Path) -> dict[str, bytes]:
@@ -868,16 +854,8 @@ def _write_table(rows: Sequence[Mapping], out: Path, spec: Mapping) -> tuple[Pat
     parquet_path, csv_path = out / TABLE_FILE, out / CSV_FILE
     for path, write in ((parquet_path, lambda p: pq.write_table(table, p, compression="zstd")),
                         (csv_path, lambda p: pcsv.write_csv(table, p))):
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.tmp-", dir=out)
-        os.close(fd)
-        try:
-            write(tmp)
-            os.chmod(tmp, 0o666 & ~_umask())
-            os.replace(tmp, path)
-        except BaseException:
-            with contextlib.suppress(OSError):
-                os.unlink(tmp)
-            raise
+        with atomic_file(path) as tmp:
+            write(str(tmp))
     return parquet_path, csv_path
 
 

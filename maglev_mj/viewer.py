@@ -34,16 +34,16 @@ Size: about 30 bytes per channel per sample (value, time and row id), e.g. ~0.2 
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
-import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .channels import channel_info
-from .results import default_mode
+from .results import atomic_file
 
 if TYPE_CHECKING:
     import mujoco
@@ -148,7 +148,6 @@ def record(result: Result, *, rrd_path: str | Path | None = None, spawn: bool = 
     bp = blueprint(result)
     rec = rr.RecordingStream(APPLICATION_ID)
     sinks: list[Any] = []
-    tmp: Path | None = None
     target = Path(rrd_path) if rrd_path is not None else None
     if spawn:
         rr.spawn(port=VIEWER_PORT, connect=False, executable_path=viewer_executable(), recording=rec)
@@ -156,14 +155,10 @@ def record(result: Result, *, rrd_path: str | Path | None = None, spawn: bool = 
             raise RuntimeError(f"the rerun viewer did not start (nothing listens on port {VIEWER_PORT}; "
                                "no display?)")
         sinks.append(rr.GrpcSink(f"rerun+http://127.0.0.1:{VIEWER_PORT}/proxy"))
-    if target is not None:
-        target.parent.mkdir(parents=True, exist_ok=True)
-        fd, name = tempfile.mkstemp(prefix=f".{target.name}.tmp-", dir=target.parent)
-        os.close(fd)
-        tmp = Path(name)
-        os.chmod(tmp, default_mode(0o666))  # mkstemp makes it private
-        sinks.append(rr.FileSink(tmp))
-    try:
+    with contextlib.ExitStack() as stack:
+        if target is not None:
+            sinks.append(rr.FileSink(stack.enter_context(atomic_file(target))))
+        stack.callback(rec.disconnect)  # first out: closes the file (its footer) before it is renamed
         rec.set_sinks(*sinks, default_blueprint=bp)
         rec.send_recording_name(result.params.name)
         _log_geometry(rec, model)
@@ -175,14 +170,6 @@ def record(result: Result, *, rrd_path: str | Path | None = None, spawn: bool = 
             rec.flush(timeout_sec=SPAWN_FLUSH_TIMEOUT_S)
         else:
             rec.flush()
-    except BaseException:
-        rec.disconnect()
-        if tmp is not None:
-            tmp.unlink(missing_ok=True)
-        raise
-    rec.disconnect()  # closes the file and writes its footer
-    if tmp is not None:
-        os.replace(tmp, target)
     return target
 
 
