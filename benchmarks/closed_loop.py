@@ -114,6 +114,8 @@ def main(argv=None) -> int:
         "peak_rss_mb_one_run_5khz": round(_child_peak_rss_mb(args.scenario, {"sim.record_every": 1}), 1),
         "targets": {"ratio_vs_bare_python": 2.0, "real_time_factor": 5.0},
     }
+    out["meets_targets"] = (out["ratio_vs_bare_python"] <= out["targets"]["ratio_vs_bare_python"]
+                            and out["real_time_factor"] >= out["targets"]["real_time_factor"])
     print(json.dumps(out, indent=2))
     return 0
 
