@@ -4,8 +4,9 @@
     python benchmarks/profile_loop.py [--scenario scenarios/baseline.toml] [--rate 200] [--raw FILE]
 
 Compiles the engine first if needed (in a process of its own: py-spy's native unwinding
-through LLVM would take many minutes), then runs the scenario once under ``py-spy record --native`` and prints, as JSON, the
-share of the samples taken inside ``Simulation.run`` by where the CPU was:
+through LLVM would take many minutes), then runs the scenario once under
+``py-spy record --native`` and prints, as JSON, the share of the samples taken inside
+``Simulation.run`` by where the CPU was:
 
 * ``mujoco``   -- libmujoco (mj_step1/mj_step2 and all they call): the floor,
 * ``compiled`` -- the numba-compiled loop: force laws, sensors, estimators, controller,

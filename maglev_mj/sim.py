@@ -295,13 +295,16 @@ def run_periods(m_ptr, d_ptr, k0, k1, nsub, timestep, every, n_rec, rec,
                 delay, gap_buf, lat_buf, gap_noise, cur_noise, dc_noise, mark_m, f_period, f_error, f_duration,
                 cc, cs, est_a_cfg, est_a, est_m_cfg, est_m, profile_table, laws_tot, v_cfg, v_st,
                 m_pinv, alloc, drive_share, modal, drive_segments, cur, cur_int, fac, out, out_vdq, out_sat,
-                dos, share, drive_r, drive_l, i_dq, switched, levels, vdc, i_ref, cmd_prev, scal, hist, plane_fit, scratch):
+                dos, share, drive_r, drive_l, i_dq, switched, levels, vdc, i_ref, cmd_prev, scal, hist, plane_fit,
+                scratch):
     """Periods ``k0 .. k1 - 1`` of the closed loop, compiled, MuJoCo stepped through its C API.
 
     One period: mj_step1 -> plant_sense -> sensors -> controller_step -> inverter_period and
     lsm_step per drive (the previous period's command) -> plant_forces -> mj_step2 (and the
     extra physics substeps) -> failure check -> record. Returns ``(k_next, n_rec, code,
     segment)`` with ``code`` a :data:`~maglev_mj.plant.FAIL_NONE`-style failure code.
+    ``scratch``: the work arrays of :func:`_loop_scratch`. Compiled without reference
+    counting, so nothing it calls may return a new array (all return scalars or tuples).
     """
     n_seg = seg.shape[1]
     nd = i_dq.shape[0]
