@@ -248,7 +248,10 @@ MUJOCO_LIBRARY = _load_mujoco_library()
 # hook mjcb_time, which the Python bindings always install: ~26 clock reads per step, a
 # quarter of a bare step here (perf; benchmarks/closed_loop.py measures it). The loop
 # does not use them, so it runs with the hook cleared and puts it back afterwards.
-_TIMER_HOOK = ctypes.c_void_p.in_dll(ctypes.CDLL(MUJOCO_LIBRARY), "mjcb_time")
+try:
+    _TIMER_HOOK = ctypes.c_void_p.in_dll(ctypes.CDLL(MUJOCO_LIBRARY), "mjcb_time")
+except (OSError, ValueError):  # a MuJoCo build without the global hook: nothing to switch off
+    _TIMER_HOOK = None
 _timer_lock = threading.Lock()
 _timer_users = [0, None]  # runs in progress in this process, the hook they cleared
 
@@ -257,6 +260,9 @@ _timer_users = [0, None]  # runs in progress in this process, the hook they clea
 def mujoco_timers_off():
     """Clear MuJoCo's timer hook ``mjcb_time`` inside the block (``mjData.timer`` stays at
     zero); restored when the last concurrent user in this process leaves."""
+    if _TIMER_HOOK is None:
+        yield
+        return
     with _timer_lock:
         if _timer_users[0] == 0:
             _timer_users[1] = _TIMER_HOOK.value
