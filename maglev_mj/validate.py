@@ -53,6 +53,8 @@ from typing import Any
 
 import numpy as np
 
+from .params import STANDARD_GRAVITY_M_S2
+
 __all__ = [
     "ITEMS",
     "Check",
@@ -75,7 +77,7 @@ SCENARIOS = ROOT / "scenarios"
 #: The paper's text (not shipped with the package; the tests check the quotes against it when present).
 PAPER_TXT = ROOT.parent / "shared" / "reference" / "ga-urban-maglev-controls-paper.txt"
 
-G = 9.80665  # m/s^2, as maglev_mj.params.STANDARD_GRAVITY_M_S2
+G = STANDARD_GRAVITY_M_S2  # m/s^2
 VERDICTS = ("FAIL", "PARTIAL", "PASS")  # worst first
 
 # --------------------------------------------------------------------------- runs

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 from maglev_mj.control.profile import Profile
-from maglev_mj.magnetics import ForceLaws
 from maglev_mj.params import STANDARD_GRAVITY_M_S2, load_scenario
 from maglev_mj.sim import Simulation
+from maglev_mj.validate import passive_liftoff_speed_m_s  # the laws alone: EDS + Lp = weight
 
 ROOT = Path(__file__).resolve().parent.parent
 pytestmark = pytest.mark.xdist_group("baseline")
@@ -39,22 +39,6 @@ def _flight(ch):
     assert starts.size, "never levitated"
     k = np.argmax(ends - starts)
     return starts[k], ends[k]
-
-
-def passive_liftoff_speed_m_s(params) -> float:
-    """Speed at which EDS lift + Lp at the shimmed rest gap equal the weight (laws alone)."""
-    laws = ForceLaws()
-    g1 = params.magnets.lev_gap_rest_m + params.wheels.shim_m
-    g3 = params.magnets.gap_sum_m - g1
-    w = params.vehicle.mass_kg * STANDARD_GRAVITY_M_S2
-    lo, hi = 0.0, 30.0
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        if laws.eds_lift_n(g1, mid) + laws.lift_lsm_passive_n(g3, 0.0) < w:
-            lo = mid
-        else:
-            hi = mid
-    return hi
 
 
 def test_completes(run):

@@ -3,7 +3,6 @@
 Conventions (space vectors, dq frame, connections) are defined in :mod:`maglev_mj.drive.lsm`.
 """
 
-from . import lsm
 from .inverter import Inverter
 from .lsm import (
     DELTA_CURRENT_FACTOR,
@@ -19,4 +18,17 @@ from .lsm import (
     winding_voltage,
 )
 
-__all__ = ["Inverter", *lsm.__all__]
+__all__ = [
+    "Inverter",
+    "LSM",
+    "StepResult",
+    "WAVENUMBER_PER_M",
+    "clarke",
+    "inverse_clarke",
+    "flux_linkage_wb",
+    "thrust_n",
+    "winding_voltage",
+    "line_current",
+    "DELTA_VOLTAGE_FACTOR",
+    "DELTA_CURRENT_FACTOR",
+]
