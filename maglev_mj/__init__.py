@@ -55,6 +55,7 @@ _numba.config.CACHE_DIR = str(_numba_cache_dir())  # before any kernel module is
 
 from .params import Params, ScenarioError, load_scenario  # noqa: E402
 from . import track as _track  # noqa: E402,F401  (adds the alignment check to load_scenario)
+from . import irregularity as _irregularity  # noqa: E402,F401  (adds the [track.irregularity] check)
 from .results import Result, load_result  # noqa: E402
 
 

@@ -68,25 +68,27 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
-from .params import p
+from .params import IRREGULARITY_SPECTRA, IrregularityParams, Params, ScenarioError, add_model_check
 
 __all__ = [
     "SIDES",
     "SPECTRA",
     "FRA_CLASSES",
     "GERMAN_SPECTRA",
-    "IrregularityParams",
     "GuidewayProfile",
     "psd_m2_per_rad_m",
     "psd_m2_per_cycle_m",
     "span_profile",
     "generate",
+    "plant_table",
+    "guideway_offset",
 ]
 
 SIDES: tuple[str, str] = ("left", "right")
-SPECTRA: tuple[str, ...] = ("german_low", "german_high", "fra", "maglev_power", "none")
+SPECTRA: tuple[str, ...] = IRREGULARITY_SPECTRA
 
 #: German spectra: name -> (A_v, A_a) in m rad; Omega_c, Omega_r in rad/m below.
 GERMAN_SPECTRA: dict[str, tuple[float, float]] = {
@@ -108,39 +110,6 @@ FRA_CLASSES: dict[int, tuple[float, float]] = {
 _FRA_K = 0.25
 _FRA_OMEGA_C = 0.8245
 _CM2 = 1e-4
-
-
-@dataclass
-class IrregularityParams:
-    """Guideway irregularities (to become the ``[track.irregularity]`` scenario table)."""
-
-    enabled: bool = p(False, "apply the irregularities to the plant; off keeps the perfect guideway of the paper")
-    seed: int = p(0, "seed of the random phases; one guideway per seed, for Monte Carlo sweeps", ge=0)
-    spectrum: str = p(
-        "german_low", "random-part PSD; German low disturbance: a well-kept high-speed track, a common stand-in "
-        "for a maglev beam in the literature", choices=SPECTRA)
-    fra_class: int = p(6, "FRA track class when spectrum = fra; 6 is the best kept", ge=1, le=6)
-    power_s0_vertical_m2_per_rad_m: float = p(
-        1.0e-6, "maglev_power: vertical PSD at 1 rad/m; order of the maglev roughness coefficients "
-        "(Snyder & Wormley 1977, Cai et al. 1994), a choice", ge=0)
-    power_s0_lateral_m2_per_rad_m: float = p(
-        1.0e-6, "maglev_power: lateral PSD at 1 rad/m; no separate data, taken equal to vertical", ge=0)
-    power_exponent: float = p(2.0, "maglev_power: n of S0 Omega^-n; 2 in the maglev guideway studies", gt=0, le=6)
-    wavelength_min_m: float = p(
-        0.5, "shortest wavelength generated; 20 Hz at the test track's 10 m/s, 0.12 of the 4 m vehicle", gt=0)
-    wavelength_max_m: float = p(
-        50.0, "longest wavelength generated; 0.2 Hz at 10 m/s, below the 1-1.2 Hz suspension modes", gt=0)
-    sample_spacing_m: float = p(
-        0.025, "profile sample spacing; 20 samples per shortest wavelength, interpolation loss 1.2 %", gt=0)
-    side_correlation: float = p(
-        0.0, "correlation of left and right random parts; 0 = independent installation tolerances per side",
-        ge=0, le=1)
-    span_length_m: float = p(15.0, "beam span; the test track's 15 m guideway modules (paper Sec 2.2)", gt=0)
-    camber_m: float = p(0.0, "built-in upward camber at midspan; none: the test modules are built level", ge=0)
-    static_deflection_m: float = p(
-        0.001, "dead-load sag at midspan; L/15000 for a stiff 15 m module, a choice", ge=0)
-    joint_step_m: float = p(0.0005, "vertical step at every span joint; beam-end build tolerance, a choice", ge=0)
-    lateral_joint_step_m: float = p(0.0005, "lateral step at every span joint; build tolerance, a choice", ge=0)
 
 
 def _check_params(ip: IrregularityParams) -> None:
@@ -238,6 +207,11 @@ class GuidewayProfile:
         rand_l = np.stack([np.interp(s, self.station_m, row) for row in self.random_lateral_m])
         return rand_v + span_v, rand_l + span_l
 
+    def table(self) -> np.ndarray:
+        """Total profiles on the station grid, (4, n), m: vertical left, right, lateral left, right."""
+        v, lat = self.at(self.station_m)
+        return np.ascontiguousarray(np.concatenate([v, lat]))
+
 
 def _lines(params: IrregularityParams, n_gen: int, dx: float, direction: str) -> np.ndarray:
     """Cosine amplitudes, m, of the rfft bins 0..n_gen/2 (zero outside the band)."""
@@ -276,3 +250,50 @@ def generate(params: IrregularityParams, length_m: float) -> GuidewayProfile:
         left, second = (_cosine_sum(amp, rng, n_gen)[:n_out] for _ in range(2))
         out.append(np.stack([left, rho * left + math.sqrt(1.0 - rho * rho) * second]))
     return GuidewayProfile(params, np.arange(n_out) * dx, out[0], out[1])
+
+
+#: The plant's table with irregularities off: no columns, :func:`guideway_offset` is not called.
+NO_TABLE = np.zeros((4, 0))
+
+
+def plant_table(params: Params, length_m: float) -> tuple[np.ndarray, float]:
+    """``(table, spacing_m)`` for :class:`maglev_mj.plant.PlantKernel`: the guideway of
+    ``params.track.irregularity`` sampled every ``sample_spacing_m`` from station 0 to
+    ``length_m`` (m), shape (4, n) (:meth:`GuidewayProfile.table`), or :data:`NO_TABLE`
+    (4, 0) when it is off. A joint step spreads over one sample spacing.
+    """
+    ip = params.track.irregularity
+    if not ip.enabled:
+        return NO_TABLE, ip.sample_spacing_m
+    return generate(ip, length_m).table(), ip.sample_spacing_m
+
+
+@numba.njit(cache=True, inline="always")
+def guideway_offset(table, spacing_m, station_m, left):
+    """Surface offsets of one side at ``station_m`` (m): ``(vertical_m, lateral_m, dvertical_ds,
+    dlateral_ds)``, linear between the samples of ``table`` (4, n >= 2; :func:`plant_table`),
+    held at the end values (slopes 0) outside the grid. ``left``: the left side (else right).
+    """
+    n = table.shape[1]
+    x = station_m / spacing_m
+    r = 0 if left else 1
+    if x <= 0.0:
+        return table[r, 0], table[2 + r, 0], 0.0, 0.0
+    if x >= n - 1:
+        return table[r, n - 1], table[2 + r, n - 1], 0.0, 0.0
+    i = int(x)
+    f = x - i
+    v0, v1 = table[r, i], table[r, i + 1]
+    l0, l1 = table[2 + r, i], table[2 + r, i + 1]
+    return v0 + f * (v1 - v0), l0 + f * (l1 - l0), (v1 - v0) / spacing_m, (l1 - l0) / spacing_m
+
+
+def _check_scenario(params: Params, source: str) -> None:
+    """The cross-key rules of ``[track.irregularity]`` at scenario load (one line naming the key)."""
+    try:
+        _check_params(params.track.irregularity)
+    except ValueError as exc:
+        raise ScenarioError(f"{source}: {exc}") from None
+
+
+add_model_check(_check_scenario)

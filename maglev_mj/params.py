@@ -27,6 +27,8 @@ __all__ = [
     "load_scenario",
     "params_from_mapping",
     "SECTIONS",
+    "IrregularityParams",
+    "value_at",
 ]
 
 STANDARD_GRAVITY_M_S2 = 9.80665
@@ -36,16 +38,20 @@ class ScenarioError(ValueError):
     """Bad scenario input. ``str(err)`` is the one-line message shown to the user."""
 
 
-def p(default, doc, *, gt=None, ge=None, lt=None, le=None, choices=None, item=None, required=False):
+def p(default, doc, *, gt=None, ge=None, lt=None, le=None, choices=None, item=None, table=None,
+      required=False):
     """A parameter field: default value, one-line doc, and its admissible range.
 
     ``item``: the dataclass of each entry of a list-of-tables field (``[[track.elements]]``, ``[[route.stops]]``);
-    ``required``: a field of such an entry that every entry must give. A default of None
-    is an optional number: absent unless given.
+    ``table``: the dataclass of a sub-table field (``[track.irregularity]``; its keys are
+    ``section.table.key``); ``required``: a field of such an entry that every entry must give.
+    A default of None is an optional number: absent unless given.
     """
-    meta = dict(doc=doc, gt=gt, ge=ge, lt=lt, le=le, choices=choices, item=item, required=required)
+    meta = dict(doc=doc, gt=gt, ge=ge, lt=lt, le=le, choices=choices, item=item, table=table, required=required)
     if isinstance(default, list):
         return field(default_factory=lambda: list(default), metadata=meta)
+    if table is not None:
+        return field(default_factory=lambda: dataclasses.replace(default), metadata=meta)
     return field(default=default, metadata=meta)
 
 
@@ -147,6 +153,50 @@ class VerticalParams:
         "(length radius x grade change); 0 = none, only where the grade does not change", ge=0)
 
 
+#: Random-part spectra of :class:`IrregularityParams` (defined in :mod:`maglev_mj.irregularity`).
+IRREGULARITY_SPECTRA: tuple[str, ...] = ("german_low", "german_high", "fra", "maglev_power", "none")
+
+
+@dataclass
+class IrregularityParams:
+    """Guideway irregularities, the ``[track.irregularity]`` sub-table (:mod:`maglev_mj.irregularity`).
+
+    Per side a vertical and a lateral profile: a random part from a one-sided PSD in
+    m^2/(rad/m) (``spectrum``) plus periodic span effects. The ladder track and the LSM
+    stator of a side are on one beam side and move together (g1 + g3 stays constant).
+    Off by default: the perfect guideway of the paper.
+    """
+
+    enabled: bool = p(False, "apply the irregularities to the plant; off keeps the perfect guideway of the paper")
+    seed: int = p(0, "seed of the random phases; one guideway per seed, for Monte Carlo sweeps", ge=0)
+    spectrum: str = p(
+        "german_low", "random-part PSD; German low disturbance: a well-kept high-speed track, a common stand-in "
+        "for a maglev beam in the literature", choices=IRREGULARITY_SPECTRA)
+    fra_class: int = p(6, "FRA track class when spectrum = fra; 6 is the best kept", ge=1, le=6)
+    power_s0_vertical_m2_per_rad_m: float = p(
+        1.0e-6, "maglev_power: vertical PSD at 1 rad/m; order of the maglev roughness coefficients "
+        "(Snyder & Wormley 1977, Cai et al. 1994), a choice", ge=0)
+    power_s0_lateral_m2_per_rad_m: float = p(
+        1.0e-6, "maglev_power: lateral PSD at 1 rad/m; no separate data, taken equal to vertical", ge=0)
+    power_exponent: float = p(2.0, "maglev_power: n of S0 Omega^-n; 2 in the maglev guideway studies", gt=0, le=6)
+    wavelength_min_m: float = p(
+        0.5, "shortest wavelength generated; 20 Hz at the test track's 10 m/s, 0.12 of the 4 m vehicle", gt=0)
+    wavelength_max_m: float = p(
+        50.0, "longest wavelength generated; 0.2 Hz at 10 m/s, below the 1-1.2 Hz suspension modes", gt=0)
+    sample_spacing_m: float = p(
+        0.025, "profile sample spacing; 20 samples per shortest wavelength, interpolation loss 1.2 %", gt=0)
+    side_correlation: float = p(
+        0.0, "correlation of left and right random parts; 0 = independent installation tolerances per side",
+        ge=0, le=1)
+    span_length_m: float = p(15.0, "beam span; the test track's 15 m guideway modules (paper Sec 2.2)", gt=0)
+    camber_m: float = p(0.0, "built-in upward camber at midspan; none: the test modules are built level", ge=0)
+    static_deflection_m: float = p(
+        0.001, "dead-load sag at midspan; L/15000 for a stiff 15 m module, a choice", ge=0)
+    joint_step_m: float = p(0.0005, "vertical step at every span joint; beam-end build tolerance, a choice", ge=0)
+    lateral_joint_step_m: float = p(0.0005, "lateral step at every span joint; build tolerance, a choice", ge=0)
+
+
+
 @dataclass
 class TrackParams:
     """Guideway alignment: straight, 50 m radius flat curve, straight (paper Sec 2.2), or
@@ -166,6 +216,9 @@ class TrackParams:
     vertical: list = p([], "changes of grade in station order, [[track.vertical]] tables", item=VerticalParams)
     allow_curvature_step: bool = p(
         False, "accept a curvature step between elements (an arc without a clothoid: a lateral jerk spike)")
+    irregularity: IrregularityParams = p(
+        IrregularityParams(), "guideway irregularities, the [track.irregularity] sub-table; off by default",
+        table=IrregularityParams)
 
     @property
     def length_m(self) -> float:
@@ -495,6 +548,10 @@ def _check_value(dotted: str, value: Any, default: Any, meta: Mapping[str, Any],
 
     if meta.get("item") is not None:
         return _check_items(dotted, value, meta["item"], source)
+    if meta.get("table") is not None:
+        if not isinstance(value, Mapping):
+            raise bad(f"expected a table of keys ([{dotted}])")
+        return _build_table(meta["table"], value, dotted, source)
     if default is None:                     # an optional number
         if value is None:
             return None
@@ -662,23 +719,40 @@ def _check_route(pr: Params, bad) -> None:
 
 
 def _dotted_to_nested(overrides: Mapping[str, Any], source: str) -> dict[str, dict[str, Any]]:
+    """``{"section.key": v, "section.table.key": w}`` -> nested tables (a sub-table: three parts)."""
     nested: dict[str, dict[str, Any]] = {}
     for key, value in overrides.items():
-        sec, dot, name = key.partition(".")
-        if not dot or not sec or not name or "." in name:
+        parts = key.split(".")
+        if len(parts) not in (2, 3) or not all(parts):
             raise ScenarioError(f"{source}: {key} = {value!r}: expected a section.key name")
-        nested.setdefault(sec, {})[name] = value
+        table = nested.setdefault(parts[0], {})
+        if len(parts) == 3:
+            table = table.setdefault(parts[1], {})
+            if not isinstance(table, dict):
+                raise ScenarioError(f"{source}: {key} = {value!r}: {parts[0]}.{parts[1]} is given as a value too")
+        table[parts[-1]] = value
     return nested
 
 
 def _merge(base: Mapping[str, Any], extra: Mapping[str, Any]) -> dict[str, Any]:
-    out = {k: dict(v) if isinstance(v, Mapping) else v for k, v in base.items()}
-    for sec, table in extra.items():
-        if isinstance(out.get(sec), dict) and isinstance(table, Mapping):
-            out[sec].update(table)
+    """``base`` updated by ``extra``, tables merged key by key (sub-tables too), neither changed."""
+    out = {k: _merge(v, {}) if isinstance(v, Mapping) else v for k, v in base.items()}
+    for key, value in extra.items():
+        if isinstance(out.get(key), dict) and isinstance(value, Mapping):
+            out[key] = _merge(out[key], value)
         else:
-            out[sec] = dict(table) if isinstance(table, Mapping) else table
+            out[key] = _merge(value, {}) if isinstance(value, Mapping) else value
     return out
+
+
+def value_at(table: Mapping[str, Any], dotted: str) -> Any:
+    """The value of ``section.key`` or ``section.table.key`` in ``Params.to_dict()`` (KeyError if none)."""
+    value: Any = table
+    for part in dotted.split("."):
+        if not isinstance(value, Mapping) or part not in value:
+            raise KeyError(dotted)
+        value = value[part]
+    return value
 
 
 def describe(params: Params) -> str:
@@ -687,10 +761,19 @@ def describe(params: Params) -> str:
     for sec in SECTIONS:
         obj = getattr(params, sec)
         lines.append(f"[{sec}]")
+        subtables = []
         for f in dataclasses.fields(obj):
             val = getattr(obj, f.name)
+            if f.metadata.get("table") is not None:
+                subtables.append((f"{sec}.{f.name}", val))
+                continue
             lit = _toml_literal(val)
             lines.append(f"{f.name + ' = ' + lit:<40} # {f.metadata.get('doc', '')}")
+        for dotted, sub in subtables:
+            lines.append(f"[{dotted}]")
+            for f in dataclasses.fields(sub):
+                lit = _toml_literal(getattr(sub, f.name))
+                lines.append(f"{f.name + ' = ' + lit:<40} # {f.metadata.get('doc', '')}")
     return "\n".join(lines)
 
 

@@ -34,6 +34,7 @@ import numpy as np
 from numba.types import boolean, float64, int64  # noqa: F401  (the bundle's field types)
 
 from .bundles import bundle, index_map
+from .irregularity import guideway_offset, plant_table
 from .magnetics import WAVENUMBER_PER_M, ForceLaws, segment_forces
 from .model import BEAM_HALF_WIDTH_M, ENDS, SIDES, Layout
 from .params import Params
@@ -72,7 +73,9 @@ class PlantKernel(NamedTuple):
     (g1 + g3); ``array_y_m`` (n_seg,) the arrays' body y; ``laws_c``
     per-segment force-law constants; ``wheel_c`` (:data:`WHEEL_CONSTANTS`); scratch and
     results ``geo``, ``seg`` (:data:`SEG` rows), ``tot`` (:data:`TOT`), ``wheel_force_n``
-    (12,), ``wrench`` (force N, torque N m about the CoM, world frame); the failure limits.
+    (12,), ``wrench`` (force N, torque N m about the CoM, world frame); the failure limits;
+    the guideway irregularities ``irr_table`` (4, n) every ``irr_spacing_m``
+    (:func:`maglev_mj.irregularity.plant_table`; n = 0: a perfect guideway).
     """
 
     proj_sites: int64[:]
@@ -96,6 +99,8 @@ class PlantKernel(NamedTuple):
     lateral_limit_m: float64
     station_min_m: float64
     station_max_m: float64
+    irr_table: float64[:, :]
+    irr_spacing_m: float64
 
 
 @numba.njit(cache=True, inline="always")
@@ -128,6 +133,15 @@ def plant_sense(pk, site_xpos, xpos_b, xmat_b, qvel):
         g[12] = vx * tx + vy * ty + vz * tz
         g[13] = vx * nx + vy * ny + vz * nz
         g[14] = vx * ux + vy * uy + vz * uz
+        if pk.irr_table.shape[1] > 0:
+            # guideway irregularity: this side's surface (ladder track and stator together) moved by
+            # (dv up, dl left) at this station; offsets and velocities relative to the moved surface
+            dv, dl, dv_ds, dl_ds = guideway_offset(pk.irr_table, pk.irr_spacing_m, sk, lat >= 0.0)
+            vert -= dv
+            lat -= dl
+            g[1], g[2] = lat, vert
+            g[13] -= dl_ds * g[12]
+            g[14] -= dv_ds * g[12]
         if k < n_seg:
             seg[SEG.lev_gap_m, k] = vert
             seg[SEG.lsm_gap_m, k] = pk.gap_sum_m - vert
@@ -342,13 +356,15 @@ class Plant:
             wheel_force_n=np.zeros(len(WHEEL_NAMES)), wrench=np.zeros(6))
         rows, geom, newton, prof = self.alignment.tables
         lateral_limit_m, station_min_m, station_max_m = self.check_limits()
+        self.irr_table, irr_spacing_m = plant_table(params, self.alignment.length_m)
         self.kernel = bundle(
             PlantKernel, proj_sites=self.proj_sites, lev_sites=self.lev_sites, lsm_sites=self.lsm_sites,
             wheel_sites=self.wheel_sites, guide_sites=self.guide_sites, track_rows=rows, track_geom=geom,
             track_newton=newton, track_prof=prof, gap_sum_m=self.gap_sum_m, array_y_m=self.array_y,
             laws_c=self.laws_c, wheel_c=self.wheel_c, geo=self.geo, seg=self.seg, tot=self.tot,
             wheel_force_n=self.state.wheel_force_n, wrench=self.state.wrench, lateral_limit_m=lateral_limit_m,
-            station_min_m=station_min_m, station_max_m=station_max_m)
+            station_min_m=station_min_m, station_max_m=station_max_m, irr_table=self.irr_table,
+            irr_spacing_m=irr_spacing_m)
 
     # ------------------------------------------------------------------ one step
 

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from scipy import integrate, signal
 
+from maglev_mj.params import IrregularityParams
 from maglev_mj.irregularity import (
     SIDES,
-    IrregularityParams,
     generate,
     psd_m2_per_cycle_m,
     psd_m2_per_rad_m,

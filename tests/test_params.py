@@ -38,11 +38,17 @@ def test_every_field_is_documented_and_si_named():
     unitless = {"description", "mode", "turn", "grade", "connection", "levels", "model", "segments_per_side",
                 "damping_ratio", "gap_damping_ratio", "physics_substeps", "record_every", "seed", "drives",
                 "position_gain", "elements", "vertical", "allow_curvature_step",  # track: lists of tables
-                "stops", "speed_limits", "curve_limits"}  # route: lists of tables with SI fields
-    for sec in SECTIONS:
-        for f in dataclasses.fields(getattr(Params(), sec)):
+                "stops", "speed_limits", "curve_limits",  # route: lists of tables with SI fields
+                "irregularity", "enabled", "spectrum", "fra_class", "power_exponent", "side_correlation"}
+    tables = [(sec, getattr(Params(), sec)) for sec in SECTIONS]
+    while tables:
+        sec, obj = tables.pop()
+        for f in dataclasses.fields(obj):
             assert f.metadata.get("doc"), f"{sec}.{f.name} has no doc"
             assert f.name in unitless or f.name.endswith(units), f"{sec}.{f.name} has no unit in its name"
+            if f.metadata.get("table") is not None:  # a sub-table ([track.irregularity]): its keys too
+                tables.append((f"{sec}.{f.name}", getattr(obj, f.name)))
+    assert any(f.name == "seed" for f in dataclasses.fields(Params().track.irregularity))
 
 
 def test_baseline_scenario(tmp_path):
@@ -76,6 +82,23 @@ def test_round_trip_through_dict():
     assert params_from_mapping(p.to_dict()).to_dict() == p.to_dict()
 
 
+def test_irregularity_sub_table_from_toml_overrides_and_resolved_file(tmp_path):
+    from maglev_mj.results import write_scenario_toml
+
+    p = load_scenario(ROOT / "scenarios" / "irregular.toml")
+    assert p.track.irregularity.enabled and p.track.irregularity.spectrum == "german_low"
+    assert Params().track.irregularity.enabled is False  # off by default: the perfect guideway
+    q = load_scenario(ROOT / "scenarios" / "irregular.toml", {"track.irregularity.seed": 7})
+    assert q.track.irregularity.seed == 7 and q.track.irregularity.enabled  # the other keys of the table kept
+    r = q.replace({"track.irregularity.spectrum": "fra", "track.grade": 0.01})
+    assert (r.track.irregularity.seed, r.track.irregularity.spectrum, r.track.grade) == (7, "fra", 0.01)
+    assert q.track.irregularity.spectrum == "german_low"  # replace copies
+    path = write_scenario_toml(r, tmp_path / "resolved.toml")
+    assert load_scenario(path).to_dict() == r.to_dict()
+    with pytest.raises(ScenarioError, match="track.irregularity.nokey"):
+        p.replace({"track.irregularity.nokey": 1})
+
+
 @pytest.mark.parametrize("text, key, why", [
     ("[vehicle]\nmas_kg = 9000\n", "vehicle.mas_kg", "unknown key"),
     ("[vehicel]\nmass_kg = 9000\n", "[vehicel]", "unknown section"),
@@ -92,6 +115,11 @@ def test_round_trip_through_dict():
     ("[sim]\nduration_s = nan\n", "sim.duration_s", "finite"),
     ("[track]\ntransition_m = 30\n", "track.transition_m", "arc_length_m"),
     ("vehicle = 3\n", "vehicle", "table"),
+    ("[track.irregularity]\nseeed = 1\n", "track.irregularity.seeed", "unknown key"),
+    ("[track.irregularity]\nseed = -1\n", "track.irregularity.seed", ">= 0"),
+    ('[track.irregularity]\nspectrum = "smooth"\n', "track.irregularity.spectrum", "one of german_low"),
+    ("[track.irregularity]\nwavelength_min_m = 80.0\n", "track.irregularity.wavelength_min_m", "wavelength_max_m"),
+    ("[track]\nirregularity = 1\n", "track.irregularity", "table"),
 ])
 def test_bad_input_names_file_key_and_value(tmp_path, text, key, why):
     path = write(tmp_path, text)

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ..params import Params, ScenarioError
+from ..params import Params, ScenarioError, value_at
 from ..pool import Pool, one_line
 from ..atomic import atomic_directory
 from ..results import json_ready
@@ -94,7 +94,7 @@ def resolve_cases(base: Params, axes: Sequence[Axis], *, sample: int | None, see
             continue
         seen.add(key)
         table = params.to_dict()
-        values = {k: table[k.partition(".")[0]][k.partition(".")[2]] for k in keys}
+        values = {k: value_at(table, k) for k in keys}
         cases.append(Case(len(cases), key, overrides, values, params))
     return cases
 

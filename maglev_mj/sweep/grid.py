@@ -21,7 +21,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from ..params import Params, ScenarioError
+from ..params import Params, ScenarioError, value_at
 
 __all__ = ["MAX_CASES", "Axis", "axes_from", "check_axes", "check_design", "fmt", "make_cases", "parse_grid",
            "parse_values"]
@@ -181,14 +181,20 @@ def axes_from(grid: Mapping[str, Any] | Sequence[str] | str) -> list[Axis]:
 
 
 def _field_default(base: Params, axis: Axis) -> Any:
+    """The value of ``axis.key`` (``section.key`` or ``section.table.key``) in ``base``."""
     sec, dot, name = axis.key.partition(".")
     table = base.to_dict()
     where = f"--grid {axis.key}={axis.spec}"
     if not dot or sec not in table:
         raise ScenarioError(f"{where}: unknown section {sec!r} (known: {', '.join(table)})")
-    if name not in table[sec]:
-        raise ScenarioError(f"{where}: unknown key {name!r} in [{sec}] (known: {', '.join(table[sec])})")
-    return table[sec][name]
+    sub, dot, key = name.partition(".")
+    if sub not in table[sec] or (dot and not isinstance(table[sec][sub], dict)):
+        raise ScenarioError(f"{where}: unknown key {sub!r} in [{sec}] (known: {', '.join(table[sec])})")
+    if dot and key not in table[sec][sub]:
+        raise ScenarioError(f"{where}: unknown key {key!r} in [{sec}.{sub}] (known: {', '.join(table[sec][sub])})")
+    if not dot and isinstance(table[sec][sub], dict):
+        raise ScenarioError(f"{where}: [{sec}.{sub}] is a table: sweep one of its keys ({sec}.{sub}.KEY)")
+    return value_at(table, axis.key)
 
 
 def check_axes(base: Params, axes: Sequence[Axis], overrides: Mapping[str, Any] | None) -> None:
