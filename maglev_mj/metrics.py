@@ -72,6 +72,8 @@ __all__ = [
     "peak_current",
     "ride_comfort_metrics",
     "ride_index_metrics",
+    "MONTE_CARLO_QUANTILE",
+    "spread_over_seeds",
     "sample_durations_s",
     "time_above_s",
     "time_where_s",
@@ -287,6 +289,20 @@ def ride_index_metrics(channels: Mapping[str, np.ndarray]) -> dict:
     if t is None or len(t) < 2 or any(a is None or len(a) != len(t) for a in axes):
         return dict.fromkeys(keys)
     return ride_indices(t, *axes)
+
+
+#: The upper quantile of a Monte Carlo spread over seeds (the 95th percentile).
+MONTE_CARLO_QUANTILE = 0.95
+
+
+def spread_over_seeds(values) -> tuple[float, float] | None:
+    """``(mean, 95th percentile)`` of the finite ``values`` (any sequence of numbers or None), one per seed;
+    the percentile by linear interpolation between order statistics (numpy's default). None if none is finite."""
+    x = np.array([np.nan if v is None else float(v) for v in values], dtype=float)
+    x = x[np.isfinite(x)]
+    if x.size == 0:
+        return None
+    return float(np.mean(x)), float(np.quantile(x, MONTE_CARLO_QUANTILE))
 
 
 # --------------------------------------------------------------------------- trip

@@ -1,13 +1,14 @@
 """Guideway irregularity generator: PSD, determinism, span effects, independence."""
 
 import dataclasses
+from pathlib import Path
 import math
 
 import numpy as np
 import pytest
 from scipy import integrate, signal
 
-from maglev_mj.params import IrregularityParams
+from maglev_mj.params import IrregularityParams, load_scenario
 from maglev_mj.irregularity import (
     SIDES,
     generate,
@@ -172,3 +173,90 @@ def test_every_field_documented_with_its_unit():
         assert f.metadata["doc"]
         if isinstance(f.default, float) and f.name not in ("power_exponent", "side_correlation"):
             assert f.name.endswith(("_m", "_m2_per_rad_m")), f.name
+
+
+# --------------------------------------------------------------------------- the plant sees it
+
+IRREGULAR = Path(__file__).resolve().parent.parent / "scenarios" / "irregular.toml"
+BASELINE = IRREGULAR.with_name("baseline.toml")
+
+
+def _sensed(params, speed_m_s=0.0):
+    """A plant of ``params`` sensing the model's initial pose (vehicle at its start station) at a speed."""
+    import mujoco
+
+    from maglev_mj.model import build_model
+    from maglev_mj.plant import Plant
+
+    model = build_model(params)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    data.qvel[0] = speed_m_s  # along the straight (world x)
+    plant = Plant(model, params)
+    plant.sense(data)
+    return plant
+
+
+def test_plant_points_see_their_sides_surface_at_their_station():
+    on = load_scenario(IRREGULAR, {"track.irregularity.joint_step_m": 0.0, "track.irregularity.camber_m": 0.004})
+    off = load_scenario(IRREGULAR, {"track.irregularity.enabled": False})
+    flat, rough = _sensed(off, 10.0), _sensed(on, 10.0)
+    assert np.array_equal(flat.irr_table, np.zeros((4, 0)))  # off: no table, the perfect guideway
+    profile = generate(on.track.irregularity, flat.alignment.length_m)
+    s, left = flat.geo[:, 0], flat.geo[:, 1] >= 0.0
+    assert np.array_equal(rough.geo[:, 0], s)  # stations untouched
+    v, lat = profile.at(s)
+    side = np.where(left, 0, 1)
+    dv, dl = v[side, np.arange(len(s))], lat[side, np.arange(len(s))]
+    assert np.all(np.abs(dv) > 1e-5) and np.ptp(dv) > 1e-4  # a real offset, different at every point
+    # the surface moved up by dv: the point is dv lower above it (linear interpolation of the table
+    # against the profile's own: the sine's curvature over 25 mm, < 1e-8 m)
+    assert rough.geo[:, 2] == pytest.approx(flat.geo[:, 2] - dv, abs=1e-8)
+    assert rough.geo[:, 1] == pytest.approx(flat.geo[:, 1] - dl, abs=1e-8)
+    n = flat.n_seg
+    st_f, st_r = flat.state, rough.state
+    assert st_r.lev_gap_m == pytest.approx(st_f.lev_gap_m - dv[:n], abs=1e-8)  # g1 shrinks ...
+    assert st_r.lsm_gap_m == pytest.approx(st_f.lsm_gap_m + dv[:n], abs=1e-8)  # ... g3 grows: track and stator
+    assert st_r.lev_gap_m + st_r.lsm_gap_m == pytest.approx(np.full(n, on.magnets.gap_sum_m), abs=1e-12)
+    assert st_r.lateral_m == pytest.approx(st_f.lateral_m - dl[:n], abs=1e-8)
+    # velocities relative to the moving surface: - slope x speed along the track
+    dx = on.track.irregularity.sample_spacing_m
+    i = np.floor(s / dx)
+    (v0, l0), (v1, l1) = profile.at(i * dx), profile.at((i + 1) * dx)
+    slope_v = (v1 - v0)[side, np.arange(len(s))] / dx
+    slope_l = (l1 - l0)[side, np.arange(len(s))] / dx
+    assert rough.geo[:, 14] == pytest.approx(flat.geo[:, 14] - slope_v * flat.geo[:, 12], abs=1e-6)
+    assert rough.geo[:, 13] == pytest.approx(flat.geo[:, 13] - slope_l * flat.geo[:, 12], abs=1e-6)
+
+
+def test_engines_agree_on_an_irregular_guideway():
+    from maglev_mj.sim import Simulation
+
+    p = load_scenario(IRREGULAR, {"sim.duration_s": 1.5})
+    out = {}
+    for engine in ("compiled", "python"):
+        ch, completed, reason = Simulation(p, engine=engine).run()
+        assert completed, reason
+        out[engine] = ch
+    a, b = out["compiled"], out["python"]
+    assert a.keys() == b.keys()
+    for name in a:
+        assert np.array_equal(a[name], b[name], equal_nan=True), name
+
+
+@pytest.fixture(scope="module")
+def trips():
+    from maglev_mj.sim import run_scenario
+
+    return {name: run_scenario(path).summary for name, path in (("baseline", BASELINE), ("irregular", IRREGULAR))}
+
+
+def test_irregular_scenario_completes_and_rides_worse(trips):
+    base, rough = trips["baseline"], trips["irregular"]
+    assert rough["completed"] and rough["trip_completed"], rough.get("reason")
+    # the vertical ride: baseline a_wz 0.006 m/s^2, Wz_z 0.75 (the manoeuvre only); on the German
+    # low-disturbance guideway 0.014 m/s^2 and 0.99 (seed 0)
+    assert rough["ride_comfort_awz_m_s2"] > 1.5 * base["ride_comfort_awz_m_s2"]
+    assert rough["ride_sperling_wz_z"] > base["ride_sperling_wz_z"] + 0.1
+    assert rough["ride_en12299_nmv"] > base["ride_en12299_nmv"]
+    assert rough["min_lev_gap_m"] < base["min_lev_gap_m"]

@@ -109,6 +109,7 @@ def test_values_lists_ranges_and_their_mix():
     assert parse_values("0:0.01:0.004")[0] == [0.0, 0.004, 0.008]  # stop not on the grid: not included
     assert parse_values("1:0:-0.5")[0] == [1.0, 0.5, 0.0]
     assert parse_values("5:5:1")[0] == [5]
+    assert parse_values("0:20")[0] == list(range(21))  # start:stop, step 1: the seeds of a Monte Carlo sweep
     assert parse_values("1e-3:3e-3:1e-3")[0] == [0.001, 0.002, 0.003]
     assert parse_values("0:2:1,10") == ([0, 1, 2, 10], None)  # a list of items, ranges among them
     assert parse_values("y, delta") == (["y", "delta"], None)
@@ -121,7 +122,7 @@ def test_values_lists_ranges_and_their_mix():
 @pytest.mark.parametrize("text, words", [
     ("", ["no values"]),
     ("1,,2", ["empty item"]),
-    ("1:2", ["start:stop:step"]),
+    ("1:2:3:4", ["start:stop:step or start:stop"]),
     ("1:2:0", ["step must not be 0"]),
     ("6000:5000:500", ["never reaches"]),
     ("1:x:1", ["'x' is not a number"]),

@@ -2,7 +2,8 @@
 
 VALUES is a comma list of items, each a TOML literal (``0,0.005,0.01``, ``y,delta``) or an
 inclusive range ``start:stop:step`` (``6000:11500:500``; ``stop`` is included when it lands
-on the grid, computed in decimal so ``0:0.3:0.1`` ends at exactly 0.3). Several axes form
+on the grid, computed in decimal so ``0:0.3:0.1`` ends at exactly 0.3) or ``start:stop`` with
+a step of 1 (``track.irregularity.seed=0:20``: the 21 seeds 0 to 20). Several axes form
 the full factorial (the first varies slowest). With ``sample=N`` a Latin hypercube
 (:class:`scipy.stats.qmc.LatinHypercube`) of N cases is drawn instead: a float parameter given
 as one range is sampled uniformly over ``[start, stop]`` (rounded to 6 significant digits, the
@@ -89,8 +90,10 @@ def _decimal(part: str, where: str) -> decimal.Decimal:
 
 def _range_values(item: str, where: str) -> tuple[list, tuple[float, float]]:
     parts = item.split(":")
+    if len(parts) == 2:  # start:stop, step 1 (seeds: 0:20)
+        parts.append("1")
     if len(parts) != 3:
-        raise ScenarioError(f"{where}: range {item!r}: expected start:stop:step")
+        raise ScenarioError(f"{where}: range {item!r}: expected start:stop:step or start:stop")
     start, stop, step = (_decimal(p, where) for p in parts)
     if step == 0:
         raise ScenarioError(f"{where}: range {item!r}: the step must not be 0")

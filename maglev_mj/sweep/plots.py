@@ -1,5 +1,10 @@
 """The sweep's figures (presentation): heat maps over two swept parameters, line plots over one,
-scatter plots for a sample or more parameters, of each metric of :data:`PLOT_METRICS`."""
+scatter plots for a sample or more parameters, of each metric of :data:`PLOT_METRICS`.
+
+A swept seed (a key ending in ``.seed``: ``track.irregularity.seed``, ``sim.seed``) is a Monte
+Carlo axis: its values are draws, not a parameter. Swept alone, the figure shows each seed's value
+with the mean and the 95th percentile over the seeds (:func:`maglev_mj.metrics.spread_over_seeds`);
+with one other key, the mean and 95th percentile over the seeds against that key."""
 
 from __future__ import annotations
 
@@ -11,8 +16,9 @@ from pathlib import Path
 from typing import Any
 
 from ..atomic import atomic_file
+from ..metrics import MONTE_CARLO_QUANTILE, spread_over_seeds
 
-__all__ = ["PLOT_METRICS", "plot_metric", "plot_png", "save_plots", "sweep_figures"]
+__all__ = ["PLOT_METRICS", "is_seed_key", "plot_metric", "plot_png", "save_plots", "sweep_figures"]
 
 #: (summary key, label, scale to the plotted unit, plotted unit) of the sweep plots; a metric no
 #: case's summary has is not plotted.
@@ -25,6 +31,9 @@ PLOT_METRICS: tuple[tuple[str, str, float, str], ...] = (
     ("max_lateral_displacement_m", "max lateral displacement", 1e3, "mm"),
     ("guidance_wheel_contact_time_s", "guidance wheel contact time", 1.0, "s"),
     ("ride_comfort_av_m_s2", "ride comfort a_v", 1.0, "m/s^2"),
+    ("ride_en12299_nmv", "EN 12299 mean comfort N_MV", 1.0, ""),
+    ("ride_sperling_wz_z", "Sperling Wz vertical", 1.0, ""),
+    ("ride_sperling_wz_y", "Sperling Wz lateral", 1.0, ""),
     ("completed", "completed", 1.0, ""),
     ("trip_completed", "trip completed", 1.0, ""),
 )
@@ -200,6 +209,58 @@ def _sample_map(fig, rows: Sequence[Mapping], xk: str, yk: str, metric: str) -> 
     ax.grid(True, alpha=0.3)
 
 
+def is_seed_key(key: str) -> bool:
+    """Whether ``key`` is a Monte Carlo axis (a seed)."""
+    return key == "seed" or key.endswith(".seed")
+
+
+def _seed_spread(ax, rows: Sequence[Mapping], seed_key: str, other: str | None, metric: str) -> None:
+    """Each seed's value (grey; red x: did not complete), the mean and the 95th percentile over seeds."""
+    _, scale, unit = _metric_info(metric)
+    pct = f"{MONTE_CARLO_QUANTILE * 100:g}th percentile"
+    ok = [r for r in rows if r.get("status") == "completed"]
+    bad = [r for r in rows if r.get("status") != "completed"]
+    if other is None:
+        x = [r.get(seed_key) for r in ok]
+        ax.plot(x, [_number(r.get(metric), scale) for r in ok], "o", color="tab:grey", markersize=4,
+                label="per seed")
+        if bad:
+            ax.plot([r.get(seed_key) for r in bad], [0.0 if not math.isfinite(v) else v for v in
+                                                     (_number(r.get(metric), scale) for r in bad)],
+                    "x", color="red", markersize=8, label="did not complete")
+        spread = spread_over_seeds([_number(r.get(metric), scale) for r in ok])
+        if spread is not None:
+            mean, p95 = spread
+            ax.axhline(mean, color="tab:blue", linewidth=1.4, label=f"mean {mean:.4g}")
+            ax.axhline(p95, color="tab:orange", linewidth=1.4, linestyle="--", label=f"{pct} {p95:.4g}")
+        ax.set_xlabel(seed_key)
+        ax.xaxis.get_major_locator().set_params(integer=True)
+    else:
+        levels = _levels(rows, other)
+        numeric = _is_numeric(levels)
+        xs, means, p95s = [], [], []
+        for i, lv in enumerate(levels):
+            vals = [_number(r.get(metric), scale) for r in ok if r.get(other) == lv]
+            x = lv if numeric else i
+            ax.plot([x] * len(vals), vals, "o", color="tab:grey", markersize=3, alpha=0.6)
+            spread = spread_over_seeds(vals)
+            if spread is not None:
+                xs.append(x)
+                means.append(spread[0])
+                p95s.append(spread[1])
+        ax.plot(xs, means, "-o", color="tab:blue", linewidth=1.4, markersize=4, label="mean over seeds")
+        ax.plot(xs, p95s, "--s", color="tab:orange", linewidth=1.4, markersize=4, label=f"{pct} over seeds")
+        if bad:
+            ax.plot([r.get(other) if numeric else levels.index(r.get(other)) for r in bad], [0.0] * len(bad),
+                    "x", color="red", markersize=8, label="did not complete")
+        if not numeric:
+            ax.set_xticks(range(len(levels)), [_tick(v) for v in levels])
+        ax.set_xlabel(other)
+    ax.set_ylabel(unit or metric)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+
+
 def plot_metric(rows: Sequence[Mapping], keys: Sequence[str], metric: str, *, sampled: bool = False,
                 name: str = "sweep"):
     """A :class:`matplotlib.figure.Figure` of ``metric`` over the swept ``keys``.
@@ -207,10 +268,16 @@ def plot_metric(rows: Sequence[Mapping], keys: Sequence[str], metric: str, *, sa
     ``rows``: table rows (:attr:`SweepResult.rows`). One key: a line plot; two keys on a
     grid: a heat map with the values written in the cells; two keys of a sample: a scatter
     coloured by the metric; more keys: the metric against each key. Cases that did not
-    complete are marked red; a metric that is undefined (``None``) is grey or left out.
+    complete are marked red; a metric that is undefined (``None``) is grey or left out. A seed
+    axis alone or with one other key: the spread over seeds (module docstring).
     """
     keys = list(keys)
-    if len(keys) == 1:
+    seeds = [k for k in keys if is_seed_key(k)]
+    if not sampled and metric not in FLAGS and len(seeds) == 1 and len(keys) <= 2:
+        fig = _new_figure(8.0, 4.5)
+        other = [k for k in keys if k != seeds[0]]
+        _seed_spread(fig.subplots(), rows, seeds[0], other[0] if other else None, metric)
+    elif len(keys) == 1:
         fig = _new_figure(8.0, 4.5)
         _scatter_axis(fig.subplots(), rows, keys[0], metric, line=not sampled)
     elif len(keys) == 2 and not sampled:
