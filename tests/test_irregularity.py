@@ -260,3 +260,25 @@ def test_irregular_scenario_completes_and_rides_worse(trips):
     assert rough["ride_sperling_wz_z"] > base["ride_sperling_wz_z"] + 0.1
     assert rough["ride_en12299_nmv"] > base["ride_en12299_nmv"]
     assert rough["min_lev_gap_m"] < base["min_lev_gap_m"]
+
+
+def test_monte_carlo_sweep_over_seeds_tabulates_and_plots_mean_and_95th_percentile(tmp_path):
+    from maglev_mj.metrics import spread_over_seeds
+    from maglev_mj.sweep import plot_metric, sweep
+
+    # 3 s: rest, start-off and rolling on the wheels over each seed's guideway (the wheels ride the profile)
+    res = sweep(IRREGULAR, ["track.irregularity.seed=0:2"], overrides={"sim.duration_s": 3.0}, out=tmp_path / "mc",
+                workers=1, progress=False, case_plots=False, summaries_only=True)
+    rows = res.rows
+    assert [r["track.irregularity.seed"] for r in rows] == [0, 1, 2]
+    assert all(r["status"] == "completed" for r in rows)
+    wz = [r["ride_sperling_wz_z"] for r in rows]
+    assert len(set(wz)) == 3  # one guideway per seed: each rides differently
+    assert (tmp_path / "mc" / "plots" / "ride_sperling_wz_z.png").stat().st_size > 1000
+    mean, p95 = spread_over_seeds(wz)
+    assert mean == pytest.approx(np.mean(wz)) and min(wz) < mean < p95 <= max(wz)
+    fig = plot_metric(rows, ["track.irregularity.seed"], "ride_sperling_wz_z")
+    lines = {ln.get_label().split()[0]: ln for ln in fig.axes[0].get_lines()}
+    assert lines["mean"].get_ydata()[0] == pytest.approx(mean)
+    assert lines["95th"].get_ydata()[0] == pytest.approx(np.quantile(wz, 0.95))
+    assert sorted(lines["per"].get_ydata()) == pytest.approx(sorted(wz))
