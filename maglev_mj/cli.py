@@ -270,12 +270,22 @@ def cmd_modes(args) -> int:
         raise ScenarioError(f"--speeds {args.speeds}: speeds must be numbers >= 0 (m/s)")
     if args.radius is not None and args.radius <= 0:
         raise ScenarioError(f"--radius {args.radius}: must be > 0 (m)")
+    if args.fresp and (args.open_loop or args.radius is not None or any(v <= 0 for v in speeds)):
+        raise ScenarioError(f"--fresp: the frequency response is of the closed loop on a straight at speeds > 0 "
+                            f"(given --speeds {args.speeds}{' --open-loop' if args.open_loop else ''}"
+                            f"{f' --radius {args.radius:g}' if args.radius is not None else ''})")
     if directory_occupied(Path(args.out)) and not args.force:
         raise ScenarioError(f"{args.out}: output directory exists and is not empty; use --force to replace it")
     try:
         df = run_modes(resolve_scenario(args.scenario), speeds_m_s=speeds, out=args.out, radius_m=args.radius,
                        open_loop=args.open_loop, overrides=_overrides(args.set), force=args.force,
                        progress=lambda v, n: print(f"speed {v:g} m/s: {n} modes", flush=True))
+        if args.fresp:
+            from .modes.frequency_response import run_fresp
+
+            fr = run_fresp(resolve_scenario(args.scenario), speeds_m_s=speeds, out=args.out,
+                           overrides=_overrides(args.set))
+            print(f"wrote: {Path(args.out) / 'fresp.csv'} ({len(fr)} rows)")
     except TrimError as exc:
         raise ScenarioError(f"{args.scenario}: {exc}") from None
     print(f"wrote: {args.out} ({len(df)} rows)")
@@ -369,6 +379,9 @@ def build_parser() -> argparse.ArgumentParser:
     p_modes.add_argument("--out", required=True, metavar="DIR", help="output directory")
     p_modes.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE", help="override a parameter")
     p_modes.add_argument("--force", action="store_true", help="replace an existing output directory")
+    p_modes.add_argument("--fresp", action="store_true",
+                         help="also the frequency response guideway irregularity -> secondary acceleration at each "
+                              "speed (closed loop, straight): DIR/fresp.parquet, DIR/fresp.csv, DIR/fresp.png")
     p_modes.set_defaults(func=cmd_modes)
 
     p_check = sub.add_parser("check", help="validate a scenario file and print the resolved parameters")

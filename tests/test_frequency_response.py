@@ -22,7 +22,9 @@ SPEED_M_S = 10.0
 
 @pytest.fixture(scope="module")
 def trimmed():
-    return trim(resolve_scenario("irregular"), speed_m_s=SPEED_M_S, overrides={"track.irregularity.enabled": False})
+    tr = trim(resolve_scenario("irregular"), speed_m_s=SPEED_M_S)  # the trim: on a perfect straight
+    assert tr.sim.plant.irr_table.shape == (4, 0)
+    return tr
 
 
 @pytest.fixture(scope="module")
@@ -107,3 +109,13 @@ def test_plot_writes_both_directions(trimmed, closed, tmp_path):
     rs = [response(trimmed, closed, d, [1.0, 10.0, 100.0]) for d in ("vertical", "lateral")]
     path = plot_irregularity_response(rs, tmp_path / "fresp.png")
     assert path.stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("argv", [["--speeds", "0,10", "--fresp"], ["--speeds", "10", "--fresp", "--open-loop"],
+                                  ["--speeds", "10", "--fresp", "--radius", "50"]])
+def test_cli_fresp_refuses_what_it_cannot_do_exit_2(argv, tmp_path, capsys):
+    from maglev_mj.cli import main
+
+    assert main(["modes", "baseline", "--out", str(tmp_path / "m"), *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "--fresp" in err and len(err.splitlines()) == 1

@@ -28,7 +28,7 @@ Transfer
     response being a sinusoid, its acceleration ``-omega^2 C x`` (m/s^2 per m of irregularity).
     At long wavelengths the vehicle follows the guideway: ``|a| -> omega^2`` per m vertically.
 
-The trim runs with the scenario's irregularities off (``track.irregularity.enabled = false``):
+The trim (:func:`maglev_mj.modes.trim.trim_params`) runs with the scenario's irregularities off:
 the response is that of the perfect guideway's operating point.
 """
 
@@ -45,7 +45,7 @@ from .linearise import Linearisation, linearise, period_map
 from .state import StateMap, restore
 from .trim import Trim, trim
 
-__all__ = ["FrequencyResponse", "irregularity_response", "input_matrix", "output_matrix", "transfer",
+__all__ = ["FrequencyResponse", "irregularity_response", "run_fresp", "input_matrix", "output_matrix", "transfer",
            "plot_irregularity_response", "response_table", "DEFAULT_WAVELENGTHS_M", "DIRECTIONS"]
 
 DIRECTIONS = ("vertical", "lateral")
@@ -178,7 +178,7 @@ def irregularity_response(scenario: str | Path, *, speed_m_s: float, wavelengths
     """The linear transfer from a ``direction`` irregularity (both sides in phase) to the secondary's acceleration.
 
     ``scenario``: a scenario file (its vehicle and controller, whichever is built in), trimmed at
-    ``speed_m_s`` (m/s) on a straight with its irregularities off; ``wavelengths_m`` (m,) in m
+    ``speed_m_s`` (m/s) on a perfect straight; ``wavelengths_m`` (m,) in m
     (default :data:`DEFAULT_WAVELENGTHS_M`). ``trimmed`` and ``linearised`` (of that trim, closed
     loop) reuse earlier work.
     """
@@ -190,8 +190,7 @@ def irregularity_response(scenario: str | Path, *, speed_m_s: float, wavelengths
     if lam.ndim != 1 or not np.all(lam > 0.0):
         raise ValueError("wavelengths_m must be a 1-d sequence of positive lengths (m)")
     if trimmed is None:
-        o = {**(overrides or {}), "track.irregularity.enabled": False}
-        trimmed = trim(scenario, speed_m_s=speed_m_s, overrides=o)
+        trimmed = trim(scenario, speed_m_s=speed_m_s, overrides=overrides)
     lin = linearised or linearise(trimmed)
     if lin.open_loop:
         raise ValueError("irregularity_response needs the closed-loop linearisation")
@@ -248,3 +247,24 @@ def plot_irregularity_response(responses: Sequence[FrequencyResponse], path: str
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def run_fresp(scenario: str | Path, *, speeds_m_s: Sequence[float], out: str | Path,
+              wavelengths_m: Sequence[float] | None = None, overrides: dict | None = None):
+    """Both directions at every speed (m/s, > 0; one trim and linearisation each): write ``out/fresp.parquet``,
+    ``out/fresp.csv`` (:func:`response_table`) and ``out/fresp.png``; returns the table."""
+    responses = []
+    for v in speeds_m_s:
+        if not v > 0.0:
+            raise ValueError(f"frequency response at speed {v!r} m/s: needs a speed > 0 (the wave is met at v)")
+        tr = trim(scenario, speed_m_s=float(v), overrides=overrides)
+        lin = linearise(tr)
+        responses += [irregularity_response(scenario, speed_m_s=float(v), wavelengths_m=wavelengths_m, direction=d,
+                                            trimmed=tr, linearised=lin) for d in DIRECTIONS]
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    df = response_table(responses)
+    df.to_parquet(out / "fresp.parquet", index=False)
+    df.to_csv(out / "fresp.csv", index=False)
+    plot_irregularity_response(responses, out / "fresp.png")
+    return df

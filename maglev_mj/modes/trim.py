@@ -1,7 +1,7 @@
 """Trim: the vehicle in steady motion at one speed, on a straight or an arc, ready to linearise.
 
 The scenario's vehicle, drives, sensors and controller run on a guideway replaced by one
-straight (or one arc of radius R, turning left) long enough for the settling. The trip profile is
+perfect straight (or one arc of radius R, turning left; irregularities off) long enough for the settling. The trip profile is
 overridden by a constant-speed reference from t = 0 (``x_ref = s0 + v t``), the vehicle starts at
 that speed on its wheels (the observers told the speed), the vertical loop lifts it, and the
 Python reference loop runs until the motion has settled (no velocity varying over the last 0.5 s). Below the vertical loop's engagement speed the vehicle rolls on its start-off
@@ -68,7 +68,8 @@ class Trim:
 
 def trim_params(scenario: str | Path, *, speed_m_s: float, radius_m: float | None = None,
                 max_settle_s: float = 15.0, overrides: dict | None = None) -> Params:
-    """The scenario on a straight (or a left arc of ``radius_m``) with noise-free sensors, no faults."""
+    """The scenario on a straight (or a left arc of ``radius_m``) with noise-free sensors, no faults, and a
+    perfect guideway (``track.irregularity`` off: steady motion needs one)."""
     o = dict(overrides or {})
     probe = load_scenario(scenario, o)
     length = probe.profile.start_station_m + speed_m_s * (max_settle_s + 2.0) + probe.profile.stop_margin_m + 20.0
@@ -77,6 +78,7 @@ def trim_params(scenario: str | Path, *, speed_m_s: float, radius_m: float | Non
     o.update({"track.elements": [element], "track.allow_curvature_step": True, "track.vertical": [],
               "track.grade": 0.0, "sensors.gap_noise_m": 0.0, "sensors.current_noise_a": 0.0,
               "sensors.dc_link_noise_v": 0.0, "faults.missing_pulse_period_s": 0.0,
+              "track.irregularity.enabled": False,
               "sim.duration_s": max_settle_s + 1.0})
     return load_scenario(scenario, o)
 
