@@ -54,6 +54,14 @@ every ``sample_spacing_m`` (at most ``wavelength_min_m / 4``) and linearly inter
 between samples, which lowers the shortest wavelength by at most
 ``(pi spacing / wavelength)^2 / 2`` (1.2 % at the default 20 samples per wavelength).
 
+In the plant
+------------
+The parameters are ``[track.irregularity]`` (:class:`maglev_mj.params.IrregularityParams`, off by
+default). :func:`plant_table` samples the total profile (random part plus span effects) of both
+sides on the generation grid into a (4, n) table (vertical left, right, lateral left, right), and
+:func:`guideway_offset` reads it, linearly, inside :func:`maglev_mj.plant.plant_sense` for every
+projected point at its station, on the side its lateral position is on (``lat >= 0``: left).
+
 Span effects (:func:`span_profile`, analytic, the same on both sides: one beam)
 ---------------------------------------------------------------------------------
 Spans of ``span_length_m`` start at station 0. Within span ``k`` at ``xi = (s - k L) / L``
