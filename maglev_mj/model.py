@@ -176,7 +176,8 @@ EDITABLE = ("vehicle.mass_kg", "vehicle.primary_mass_kg", "suspension.vertical_h
 
 def structure_key(params: Params) -> str:
     """Everything of ``params`` but :data:`EDITABLE`, as text: models with equal keys differ
-    only in what :func:`edit_model` sets (masses, inertias, suspension constants)."""
+    only in what :func:`edit_model` sets (masses, inertias, suspension constants). The guideway
+    irregularities are not in the scene (the plant applies them): every seed shares a model."""
     import json
 
     table = params.to_dict()
@@ -184,6 +185,7 @@ def structure_key(params: Params) -> str:
         section, key = dotted.split(".")
         table[section].pop(key)
     table.pop("scenario", None)
+    table["track"].pop("irregularity", None)
     return json.dumps(table, sort_keys=True)
 
 

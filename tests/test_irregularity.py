@@ -282,3 +282,15 @@ def test_monte_carlo_sweep_over_seeds_tabulates_and_plots_mean_and_95th_percenti
     assert lines["mean"].get_ydata()[0] == pytest.approx(mean)
     assert lines["95th"].get_ydata()[0] == pytest.approx(np.quantile(wz, 0.95))
     assert sorted(lines["per"].get_ydata()) == pytest.approx(sorted(wz))
+
+
+def test_the_scene_is_the_same_for_every_guideway():
+    # the irregularities live in the plant, not in the compiled scene: a Monte Carlo sweep's workers keep one model
+    from maglev_mj.model import build_model, structure_key
+
+    a = load_scenario(IRREGULAR)
+    b = a.replace({"track.irregularity.seed": 5, "track.irregularity.spectrum": "fra"})
+    assert structure_key(a) == structure_key(b) == structure_key(a.replace({"track.irregularity.enabled": False}))
+    assert structure_key(a) != structure_key(a.replace({"wheels.shim_m": 0.0}))
+    ma, mb = build_model(a), build_model(b)
+    assert np.array_equal(ma.geom_pos, mb.geom_pos) and np.array_equal(ma.mesh_vert, mb.mesh_vert)
