@@ -294,3 +294,16 @@ def test_the_scene_is_the_same_for_every_guideway():
     assert structure_key(a) != structure_key(a.replace({"wheels.shim_m": 0.0}))
     ma, mb = build_model(a), build_model(b)
     assert np.array_equal(ma.geom_pos, mb.geom_pos) and np.array_equal(ma.mesh_vert, mb.mesh_vert)
+
+
+@pytest.mark.parametrize("key, words", [("track.irregularity.nokey", "unknown key 'nokey' in [track.irregularity]"),
+                                        ("track.irregularity", "is a table"),
+                                        ("track.nokey.seed", "unknown key 'nokey' in [track]")])
+def test_grid_keys_of_the_sub_table_are_checked(key, words):
+    from maglev_mj.params import ScenarioError
+    from maglev_mj.sweep.grid import check_axes, parse_grid
+
+    base = load_scenario(IRREGULAR)
+    check_axes(base, [parse_grid("track.irregularity.seed=0:2")], None)  # the Monte Carlo axis is a key
+    with pytest.raises(ScenarioError, match=words.replace("[", r"\[").replace("]", r"\]")):
+        check_axes(base, [parse_grid(f"{key}=1")], None)

@@ -68,22 +68,28 @@ class InputGroups:
 
 
 def input_groups(tr: Trim) -> InputGroups:
-    """Group the plant's projected points of ``tr`` by side and station (within 5 cm)."""
+    """Group the plant's projected points of ``tr`` by side and station (within one table sample, 10 mm);
+    groups of a side must be more than five samples apart (their input tables do not overlap)."""
     sim = tr.sim
     restore(sim, tr.base)
     sim.plant.sense(sim.data)
     geo = sim.plant.geo
-    keys: dict[tuple[bool, int], list[int]] = {}
-    for k in range(geo.shape[0]):
-        keys.setdefault((bool(geo[k, 1] >= 0.0), int(round(geo[k, 0] / 0.05))), []).append(k)
-    groups = sorted(keys.items(), key=lambda kv: (not kv[0][0], kv[0][1]))
+    order = sorted(range(geo.shape[0]), key=lambda k: (not geo[k, 1] >= 0.0, geo[k, 0]))  # left first, by station
+    groups: list[tuple[bool, list[int]]] = []
+    for k in order:
+        left = bool(geo[k, 1] >= 0.0)
+        if groups and groups[-1][0] == left and geo[k, 0] - geo[groups[-1][1][0], 0] <= TABLE_SPACING_M:
+            groups[-1][1].append(k)  # the same surface: within one table sample of the group's first point
+        else:
+            groups.append((left, [k]))
     stations = np.array([np.mean(geo[m, 0]) for _, m in groups])
-    for (_, m), s in zip(groups, stations):
-        if np.max(np.abs(geo[m, 0] - s)) > TABLE_SPACING_M:
-            raise RuntimeError(f"projected points {m} of one group span more than {TABLE_SPACING_M} m of station")
+    for (left, _), s, nxt in zip(groups, stations, list(zip(groups[1:], stations[1:])) + [None]):
+        if nxt is not None and nxt[0][0] == left and nxt[1] - s <= 5.0 * TABLE_SPACING_M:
+            raise RuntimeError(f"projected points at stations {s:g} and {nxt[1]:g} m: too close for separate inputs")
+    centre = float(sim.plant.state.centre_station_m)
     restore(sim, tr.base)
-    return InputGroups(left=np.array([k[0] for k, _ in groups]), station_m=stations,
-                       centre_station_m=float(sim.plant.state.centre_station_m), members=tuple(m for _, m in groups))
+    return InputGroups(left=np.array([g[0] for g in groups]), station_m=stations, centre_station_m=centre,
+                       members=tuple(g[1] for g in groups))
 
 
 def input_matrix(tr: Trim, smap: StateMap, groups: InputGroups, *, direction: str) -> np.ndarray:
