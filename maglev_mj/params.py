@@ -724,7 +724,7 @@ def _dotted_to_nested(overrides: Mapping[str, Any], source: str) -> dict[str, di
     for key, value in overrides.items():
         parts = key.split(".")
         if len(parts) not in (2, 3) or not all(parts):
-            raise ScenarioError(f"{source}: {key} = {value!r}: expected a section.key name")
+            raise ScenarioError(f"{source}: {key} = {value!r}: expected a section.key (or section.table.key) name")
         table = nested.setdefault(parts[0], {})
         if len(parts) == 3:
             table = table.setdefault(parts[1], {})
