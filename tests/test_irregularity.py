@@ -1,15 +1,16 @@
 """Guideway irregularity generator: PSD, determinism, span effects, independence."""
 
 import dataclasses
+from pathlib import Path
 import math
 
 import numpy as np
 import pytest
 from scipy import integrate, signal
 
+from maglev_mj.params import IrregularityParams, load_scenario
 from maglev_mj.irregularity import (
     SIDES,
-    IrregularityParams,
     generate,
     psd_m2_per_cycle_m,
     psd_m2_per_rad_m,
@@ -172,3 +173,137 @@ def test_every_field_documented_with_its_unit():
         assert f.metadata["doc"]
         if isinstance(f.default, float) and f.name not in ("power_exponent", "side_correlation"):
             assert f.name.endswith(("_m", "_m2_per_rad_m")), f.name
+
+
+# --------------------------------------------------------------------------- the plant sees it
+
+IRREGULAR = Path(__file__).resolve().parent.parent / "scenarios" / "irregular.toml"
+BASELINE = IRREGULAR.with_name("baseline.toml")
+
+
+def _sensed(params, speed_m_s=0.0):
+    """A plant of ``params`` sensing the model's initial pose (vehicle at its start station) at a speed."""
+    import mujoco
+
+    from maglev_mj.model import build_model
+    from maglev_mj.plant import Plant
+
+    model = build_model(params)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    data.qvel[0] = speed_m_s  # along the straight (world x)
+    plant = Plant(model, params)
+    plant.sense(data)
+    return plant
+
+
+def test_plant_points_see_their_sides_surface_at_their_station():
+    on = load_scenario(IRREGULAR, {"track.irregularity.joint_step_m": 0.0, "track.irregularity.camber_m": 0.004})
+    off = load_scenario(IRREGULAR, {"track.irregularity.enabled": False})
+    flat, rough = _sensed(off, 10.0), _sensed(on, 10.0)
+    assert np.array_equal(flat.irr_table, np.zeros((4, 0)))  # off: no table, the perfect guideway
+    profile = generate(on.track.irregularity, flat.alignment.length_m)
+    s, left = flat.geo[:, 0], flat.geo[:, 1] >= 0.0
+    assert np.array_equal(rough.geo[:, 0], s)  # stations untouched
+    v, lat = profile.at(s)
+    side = np.where(left, 0, 1)
+    dv, dl = v[side, np.arange(len(s))], lat[side, np.arange(len(s))]
+    assert np.all(np.abs(dv) > 1e-5) and np.ptp(dv) > 1e-4  # a real offset, different at every point
+    # the surface moved up by dv: the point is dv lower above it (linear interpolation of the table
+    # against the profile's own: the sine's curvature over 25 mm, < 1e-8 m)
+    assert rough.geo[:, 2] == pytest.approx(flat.geo[:, 2] - dv, abs=1e-8)
+    assert rough.geo[:, 1] == pytest.approx(flat.geo[:, 1] - dl, abs=1e-8)
+    n = flat.n_seg
+    st_f, st_r = flat.state, rough.state
+    assert st_r.lev_gap_m == pytest.approx(st_f.lev_gap_m - dv[:n], abs=1e-8)  # g1 shrinks ...
+    assert st_r.lsm_gap_m == pytest.approx(st_f.lsm_gap_m + dv[:n], abs=1e-8)  # ... g3 grows: track and stator
+    assert st_r.lev_gap_m + st_r.lsm_gap_m == pytest.approx(np.full(n, on.magnets.gap_sum_m), abs=1e-12)
+    assert st_r.lateral_m == pytest.approx(st_f.lateral_m - dl[:n], abs=1e-8)
+    # velocities relative to the moving surface: - slope x speed along the track
+    dx = on.track.irregularity.sample_spacing_m
+    i = np.floor(s / dx)
+    (v0, l0), (v1, l1) = profile.at(i * dx), profile.at((i + 1) * dx)
+    slope_v = (v1 - v0)[side, np.arange(len(s))] / dx
+    slope_l = (l1 - l0)[side, np.arange(len(s))] / dx
+    assert rough.geo[:, 14] == pytest.approx(flat.geo[:, 14] - slope_v * flat.geo[:, 12], abs=1e-6)
+    assert rough.geo[:, 13] == pytest.approx(flat.geo[:, 13] - slope_l * flat.geo[:, 12], abs=1e-6)
+
+
+def test_engines_agree_on_an_irregular_guideway():
+    from maglev_mj.sim import Simulation
+
+    p = load_scenario(IRREGULAR, {"sim.duration_s": 1.5})
+    out = {}
+    for engine in ("compiled", "python"):
+        ch, completed, reason = Simulation(p, engine=engine).run()
+        assert completed, reason
+        out[engine] = ch
+    a, b = out["compiled"], out["python"]
+    assert a.keys() == b.keys()
+    for name in a:
+        assert np.array_equal(a[name], b[name], equal_nan=True), name
+
+
+@pytest.fixture(scope="module")
+def trips():
+    from maglev_mj.sim import run_scenario
+
+    return {name: run_scenario(path).summary for name, path in (("baseline", BASELINE), ("irregular", IRREGULAR))}
+
+
+def test_irregular_scenario_completes_and_rides_worse(trips):
+    base, rough = trips["baseline"], trips["irregular"]
+    assert rough["completed"] and rough["trip_completed"], rough.get("reason")
+    # the vertical ride: baseline a_wz 0.006 m/s^2, Wz_z 0.75 (the manoeuvre only); on the German
+    # low-disturbance guideway 0.014 m/s^2 and 0.99 (seed 0)
+    assert rough["ride_comfort_awz_m_s2"] > 1.5 * base["ride_comfort_awz_m_s2"]
+    assert rough["ride_sperling_wz_z"] > base["ride_sperling_wz_z"] + 0.1
+    assert rough["ride_en12299_nmv"] > base["ride_en12299_nmv"]
+    assert rough["min_lev_gap_m"] < base["min_lev_gap_m"]
+
+
+def test_monte_carlo_sweep_over_seeds_tabulates_and_plots_mean_and_95th_percentile(tmp_path):
+    from maglev_mj.metrics import spread_over_seeds
+    from maglev_mj.sweep import plot_metric, sweep
+
+    # 3 s: rest, start-off and rolling on the wheels over each seed's guideway (the wheels ride the profile)
+    res = sweep(IRREGULAR, ["track.irregularity.seed=0:2"], overrides={"sim.duration_s": 3.0}, out=tmp_path / "mc",
+                workers=1, progress=False, case_plots=False, summaries_only=True)
+    rows = res.rows
+    assert [r["track.irregularity.seed"] for r in rows] == [0, 1, 2]
+    assert all(r["status"] == "completed" for r in rows)
+    wz = [r["ride_sperling_wz_z"] for r in rows]
+    assert len(set(wz)) == 3  # one guideway per seed: each rides differently
+    assert (tmp_path / "mc" / "plots" / "ride_sperling_wz_z.png").stat().st_size > 1000
+    mean, p95 = spread_over_seeds(wz)
+    assert mean == pytest.approx(np.mean(wz)) and min(wz) < mean < p95 <= max(wz)
+    fig = plot_metric(rows, ["track.irregularity.seed"], "ride_sperling_wz_z")
+    lines = {ln.get_label().split()[0]: ln for ln in fig.axes[0].get_lines()}
+    assert lines["mean"].get_ydata()[0] == pytest.approx(mean)
+    assert lines["95th"].get_ydata()[0] == pytest.approx(np.quantile(wz, 0.95))
+    assert sorted(lines["per"].get_ydata()) == pytest.approx(sorted(wz))
+
+
+def test_the_scene_is_the_same_for_every_guideway():
+    # the irregularities live in the plant, not in the compiled scene: a Monte Carlo sweep's workers keep one model
+    from maglev_mj.model import build_model, structure_key
+
+    a = load_scenario(IRREGULAR)
+    b = a.replace({"track.irregularity.seed": 5, "track.irregularity.spectrum": "fra"})
+    assert structure_key(a) == structure_key(b) == structure_key(a.replace({"track.irregularity.enabled": False}))
+    assert structure_key(a) != structure_key(a.replace({"wheels.shim_m": 0.0}))
+    ma, mb = build_model(a), build_model(b)
+    assert np.array_equal(ma.geom_pos, mb.geom_pos) and np.array_equal(ma.mesh_vert, mb.mesh_vert)
+
+
+@pytest.mark.parametrize("key, words", [("track.irregularity.nokey", "unknown key 'nokey' in [track.irregularity]"),
+                                        ("track.irregularity", "is a table"),
+                                        ("track.nokey.seed", "unknown key 'nokey' in [track]")])
+def test_grid_keys_of_the_sub_table_are_checked(key, words):
+    from maglev_mj.params import ScenarioError
+    from maglev_mj.sweep.grid import check_axes, parse_grid
+
+    base = load_scenario(IRREGULAR)
+    check_axes(base, [parse_grid("track.irregularity.seed=0:2")], None)  # the Monte Carlo axis is a key
+    with pytest.raises(ScenarioError, match=words.replace("[", r"\[").replace("]", r"\]")):
+        check_axes(base, [parse_grid(f"{key}=1")], None)

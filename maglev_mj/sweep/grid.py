@@ -2,7 +2,8 @@
 
 VALUES is a comma list of items, each a TOML literal (``0,0.005,0.01``, ``y,delta``) or an
 inclusive range ``start:stop:step`` (``6000:11500:500``; ``stop`` is included when it lands
-on the grid, computed in decimal so ``0:0.3:0.1`` ends at exactly 0.3). Several axes form
+on the grid, computed in decimal so ``0:0.3:0.1`` ends at exactly 0.3) or ``start:stop`` with
+a step of 1 (``track.irregularity.seed=0:20``: the 21 seeds 0 to 20). Several axes form
 the full factorial (the first varies slowest). With ``sample=N`` a Latin hypercube
 (:class:`scipy.stats.qmc.LatinHypercube`) of N cases is drawn instead: a float parameter given
 as one range is sampled uniformly over ``[start, stop]`` (rounded to 6 significant digits, the
@@ -21,7 +22,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from ..params import Params, ScenarioError
+from ..params import Params, ScenarioError, value_at
 
 __all__ = ["MAX_CASES", "Axis", "axes_from", "check_axes", "check_design", "fmt", "make_cases", "parse_grid",
            "parse_values"]
@@ -89,8 +90,10 @@ def _decimal(part: str, where: str) -> decimal.Decimal:
 
 def _range_values(item: str, where: str) -> tuple[list, tuple[float, float]]:
     parts = item.split(":")
+    if len(parts) == 2:  # start:stop, step 1 (seeds: 0:20)
+        parts.append("1")
     if len(parts) != 3:
-        raise ScenarioError(f"{where}: range {item!r}: expected start:stop:step")
+        raise ScenarioError(f"{where}: range {item!r}: expected start:stop:step or start:stop")
     start, stop, step = (_decimal(p, where) for p in parts)
     if step == 0:
         raise ScenarioError(f"{where}: range {item!r}: the step must not be 0")
@@ -181,14 +184,20 @@ def axes_from(grid: Mapping[str, Any] | Sequence[str] | str) -> list[Axis]:
 
 
 def _field_default(base: Params, axis: Axis) -> Any:
+    """The value of ``axis.key`` (``section.key`` or ``section.table.key``) in ``base``."""
     sec, dot, name = axis.key.partition(".")
     table = base.to_dict()
     where = f"--grid {axis.key}={axis.spec}"
     if not dot or sec not in table:
         raise ScenarioError(f"{where}: unknown section {sec!r} (known: {', '.join(table)})")
-    if name not in table[sec]:
-        raise ScenarioError(f"{where}: unknown key {name!r} in [{sec}] (known: {', '.join(table[sec])})")
-    return table[sec][name]
+    sub, dot, key = name.partition(".")
+    if sub not in table[sec] or (dot and not isinstance(table[sec][sub], dict)):
+        raise ScenarioError(f"{where}: unknown key {sub!r} in [{sec}] (known: {', '.join(table[sec])})")
+    if dot and key not in table[sec][sub]:
+        raise ScenarioError(f"{where}: unknown key {key!r} in [{sec}.{sub}] (known: {', '.join(table[sec][sub])})")
+    if not dot and isinstance(table[sec][sub], dict):
+        raise ScenarioError(f"{where}: [{sec}.{sub}] is a table: sweep one of its keys ({sec}.{sub}.KEY)")
+    return value_at(table, axis.key)
 
 
 def check_axes(base: Params, axes: Sequence[Axis], overrides: Mapping[str, Any] | None) -> None:
