@@ -348,11 +348,33 @@ class StandParams:
 
 @dataclass
 class FaultParams:
-    """Sensor faults; first of all the paper's Figure 6 missing location pulses."""
+    """Sensor, drive and supply faults (each off at its default); first of all the paper's Figure 6
+    missing location pulses (the timed error the paper reports, laid over the counted reading)."""
 
     missing_pulse_period_s: float = p(0.0, "a location pulse goes missing every this many seconds; 0 = never", ge=0)
     missing_pulse_error_m: float = p(0.02, "position error while a pulse is missing; paper 20 mm", ge=0)
     missing_pulse_duration_s: float = p(0.05, "how long the error lasts; paper 50 ms", ge=0)
+    marks_lost_s: float = p(
+        0.0, "position marks stop being counted from this time; the count is short until the first 432 mm "
+        "reset after the loss ends; 0 = never", ge=0)
+    marks_lost_duration_s: float = p(0.1, "how long no position mark is counted (reset marks included)", ge=0)
+    power_off_s: float = p(
+        0.0, "every drive's gates off from this time (total power loss): currents freewheel through the "
+        "diodes into the DC link until zero; 0 = never", ge=0)
+    drive_off_s: float = p(0.0, "one drive's gates off from this time (its inverter trips); 0 = never", ge=0)
+    drive_off_index: int = p(0, "which drive trips (0 = left front with segment drives)", ge=0)
+    gap_sensor_fault_s: float = p(0.0, "one levitation gap sensor fails at this time; 0 = never", ge=0)
+    gap_sensor_index: int = p(0, "which segment's gap sensor fails (0 = left front)", ge=0)
+    gap_sensor_mode: str = p(
+        "stuck", "stuck: holds its last reading (the controller cannot tell); dead: reads 0, out of range, "
+        "and the controller replaces it by its estimate of that segment's gap", choices=("stuck", "dead"))
+    dc_sag_s: float = p(0.0, "the DC-link voltage sags from this time (supply dip); 0 = never", ge=0)
+    dc_sag_fraction: float = p(0.3, "fraction of the DC-link voltage lost in the sag", ge=0, lt=1)
+    inverter_level_fault_s: float = p(
+        0.0, "one inverter output level becomes unavailable (a failed cell) at this time; 0 = never", ge=0)
+    inverter_failed_level: int = p(
+        4, "which level (0 = -Vdc/2 .. levels-1 = +Vdc/2) fails; the modulator uses the remaining ones "
+        "(an end level shrinks the linear range)", ge=0)
 
 
 @dataclass
@@ -635,6 +657,21 @@ def _check_cross(pr: Params, source: str) -> None:
         raise bad("profile.stop_margin_m", pr_.stop_margin_m,
                   f"the vehicle (half length {half:g} m) would overhang the end of the track")
     _check_route(pr, bad)
+    _check_faults(pr, bad)
+
+
+def _check_faults(pr: Params, bad) -> None:
+    """Fault indices within the vehicle's drives, segments and inverter levels."""
+    f = pr.faults
+    n_seg = 2 * pr.magnets.segments_per_side
+    n_drives = 1 if pr.lsm.drives == "single" else n_seg
+    if f.drive_off_index >= n_drives:
+        raise bad("faults.drive_off_index", f.drive_off_index, f"must be below the number of drives ({n_drives})")
+    if f.gap_sensor_index >= n_seg:
+        raise bad("faults.gap_sensor_index", f.gap_sensor_index, f"must be below the number of segments ({n_seg})")
+    if f.inverter_failed_level >= pr.inverter.levels:
+        raise bad("faults.inverter_failed_level", f.inverter_failed_level,
+                  f"must be below inverter.levels ({pr.inverter.levels})")
 
 
 def _check_route(pr: Params, bad) -> None:

@@ -42,6 +42,7 @@ from .bundles import bundle, named_vector
 from .control.controller import CS, OUT, RD, VectorController, controller_step
 from .control.protocol import Readings
 from .drive.bank import APPLIED, drive_bank
+from .drive.faults import dc_link_now_v, drive_is_off, failed_level_now, freewheel_period
 from .drive.inverter import Inverter, inverter_period
 from .drive.lsm import LSM, lsm_step
 from .engine.failure import FAIL_POWER, failure_reason
@@ -137,7 +138,7 @@ class Simulation:
                                 plane_fit=self._plane_fit, rest_lev_gap_m=float(plant.state.lev_gap_m.mean()),
                                 secondary_z0_m=float(d.xpos[plant.secondary_id][2]), secondary_history_m=history)
         self._drives = drive_bank(self.lsm, p.inverter, drive_of_segment=self.drive_of_segment,
-                                  drive_share=self.share, i_ref_a=lsm_p.i_ref_a)
+                                  drive_share=self.share, i_ref_a=lsm_p.i_ref_a, faults=p.faults)
         self.k = 0  # periods done
         self._n_rec = 0
         self.failure = None
@@ -264,7 +265,7 @@ def run_periods(mj, pk, sk, vk, db, rec, scratch, state, k0, k1, n_rec):
     nd = i_dq.shape[0]
     nsub = mj.substeps
     T = mj.timestep_s * nsub
-    i_ref, vdc = db.i_ref_a, db.dc_link_v
+    i_ref, vdc_nominal, df = db.i_ref_a, db.dc_link_v, db.faults
     out = vk.out
     sc = scratch
     rd, gap_r, lat_r, cur_r, lines = sc.readings, sc.gap_reading_m, sc.lateral_reading_m, \
@@ -281,10 +282,12 @@ def run_periods(mj, pk, sk, vk, db, rec, scratch, state, k0, k1, n_rec):
         theta = WAVENUMBER_PER_M * x_c
         omega = WAVENUMBER_PER_M * v_c
         rot = complex(math.cos(theta), math.sin(theta))
+        vdc = dc_link_now_v(df, vdc_nominal, t)
+        failed = failed_level_now(df, t)
         for j in range(nd):
             lines[j] = i_dq[j] * rot * db.current_factor
         reading = position_reading(sk, x_c, t)
-        dc = sample_sensors(sk, k, k, pk.seg[SEG.lev_gap_m], pk.seg[SEG.lateral_m], lines, vdc, gap_r, lat_r, cur_r)
+        dc = sample_sensors(sk, k, k, t, pk.seg[SEG.lev_gap_m], pk.seg[SEG.lateral_m], lines, vdc, gap_r, lat_r, cur_r)
         rd[RD.time_s], rd[RD.position_m], rd[RD.position_mark_m], rd[RD.dc_link_v] = t, reading, sk.position_mark_m, dc
         controller_step(vk, rd, gap_r, cur_r)
         # the previous command is what the inverters apply over this period
@@ -296,11 +299,16 @@ def run_periods(mj, pk, sk, vk, db, rec, scratch, state, k0, k1, n_rec):
             psi_d[dos[i]] += lsm_per_unit(pk.laws_c, pk.seg[SEG.lsm_gap_m, i], pk.seg[SEG.lateral_m, i])[0]
         for j in range(nd):
             psi = psi_d[j] / (1.5 * WAVENUMBER_PER_M * i_ref)
-            n_iv, _, _ = inverter_period(db.switched, db.levels, applied[APPLIED.v_mag_v, j],
-                                         applied[APPLIED.angle_rad, j], vdc * share[j], T, dts, vs, poles)
-            i_end, i_avg, e_in, e_loss, e_gap, _ = lsm_step(db.resistance_ohm[j], db.inductance_h[j],
-                                                            db.voltage_factor, i_dq[j], theta, omega, psi, dts, vs,
-                                                            n_iv)
+            if drive_is_off(df, j, t):
+                i_end, i_avg, e_in, e_loss, e_gap, n_iv = freewheel_period(
+                    db.resistance_ohm[j], db.inductance_h[j], db.voltage_factor, db.current_factor, i_dq[j], theta,
+                    omega, psi, vdc * share[j], T, dts, vs)
+            else:
+                n_iv, _, _ = inverter_period(db.switched, db.levels, applied[APPLIED.v_mag_v, j],
+                                             applied[APPLIED.angle_rad, j], vdc * share[j], T, dts, vs, poles, failed)
+                i_end, i_avg, e_in, e_loss, e_gap, _ = lsm_step(db.resistance_ohm[j], db.inductance_h[j],
+                                                                db.voltage_factor, i_dq[j], theta, omega, psi, dts,
+                                                                vs, n_iv)
             i_dq[j] = i_end
             i_mean[j] = i_avg
             acc = 0j

@@ -226,3 +226,33 @@ def test_a_current_command_replaces_the_loops_and_the_current_loops_follow_it(en
     assert ch["speed_m_s"][-1] > 0.0  # the thrust moves the vehicle
     sim.reset()
     assert np.all(np.isnan(sim.controller.current_command_a))
+
+
+# every fault of [faults] at once, early in a short run (the engines must implement them identically)
+FAULT_SETS = {
+    "drive_sensor_supply": {"inverter.model": "switched", "faults.inverter_level_fault_s": 0.05,
+                            "faults.inverter_failed_level": 3, "faults.dc_sag_s": 0.1, "faults.dc_sag_fraction": 0.4,
+                            "faults.drive_off_s": 0.15, "faults.drive_off_index": 1, "faults.gap_sensor_fault_s": 0.1,
+                            "faults.gap_sensor_mode": "dead", "faults.marks_lost_s": 0.2,
+                            "faults.marks_lost_duration_s": 0.2},
+    "power_off_stuck_sensor": {"faults.power_off_s": 0.3, "faults.gap_sensor_fault_s": 0.1,
+                               "faults.gap_sensor_index": 2, "faults.missing_pulse_period_s": 0.25},
+}
+
+
+@pytest.mark.parametrize("name", sorted(FAULT_SETS))
+def test_engines_agree_bit_for_bit_under_faults(name):
+    p = _params(0.6, **{"sim.record_every": 1, **FAULT_SETS[name]})
+    runs = {}
+    for engine in ("compiled", "python"):
+        sim = Simulation(p, engine=engine)
+        ch, completed, reason = sim.run()
+        assert completed, reason
+        runs[engine] = (sim, ch)
+    (sim_c, a), (sim_p, b) = runs["compiled"], runs["python"]
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+    assert sim_c.energy == sim_p.energy
+    if "faults.power_off_s" in FAULT_SETS[name]:  # the faults acted: the currents fell to zero after the gates went off
+        after = a["time_s"] > 0.45
+        assert np.max(np.abs(a["drive_iq_a/left_0"][after])) == 0.0

@@ -28,14 +28,13 @@ RANK = {v: i for i, v in enumerate(validate.VERDICTS)}
 
 #: The verdicts of the quick report (the full report's are the same).
 EXPECTED = {"static_lift": "PASS", "locked_rotor": "PASS", "figure5": "PARTIAL", "drag_peak": "PARTIAL",
-            "missing_pulses": "PARTIAL", "curve": "PARTIAL", "mass": "PARTIAL", "ride": "PASS", "numerics": "PASS"}
+            "missing_pulses": "PASS", "curve": "PARTIAL", "mass": "PARTIAL", "ride": "PASS", "numerics": "PASS"}
 
 #: Checks (item key, check id) that do not match the paper, with the class of reason the report gives.
 KNOWN = {
     ("figure5", "fig5.no_active_force_9000kg"): "reconstructed law",
     ("drag_peak", "drag.time_above_1pu"): "model limit",
     ("drag_peak", "drag.time_above_90pct"): "reconstructed law",
-    ("missing_pulses", "fig6.thrust_change_small"): "model limit",
     ("curve", "curve.magnetic_guidance_10ms"): "reconstructed law",
     ("mass", "mass.no_active_force_9000kg"): "reconstructed law",
 }
@@ -46,7 +45,6 @@ PINNED = {
     "fig5.no_active_force_9000kg": (-0.18, -0.12),  # La / weight in cruise: -14.9 %
     "drag.time_above_1pu": (2.4, 3.0),  # s above 1 pu in the acceleration: 2.68 s
     "drag.time_above_90pct": (2.3, 2.8),  # s above 90 % of the drag-peak current: 2.56 s
-    "fig6.thrust_change_small": (0.10, 0.15),  # r.m.s. thrust change / r.m.s. thrust: 12.5 %
     "curve.magnetic_guidance_10ms": (2.5, 4.0),  # lowest v_max with guidance-wheel contact: 3 m/s (2.5 full)
     "mass.no_active_force_9000kg": (-0.18, -0.12),  # La / weight at 9000 kg: -14.9 %
 }
@@ -163,6 +161,10 @@ def test_figure6_missing_pulses_swing_the_normal_force_more_than_the_thrust(item
     _assert_item(it)
     m = it.metrics
     assert m["dla_min_n"] < -2000 and m["dla_max_n"] > 2000
+    # the thrust change is the motor-angle error's (20 mm = 0.29 rad): the velocity loop's observer
+    # coasts on the thrust/mass model through the faulted count (8.1 % r.m.s.; 12.5 % when it did not)
+    assert m["thrust_rel_rms"] <= 0.10
+    assert 0.25 <= m["angle_error_rad"] <= 0.36  # k x 20 mm = 0.291 rad, the observer following the count
 
 
 def test_3d_straight_stable_curve_difficult_and_guidance_onset(items):

@@ -38,8 +38,8 @@ from ..params import Params
 from ..sensing.estimator import PositionEstimator, estimator_update
 from ..vehicle_design import DriveLayout, initial_station_m, modal_design_mass
 from .protocol import Command, Readings
-from .loops import CurrentLoop, VelocityLoop, VerticalKernel, VerticalLoop, current_update, limit_currents, \
-    vertical_update, velocity_command
+from .loops import VS_OBX, CurrentLoop, VelocityLoop, VerticalKernel, VerticalLoop, current_update, \
+    limit_currents, vertical_update, velocity_command
 from .motion_table import sample_profile
 from .profile import Profile
 
@@ -72,7 +72,9 @@ class VectorKernel(NamedTuple):
     (ohm/s), L (H), ``current_integral_v`` (n_drives,) complex, ``current_command_a``
     (n_drives,) complex id + j iq commands that replace the loops' (NaN: none), ``connection``
     (winding/pole voltage, line/winding current) factors; outputs ``out`` (:data:`OUT` rows, n_drives),
-    ``out_vdq_v`` winding voltage dq (n_drives,) complex, ``out_saturated`` (n_drives,).
+    ``out_vdq_v`` winding voltage dq (n_drives,) complex, ``out_saturated`` (n_drives,);
+    ``segment_xy_m`` (n_seg, 2) and ``gap_used_m`` (n_seg,): the gaps the loops use (a reading
+    out of range replaced by the vertical loop's estimate of that segment's gap).
     """
 
     config: float64[:]
@@ -92,6 +94,8 @@ class VectorKernel(NamedTuple):
     out: float64[:, :]
     out_vdq_v: complex128[:]
     out_saturated: boolean[:]
+    segment_xy_m: float64[:, :]
+    gap_used_m: float64[:]
 
 
 @numba.njit(cache=True, inline="always")
@@ -120,6 +124,7 @@ def controller_step(vk, rd, lev_gap_m, line_current_a):
                                     cs[CS.accel_model_m_s2])
     theta = WAVENUMBER_PER_M * x_ang
     omega = WAVENUMBER_PER_M * v_ang
+    lev_gap_m = _plausible_gaps(vk, lev_gap_m, gap_sum)
     n_seg = lev_gap_m.shape[0]
     g1_mean = 0.0
     for j in range(n_seg):
@@ -185,6 +190,19 @@ def controller_step(vk, rd, lev_gap_m, line_current_a):
     cs[CS.x_hat_m], cs[CS.v_hat_m_s], cs[CS.theta_hat_rad] = x_hat, v_hat, theta
     cs[CS.x_ref_m], cs[CS.v_ref_m_s], cs[CS.a_ref_m_s2] = x_ref, v_ref, a_ref
     cs[CS.thrust_cmd_n], cs[CS.lift_active_cmd_n], cs[CS.iq_applied_pu] = f_cmd, lift_total, iq_applied
+
+
+@numba.njit(cache=True, inline="always")
+def _plausible_gaps(vk, lev_gap_m, gap_sum_m):
+    """The gap readings with any out of ``(0, gap_sum_m)`` (a dead sensor reads 0) replaced by the
+    vertical loop's modal estimate at that segment, ``h + x theta + y phi`` (into ``vk.gap_used_m``)."""
+    st, xy, out = vk.vertical.state, vk.segment_xy_m, vk.gap_used_m
+    for j in range(lev_gap_m.shape[0]):
+        g = lev_gap_m[j]
+        if not (0.0 < g < gap_sum_m):
+            g = st[VS_OBX] + xy[j, 0] * st[VS_OBX + 1] + xy[j, 1] * st[VS_OBX + 2]
+        out[j] = g
+    return out
 
 
 @dataclass
@@ -299,7 +317,8 @@ class VectorController:
             profile_table=self.profile_table, laws_c=self.laws_c, vertical=self.vertical.kernel,
             drive_segments=self.drive_segments, current_gains=self.cur_gains, current_integral_v=self.cur_int,
             current_command_a=self.current_command_a, connection=self.fac, out=self.out, out_vdq_v=self.v_dq,
-            out_saturated=self.saturated)
+            out_saturated=self.saturated, segment_xy_m=np.ascontiguousarray(segment_xy_m, float),
+            gap_used_m=np.zeros(self.n_seg))
 
     @property
     def state(self) -> ControllerState:

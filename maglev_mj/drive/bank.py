@@ -13,7 +13,8 @@ import numpy as np
 from numba.types import boolean, complex128, float64, int64  # noqa: F401  (the bundle's field types)
 
 from ..bundles import bundle, index_map
-from ..params import InverterParams
+from ..params import FaultParams, InverterParams
+from .faults import DriveFaults, drive_faults
 from .lsm import DELTA_CURRENT_FACTOR, LSM
 
 __all__ = ["DriveBank", "APPLIED", "drive_bank"]
@@ -29,7 +30,8 @@ class DriveBank(NamedTuple):
     ``resistance_ohm``, ``inductance_h`` and the current ``i_dq_a`` (complex, rotor frame,
     advanced in place); ``applied`` (2, n_drives): :data:`APPLIED` rows; the inverter model
     (``switched``, ``levels``, full ``dc_link_v``); ``i_ref_a`` (1 pu); the connection
-    factors ``voltage_factor`` (winding / pole voltage) and ``current_factor`` (line / winding current).
+    factors ``voltage_factor`` (winding / pole voltage) and ``current_factor`` (line / winding current);
+    ``faults`` the drive and supply faults (:mod:`maglev_mj.drive.faults`).
     """
 
     drive_of_segment: int64[:]
@@ -44,12 +46,13 @@ class DriveBank(NamedTuple):
     i_ref_a: float64
     voltage_factor: complex128
     current_factor: complex128
+    faults: DriveFaults
 
 
 def drive_bank(lsms: Sequence[LSM], inverter: InverterParams, *, drive_of_segment: np.ndarray,
-               drive_share: np.ndarray, i_ref_a: float) -> DriveBank:
+               drive_share: np.ndarray, i_ref_a: float, faults: FaultParams | None = None) -> DriveBank:
     """The bundle of ``lsms`` (one :class:`~maglev_mj.drive.lsm.LSM` per drive, their current
-    copied in) fed by inverters of ``inverter``; zero volts applied."""
+    copied in) fed by inverters of ``inverter``; zero volts applied; ``faults`` (default none)."""
     delta = lsms[0].params.connection == "delta"
     return bundle(
         DriveBank, drive_of_segment=np.asarray(drive_of_segment, np.int64),
@@ -58,4 +61,5 @@ def drive_bank(lsms: Sequence[LSM], inverter: InverterParams, *, drive_of_segmen
         inductance_h=np.array([lsm.params.inductance_h for lsm in lsms], float),
         i_dq_a=np.array([lsm.i_dq for lsm in lsms], complex), applied=np.zeros((len(APPLIED), len(lsms))),
         switched=inverter.model == "switched", levels=int(inverter.levels), dc_link_v=inverter.dc_link_v,
-        i_ref_a=i_ref_a, voltage_factor=lsms[0]._vfac, current_factor=DELTA_CURRENT_FACTOR if delta else 1.0 + 0j)
+        i_ref_a=i_ref_a, voltage_factor=lsms[0]._vfac, current_factor=DELTA_CURRENT_FACTOR if delta else 1.0 + 0j,
+        faults=drive_faults(faults if faults is not None else FaultParams()))

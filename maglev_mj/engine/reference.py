@@ -22,6 +22,7 @@ from ..control.controller import CS, OUTPUTS, STATUS, VectorController
 from ..control.profile import Profile
 from ..control.protocol import CommandError, Readings, check_command
 from ..drive.bank import APPLIED
+from ..drive.faults import dc_link_now_v, drive_is_off, failed_level_now, freewheel_period
 from ..magnetics import WAVENUMBER_PER_M, lsm_per_unit
 from ..plant import FAIL_NONE, SEG
 from .failure import FAIL_POWER, failure_reason
@@ -56,7 +57,10 @@ class ReferenceLoop:
         self._id_seg = np.zeros(sim.n_seg)
         self._iq_seg = np.zeros(sim.n_seg)
         self._i_ref = p.lsm.i_ref_a
-        self._vdc = p.inverter.dc_link_v
+        self._vdc_nominal = p.inverter.dc_link_v
+        self._vdc = self._vdc_nominal  # this period's DC link (a sag lowers it)
+        self._fw_dts = np.zeros(1)  # the freewheel kernel's interval
+        self._fw_vs = np.zeros(1, complex)
 
     def periods(self, sim, k0: int, k1: int) -> tuple[int, str | None]:
         """Periods ``k0 .. k1 - 1`` of ``sim``; returns ``(k_next, failure_reason_or_None)``."""
@@ -77,6 +81,10 @@ class ReferenceLoop:
         nsub = p.sim.physics_substeps
         T = m.opt.timestep * nsub
         t = float(state[LS.time_s])
+        faults = sim._drives.faults
+        self._vdc = dc_link_now_v(faults, self._vdc_nominal, t)
+        self._failed_level = failed_level_now(faults, t)
+        self._t = t
         mujoco.mj_step1(m, d)
         st = plant.sense(d)
         x_c, v_c = st.centre_station_m, st.centre_speed_m_s
@@ -137,22 +145,32 @@ class ReferenceLoop:
         for i in range(sim.n_seg):  # back-EMF constant of each drive from the thrust law at its segments' gaps
             psi_d[dos[i]] += lsm_per_unit(plant.laws_c, seg[SEG.lsm_gap_m, i], seg[SEG.lateral_m, i])[0]
         power = loss = 0.0
-        applied = sim._drives.applied
+        db = sim._drives
+        applied = db.applied
         for j, (inv, lsm) in enumerate(zip(sim.inverters, sim.lsm)):
             psi = psi_d[j] / (1.5 * WAVENUMBER_PER_M * self._i_ref)
-            intervals = inv.period(float(applied[APPLIED.v_mag_v, j]), float(applied[APPLIED.angle_rad, j]),
-                                   dc_link_v=self._vdc * sim.share[j], period_s=T)
-            res = lsm.step(intervals, theta_e_start=theta, omega_e=omega, psi_wb=psi)
-            self._i_mean[j] = res.i_dq_mean
+            if drive_is_off(db.faults, j, self._t):  # gates off: the diodes (drive.faults)
+                i_end, i_avg, e_in, e_loss, e_gap, _ = freewheel_period(
+                    lsm.params.resistance_ohm, lsm.params.inductance_h, db.voltage_factor, db.current_factor,
+                    lsm.i_dq, theta, omega, psi, self._vdc * sim.share[j], T, self._fw_dts, self._fw_vs)
+                lsm.i_dq = complex(i_end)
+                intervals = [(float(self._fw_dts[0]), complex(self._fw_vs[0]))]
+            else:
+                intervals = inv.period(float(applied[APPLIED.v_mag_v, j]), float(applied[APPLIED.angle_rad, j]),
+                                       dc_link_v=self._vdc * sim.share[j], period_s=T,
+                                       failed_level=self._failed_level)
+                res = lsm.step(intervals, theta_e_start=theta, omega_e=omega, psi_wb=psi)
+                i_avg, e_in, e_loss, e_gap = res.i_dq_mean, res.energy_in_j, res.copper_loss_j, res.airgap_j
+            self._i_mean[j] = i_avg
             acc = 0j
             for dt, v in intervals:
                 acc += dt * v
             self._v_mean[j] = acc / T
-            power += res.energy_in_j
-            loss += res.copper_loss_j
-            state[LS.energy_in_j] += res.energy_in_j
-            state[LS.copper_loss_j] += res.copper_loss_j
-            state[LS.airgap_j] += res.airgap_j
+            power += e_in
+            loss += e_loss
+            state[LS.energy_in_j] += e_in
+            state[LS.copper_loss_j] += e_loss
+            state[LS.airgap_j] += e_gap
         power /= T
         loss /= T
         i_ref = self._i_ref

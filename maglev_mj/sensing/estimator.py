@@ -11,7 +11,15 @@ the preset mass), corrected by the position marks:
   ``estimator_bandwidth_hz`` at any speed (deadbeat when marks are rare);
 * between marks the true position lies in the cell ``[reading, reading + step)``: an
   estimate that leaves the cell is pulled back to its edge (at standstill the estimate
-  cannot drift);
+  cannot drift). The gated observer applies this only below the reversal speed (0.2 m/s):
+  moving, a reading that stays put while the model says the vehicle has left the cell is a
+  missed mark, not a stop, and pulling the estimate back would stall it (the speed dip the
+  velocity loop answered in the Figure 6 case); the marks correct it instead;
+* a reading that changes by other than one mark is a count jump (a 432 mm reset after
+  lost marks, or a fault), not a crossing: it says which cell the vehicle is in, not where
+  in it. The observer that follows every reading moves its estimate by the jump (into the
+  new cell) and keeps its speed; the gated one pulls an estimate outside the new cell to
+  its edge only if the model could explain it (within the gate, not backwards);
 * the model weighting (optional, ``gate_fraction``): a normal mark crossing disagrees
   with the prediction by a few mm (the crossing is seen to a PWM period). An innovation
   beyond, say, a quarter mark (4.5 mm, twice the observer's worst error in a run) is
@@ -76,19 +84,29 @@ def estimator_update(st, cfg, reading_m, mark_m, accel_m_s2):
             x = lo + 0.5 * mark_m
     else:
         last = st[LAST]
-        if reading_m != last:
+        step = reading_m - last
+        backward = step * v < 0.0 and abs(v) > cfg[REVERSAL]
+        if reading_m != last and abs(abs(step) - mark_m) <= 1e-6 * mark_m:  # one mark crossed
             y = reading_m if reading_m > last else reading_m + mark_m  # the mark just crossed
             err = y - x
-            backward = (reading_m - last) * v < 0.0 and abs(v) > cfg[REVERSAL]
             if abs(err) <= gate and not (backward and gated):  # plausible: correct
                 l1, l2 = observer_gains(cfg[OMEGA], cfg[DAMPING], max(since, dt))
                 x += l1 * err
                 v += l2 * err
             since = 0.0
+        elif reading_m != last:  # the count jumped (a reset after lost marks, a fault): only the cell is known
+            lo, hi = reading_m, reading_m + mark_m
+            if gated:  # the model decides: a jump it cannot explain is ignored, the speed is kept
+                err = lo - x if x < lo else (hi - x if x > hi else 0.0)
+                if err != 0.0 and abs(err) <= gate and not backward:
+                    x += cfg[CELL_L1] * err
+                    v += cfg[CELL_L2] * err
+            else:  # follow the count: the estimate moves with the jump (into its cell), the speed is kept
+                x = min(max(x + step, lo), hi)
         else:
             lo, hi = reading_m, reading_m + mark_m
             err = lo - x if x < lo else (hi - x if x > hi else 0.0)
-            if err != 0.0 and abs(err) <= gate:
+            if err != 0.0 and abs(err) <= gate and not (gated and abs(v) > cfg[REVERSAL]):
                 x += cfg[CELL_L1] * err
                 v += cfg[CELL_L2] * err
     st[X], st[V], st[LAST], st[HAS_LAST], st[SINCE] = x, v, reading_m, 1.0, since

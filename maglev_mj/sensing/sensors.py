@@ -4,14 +4,21 @@ The controller never reads MuJoCo's state; it gets a :class:`~maglev_mj.control.
 each PWM period.
 
 * Forward position: an incremental pulse count of ``position_step_m`` (18 mm) marks,
-  reset to the absolute position every ``position_reset_m`` (432 mm, one motor
-  wavelength). The reading is the last mark passed (floor), so between marks the true
-  position lies in ``[reading, reading + step)``. Fault (paper Fig 6): every
-  ``missing_pulse_period_s`` a location pulse goes missing and the reading is short by
-  ``missing_pulse_error_m`` for ``missing_pulse_duration_s`` (then the absolute reset
-  restores the count).
+  reset to the absolute position at every ``position_reset_m`` (432 mm, one motor
+  wavelength) mark. The counter is absolute at power-up (the vehicle starts at a known
+  station); then each mark crossed adds (forward) or takes (backward) one step, and a reset
+  mark sets the count to its own absolute value. Without faults the reading is the last
+  mark passed (floor), so between marks the true position lies in ``[reading, reading +
+  step)``. Faults: marks lost (``marks_lost_s`` for ``marks_lost_duration_s``: no mark is
+  counted, reset marks included) leave the count short by the marks missed until the first
+  reset mark crossed after the loss; the paper's Fig 6 case, every
+  ``missing_pulse_period_s`` the reading short by ``missing_pulse_error_m`` for
+  ``missing_pulse_duration_s``, is laid over the count as the paper states it (20 mm for 50
+  ms: one missed 18 mm pulse until the next reset, 43 ms at 10 m/s).
 * Gap sensors (laser, paper Sec 3.4): levitation gap and lateral displacement of each
-  magnet segment, with white noise and a latency of whole PWM periods.
+  magnet segment, with white noise and a latency of whole PWM periods. Fault: from
+  ``gap_sensor_fault_s`` the levitation gap sensor of segment ``gap_sensor_index`` holds its
+  last reading (``stuck``) or reads 0 (``dead``, out of range).
 * Current sensors: the three line currents at the inverter terminals, each with white noise;
   delivered as the measured line-current space vector (complex, A).
 * DC-link voltage with white noise.
@@ -41,8 +48,12 @@ class SensorKernel(NamedTuple):
     ``delay_periods``: gap-sensor latency; ``gap_buffer_m``, ``lateral_buffer_m``
     (delay + 1, n_seg) its ring buffers; pre-drawn noise per period: ``gap_noise_m``
     (n, 2 n_seg: gap then lateral), ``current_noise_a`` (n, n_drives) complex,
-    ``dc_link_noise_v`` (n,); the position counter: ``position_mark_m``, ``position_origin_m``
-    and the missing-pulse fault (period, error, duration; period 0: none).
+    ``dc_link_noise_v`` (n,); the position counter: ``position_mark_m``, ``position_origin_m``,
+    ``reset_marks`` (marks per absolute reset), ``counter`` (3,) state (initialised 0/1, cell of the
+    last reading, counted cell), the lost-marks window ``[marks_lost_s, marks_lost_end_s)`` (s;
+    start 0: none) and the missing-pulse fault (period, error, duration; period 0: none); the gap
+    sensor fault: time (0: none), segment, dead (1) or stuck (0), ``gap_held_m`` (2,) state
+    (held value, 0/1 held).
     """
 
     delay_periods: int64
@@ -56,6 +67,14 @@ class SensorKernel(NamedTuple):
     missing_pulse_period_s: float64
     missing_pulse_error_m: float64
     missing_pulse_duration_s: float64
+    reset_marks: int64
+    counter: float64[:]
+    marks_lost_s: float64
+    marks_lost_end_s: float64
+    gap_fault_s: float64
+    gap_fault_index: int64
+    gap_fault_dead: int64
+    gap_held_m: float64[:]
 
 
 class Sensors:
@@ -79,6 +98,9 @@ class Sensors:
         self._k = 0
         self._n_periods = max(int(n_periods), 1)
         self._origin_m = 0.0
+        self._counter = np.zeros(3)
+        self._gap_held = np.zeros(2)
+        self._reset_marks = max(int(round(self.p.position_reset_m / self.p.position_step_m)), 1)
         self._draw()
 
     @property
@@ -89,6 +111,7 @@ class Sensors:
     @origin_m.setter
     def origin_m(self, value: float) -> None:
         self._origin_m = float(value)
+        self._counter[:] = 0.0  # the counter is absolute again at its next reading
         self.kernel = self.kernel._replace(position_origin_m=self._origin_m)
 
     def _draw(self) -> None:
@@ -106,7 +129,11 @@ class Sensors:
             gap_noise_m=self._gap_noise, current_noise_a=self._cur_noise, dc_link_noise_v=self._dc_noise,
             position_mark_m=self.p.position_step_m, position_origin_m=self._origin_m,
             missing_pulse_period_s=f.missing_pulse_period_s, missing_pulse_error_m=f.missing_pulse_error_m,
-            missing_pulse_duration_s=f.missing_pulse_duration_s)
+            missing_pulse_duration_s=f.missing_pulse_duration_s, reset_marks=self._reset_marks,
+            counter=self._counter, marks_lost_s=f.marks_lost_s,
+            marks_lost_end_s=f.marks_lost_s + f.marks_lost_duration_s, gap_fault_s=f.gap_sensor_fault_s,
+            gap_fault_index=f.gap_sensor_index, gap_fault_dead=int(f.gap_sensor_mode == "dead"),
+            gap_held_m=self._gap_held)
 
     def position_reading(self, station_m: float, time_s: float) -> float:
         """Quantised position the pulse counter reports for the true ``station_m``."""
@@ -124,7 +151,7 @@ class Sensors:
             self._draw()
         gap, lat = np.empty(self.n_seg), np.empty(self.n_seg)
         cur = np.empty(self.n_drives, complex)
-        dc = sample_sensors(self.kernel, self._i, self._k, np.asarray(lev_gap_m, float),
+        dc = sample_sensors(self.kernel, self._i, self._k, time_s, np.asarray(lev_gap_m, float),
                             np.asarray(lateral_m, float), np.asarray(line_current_a, complex), dc_link_v,
                             gap, lat, cur)
         self._i += 1
@@ -137,11 +164,31 @@ class Sensors:
 
 @numba.njit(cache=True, inline="always")
 def position_reading(sk, station_m, time_s):
-    """The pulse counter's reading (m): the last mark passed, short by the fault while a pulse is missing.
+    """The pulse counter's reading (m) for the true ``station_m`` at ``time_s`` (advances ``sk.counter``).
 
-    ``sk``: :class:`SensorKernel` (mark spacing, origin, fault)."""
-    step_m, origin_m, fault_period_s = sk.position_mark_m, sk.position_origin_m, sk.missing_pulse_period_s
-    reading = math.floor((station_m - origin_m) / step_m) * step_m + origin_m
+    ``sk``: :class:`SensorKernel`. The count changes by one step per mark crossed since the
+    last reading (every mark crossed is counted, however far the jump), a reset mark sets it to
+    its absolute value, and no mark is counted in the lost-marks window; the Fig 6 error is
+    then subtracted while a pulse is missing."""
+    fault_period_s = sk.missing_pulse_period_s
+    step_m, origin_m, c = sk.position_mark_m, sk.position_origin_m, sk.counter
+    cell = math.floor((station_m - origin_m) / step_m)
+    if c[0] == 0.0:  # power-up: the counter starts absolute
+        c[0], c[1], c[2] = 1.0, cell, cell
+    elif cell != c[1]:
+        lost = sk.marks_lost_s > 0.0 and sk.marks_lost_s <= time_s < sk.marks_lost_end_s
+        if not lost:
+            per = sk.reset_marks
+            prev, count = int(c[1]), int(c[2])
+            if cell > prev:
+                for n in range(prev + 1, int(cell) + 1):  # mark n crossed forwards
+                    count = n if n % per == 0 else count + 1
+            else:
+                for n in range(prev, int(cell), -1):  # mark n crossed backwards
+                    count = n - 1 if n % per == 0 else count - 1
+            c[2] = count
+        c[1] = cell
+    reading = c[2] * step_m + origin_m
     if fault_period_s > 0.0 and time_s >= fault_period_s:
         if time_s % fault_period_s < sk.missing_pulse_duration_s:
             reading -= sk.missing_pulse_error_m  # the count is short while the pulse is missing
@@ -149,12 +196,13 @@ def position_reading(sk, station_m, time_s):
 
 
 @numba.njit(cache=True, inline="always")
-def sample_sensors(sk, i, k, lev_gap_m, lateral_m, line_current_a, dc_link_v, out_gap, out_lat, out_cur):
-    """Period ``i`` of the gap, current and DC-link sensors (compiled).
+def sample_sensors(sk, i, k, time_s, lev_gap_m, lateral_m, line_current_a, dc_link_v, out_gap, out_lat, out_cur):
+    """Period ``i`` (at ``time_s``) of the gap, current and DC-link sensors (compiled).
 
     Gap and lateral readings pass through the ``sk.delay_periods``-period ring buffers
-    (:class:`SensorKernel`) at slot ``k``; noise rows ``i`` of the pre-drawn arrays. Writes
-    ``out_gap``, ``out_lat`` (n_seg,), ``out_cur`` (n_drives,) and returns the DC-link reading (V).
+    (:class:`SensorKernel`) at slot ``k``; noise rows ``i`` of the pre-drawn arrays; the gap
+    sensor fault replaces one reading. Writes ``out_gap``, ``out_lat`` (n_seg,), ``out_cur``
+    (n_drives,) and returns the DC-link reading (V).
     """
     delay, gap_buf, lat_buf, gap_noise = sk.delay_periods, sk.gap_buffer_m, sk.lateral_buffer_m, sk.gap_noise_m
     n_seg = lev_gap_m.shape[0]
@@ -166,6 +214,15 @@ def sample_sensors(sk, i, k, lev_gap_m, lateral_m, line_current_a, dc_link_v, ou
     for j in range(n_seg):
         out_gap[j] = gap_buf[old, j]
         out_lat[j] = lat_buf[old, j]
+    if sk.gap_fault_s > 0.0 and time_s >= sk.gap_fault_s:
+        j = sk.gap_fault_index
+        held = sk.gap_held_m
+        if sk.gap_fault_dead == 1:
+            out_gap[j] = 0.0
+        else:
+            if held[1] == 0.0:
+                held[0], held[1] = out_gap[j], 1.0
+            out_gap[j] = held[0]
     for j in range(line_current_a.shape[0]):
         out_cur[j] = line_current_a[j] + sk.current_noise_a[i, j]
     return dc_link_v + sk.dc_link_noise_v[i]

@@ -68,12 +68,12 @@ def item_missing_pulses(runs: Mapping[str, RunData]) -> Item:
         Check("fig6.thrust_change_small", "changes in the motor thrust are small (while the position is wrong)",
               f"r.m.s. thrust change {rel_rms:.1%} of the r.m.s. thrust (largest {np.abs(d_th[dur_m]).max() / 1e3:.1f} "
               "kN)", "r.m.s. <= 10 %", rel_rms <= 0.10, value=rel_rms,
-              why=f"model limit: the thrust change follows the thrust command (up to "
-                  f"{np.abs(d_cmd[dur_m]).max() / 1e3:.1f} kN while the position is wrong): the velocity loop answers "
-                  f"the dip the stalled reading gives its speed estimate (up to {np.abs(d_vest[dur_m]).max():.3f} m/s); "
-                  f"the motor-angle error itself, {err_meas:.2f} rad, would change a held current's thrust by "
-                  f"cos - 1 = {math.cos(err_meas) - 1:+.1%}. The paper's estimator weights the position against a "
-                  "thrust/mass/acceleration model; this one lets the dip through"),
+              why=f"the velocity loop's motion observer weights each count against the thrust/mass model and "
+                  f"coasts on the model through the faulted count (its speed estimate differs from the "
+                  f"baseline's by up to {np.abs(d_vest[dur_m]).max():.3f} m/s, the thrust command by up to "
+                  f"{np.abs(d_cmd[dur_m]).max() / 1e3:.1f} kN); the rest is the motor-angle error itself, "
+                  f"{err_meas:.2f} rad: cos - 1 = {math.cos(err_meas) - 1:+.1%} of a held iq, plus sin x id "
+                  "(the active-force current, up to twice iq in cruise) turned into thrust"),
         Check("fig6.normal_force_swings",
               "the normal force swings from minus to plus", f"change of La {d_la[all_m].min() / 1e3:+.1f} .. "
               f"{d_la[all_m].max() / 1e3:+.1f} kN", "both signs, each beyond 2 kN",
