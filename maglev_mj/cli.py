@@ -282,6 +282,37 @@ def cmd_modes(args) -> int:
     return 0
 
 
+def cmd_faults(args) -> int:
+    from .atomic import directory_occupied
+    from .faults import CASES, run_catalogue, write_catalogue
+    from .first_run import announce_compile
+
+    names = [c.name for c in CASES]
+    cases = CASES
+    if args.cases:
+        asked = [n.strip() for n in args.cases.split(",") if n.strip()]
+        bad = [n for n in asked if n not in names]
+        if bad or not asked:
+            raise ScenarioError(f"--cases {args.cases}: unknown case {', '.join(bad) or '(none)'}; "
+                                f"cases: {', '.join(names)}")
+        cases = tuple(c for c in CASES if c.name in asked or c.time_key is None)  # the nominal run gives the places
+    if args.settle is not None and not args.settle > 0:
+        raise ScenarioError(f"--settle {args.settle}: must be > 0 (s)")
+    if args.workers is not None and args.workers < 0:
+        raise ScenarioError(f"--workers {args.workers}: must be at least 0")
+    if directory_occupied(Path(args.out)) and not args.force:
+        raise ScenarioError(f"{args.out}: output directory exists and is not empty; use --force to replace it")
+    params = _params(args)
+    announce_compile()
+    rows, plots = run_catalogue(params, settle_s=args.settle, workers=2 if args.workers is None else args.workers,
+                                cases=cases, progress=lambda r: print(
+                                    f"{r['case']}: {'limits hold' if r.get('limits_hold') else r.get('limits_broken')}",
+                                    flush=True))
+    write_catalogue(rows, plots, args.out, force=args.force)
+    print(f"wrote: {args.out} ({len(rows)} cases)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="maglev", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"maglev_mj {__version__}")
@@ -370,6 +401,25 @@ def build_parser() -> argparse.ArgumentParser:
     p_modes.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE", help="override a parameter")
     p_modes.add_argument("--force", action="store_true", help="replace an existing output directory")
     p_modes.set_defaults(func=cmd_modes)
+
+    p_faults = sub.add_parser(
+        "faults", help="run the fault catalogue: each fault where it hurts most; table and figures",
+        description="Run SCENARIO fault-free, then once per fault of the catalogue (power loss, one drive off, a "
+                    "gap sensor dead or stuck, position marks lost, a DC-link sag, a failed inverter level), "
+                    "each from where it hurts most (the drag peak, top speed, cruise, the curve), on a local "
+                    "process pool. Writes DIR/faults.parquet and DIR/faults.csv (a row per case: the fault, "
+                    "where, stayed on the guideway, peak wheel forces, peak decelerations in g, least "
+                    "clearances, landing speed, trip done, the limits broken), DIR/summary.png and "
+                    "DIR/cases/<case>.png. Exit code 0: written; 2: bad input.")
+    p_faults.add_argument("scenario", help=SCENARIO_HELP)
+    p_faults.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    p_faults.add_argument("--cases", metavar="NAMES", help="a comma list of case names (default: every case)")
+    p_faults.add_argument("--settle", type=float, metavar="S",
+                          help="simulate only S seconds after each fault (default: the whole trip)")
+    p_faults.add_argument("--workers", type=int, metavar="N", help="worker processes (default 2; 0: in this one)")
+    p_faults.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE", help="override a parameter")
+    p_faults.add_argument("--force", action="store_true", help="replace an existing output directory")
+    p_faults.set_defaults(func=cmd_faults)
 
     p_check = sub.add_parser("check", help="validate a scenario file and print the resolved parameters")
     p_check.add_argument("scenario", help=SCENARIO_HELP)

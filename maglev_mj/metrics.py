@@ -35,6 +35,19 @@ The peak is the largest finite sample; its speed the speed there.
 **Wheel contact**: any wheel of the kind with a force > 0. **Ride comfort**: ISO 2631-1 on
 the secondary's accelerations over the whole record (:mod:`maglev_mj.comfort`).
 
+**Faults** (:func:`fault_outcome`, every number over the samples from the fault's time on).
+The *landing* is the first run of samples with a start-off wheel loaded (``levitated`` 0) that
+begins after the fault and lasts longer than :data:`BOUNCE_S` (a graze is not a
+landing); its speed is the true speed at its first sample; a vehicle already on its wheels at
+the fault does not land (None). Decelerations are the secondary's (the passengers'),
+``-a_x`` along and ``|a_y|`` across, in units of standard gravity, as moving means over
+:data:`FAULT_ACCEL_WINDOW_S` (0.1 s: what a passenger's body answers; the recorded
+acceleration is the second difference of the secondary's position over one PWM period and
+carries the wheels' impact ringing, 22 Hz and above). The lateral clearance is
+``wheels.guidance_travel_m`` less the largest ``|lateral_m|`` of a segment. The vehicle
+*stayed on the guideway* when the simulation ran to its end (a run stops early only when a
+gap closes, the arrays leave the lateral limits, the state diverges or the track ends).
+
 **Trip.** A trip (``scenario.mode = "run"``) is completed when the simulation ran to its end,
 the reference reached the profile's end station (``track.length_m - profile.stop_margin_m``),
 the vehicle stopped within :data:`TRIP_STATION_TOL_M` of it, and the speed followed the
@@ -50,11 +63,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .params import Params
+from .params import STANDARD_GRAVITY_M_S2, Params
 
 __all__ = [
     "BOUNCE_S",
     "CRUISE_FRACTION",
+    "FAULT_ACCEL_WINDOW_S",
     "LIFTOFF_HOLD_S",
     "RATED_CURRENT_PU",
     "TRIP_SPEED_MAX_M_S",
@@ -64,10 +78,12 @@ __all__ = [
     "acceleration_end_index",
     "cruise_mask",
     "energy_in_j",
+    "fault_outcome",
     "family",
     "finite_max",
     "finite_min",
     "integral",
+    "landing_speed_m_s",
     "levitation",
     "peak_current",
     "ride_comfort_metrics",
@@ -95,6 +111,8 @@ TRIP_SPEED_RMS_M_S = 0.25
 TRIP_SPEED_MAX_M_S = 1.0
 #: A vehicle whose largest speed stays below this, m/s, never moved.
 NEVER_MOVED_M_S = 0.05
+#: Window, s, of the moving mean whose peak is a fault's deceleration (module rules).
+FAULT_ACCEL_WINDOW_S = 0.1
 #: The current counts as at its limit from this fraction of controller.current_limit_pu.
 AT_LIMIT_FRACTION = 0.98
 
@@ -357,3 +375,64 @@ def energy_in_j(channels: Mapping[str, np.ndarray]) -> float | None:
     """Electrical energy in, J: the integral of ``power_w``; None without it."""
     power, t = channels.get("power_w"), channels.get("time_s")
     return None if power is None or t is None else integral(t, power)
+
+
+# --------------------------------------------------------------------------- faults
+
+
+def landing_speed_m_s(channels: Mapping[str, np.ndarray], after_s: float, *,
+                      bounce_s: float = BOUNCE_S) -> float | None:
+    """Speed, m/s, at the first wheel contact lasting longer than ``bounce_s`` that starts after
+    ``after_s`` (module rules); None if the vehicle was on its wheels then or never lands."""
+    t = np.asarray(channels["time_s"], dtype=float)
+    contact = np.asarray(channels["levitated"], dtype=float) < 0.5
+    first = int(np.searchsorted(t, after_s, side="right"))
+    if first >= t.size or contact[first]:
+        return None
+    dur = sample_durations_s(t)
+    starts, ends = _runs(contact[first:])
+    for a, b in zip(starts.tolist(), ends.tolist()):
+        if float(np.sum(dur[first + a:first + b])) > bounce_s + 1e-12 or first + b == t.size:
+            return float(channels["speed_m_s"][first + a])
+    return None
+
+
+def fault_outcome(params: Params, channels: Mapping[str, np.ndarray], *, fault_time_s: float,
+                  completed: bool, reason: str | None) -> dict:
+    """What a fault at ``fault_time_s`` did (module rules): the fault catalogue's row (SI; None where undefined).
+
+    Keys: ``stayed_on_guideway``, ``peak_start_off_wheel_n``, ``peak_vertical_limit_wheel_n``,
+    ``peak_guidance_wheel_n`` (the largest single wheel's force of each kind), ``peak_wheel_weights``
+    (the largest of them over the vehicle's weight), ``peak_decel_along_g``,
+    ``peak_accel_across_g``, ``least_lev_gap_m``, ``least_lsm_gap_m``, ``least_lateral_clearance_m``,
+    ``landing_speed_m_s``, ``speed_at_fault_m_s``, ``trip_completed``, ``trip_reason``.
+    """
+    t = np.asarray(channels["time_s"], dtype=float)
+    after = t >= fault_time_s
+    out: dict = {"stayed_on_guideway": bool(completed)}
+    for kind in ("start_off", "vertical_limit", "guidance"):
+        forces = family(channels, "wheel_force_n", kind)
+        out[f"peak_{kind}_wheel_n"] = finite_max(forces[:, after]) if forces is not None else None
+    dt = sample_durations_s(t)
+    width = max(1, int(round(FAULT_ACCEL_WINDOW_S / float(np.median(dt))))) if t.size > 1 else 1
+    kernel = np.ones(width) / width
+    mean = {a: np.convolve(np.asarray(channels[f"secondary_accel_{a}_m_s2"], dtype=float), kernel, mode="same")
+            for a in "xy"}
+    decel = finite_max(-mean["x"][after])
+    across = finite_max(np.abs(mean["y"][after]))
+    out["peak_decel_along_g"] = None if decel is None else decel / STANDARD_GRAVITY_M_S2
+    out["peak_accel_across_g"] = None if across is None else across / STANDARD_GRAVITY_M_S2
+    for name in ("lev_gap", "lsm_gap"):
+        gaps = family(channels, f"{name}_m")
+        out[f"least_{name}_m"] = finite_min(gaps[:, after]) if gaps is not None else None
+    lat = family(channels, "lateral_m")
+    worst = finite_max(np.abs(lat[:, after])) if lat is not None else None
+    out["least_lateral_clearance_m"] = None if worst is None else params.wheels.guidance_travel_m - worst
+    peaks = [out[f"peak_{k}_wheel_n"] for k in ("start_off", "vertical_limit", "guidance")]
+    peaks = [v for v in peaks if v is not None]
+    out["peak_wheel_weights"] = max(peaks) / params.vehicle.weight_n if peaks else None
+    out["landing_speed_m_s"] = landing_speed_m_s(channels, fault_time_s)
+    speed = np.asarray(channels["speed_m_s"], dtype=float)
+    out["speed_at_fault_m_s"] = float(speed[after][0]) if after.any() else None
+    out["trip_completed"], out["trip_reason"] = trip_verdict(params, channels, completed=completed, reason=reason)
+    return out

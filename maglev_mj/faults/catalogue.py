@@ -1,0 +1,219 @@
+"""The fault catalogue: each fault of ``[faults]`` injected where it hurts most in a scenario's trip.
+
+The places come from the scenario's own fault-free run (the ``nominal`` case, run first):
+
+* ``drag_peak``: the largest drive current of the acceleration (the EDS drag peak, on the wheels);
+* ``top_speed``: the end of the acceleration (highest back-EMF while still thrusting: the
+  voltage margin is least);
+* ``cruise``: the first cruise sample (``metrics.cruise_mask``: levitated at ``v_max``);
+* ``curve``: the start of the first curve's full curvature (after its entry clothoid; the
+  lateral and roll demand is greatest).
+
+Each case is the scenario with one fault from that time (or from its start, for a window).
+Its row (:func:`maglev_mj.metrics.fault_outcome`) says what happened, and its :class:`Limit`
+rows state what the catalogue accepts: :func:`check_limits` names every one broken.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from ..metrics import acceleration_end_index, cruise_mask, fault_outcome, peak_current
+from ..params import Params
+from ..track import Alignment
+
+__all__ = ["CASES", "FaultCase", "Limit", "PLACES", "broken_limits", "check_limits", "fault_places", "plan", "run_case",
+           "PLOT_CHANNELS"]
+
+PLACES = ("drag_peak", "top_speed", "cruise", "curve")
+
+
+@dataclass(frozen=True)
+class Limit:
+    """What the catalogue accepts of one row value: ``key op value`` (``op`` ``"<="``, ``">="`` or
+    ``"=="``; a None value breaks an inequality), and why."""
+
+    key: str
+    op: str
+    value: Any
+    why: str
+
+    def holds(self, row: dict) -> bool:
+        got = row.get(self.key)
+        if self.op == "==":
+            return got == self.value
+        if got is None or (isinstance(got, float) and math.isnan(got)):
+            return False
+        return got <= self.value if self.op == "<=" else got >= self.value
+
+
+@dataclass(frozen=True)
+class FaultCase:
+    """One case: ``fault`` (what fails), ``where`` (a :data:`PLACES` name, or "" for the
+    nominal run), the ``[faults]`` key that takes the time (None: no fault) and the other
+    overrides, its :class:`Limit` rows and the limits it is known to break (a finding of the
+    catalogue with its reason; the tests hold it to exactly those)."""
+
+    name: str
+    fault: str
+    where: str
+    time_key: str | None
+    overrides: tuple[tuple[str, Any], ...] = ()
+    limits: tuple[Limit, ...] = field(default=())
+    known_broken: tuple[tuple[str, str], ...] = ()  #: (limit key, why): what the catalogue finds broken
+
+
+#: a single wheel never carries more than the whole vehicle's weight (the nominal trip: 0.54 in
+#: the curve's guidance-wheel contact)
+_WHEEL_LIMIT_WEIGHTS = 1.0
+#: the braking a fault may cause: the EDS drag alone at its peak, drives off on the wheels, gives
+#: about 0.3 g (drag / mass); a fault that brakes harder than the magnets' own drag is a finding
+_DECEL_LIMIT_G = 0.35
+#: across: the nominal trip already reaches 0.31 g in the 50 m curve at 10 m/s (uncompensated 0.2 g
+#: plus the guidance-wheel contact of the reconstructed laws); a fault may add 0.04 g
+_LATERAL_LIMIT_G = 0.35
+
+_ON = Limit("stayed_on_guideway", "==", True, "the run must not stop: no gap closed, no lateral limit passed")
+_CLEAR = Limit("least_lsm_gap_m", ">=", 0.005,
+               "the vertical limiting wheels keep the arrays 5 mm under the LSM stator (travel 20 mm of 36 mm)")
+_LAT = Limit("least_lateral_clearance_m", ">=", 0.0, "the arrays stay within the guidance wheels' travel")
+
+
+def _common() -> tuple[Limit, ...]:
+    return (_ON, _CLEAR, _LAT,
+            Limit("peak_decel_along_g", "<=", _DECEL_LIMIT_G, "no harder than the EDS drag peak alone brakes"),
+            Limit("peak_accel_across_g", "<=", _LATERAL_LIMIT_G, "at most 0.04 g above the nominal curve's"),
+            Limit("peak_wheel_weights", "<=", _WHEEL_LIMIT_WEIGHTS, "one wheel carries at most the weight"))
+
+
+_LANDS_AT_ONCE = Limit("landing_speed_m_s", ">=", 7.5,
+                       "heave, pitch and roll are unstable open loop once levitated (physics.md): it lands "
+                       "within a second, close to the speed of the fault")
+_HOLDS = Limit("landing_speed_m_s", "==", None, "the controller replaces the dead reading by its estimate: it flies on")
+_LANDING_BRAKES = ("the vehicle lands at 10 m/s with the normal force lost or swinging: the landing on the "
+                   "wheels brakes the secondary beyond the drag's 0.35 g")
+
+#: the catalogue (the nominal run first: it gives the places)
+CASES: tuple[FaultCase, ...] = (
+    FaultCase("nominal", "none", "", None, (), _common() + (Limit("trip_completed", "==", True, "the trip is done"),)),
+    FaultCase("power_off_cruise", "every drive off (total power loss)", "cruise", "faults.power_off_s", (),
+              _common() + (_LANDS_AT_ONCE,)),
+    FaultCase("power_off_drag_peak", "every drive off (total power loss)", "drag_peak", "faults.power_off_s", (),
+              _common()),
+    FaultCase("drive_off_drag_peak", "drive 0 off (left front)", "drag_peak", "faults.drive_off_s",
+              (("faults.drive_off_index", 0),), _common()),
+    FaultCase("drive_off_curve", "drive 0 off (left front)", "curve", "faults.drive_off_s",
+              (("faults.drive_off_index", 0),), _common()),
+    FaultCase("gap_sensor_dead_curve", "gap sensor 0 dead (reads 0)", "curve", "faults.gap_sensor_fault_s",
+              (("faults.gap_sensor_mode", "dead"), ("faults.gap_sensor_index", 0)), _common() + (_HOLDS,)),
+    FaultCase("gap_sensor_stuck_curve", "gap sensor 0 stuck", "curve", "faults.gap_sensor_fault_s",
+              (("faults.gap_sensor_mode", "stuck"), ("faults.gap_sensor_index", 0)), _common()),
+    FaultCase("marks_lost_cruise", "position marks lost for 0.1 s", "cruise", "faults.marks_lost_s",
+              (("faults.marks_lost_duration_s", 0.1),), _common(),
+              known_broken=(("peak_decel_along_g", _LANDING_BRAKES),)),
+    FaultCase("dc_sag_top_speed", "DC link sags by 30 %", "top_speed", "faults.dc_sag_s",
+              (("faults.dc_sag_fraction", 0.3),), _common(),
+              known_broken=(("peak_decel_along_g", _LANDING_BRAKES),)),
+    FaultCase("inverter_level_top_speed", "inverter top level failed", "top_speed", "faults.inverter_level_fault_s",
+              (("faults.inverter_failed_level", -1),), _common(),
+              known_broken=(("peak_decel_along_g", _LANDING_BRAKES),)),
+)
+
+
+def broken_limits(case: FaultCase, row: dict) -> list[Limit]:
+    """The limits of ``case`` that ``row`` breaks."""
+    return [lim for lim in case.limits if not lim.holds(row)]
+
+
+def check_limits(case: FaultCase, row: dict) -> list[str]:
+    """The limits of ``case`` that ``row`` breaks, one line each (empty: all hold)."""
+    return [f"{lim.key} = {row.get(lim.key)!r}, needs {lim.op} {lim.value!r}: {lim.why}"
+            for lim in broken_limits(case, row)]
+
+
+def fault_places(params: Params, channels: dict[str, np.ndarray]) -> dict[str, tuple[float, float]]:
+    """Place name -> (time s, station m) in the nominal run's ``channels`` (a place the run never
+    reaches is left out)."""
+    t, x = np.asarray(channels["time_s"]), np.asarray(channels["station_m"])
+    out: dict[str, tuple[float, float]] = {}
+    k = peak_current(channels, slice(0, acceleration_end_index(channels)))  # the drag peak, not a curve's
+    if k is not None:
+        out["drag_peak"] = (float(t[k]), float(x[k]))
+    k = acceleration_end_index(channels)
+    out["top_speed"] = (float(t[k]), float(x[k]))
+    cruise = np.flatnonzero(cruise_mask(channels, params.profile.v_max_m_s))
+    if cruise.size:
+        out["cruise"] = (float(t[cruise[0]]), float(x[cruise[0]]))
+    curves = Alignment.from_params(params.track).curves()
+    if curves:
+        s = curves[0].from_m + curves[0].entry_clothoid_m
+        reached = np.flatnonzero(x >= s)
+        if reached.size:
+            out["curve"] = (float(t[reached[0]]), float(x[reached[0]]))
+    return out
+
+
+def plan(params: Params, places: dict[str, tuple[float, float]], *, settle_s: float | None = None,
+         cases: Sequence[FaultCase] = CASES) -> list[tuple[FaultCase, Params, float, float]]:
+    """``(case, its parameters, fault time s, station m)`` for every case whose place the nominal
+    run reached (the nominal case itself excluded). ``settle_s``: simulate only this long after
+    the fault (default: the whole trip)."""
+    jobs = []
+    for case in cases:
+        if case.time_key is None or case.where not in places:
+            continue
+        t_f, x_f = places[case.where]
+        over = dict(case.overrides)
+        if over.get("faults.inverter_failed_level") == -1:  # the top level of this inverter
+            over["faults.inverter_failed_level"] = params.inverter.levels - 1
+        over[case.time_key] = t_f
+        if settle_s is not None:
+            over["sim.duration_s"] = min(params.sim.duration_s, t_f + settle_s)
+        jobs.append((case, params.replace(over, source=f"fault case {case.name}"), t_f, x_f))
+    return jobs
+
+
+#: the channels a case keeps for its figure (the rest is dropped in the worker)
+PLOT_CHANNELS = ("time_s", "speed_m_s", "station_m", "lev_gap_mean_m", "lsm_gap_mean_m", "roll_rad", "pitch_rad",
+                 "lateral_mean_m", "secondary_accel_x_m_s2", "secondary_accel_y_m_s2", "current_pu", "levitated")
+
+
+def run_case(job: tuple[FaultCase, Params, float, float], *, runner: Callable | None = None) -> dict:
+    """Run one planned case; returns ``{"row": ..., "channels": ...}`` (the row: :func:`fault_outcome`
+    plus the case's name, fault, place and limit verdict; the channels: :data:`PLOT_CHANNELS`
+    and the wheel forces summed by kind)."""
+    from ..sim import Simulation
+
+    case, params, t_f, x_f = job
+    sim = Simulation(params)
+    ch, completed, reason = sim.run()
+    return {"row": case_row(case, params, ch, fault_time_s=t_f, station_m=x_f, completed=completed, reason=reason),
+            "channels": _plot_channels(ch)}
+
+
+def case_row(case: FaultCase, params: Params, channels: dict[str, np.ndarray], *, fault_time_s: float,
+             station_m: float, completed: bool, reason: str | None) -> dict:
+    """The catalogue row of ``case`` from its run's ``channels`` (time and station of the fault):
+    :func:`~maglev_mj.metrics.fault_outcome`, the broken limits (``limits_hold``, ``limits_broken``)
+    and whether exactly the known ones broke (``as_catalogued``)."""
+    out = fault_outcome(params, channels, fault_time_s=fault_time_s, completed=completed, reason=reason)
+    row = {"case": case.name, "fault": case.fault, "where": case.where or "-", "fault_time_s": fault_time_s,
+           "fault_station_m": station_m, **out, "stop_reason": reason}
+    broken = check_limits(case, row)
+    row["limits_hold"] = not broken
+    row["limits_broken"] = "; ".join(broken)
+    row["as_catalogued"] = {lim.key for lim in broken_limits(case, row)} == {k for k, _ in case.known_broken}
+    return row
+
+
+def _plot_channels(ch: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    out = {k: np.asarray(ch[k]) for k in PLOT_CHANNELS if k in ch}
+    for kind in ("start_off", "vertical_limit", "guidance"):
+        cols = [np.asarray(v) for k, v in ch.items() if k.startswith(f"wheel_force_n/{kind}")]
+        if cols:
+            out[f"wheel_{kind}_n"] = np.max(np.vstack(cols), axis=0)
+    return out

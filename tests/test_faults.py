@@ -1,0 +1,94 @@
+"""The fault catalogue: each case where it hurts most in the baseline trip, held to its stated limits.
+
+One module fixture runs the nominal trip and every case on the process pool, each faulted run
+stopped ``SETTLE_S`` after its fault (the numbers here are of that window).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from maglev_mj.cli import main
+from maglev_mj.faults import CASES, run_catalogue, write_catalogue
+from maglev_mj.faults.catalogue import broken_limits
+from maglev_mj.faults.study import CSV_FILE, TABLE_FILE
+from maglev_mj.metrics import landing_speed_m_s
+from maglev_mj.params import load_scenario
+
+BASELINE = Path(__file__).resolve().parent.parent / "scenarios" / "baseline.toml"
+
+SETTLE_S = 2.0  # long enough to land and settle on the wheels (the landing impacts ring out in 0.1 s)
+
+
+@pytest.fixture(scope="module")
+def catalogue():
+    p = load_scenario(BASELINE)
+    rows, plots = run_catalogue(p, settle_s=SETTLE_S, workers=2)
+    return p, {r["case"]: r for r in rows}, plots
+
+
+@pytest.mark.parametrize("case", CASES, ids=[c.name for c in CASES])
+def test_case_breaks_exactly_the_limits_catalogued(catalogue, case):
+    _, rows, _ = catalogue
+    row = rows[case.name]
+    broken = {lim.key: lim for lim in broken_limits(case, row)}
+    known = dict(case.known_broken)
+    assert set(broken) == set(known), f"{case.name}: broken {row['limits_broken'] or 'none'}; catalogued {known}"
+    assert row["as_catalogued"] and row["stop_reason"] is None
+
+
+def test_places_are_where_the_catalogue_says(catalogue):
+    p, rows, _ = catalogue
+    v_max = p.profile.v_max_m_s
+    drag = rows["power_off_drag_peak"]
+    assert 2.5 <= drag["speed_at_fault_m_s"] <= 4.5  # the EDS drag peak of the reconstructed laws: 3-4 m/s
+    assert rows["power_off_cruise"]["speed_at_fault_m_s"] >= 0.99 * v_max
+    assert rows["drive_off_curve"]["fault_station_m"] >= p.track.straight_in_m + p.track.transition_m - 1.0
+
+
+def test_power_loss_at_cruise_lands_on_the_wheels_at_speed(catalogue):
+    _, rows, plots = catalogue
+    r, ch = rows["power_off_cruise"], plots["power_off_cruise"]
+    after = ch["time_s"] > r["fault_time_s"] + 0.3
+    # the gates off: the currents fall to zero through the diodes within a few ms and stay there
+    assert np.max(ch["current_pu"][after]) == 0.0
+    assert r["landing_speed_m_s"] is not None and r["landing_speed_m_s"] <= r["speed_at_fault_m_s"]
+    # it keeps its wheels: the start-off wheels of one side and the limiting wheels of the other carry it
+    assert r["peak_start_off_wheel_n"] > 0 and r["peak_vertical_limit_wheel_n"] > 0
+    speed = ch["speed_m_s"][ch["time_s"] >= r["fault_time_s"]]
+    # no thrust: it only slows down, by the EDS drag (at 10 m/s about 1 m/s^2) and the wheels
+    assert np.max(speed) <= speed[0] + 0.01
+    assert speed[-1] < speed[0] - 1.0 * (SETTLE_S - 0.5)
+
+
+def test_landing_speed_rule():
+    t = np.arange(10) * 0.01
+    lev = np.array([1, 1, 1, 0, 1, 1, 0, 0, 0, 0], float)  # a 10 ms graze at 0.03, then a landing at 0.06
+    speed = np.linspace(10, 9, 10)
+    ch = {"time_s": t, "levitated": lev, "speed_m_s": speed}
+    assert landing_speed_m_s(ch, 0.0) == pytest.approx(speed[6])
+    assert landing_speed_m_s(ch, 0.065) is None  # on its wheels at the fault: no landing
+
+
+def test_outputs_are_written(catalogue, tmp_path):
+    import pyarrow.parquet as pq
+
+    _, rows, plots = catalogue
+    out = write_catalogue(list(rows.values()), plots, tmp_path / "cat")
+    table = pq.read_table(out / TABLE_FILE).to_pylist()
+    assert [r["case"] for r in table] == [c.name for c in CASES]
+    assert (out / CSV_FILE).read_text().count("\n") == len(CASES) + 1
+    assert (out / "summary.png").stat().st_size > 10_000
+    assert sorted(p.stem for p in (out / "cases").glob("*.png")) == sorted(c.name for c in CASES)
+    for r in table:
+        assert math.isfinite(r["least_lev_gap_m"]) and r["least_lev_gap_m"] > 0
+
+
+def test_cli_refuses_bad_input(tmp_path, capsys):
+    assert main(["faults", "scenarios/baseline.toml", "--out", str(tmp_path / "x"), "--cases", "nope"]) == 2
+    assert "--cases nope" in capsys.readouterr().err
+    assert main(["faults", "scenarios/baseline.toml", "--out", str(tmp_path / "x"), "--settle", "-1"]) == 2
