@@ -153,3 +153,26 @@ def test_five_level_has_lower_current_ripple_than_two_level():
     assert peak2 > 2.0  # the two-level ripple is real, not rounding
     assert peak5 < 0.5 * peak2
     assert rms5 < 0.5 * rms2
+
+
+@pytest.mark.parametrize("failed", [0, 1, 2, 3, 4])
+def test_a_failed_level_is_never_used_and_the_average_is_kept(failed):
+    """Five levels, one failed: no leg sits at it; the period average is the command's (an end
+    level lost shrinks the linear range to 3/4 of Vdc over sqrt 3)."""
+    levels = 5
+    sw = Inverter(InverterParams(model="switched", levels=levels))
+    avg = Inverter(InverterParams(model="average", levels=levels))
+    lv = sw.level_voltages(VDC)
+    span = VDC * (levels - 2) / (levels - 1) if failed in (0, levels - 1) else VDC
+    for mag, ang in commands(300, seed=2):
+        (_, v_avg), = avg.period(mag, ang, dc_link_v=VDC, period_s=T, failed_level=failed)
+        assert avg.saturated == (mag > span / math.sqrt(3))
+        pieces = sw.period(mag, ang, dc_link_v=VDC, period_s=T, failed_level=failed)
+        assert sum(d for d, _ in pieces) == pytest.approx(T, rel=1e-12)
+        assert abs(period_average(pieces) - v_avg) <= 1e-9 * max(abs(v_avg), 1e-3 * VDC)
+        for (d, v), nl in zip(pieces, sw.pole_levels):
+            assert failed not in nl
+            assert abs(clarke(*(lv[n] for n in nl)) - v) < 1e-9 * VDC
+        legs = np.array(sw.pole_levels)
+        for k in range(3):  # a leg switches across the failed level: two steps, else one
+            assert np.ptp(legs[:, k]) <= 2

@@ -84,3 +84,52 @@ def test_estimator_tracks_the_baseline_profile_within_a_mark():
     assert np.sqrt(np.mean(errs[moving] ** 2)) < 0.0015
     assert np.max(np.abs(verrs[moving])) < 0.1
     assert abs(errs[-1]) < p.sensors.position_step_m and abs(verrs[-1]) < 0.02
+
+
+def _count(s, stations, times):
+    return [s.position_reading(float(x), float(t)) for x, t in zip(stations, times)]
+
+
+def test_lost_marks_offset_the_count_until_the_next_432mm_reset():
+    """Marks lost for 0.1 s at 1 m/s (5.6 marks): the count is short by the marks missed until the
+    vehicle crosses the next reset mark (every 432 mm, 24 marks), then it is right again."""
+    step = 0.018
+    p, s = make_sensors({"faults.marks_lost_s": 1.0, "faults.marks_lost_duration_s": 0.1})
+    t = np.arange(0.0, 2.0, 2e-4)
+    x = 10.0 + 1.0 * t  # 1 m/s from 10 m: resets at multiples of 0.432 m (10.368, 10.8, 11.232, ...)
+    r = np.array(_count(s, x, t))
+    true = np.floor(x / step) * step
+    err = true - r
+    assert np.max(np.abs(err[t < 1.0])) < 1e-9  # counted exactly before the loss
+    missed = np.floor(11.1 / step) - np.floor(11.0 / step)  # 11.0 to 11.1 m: 5 marks not counted
+    after = (t > 1.1) & (x < 11.232)
+    assert np.allclose(err[after], missed * step, atol=1e-9)
+    assert np.max(np.abs(err[x > 11.232 + 1e-6])) < 1e-9  # the reset at 11.232 m restores it
+
+
+def test_the_count_follows_the_vehicle_both_ways():
+    p, s = make_sensors()
+    x = np.concatenate([np.linspace(5.0, 6.0, 3000), np.linspace(6.0, 4.9, 3000)])
+    r = np.array(_count(s, x, np.zeros_like(x)))
+    np.testing.assert_allclose(r, np.floor(x / 0.018) * 0.018, atol=1e-9)
+
+
+@pytest.mark.parametrize("mode", ["stuck", "dead"])
+def test_a_failed_gap_sensor_holds_or_reads_zero(mode):
+    p, s = make_sensors({"faults.gap_sensor_fault_s": 0.01, "faults.gap_sensor_index": 2,
+                         "faults.gap_sensor_mode": mode, "sensors.gap_noise_m": 0.0})
+    seen = []
+    for k in range(200):
+        t = k * 2e-4
+        gaps = np.full(4, 0.025 + 0.01 * t)  # rising
+        r = s.read(time_s=t, station_m=0.0, lev_gap_m=gaps, lateral_m=np.zeros(4), line_current_a=[0j],
+                   dc_link_v=1200.0)
+        seen.append(r.lev_gap_m.copy())
+    seen = np.array(seen)
+    late = np.arange(200) * 2e-4 > 0.01
+    assert np.all(np.diff(seen[late][:, 0]) > 0)  # the others go on reading
+    if mode == "dead":
+        assert np.all(seen[late][:, 2] == 0.0)
+    else:
+        held = seen[late][:, 2]
+        assert np.all(held == held[0]) and held[0] == pytest.approx(0.025 + 0.01 * (0.01 - 2e-4), abs=1e-9)  # its last output, one period late

@@ -1,0 +1,80 @@
+"""Drive faults: gates off (the freewheeling diodes), against the exact LSM integration."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from maglev_mj.drive.faults import drive_faults, drive_is_off, dc_link_now_v, failed_level_now, freewheel_period
+from maglev_mj.drive.lsm import WAVENUMBER_PER_M
+from maglev_mj.params import FaultParams, Params
+
+R, L, VDC, T = 0.05, 1.5e-3, 1200.0, 2e-4
+
+
+def _fall(speed_m_s: float, i0: complex, psi_wb: float, n: int = 200):
+    dts, vs = np.zeros(1), np.zeros(1, complex)
+    i, theta, omega = i0, 0.3, WAVENUMBER_PER_M * speed_m_s
+    energy = loss = 0.0
+    currents = [i]
+    for _ in range(n):
+        i, _, e_in, e_loss, _, _ = freewheel_period(R, L, 1.0 + 0j, 1.0 + 0j, i, theta, omega, psi_wb, VDC, T, dts, vs)
+        theta += omega * T
+        energy += e_in
+        loss += e_loss
+        currents.append(i)
+    return np.array(currents), energy, loss
+
+
+def test_gates_off_the_current_falls_to_zero_and_returns_its_energy_to_the_link():
+    """1 pu (600 A) at 10 m/s, back-EMF about 400 V: the diodes drive the current against the
+    2/3 Vdc six-step vector to zero in a few ms; it stays zero (the back-EMF is below the link)."""
+    psi = 400.0 / (WAVENUMBER_PER_M * 10.0)  # 400 V peak phase back-EMF at 10 m/s
+    i0 = 600j
+    cur, energy, loss = _fall(10.0, i0, psi)
+    mags = np.abs(cur)
+    zero = int(np.argmax(mags == 0.0))
+    assert zero > 0 and np.all(mags[zero:] == 0.0)
+    t_zero = zero * T
+    # L |i| / (2/3 Vdc - emf) bounds the fall time from below (the full six-step vector against the current)
+    assert 0.5 * L * 600 / (2 / 3 * VDC) <= t_zero <= 4.0 * L * 600 / (2 / 3 * VDC - 400.0)
+    stored = 0.75 * L * abs(i0) ** 2  # 0.75 L |i|^2 (amplitude-invariant vectors)
+    assert energy < 0  # power flows back into the DC link
+    # what the link gets back is the stored energy less the copper loss, give or take the back-EMF's
+    # work over the fall (the airgap term) -- within 40 % of the stored energy over a few ms
+    assert abs(-energy - stored) < 0.4 * stored
+
+
+def test_above_the_link_voltage_the_diodes_rectify():
+    """Back-EMF line-to-line peak above Vdc: the current does not stay zero."""
+    psi = 1000.0 / (WAVENUMBER_PER_M * 10.0)  # sqrt 3 x 1000 V > 1200 V
+    cur, _, _ = _fall(10.0, 0j, psi, n=50)
+    assert np.max(np.abs(cur)) > 1.0
+
+
+def test_fault_times_switch_on_at_their_time():
+    f = FaultParams(power_off_s=1.0, drive_off_s=0.5, drive_off_index=2, dc_sag_s=0.2, dc_sag_fraction=0.25,
+                    inverter_level_fault_s=0.3, inverter_failed_level=1)
+    df = drive_faults(f)
+    assert not drive_is_off(df, 0, 0.9) and drive_is_off(df, 0, 1.0)
+    assert drive_is_off(df, 2, 0.5) and not drive_is_off(df, 1, 0.5)
+    assert dc_link_now_v(df, VDC, 0.1) == VDC and dc_link_now_v(df, VDC, 0.2) == pytest.approx(0.75 * VDC)
+    assert failed_level_now(df, 0.29) == -1 and failed_level_now(df, 0.3) == 1
+    none = drive_faults(FaultParams())
+    assert not drive_is_off(none, 0, 1e9) and failed_level_now(none, 1e9) == -1
+
+
+@pytest.mark.parametrize("key, value, words", [
+    ("faults.drive_off_index", 4, "must be below the number of drives (4)"),
+    ("faults.gap_sensor_index", 9, "must be below the number of segments (4)"),
+    ("faults.inverter_failed_level", 5, "must be below inverter.levels (5)"),
+    ("faults.dc_sag_fraction", 1.0, "must be < 1"),
+    ("faults.gap_sensor_mode", "broken", "must be one of stuck, dead"),
+])
+def test_bad_fault_values_name_key_and_value(key, value, words):
+    with pytest.raises(Exception) as exc:
+        Params().replace({key: value})
+    msg = str(exc.value)
+    assert key in msg and repr(value) in msg and words in msg and "\n" not in msg
