@@ -35,19 +35,20 @@ PLACES = ("drag_peak", "top_speed", "cruise", "curve")
 @dataclass(frozen=True)
 class Limit:
     """What the catalogue accepts of one row value: ``key op value`` (``op`` ``"<="``, ``">="`` or
-    ``"=="``; a None value breaks an inequality), and why."""
+    ``"=="``; a None value breaks an inequality unless ``none_holds``), and why."""
 
     key: str
     op: str
     value: Any
     why: str
+    none_holds: bool = False  #: a None value (e.g. no landing) holds the inequality
 
     def holds(self, row: dict) -> bool:
         got = row.get(self.key)
         if self.op == "==":
             return got == self.value
         if got is None or (isinstance(got, float) and math.isnan(got)):
-            return False
+            return self.none_holds
         return got <= self.value if self.op == "<=" else got >= self.value
 
 
@@ -93,7 +94,9 @@ def _common() -> tuple[Limit, ...]:
 _LANDS_AT_ONCE = Limit("landing_speed_m_s", ">=", 7.5,
                        "heave, pitch and roll are unstable open loop once levitated (physics.md): it lands "
                        "within a second, close to the speed of the fault")
-_HOLDS = Limit("landing_speed_m_s", "==", None, "the controller replaces the dead reading by its estimate: it flies on")
+_HOLDS = Limit("landing_speed_m_s", "<=", 5.5,
+               "the controller replaces the dead reading by its estimate: it flies on, landing (if at all) "
+               "where the trip brings it down (nominal touch-down 4.86 m/s)", none_holds=True)
 _LANDING_BRAKES = ("the vehicle lands at 10 m/s with the normal force lost or swinging: the landing on the "
                    "wheels brakes the secondary beyond the drag's 0.35 g")
 

@@ -15,7 +15,7 @@ the preset mass), corrected by the position marks:
   moving, a reading that stays put while the model says the vehicle has left the cell is a
   missed mark, not a stop, and pulling the estimate back would stall it (the speed dip the
   velocity loop answered in the Figure 6 case); the marks correct it instead;
-* a reading that changes by other than one mark is a count jump (a 432 mm reset after
+* a reading that changes by more than one mark is a count jump (a 432 mm reset after
   lost marks, or a fault), not a crossing: it says which cell the vehicle is in, not where
   in it. The observer that follows every reading moves its estimate by the jump (into the
   new cell) and keeps its speed; the gated one pulls an estimate outside the new cell to
@@ -86,7 +86,7 @@ def estimator_update(st, cfg, reading_m, mark_m, accel_m_s2):
         last = st[LAST]
         step = reading_m - last
         backward = step * v < 0.0 and abs(v) > cfg[REVERSAL]
-        if reading_m != last and abs(abs(step) - mark_m) <= 1e-6 * mark_m:  # one mark crossed
+        if reading_m != last and abs(step) <= mark_m * (1.0 + 1e-6):  # one mark crossed (or a finer reading)
             y = reading_m if reading_m > last else reading_m + mark_m  # the mark just crossed
             err = y - x
             if abs(err) <= gate and not (backward and gated):  # plausible: correct
