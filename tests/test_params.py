@@ -39,7 +39,9 @@ def test_every_field_is_documented_and_si_named():
                 "damping_ratio", "gap_damping_ratio", "physics_substeps", "record_every", "seed", "drives",
                 "position_gain", "elements", "vertical", "allow_curvature_step",  # track: lists of tables
                 "stops", "speed_limits", "curve_limits",  # route: lists of tables with SI fields
-                "irregularity", "enabled", "spectrum", "fra_class", "power_exponent", "side_correlation"}
+                "irregularity", "enabled", "spectrum", "fra_class", "power_exponent", "side_correlation",
+                "drive_off_index", "gap_sensor_index", "gap_sensor_mode", "dc_sag_fraction",
+                "inverter_failed_level"}  # faults: which one, what mode, a fraction
     tables = [(sec, getattr(Params(), sec)) for sec in SECTIONS]
     while tables:
         sec, obj = tables.pop()
