@@ -59,7 +59,7 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from ..params import STANDARD_GRAVITY_M_S2
-from ..track import Alignment, Clothoid
+from ..track import Alignment
 from .motion_table import sample_profile
 
 __all__ = ["Curve", "Leg", "Trip", "curves_from_alignment", "curve_speed_limit_m_s", "plan_trip",
@@ -84,29 +84,10 @@ class Curve:
 
 
 def curves_from_alignment(alignment: Alignment) -> list[Curve]:
-    """The curves of ``alignment``: each maximal run of elements with curvature.
-
-    A run's radius is its tightest, its cant that of its tightest element (``cant_rad`` of
-    the element, 0 where elements have none), its entry transition the length of a leading
-    clothoid.
-    """
-    curves: list[Curve] = []
-    run: dict | None = None
-    s = 0.0
-    for e in alignment.elements:
-        k = max(abs(e.kappa_start), abs(e.kappa_end))
-        if k == 0.0:
-            run = None
-        elif run is None:
-            run = dict(from_m=s, to_m=s + e.length_m, radius_m=1.0 / k, cant_rad=float(getattr(e, "cant_rad", 0.0)),
-                       entry_clothoid_m=e.length_m if isinstance(e, Clothoid) else 0.0)
-            curves.append(run)
-        else:
-            run["to_m"] = s + e.length_m
-            if 1.0 / k < run["radius_m"]:
-                run.update(radius_m=1.0 / k, cant_rad=float(getattr(e, "cant_rad", 0.0)))
-        s += e.length_m
-    return [Curve(**c) for c in curves]
+    """The curves of ``alignment`` (:meth:`~maglev_mj.track.Alignment.curves`): each maximal run
+    of elements with curvature, its tightest radius, the cant there (the largest guideway roll
+    of that element: an arc's cant, or a clothoid's ramped end), its leading clothoid's length."""
+    return [Curve(*c) for c in alignment.curves()]
 
 
 def curve_speed_limit_m_s(curve: Curve, *, lateral_accel_max_m_s2: float, lateral_jerk_max_m_s3: float,
