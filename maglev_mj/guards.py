@@ -2,7 +2,7 @@
 
 A run allocates what grows with its length up front (:class:`maglev_mj.sim.Simulation`):
 
-* the recording buffer, ``(n_periods // sim.record_every + 1) x n_channels`` float64, and the
+* the recording buffer, ``(n_periods // Params.record_every_periods + 1) x n_channels`` float64, and the
   channels copied out of it at the end (the buffer is alive during the copy: twice);
 * the sensors' pre-drawn noise (:class:`maglev_mj.sensing.sensors.Sensors`): per period two
   gap readings per segment (float64), one current per drive (complex128) and the DC link
@@ -79,7 +79,7 @@ def run_memory_breakdown(params: Params) -> dict[str, int]:
     delay = round(params.sensors.gap_delay_s * params.inverter.pwm_hz)
     noise = gap + 3 * current + 2 * dc + 2 * (delay + 1) * n_seg * F64_BYTES
     if params.scenario.mode == "run":
-        rows = n_periods // params.sim.record_every + 1
+        rows = n_periods // params.record_every_periods + 1
         recording = 2 * rows * n_channels(params) * F64_BYTES
     else:
         recording = n_periods * STAND_SERIES * (PY_FLOAT_BYTES + F64_BYTES)
@@ -137,7 +137,7 @@ def check_run_resources(params: Params, *, source: str | None = None) -> None:
     elif parts["recording"] >= parts["noise"]:
         what = (f"sim.duration_s = {d} with inverter.pwm_hz = {f} and sim.record_every = "
                 f"{params.sim.record_every} needs {_size(need)} ({_size(parts['recording'])} of recording)",
-                "shorten sim.duration_s, lower inverter.pwm_hz or raise sim.record_every")
+                "shorten sim.duration_s, lower inverter.pwm_hz, raise sim.record_every or lower sim.max_record_rows")
     else:
         what = (f"sim.duration_s = {d} with inverter.pwm_hz = {f} needs {_size(need)} "
                 f"({_size(parts['noise'])} of pre-drawn sensor noise)",

@@ -311,6 +311,9 @@ class RouteParams:
     lateral_jerk_max_m_s3: float = p(
         0.5, "lateral jerk limit on curve entry, v a_nc / L over the entry clothoid (Shortt's transition "
         "criterion L = v^3 / (C R)); within the 0.3-0.9 m/s^3 of AASHTO's spiral design", gt=0)
+    passengers: int = p(
+        0, "passengers on board, for the trip report's energy per passenger-km; 0 (the test vehicle carries "
+        "none) leaves that key null; the full-size vehicle carries 100 (paper Table 1)", ge=0)
 
     @property
     def planned(self) -> bool:
@@ -327,6 +330,9 @@ class SimParams:
     record_every: int = p(
         5, "record one sample every N PWM periods; 5 = 1 kHz at 5 kHz PWM, 60x the wheel-impact frequency "
         "(set 1 to see the PWM ripple)", ge=1)
+    max_record_rows: int = p(
+        100_000, "cap on the recorded rows: record_every is raised to keep duration / (PWM period x record_every) "
+        "within it (a 250 s trip at 5 kHz records at 400 Hz, about 100 MB in memory); 0 = no cap", ge=0)
     seed: int = p(0, "seed of every sensor noise source", ge=0)
     memory_limit_bytes: int = p(
         0, "bytes a run may allocate (recording, sensor noise, model; maglev_mj.guards), refused before it starts "
@@ -403,6 +409,18 @@ class Params:
     @property
     def timestep_s(self) -> float:
         return self.pwm_period_s / self.sim.physics_substeps
+
+    @property
+    def record_every_periods(self) -> int:
+        """PWM periods per recorded row: ``sim.record_every``, raised so that a run of
+        ``sim.duration_s`` records at most ``sim.max_record_rows`` rows (the recorder, the
+        memory guard and the sample rate all use this)."""
+        every = self.sim.record_every
+        cap = self.sim.max_record_rows
+        if cap > 0:
+            n_periods = int(round(self.sim.duration_s / self.pwm_period_s))
+            every = max(every, -(-n_periods // cap))
+        return every
 
 
 SECTIONS: tuple[str, ...] = tuple(

@@ -116,7 +116,7 @@ class Reduced2D:
         names = ["time_s", "station_m", "speed_m_s", "lev_gap_mean_m", "secondary_gap_m", "thrust_n", "drag_n",
                  "lift_eds_n", "lift_lsm_passive_n", "lift_lsm_active_n", "id_a", "iq_a", "current_pu",
                  "power_w", "levitated", "speed_ref_m_s", "speed_est_m_s", "wheel_start_off_n", "wheel_limit_n"]
-        every = p.sim.record_every
+        every = p.record_every_periods
         out = np.full((self.n_periods // every + 1, len(names)), np.nan)
         n_rec = 0
         i_ref = p.lsm.i_ref_a

@@ -10,7 +10,7 @@ One period ``[t_k, t_k + T]`` reads like the physics::
     lsm.step                      winding currents integrated exactly over the period
     plant.apply_forces            force laws at the period-mean currents -> xfrc_applied
     mj_step2                      integrate to t_k + T (physics_substeps steps per period)
-    recorder                      one row every sim.record_every periods
+    recorder                      one row every Params.record_every_periods (sim.record_every, capped rows)
 
 Two engines run that period (``Simulation(..., engine=)``): ``"compiled"``, the built-in
 :class:`~maglev_mj.control.VectorController` inlined into the compiled :func:`run_periods`
@@ -105,7 +105,7 @@ class Simulation:
         self.channel_names = channel_names(self.layout.segment_names, self.drive_names, WHEEL_NAMES)
         # (3, n_seg): (mean, d/dx, d/dy) of a per-segment quantity; gaps -> heave, pitch (nose up), roll (left up)
         self._plane_fit = np.linalg.pinv(np.column_stack([np.ones(self.n_seg), self.layout.segment_xy_m]))
-        self._rows = np.full((self.n_periods // params.sim.record_every + 1, len(self.channel_names)), np.nan)
+        self._rows = np.full((self.n_periods // params.record_every_periods + 1, len(self.channel_names)), np.nan)
         self.reset()
 
     # ------------------------------------------------------------------ state
@@ -133,7 +133,7 @@ class Simulation:
         self._state = named_vector(LS, time_s=d.time, energy_in_j=0.0, copper_loss_j=0.0, airgap_j=0.0)
         history = np.array([d.site_xpos[sec_site]] * 2)  # the secondary site one and two periods back
         self._rows[:] = np.nan
-        self._recorder = bundle(Recorder, rows=self._rows, every_periods=p.sim.record_every,
+        self._recorder = bundle(Recorder, rows=self._rows, every_periods=p.record_every_periods,
                                 plane_fit=self._plane_fit, rest_lev_gap_m=float(plant.state.lev_gap_m.mean()),
                                 secondary_z0_m=float(d.xpos[plant.secondary_id][2]), secondary_history_m=history)
         self._drives = drive_bank(self.lsm, p.inverter, drive_of_segment=self.drive_of_segment,

@@ -84,7 +84,9 @@ def test_a_cap_refuses_what_the_machine_would_allow():
 
 
 @pytest.mark.parametrize("overrides, names, advice", [
-    ({"sim.duration_s": 1e9}, ["sim.duration_s = 1e9", "inverter.pwm_hz = 5000"], "raise sim.record_every"),
+    ({"sim.duration_s": 1e9, "sim.max_record_rows": 0}, ["sim.duration_s = 1e9", "inverter.pwm_hz = 5000"],
+     "raise sim.record_every"),
+    ({"sim.duration_s": 1e9}, ["sim.duration_s = 1e9"], "sensor noise"),  # the row cap bounds the recording
     ({"inverter.pwm_hz": 1e9}, ["sim.duration_s = 21", "inverter.pwm_hz = 1e9"], "lower inverter.pwm_hz"),
     ({"sim.duration_s": 1e9, "sim.record_every": 1000}, ["sim.duration_s = 1e9"], "sensor noise"),
 ])

@@ -38,7 +38,8 @@ def test_every_field_is_documented_and_si_named():
     unitless = {"description", "mode", "turn", "grade", "connection", "levels", "model", "segments_per_side",
                 "damping_ratio", "gap_damping_ratio", "physics_substeps", "record_every", "seed", "drives",
                 "position_gain", "elements", "vertical", "allow_curvature_step",  # track: lists of tables
-                "stops", "speed_limits", "curve_limits"}  # route: lists of tables with SI fields
+                "stops", "speed_limits", "curve_limits",  # route: lists of tables with SI fields
+                "passengers", "max_record_rows"}  # counts
     for sec in SECTIONS:
         for f in dataclasses.fields(getattr(Params(), sec)):
             assert f.metadata.get("doc"), f"{sec}.{f.name} has no doc"

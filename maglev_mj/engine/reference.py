@@ -113,7 +113,7 @@ class ReferenceLoop:
             code = FAIL_POWER
         reason = failure_reason(plant, code, segment, d.time)
         ax, ay, az = secondary_accel(d.site_xpos[sim._mj.secondary_site], sim._recorder.secondary_history_m, T)
-        if k % p.sim.record_every == 0 or reason is not None:
+        if k % p.record_every_periods == 0 or reason is not None:
             if not isinstance(ctrl, VectorController):
                 status = self._signals.status
                 status[CS.x_ref_m], status[CS.v_ref_m_s], status[CS.a_ref_m_s2] = x_ref, v_ref, a_ref

@@ -82,7 +82,7 @@ class MaglevEnv(gym.Env):
             raise ValueError(f"{params.source}: scenario.mode = {params.scenario.mode!r}: the env runs trips ('run')")
         N = cfg.periods_per_step
         # one recorded row per step, at its last period (reset runs period 0, step s periods 1 + sN .. (s + 1)N)
-        self.params = params.replace({"sim.record_every": N})
+        self.params = params.replace({"sim.record_every": N, "sim.max_record_rows": 0})
         self.layout = DriveLayout.from_params(self.params)
         if cfg.engine == "compiled":  # the built-in controller, compiled, its loops' commands replaced
             self.controller = VectorController(self.params)
