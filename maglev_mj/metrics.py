@@ -50,11 +50,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .params import Params
+from .params import STANDARD_GRAVITY_M_S2, Params
 
 __all__ = [
     "BOUNCE_S",
     "CRUISE_FRACTION",
+    "J_PER_KWH",
+    "LATERAL_WINDOW_S",
+    "STATION_MOVE_M",
+    "THROUGHOUT_FRACTION",
+    "WEDGED_FRACTION",
     "LIFTOFF_HOLD_S",
     "RATED_CURRENT_PU",
     "TRIP_SPEED_MAX_M_S",
@@ -63,18 +68,27 @@ __all__ = [
     "Levitation",
     "acceleration_end_index",
     "cruise_mask",
+    "curve_guidance",
     "energy_in_j",
     "family",
+    "felt_lateral_accel_m_s2",
     "finite_max",
     "finite_min",
     "integral",
+    "leg_times_s",
     "levitation",
+    "mechanical_energy_change_j",
     "peak_current",
+    "quasi_static_lateral",
     "ride_comfort_metrics",
     "ride_index_metrics",
+    "running_mean",
     "sample_durations_s",
     "time_above_s",
     "time_where_s",
+    "trip_energy_j",
+    "trip_report",
+    "trip_stations",
     "trip_verdict",
     "wheel_contact_time_s",
 ]
@@ -357,3 +371,254 @@ def energy_in_j(channels: Mapping[str, np.ndarray]) -> float | None:
     """Electrical energy in, J: the integral of ``power_w``; None without it."""
     power, t = channels.get("power_w"), channels.get("time_s")
     return None if power is None or t is None else integral(t, power)
+
+
+# --------------------------------------------------------------------------- trip report
+
+#: The vehicle has left a station when its centre is this far past it, and arrived when this
+#: close before the next, m (a jerk-limited start covers 1 mm in (6 mm / J)^(1/3), 0.13-0.16 s).
+STATION_MOVE_M = 1e-3
+#: Quasi-static lateral acceleration: the centred running mean over this window, s; the lateral
+#: jerk is the change of that mean over the same window. It keeps the curve's level (entered
+#: over a clothoid in seconds) and removes the suspension and wheel vibration above 1 Hz that
+#: the ride-comfort metrics weigh.
+LATERAL_WINDOW_S = 1.0
+#: A module is wedged in a curve when guidance wheels on both sides carry load together over at
+#: least this fraction of the curve (its geometry does not fit: that persists, while a knock
+#: on the far side at the curve's entry or exit lasts tens of ms).
+WEDGED_FRACTION = 0.5
+#: A wheel "loaded throughout" a curve carries load over at least this fraction of it (the
+#: vehicle leans on it; the entry and exit transients may leave it briefly).
+THROUGHOUT_FRACTION = 0.95
+#: Joules per kWh.
+J_PER_KWH = 3.6e6
+
+
+def trip_stations(params: Params) -> list[tuple[float, float]]:
+    """The trip's stations ``(station_m, dwell_s)`` in travel order: the start
+    (``profile.start_station_m``, no dwell), each ``route.stops`` entry, the end
+    (``track.length_m - profile.stop_margin_m``) unless the last stop is there."""
+    end = params.track.length_m - params.profile.stop_margin_m
+    out = [(float(params.profile.start_station_m), 0.0)]
+    out += [(float(s.station_m), float(s.dwell_s)) for s in params.route.stops]
+    if out[-1][0] != end:
+        out.append((float(end), 0.0))
+    return out
+
+
+def _crossing_s(t: np.ndarray, x: np.ndarray, i: int, level: float) -> float:
+    """Time, s, at which ``x`` crosses ``level`` between samples ``i - 1`` and ``i`` (linear)."""
+    if i == 0 or x[i] == x[i - 1]:
+        return float(t[i])
+    f = (level - x[i - 1]) / (x[i] - x[i - 1])
+    return float(t[i - 1] + min(max(f, 0.0), 1.0) * (t[i] - t[i - 1]))
+
+
+def leg_times_s(channels: Mapping[str, np.ndarray], stations) -> list[tuple[float | None, float | None]]:
+    """``(departure_s, arrival_s)`` of each leg between consecutive ``stations`` (m, increasing).
+
+    Departure: the vehicle's centre (``station_m``) passes :data:`STATION_MOVE_M` beyond the
+    leg's first station; arrival: it comes within :data:`STATION_MOVE_M` of the next one
+    (both interpolated between samples), searched in order. None where it did not happen.
+    """
+    t, x = channels.get("time_s"), channels.get("station_m")
+    if t is None or x is None or len(stations) < 2:
+        return [(None, None)] * max(len(stations) - 1, 0)
+    t, x = np.asarray(t, float), np.asarray(x, float)
+    out: list[tuple[float | None, float | None]] = []
+    i0: int | None = 0  # where the search for the next departure starts; None once an arrival failed
+    for a, b in zip(stations, stations[1:]):
+        dep = arr = None
+        moved = np.flatnonzero(x[i0:] > a + STATION_MOVE_M) if i0 is not None else np.zeros(0, int)
+        if moved.size:
+            i = i0 + int(moved[0])
+            dep = _crossing_s(t, x, i, a + STATION_MOVE_M)
+            there = np.flatnonzero(x[i:] >= b - STATION_MOVE_M)
+            i0 = i + int(there[0]) if there.size else None
+            arr = _crossing_s(t, x, i0, b - STATION_MOVE_M) if i0 is not None else None
+        else:
+            i0 = None
+        out.append((dep, arr))
+    return out
+
+
+def trip_energy_j(channels: Mapping[str, np.ndarray]) -> dict[str, float] | None:
+    """The trip's energy accounts, J (None without ``power_w``):
+
+    ``in`` (electrical energy into the windings while the drives motor: ``power_w > 0``),
+    ``recovered`` (out of the windings while they brake, ``power_w < 0``: returned to the DC
+    link, assuming the inverters regenerate and the wayside supply takes it), ``net`` (in
+    minus recovered), ``copper`` (``copper_loss_w``), ``eds_drag`` (``drag_n x |speed|``),
+    ``aero`` (``aero_drag_n x |speed|``, 0 without that channel).
+    """
+    t, power = channels.get("time_s"), channels.get("power_w")
+    if t is None or power is None:
+        return None
+    power = np.asarray(power, float)
+    speed = np.abs(np.asarray(channels.get("speed_m_s", np.zeros_like(power)), float))
+    e_in, e_rec = integral(t, np.maximum(power, 0.0)), integral(t, np.maximum(-power, 0.0))
+    out = {"in": e_in, "recovered": e_rec, "net": e_in - e_rec}
+    out["copper"] = integral(t, channels["copper_loss_w"]) if "copper_loss_w" in channels else math.nan
+    out["eds_drag"] = integral(t, np.asarray(channels["drag_n"], float) * speed) if "drag_n" in channels else math.nan
+    aero = channels.get("aero_drag_n")
+    out["aero"] = integral(t, np.abs(np.asarray(aero, float)) * speed) if aero is not None else 0.0
+    return out
+
+
+def mechanical_energy_change_j(params: Params, channels: Mapping[str, np.ndarray]) -> dict[str, float] | None:
+    """Kinetic and potential energy change from the first sample to the last, J: ``kinetic``
+    (``vehicle.mass_kg`` at ``speed_m_s``; rest to rest: 0), ``potential`` (primary and
+    secondary at their recorded heights ``*_z_m``, standard gravity). None without those channels."""
+    need = ("speed_m_s", "primary_z_m", "secondary_z_m")
+    if any(k not in channels or not len(channels[k]) for k in need):
+        return None
+    v, zp, zs = (np.asarray(channels[k], float) for k in need)
+    veh = params.vehicle
+    return {"kinetic": 0.5 * veh.mass_kg * (float(v[-1]) ** 2 - float(v[0]) ** 2),
+            "potential": STANDARD_GRAVITY_M_S2 * (veh.primary_mass_kg * float(zp[-1] - zp[0])
+                                                  + veh.secondary_mass_kg * float(zs[-1] - zs[0]))}
+
+
+def running_mean(x: np.ndarray, n: int) -> np.ndarray:
+    """Centred running mean of ``x`` (n_samples,) over ``n`` samples (odd; made so), NaN where
+    the window leaves the record."""
+    x = np.asarray(x, float)
+    n = max(1, int(n) | 1)
+    out = np.full(x.shape, np.nan)
+    if x.size < n:
+        return out
+    c = np.cumsum(np.concatenate([[0.0], x]))
+    h = n // 2
+    out[h:x.size - h] = (c[n:] - c[:-n]) / n
+    return out
+
+
+def felt_lateral_accel_m_s2(channels: Mapping[str, np.ndarray]) -> np.ndarray | None:
+    """Lateral acceleration the car body feels (its specific force along its left axis), m/s^2 (n,).
+
+    The secondary's acceleration in its own frame (``secondary_accel_y_m_s2``, gravity removed)
+    plus gravity's component along its left axis: ``g R[2, 1]`` from ``secondary_q*``. In a
+    steady curve of radius R and cant phi it is ``v^2 cos(phi)/R - g sin(phi)``, toward the
+    outside of the curve when positive on a right curve (positive left). None without those channels.
+    """
+    keys = ("secondary_accel_y_m_s2", "secondary_qw", "secondary_qx", "secondary_qy", "secondary_qz")
+    if any(k not in channels for k in keys):
+        return None
+    ay, w, qx, qy, qz = (np.asarray(channels[k], float) for k in keys)
+    return ay + STANDARD_GRAVITY_M_S2 * 2.0 * (qy * qz + qx * w)
+
+
+def quasi_static_lateral(channels: Mapping[str, np.ndarray], sample_rate_hz: float | None,
+                         window_s: float = LATERAL_WINDOW_S) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(accel_m_s2, jerk_m_s3)`` (n,) each: the felt lateral acceleration's centred running mean
+    over ``window_s`` and its change over ``window_s`` (``(a(t + w/2) - a(t - w/2)) / w`` of the
+    mean), NaN near the record's ends; None without the channels or a sample rate."""
+    felt = felt_lateral_accel_m_s2(channels)
+    if felt is None or not sample_rate_hz:
+        return None
+    n = int(round(window_s * sample_rate_hz)) | 1
+    mean = running_mean(felt, n)
+    h = n // 2
+    jerk = np.full(mean.shape, np.nan)
+    if mean.size > 2 * h:
+        jerk[h:mean.size - h] = (mean[2 * h:] - mean[:mean.size - 2 * h]) / (2 * h / sample_rate_hz)
+    return mean, jerk
+
+
+def curve_guidance(channels: Mapping[str, np.ndarray], curve, half_length_m: float) -> dict | None:
+    """The guidance wheels through one curve ``(from_m, to_m, radius_m, cant_rad, ...)`` (m, rad):
+    the samples with the vehicle centre within ``half_length_m`` of it (the vehicle overlaps it).
+
+    Returns (None without samples there or guidance wheels): ``from_m``, ``to_m``, ``radius_m``,
+    ``peak_force_n`` (largest guidance-wheel force), ``peak_wheel`` (its name), ``both_sides_s``
+    (time with left and right guidance wheels loaded together), ``wedged`` (so over at least
+    :data:`WEDGED_FRACTION` of the curve proper, ``from_m`` to ``to_m``: the module is held
+    between the beam's faces, its geometry does not fit the curve), ``loaded_throughout``
+    (wheels loaded over at least :data:`THROUGHOUT_FRACTION` of the curve proper: the vehicle
+    leans on them all the way), and a one-line ``statement``.
+    """
+    t, x = channels.get("time_s"), channels.get("station_m")
+    names = [k for k in channels if k.startswith("wheel_force_n/guidance_")]
+    if t is None or x is None or not names:
+        return None
+    x = np.asarray(x, float)
+    a, b, radius = float(curve[0]), float(curve[1]), float(curve[2])
+    near = (x >= a - half_length_m) & (x <= b + half_length_m)
+    if not near.any():
+        return None
+    forces = np.vstack([np.asarray(channels[k], float) for k in names])
+    wheels = [k.split("/", 1)[1] for k in names]
+    left = np.array(["_left" in w for w in wheels])
+    right = np.array(["_right" in w for w in wheels])
+    f = forces[:, near]
+    peak = int(np.unravel_index(np.argmax(f), f.shape)[0])
+    both = np.any(forces[left] > 0, axis=0) & np.any(forces[right] > 0, axis=0)
+    both_s = time_where_s(t, near & both)
+    inside = (x >= a) & (x <= b)
+    throughout = [w for w, row in zip(wheels, forces) if inside.any() and np.mean(row[inside] > 0) >= THROUGHOUT_FRACTION]
+    wedged = bool(inside.any() and np.mean(both[inside]) >= WEDGED_FRACTION)
+    peak_n = float(f.max())
+    if wedged:
+        statement = (f"wedged: guidance wheels on both sides loaded together for {both_s:.2f} s "
+                     f"(peak {peak_n / 1e3:.1f} kN at {wheels[peak]})")
+    elif throughout:
+        statement = f"leans on {', '.join(throughout)} throughout the curve (peak {peak_n / 1e3:.1f} kN)"
+    elif peak_n > 0:
+        statement = f"touches its guidance wheels (peak {peak_n / 1e3:.1f} kN at {wheels[peak]})"
+    else:
+        statement = "held by magnetic guidance alone: no guidance wheel loaded"
+    return {"from_m": a, "to_m": b, "radius_m": radius, "peak_force_n": peak_n,
+            "peak_wheel": wheels[peak] if peak_n > 0 else None, "both_sides_s": both_s, "wedged": bool(wedged),
+            "loaded_throughout": throughout, "statement": statement}
+
+
+def _slice_channels(channels: Mapping[str, np.ndarray], t0: float, t1: float) -> dict[str, np.ndarray]:
+    t = np.asarray(channels["time_s"], float)
+    keep = (t >= t0) & (t <= t1)
+    return {k: np.asarray(v)[keep] for k, v in channels.items()}
+
+
+def trip_report(params: Params, channels: Mapping[str, np.ndarray], *, sample_rate_hz: float | None,
+                curves=()) -> dict:
+    """The trip report's summary keys (README "Trips: energy and the trip report").
+
+    ``curves``: the alignment's curves ``(from_m, to_m, radius_m, cant_rad, ...)``
+    (:meth:`maglev_mj.track.Alignment.curves`); none: no per-curve guidance.
+    Keys: ``trip_time_s`` (departure from the first station to arrival at the last, dwells
+    included; None if it did not arrive), ``trip_distance_m`` (last station minus first),
+    ``legs`` (per leg: ``from_m``, ``to_m``, ``departure_s``, ``arrival_s``, ``time_s``,
+    ``dwell_s`` planned at its end, and ISO 2631-1 ride comfort over the leg),
+    ``energy_in_kwh``, ``energy_recovered_kwh``, ``energy_copper_kwh``,
+    ``energy_eds_drag_kwh``, ``energy_aero_kwh``, ``energy_kwh`` (net), ``energy_kwh_per_km``,
+    ``energy_kwh_per_pax_km`` (None without ``route.passengers``), ``lateral_accel_max_m_s2``
+    and ``lateral_jerk_max_m_s3`` (largest magnitudes of :func:`quasi_static_lateral`), and
+    ``guidance_per_curve`` (:func:`curve_guidance` of each curve).
+    """
+    stations = trip_stations(params)
+    xs = [s for s, _ in stations]
+    times = leg_times_s(channels, xs)
+    legs = []
+    for (a, _), (b, dwell), (dep, arr) in zip(stations, stations[1:], times):
+        leg = {"from_m": a, "to_m": b, "departure_s": dep, "arrival_s": arr,
+               "time_s": arr - dep if dep is not None and arr is not None else None, "dwell_s": dwell}
+        if dep is not None and arr is not None:
+            leg.update(ride_comfort_metrics(_slice_channels(channels, dep, arr), sample_rate_hz))
+        legs.append(leg)
+    first, last = times[0][0] if times else None, times[-1][1] if times else None
+    out: dict = {"trip_time_s": last - first if first is not None and last is not None else None,
+                 "trip_distance_m": xs[-1] - xs[0], "legs": legs}
+    e = trip_energy_j(channels)
+    for key, name in (("in", "energy_in_kwh"), ("recovered", "energy_recovered_kwh"), ("copper", "energy_copper_kwh"),
+                      ("eds_drag", "energy_eds_drag_kwh"), ("aero", "energy_aero_kwh"), ("net", "energy_kwh")):
+        out[name] = e[key] / J_PER_KWH if e is not None else None
+    km = (xs[-1] - xs[0]) / 1e3
+    out["energy_kwh_per_km"] = out["energy_kwh"] / km if out["energy_kwh"] is not None and km > 0 else None
+    pax = params.route.passengers
+    out["energy_kwh_per_pax_km"] = out["energy_kwh_per_km"] / pax if out["energy_kwh_per_km"] is not None and pax \
+        else None
+    lat = quasi_static_lateral(channels, sample_rate_hz)
+    out["lateral_accel_max_m_s2"] = finite_max(np.abs(lat[0])) if lat is not None else None
+    out["lateral_jerk_max_m_s3"] = finite_max(np.abs(lat[1])) if lat is not None else None
+    half = 0.5 * params.vehicle.length_m
+    out["guidance_per_curve"] = [g for g in (curve_guidance(channels, c, half) for c in curves) if g is not None]
+    return out

@@ -259,7 +259,7 @@ def json_ready(value: Any) -> Any:
 
 
 def summarize(params: Params, channels: Mapping[str, np.ndarray], *, completed: bool, reason: str | None,
-              wall_time_s: float, extra: Mapping[str, Any] | None = None) -> dict:
+              wall_time_s: float, extra: Mapping[str, Any] | None = None, curves: Sequence = ()) -> dict:
     """The summary metrics of a run, JSON-ready (floats finite, ``None`` where undefined).
 
     Every number is a function of :mod:`maglev_mj.metrics` (its docstring states the rules:
@@ -276,6 +276,8 @@ def summarize(params: Params, channels: Mapping[str, np.ndarray], *, completed: 
     wall_time_s : wall-clock time of the run, s.
     extra : merged in last (e.g. ``"table"`` rows of the locked-rotor and static-lift
         modes; ``"scenario"`` overrides the scenario label).
+    curves : the alignment's curves ``(from_m, to_m, radius_m, cant_rad, ...)``
+        (:meth:`maglev_mj.track.Alignment.curves`) for the trip report's guidance wheels per curve.
 
     Returns
     -------
@@ -300,7 +302,11 @@ def summarize(params: Params, channels: Mapping[str, np.ndarray], *, completed: 
     the passenger's exposure is the trip, lift-off and touch-down transients included),
     ``ride_en12299_nmv`` (EN 12299 mean comfort, standard method), ``ride_sperling_wz_z`` and
     ``ride_sperling_wz_y`` (Sperling's ride index, vertical and lateral),
-    ``energy_in_j`` (integral of ``power_w``), then the ``extra`` keys, then ``params``.
+    ``energy_in_j`` (integral of ``power_w``), for a trip (``mode = "run"``) the trip report
+    of :func:`maglev_mj.metrics.trip_report` (``trip_time_s``, ``trip_distance_m``, ``legs``,
+    ``energy_*_kwh``, ``energy_kwh_per_km``, ``energy_kwh_per_pax_km``,
+    ``lateral_accel_max_m_s2``, ``lateral_jerk_max_m_s3``, ``guidance_per_curve``), then the
+    ``extra`` keys, then ``params``.
     """
     from . import metrics as mx
 
@@ -371,6 +377,8 @@ def summarize(params: Params, channels: Mapping[str, np.ndarray], *, completed: 
     out.update(mx.ride_comfort_metrics(ch, sample_rate_hz))
     out.update(mx.ride_index_metrics(ch))
     out["energy_in_j"] = mx.energy_in_j(ch)
+    if params.scenario.mode == "run":
+        out.update(mx.trip_report(params, ch, sample_rate_hz=sample_rate_hz, curves=curves))
 
     if extra:
         out.update(extra)

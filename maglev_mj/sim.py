@@ -377,7 +377,8 @@ def run_scenario(path_or_params: str | Path | Params, overrides: Mapping | None 
     channels, completed, reason = sim.run(progress=progress)
     wall_time_s, energy = sim.wall_time_s, dict(sim.energy)
     ran = {"controller": type(sim.controller).__name__, "engine": sim.engine}  # what closed the loop
+    curves = sim.alignment.curves()
     del sim  # its recording buffer: the channels are copies, so the summary's peak memory is theirs alone
     summary = summarize(params, channels, completed=completed, reason=reason, wall_time_s=wall_time_s,
-                        extra={"energy": energy, **ran})
+                        extra={"energy": energy, **ran}, curves=curves)
     return Result(params=params, channels=channels, summary=summary)

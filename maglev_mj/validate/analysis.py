@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 
-from ..metrics import energy_in_j, integral
+from ..metrics import energy_in_j, integral, mechanical_energy_change_j
 from .core import G
 from .core import laws as force_laws
 
@@ -139,10 +139,8 @@ def energy_balance(run) -> dict[str, float]:
     out["e_in_channels"] = energy_in_j(ch)
     out["w_thrust"] = integral(t, np.asarray(ch["thrust_n"]) * v)
     out["w_drag"] = integral(t, np.asarray(ch["drag_n"]) * np.abs(v))
-    m, mp, ms = p.vehicle.mass_kg, p.vehicle.primary_mass_kg, p.vehicle.secondary_mass_kg
-    out["d_ke"] = 0.5 * m * (float(v[-1]) ** 2 - float(v[0]) ** 2)
-    out["d_pe"] = G * (mp * float(ch["primary_z_m"][-1] - ch["primary_z_m"][0])
-                       + ms * float(ch["secondary_z_m"][-1] - ch["secondary_z_m"][0]))
+    mech = mechanical_energy_change_j(p, ch)
+    out["d_ke"], out["d_pe"] = mech["kinetic"], mech["potential"]
     # secondary suspension: relative motion in the primary frame from the recorded poses
     rp = quat_mat(*(np.asarray(ch[f"primary_q{c}"]) for c in "wxyz"))
     rs = quat_mat(*(np.asarray(ch[f"secondary_q{c}"]) for c in "wxyz"))
