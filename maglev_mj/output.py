@@ -19,6 +19,10 @@ def _plots(result: Result, directory: Path) -> None:
     from .plots import save_all
 
     save_all(result, directory)
+    if result.n_samples and result.params.scenario.mode == "run" and result.params.route.planned:
+        from .trip_plots import trip
+
+        trip(result, directory / "trip.png")
 
 
 def _recording(result: Result, directory: Path) -> None:
@@ -31,7 +35,8 @@ def save_run(result: Result, directory: str | Path, *, force: bool = False, plot
              recording: bool = False) -> Path:
     """Write ``result``'s results directory atomically and return its path.
 
-    ``plots``: add the PNG plots (``figure5.png``, ``drive.png``, ``lateral.png``, ``table.png``).
+    ``plots``: add the PNG plots (``figure5.png``, ``drive.png``, ``lateral.png``, ``table.png``; and
+    ``trip.png``, :func:`maglev_mj.trip_plots.trip`, for a scenario with a route).
     ``recording``: add the rerun recording ``recording.rrd``.
     ``force``: replace an existing non-empty ``directory`` (else :class:`FileExistsError`).
     """

@@ -331,8 +331,9 @@ class SimParams:
         5, "record one sample every N PWM periods; 5 = 1 kHz at 5 kHz PWM, 60x the wheel-impact frequency "
         "(set 1 to see the PWM ripple)", ge=1)
     max_record_rows: int = p(
-        100_000, "cap on the recorded rows: record_every is raised to keep duration / (PWM period x record_every) "
-        "within it (a 250 s trip at 5 kHz records at 400 Hz, about 100 MB in memory); 0 = no cap", ge=0)
+        50_000, "cap on the recorded rows: record_every is raised to keep duration / (PWM period x record_every) "
+        "within it; a 250 s trip at 5 kHz records at 200 Hz, the lowest rate at which the ISO 2631 weighting "
+        "holds to its 80 Hz band edge (0.4 fs); 0 = no cap", ge=0)
     seed: int = p(0, "seed of every sensor noise source", ge=0)
     memory_limit_bytes: int = p(
         0, "bytes a run may allocate (recording, sensor noise, model; maglev_mj.guards), refused before it starts "

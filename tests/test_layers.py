@@ -22,7 +22,7 @@ LAYERS: dict[str, tuple[str, ...]] = {
     "models": ("track", "track_elements", "irregularity", "model", "plant", "magnetics", "drive", "sensing", "control",
                "vehicle_design", "guards"),
     "run": ("sim", "engine", "test_stand", "reduced2d", "first_run"),
-    "presentation": ("plots", "viewer", "render", "output", "terminal"),
+    "presentation": ("plots", "trip_plots", "viewer", "render", "output", "terminal"),
     "studies": ("sweep", "validate", "modes", "faults", "pool"),
     "interface": ("cli", "env", "__main__"),
 }

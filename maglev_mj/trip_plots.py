@@ -1,0 +1,85 @@
+"""The trip plot: a run along its line against station (presentation layer, matplotlib Agg).
+
+:func:`trip` draws four panels against the vehicle's station (km): the speed with the
+reference and the speed limits the planner kept (:meth:`maglev_mj.control.trip.Trip.limit_m_s`,
+v max included), the electrical power into the windings (negative: regenerated), the
+levitation gaps (mean and the segments' range), and the lateral acceleration the car body
+feels (:func:`maglev_mj.metrics.quasi_static_lateral`: its 1 s mean, with the route's
+uncompensated limit). Stations are vertical lines, curves shaded. Units on the axes: km,
+km/h and m/s, kW, mm, m/s^2; the channels are SI. :func:`maglev_mj.output.save_run` writes it
+as ``trip.png`` for every scenario with a route.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from . import metrics as mx
+from .plots import _figure, _legend, _save, _title
+
+if TYPE_CHECKING:
+    from .results import Result
+
+__all__ = ["trip"]
+
+
+def trip(result: Result, path: str | Path) -> Path:
+    """Write the trip plot of ``result`` (speed and limits, power, gaps, lateral acceleration
+    against station) to the PNG ``path``; return it."""
+    from .control.trip import Trip
+    from .track import Alignment
+
+    p, ch = result.params, result.channels
+    x = np.asarray(ch.get("station_m", np.zeros(result.n_samples)), float)
+    km = x / 1e3
+    fig, (ax_v, ax_p, ax_g, ax_a) = _figure(4, height_in=2.4, width_in=11.0)
+    plan = Trip.from_params(p)
+    grid = np.linspace(0.0, p.track.length_m, 4000)
+    ax_v.plot(grid / 1e3, plan.limit_m_s(grid), color="tab:red", lw=1.0, label="speed limit")
+    for name, label, kw in (("speed_ref_m_s", "reference", dict(color="0.5", lw=1.0, ls="--")),
+                            ("speed_m_s", "vehicle", dict(color="tab:blue", lw=1.2))):
+        if name in ch:
+            ax_v.plot(km, ch[name], label=label, **kw)
+    ax_v.set_ylabel("speed [m/s]")
+    right = ax_v.secondary_yaxis("right", functions=(lambda v: v * 3.6, lambda k: k / 3.6))
+    right.set_ylabel("[km/h]")
+    if "power_w" in ch:
+        ax_p.plot(km, np.asarray(ch["power_w"], float) * 1e-3, color="tab:purple", lw=0.8, label="into the windings")
+        ax_p.axhline(0.0, color="0.3", lw=0.6)
+    ax_p.set_ylabel("power [kW]")
+    gaps = mx.family(ch, "lev_gap_m")
+    if gaps is not None:
+        ax_g.fill_between(km, gaps.min(axis=0) * 1e3, gaps.max(axis=0) * 1e3, color="tab:green", alpha=0.25, lw=0,
+                          label="segments' range")
+        ax_g.plot(km, gaps.mean(axis=0) * 1e3, color="tab:green", lw=0.9, label="mean")
+    ax_g.set_ylabel("levitation gap [mm]")
+    lat = mx.quasi_static_lateral(ch, result.summary.get("sample_rate_hz"))
+    if lat is not None:
+        ax_a.plot(km, lat[0], color="tab:orange", lw=1.0, label=f"felt in the car body ({mx.LATERAL_WINDOW_S:g} s mean)")
+    lim = p.route.lateral_accel_max_m_s2
+    for sign in (1, -1):
+        ax_a.axhline(sign * lim, color="tab:red", lw=0.8, ls=":", label="route limit" if sign > 0 else None)
+    ax_a.set_ylabel("lateral accel. [m/s$^2$]")
+    ax_a.set_xlabel("station [km]")
+    for k, curve in enumerate(Alignment.from_params(p.track).curves()):
+        for i, ax in enumerate((ax_v, ax_p, ax_g, ax_a)):
+            ax.axvspan(curve.from_m / 1e3, curve.to_m / 1e3, color="tab:orange", alpha=0.12, lw=0,
+                       label="curve" if i == 3 and k == 0 else None)
+    for station, _ in mx.trip_stations(p):
+        for ax in (ax_v, ax_p, ax_g, ax_a):
+            ax.axvline(station / 1e3, color="0.2", lw=0.7, alpha=0.6)
+        ax_v.annotate(f"{station:g} m", (station / 1e3, 1.0), xycoords=("data", "axes fraction"), fontsize=7,
+                      ha="center", va="bottom")
+    for ax in (ax_v, ax_p, ax_g, ax_a):
+        _legend(ax)
+    s = result.summary
+    what = "Trip"
+    if s.get("trip_time_s") is not None:
+        what += f": {s['trip_time_s']:.1f} s"
+    if s.get("energy_kwh") is not None:
+        what += f", {s['energy_kwh']:.2f} kWh net ({s.get('energy_kwh_per_km') or float('nan'):.2f} kWh/km)"
+    _title(fig, result, what)
+    return _save(fig, path)
