@@ -20,7 +20,7 @@ from pathlib import Path
 from . import __version__
 from .params import ScenarioError, describe, load_scenario, parse_override
 from .resources import resolve_scenario, scenarios_dir
-from .terminal import tqdm_size
+from .terminal import tqdm_size, trip_status
 
 EXIT_USAGE = 2
 EXIT_STOPPED = 1
@@ -88,15 +88,17 @@ class Progress:
     Called as ``progress(sim_time_s, duration_s)`` by the simulation after each chunk of
     periods. The bar starts at the first call, so its rate and ETA count from there: the
     model build and the loop's compilation (before the first chunk) are not in them.
-    :meth:`finish` closes it.
+    ``trip``: a planned :class:`~maglev_mj.control.trip.Trip`; the bar then also shows the leg
+    and the station (:func:`maglev_mj.terminal.trip_status`). :meth:`finish` closes it.
     """
 
     BAR_FORMAT = "{percentage:3.0f}%|{bar}| {n:.2f}/{total:.2f} s simulated{postfix}  ETA {remaining}"
 
-    def __init__(self, stream=None):
+    def __init__(self, stream=None, *, trip=None):
         self.stream = stream if stream is not None else sys.stderr
         self.bar = None
         self.origin = (0.0, 0.0)  # (wall clock, simulated time) at the first call
+        self.trip = trip
 
     def __call__(self, sim_time_s: float, duration_s: float) -> None:
         from tqdm import tqdm
@@ -109,7 +111,8 @@ class Progress:
             self.bar.set_postfix_str("  --.--x real time")  # no rate yet: the same width as the rate to come
             self.origin = (now, sim_time_s)
             return
-        self.bar.set_postfix_str(f"{real_time_factor(sim_time_s, now, self.origin):6.2f}x real time",
+        where = f", {trip_status(self.trip, sim_time_s)}" if self.trip is not None else ""
+        self.bar.set_postfix_str(f"{real_time_factor(sim_time_s, now, self.origin):6.2f}x real time{where}",
                                  refresh=False)
         self.bar.update(min(sim_time_s, duration_s) - self.bar.n)
 
@@ -149,7 +152,12 @@ def cmd_run(args) -> int:
     controller = load_controller(args.controller, params) if args.controller else None
     if params.scenario.mode == "run":
         announce_compile()
-    progress = Progress() if sys.stderr.isatty() else None
+    trip = None
+    if params.scenario.mode == "run" and params.route.planned:
+        from .control.trip import Trip
+
+        trip = Trip.from_params(params)
+    progress = Progress(trip=trip) if sys.stderr.isatty() else None
     try:
         result = run_scenario(params, progress=progress, controller=controller, engine=args.engine)
     finally:

@@ -174,6 +174,22 @@ def test_the_progress_rate_counts_from_after_the_compile(monkeypatch):
     progress.finish()
 
 
+def test_the_progress_of_a_trip_shows_its_leg_and_station():
+    import io
+
+    from maglev_mj import cli
+    from maglev_mj.control.trip import Trip
+
+    trip = Trip.from_params(load_scenario(ROOT / "scenarios" / "urban_line.toml"))
+    progress = cli.Progress(io.StringIO(), trip=trip)
+    progress(0.1, 255.0)
+    progress(100.0, 255.0)   # on the second leg, 900 -> 3500 m
+    assert "leg 2/3 900->3500 m at " in str(progress.bar)
+    progress(75.0, 255.0)    # standing at the first stop
+    assert "dwell at 900 m" in str(progress.bar)
+    progress.finish()
+
+
 def test_a_run_that_stalls_on_a_grade_ran_to_its_end_but_did_not_do_its_trip(tmp_path, capsys):
     code = main(["run", BASELINE, "--set", "track.grade=0.15",
                  "--out", str(tmp_path / "stall"), "--no-plots"])
