@@ -182,3 +182,10 @@ def test_a_module_held_between_both_faces_is_wedged():
     lean = dict(ch, **{"wheel_force_n/guidance_right_rear": 0 * t})
     g = mx.curve_guidance(lean, (10.0, 30.0, 25.0, 0.0), 2.0)
     assert not g["wedged"] and g["loaded_throughout"] == ["guidance_left_front"]
+
+
+def test_the_trip_plot_is_drawn(grade_run, tmp_path):
+    from maglev_mj.trip_plots import trip
+
+    path = trip(grade_run, tmp_path / "trip.png")
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and path.stat().st_size > 20_000
