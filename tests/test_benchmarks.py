@@ -35,3 +35,9 @@ def test_profile_split_counts_only_the_timed_run_by_where_the_cpu_was():
     assert list(out["top_native"])[0] == "mj_factorI"
     with pytest.raises(SystemExit):
         summarize(lines[-2:])
+
+
+def test_trip_line_parses_its_settings_as_maglev_set_does():
+    parse_sets = _load("trip_line").parse_sets
+    assert parse_sets(["profile.v_max_m_s=10", "route.curve_limits = false", "scenario.description=\"x\""]) == {
+        "profile.v_max_m_s": 10, "route.curve_limits": False, "scenario.description": "x"}
