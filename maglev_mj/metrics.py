@@ -589,8 +589,9 @@ def trip_report(params: Params, channels: Mapping[str, np.ndarray], *, sample_ra
     ``legs`` (per leg: ``from_m``, ``to_m``, ``departure_s``, ``arrival_s``, ``time_s``,
     ``dwell_s`` planned at its end, and ISO 2631-1 ride comfort over the leg),
     ``energy_in_kwh``, ``energy_recovered_kwh``, ``energy_copper_kwh``,
-    ``energy_eds_drag_kwh``, ``energy_aero_kwh``, ``energy_kwh`` (net), ``energy_kwh_per_km``,
-    ``energy_kwh_per_pax_km`` (None without ``route.passengers``), ``lateral_accel_max_m_s2``
+    ``energy_eds_drag_kwh``, ``energy_aero_kwh``, ``energy_kwh`` (net), ``energy_kwh_per_km``
+    (over the trip's distance; None if it did not arrive), ``energy_kwh_per_pax_km`` (None
+    without ``route.passengers``), ``lateral_accel_max_m_s2``
     and ``lateral_jerk_max_m_s3`` (largest magnitudes of :func:`quasi_static_lateral`), and
     ``guidance_per_curve`` (:func:`curve_guidance` of each curve).
     """
@@ -612,7 +613,8 @@ def trip_report(params: Params, channels: Mapping[str, np.ndarray], *, sample_ra
                       ("eds_drag", "energy_eds_drag_kwh"), ("aero", "energy_aero_kwh"), ("net", "energy_kwh")):
         out[name] = e[key] / J_PER_KWH if e is not None else None
     km = (xs[-1] - xs[0]) / 1e3
-    out["energy_kwh_per_km"] = out["energy_kwh"] / km if out["energy_kwh"] is not None and km > 0 else None
+    done = out["trip_time_s"] is not None and out["energy_kwh"] is not None and km > 0
+    out["energy_kwh_per_km"] = out["energy_kwh"] / km if done else None
     pax = params.route.passengers
     out["energy_kwh_per_pax_km"] = out["energy_kwh_per_km"] / pax if out["energy_kwh_per_km"] is not None and pax \
         else None

@@ -39,10 +39,11 @@ def trip(result: Result, path: str | Path) -> Path:
     plan = Trip.from_params(p)
     grid = np.linspace(0.0, p.track.length_m, 4000)
     ax_v.plot(grid / 1e3, plan.limit_m_s(grid), color="tab:red", lw=1.0, label="speed limit")
-    for name, label, kw in (("speed_ref_m_s", "reference", dict(color="0.5", lw=1.0, ls="--")),
-                            ("speed_m_s", "vehicle", dict(color="tab:blue", lw=1.2))):
-        if name in ch:
-            ax_v.plot(km, ch[name], label=label, **kw)
+    if "speed_ref_m_s" in ch and "pos_ref_m" in ch:   # the reference at its own station
+        ax_v.plot(np.asarray(ch["pos_ref_m"], float) / 1e3, ch["speed_ref_m_s"], label="reference", color="0.5",
+                  lw=1.0, ls="--")
+    if "speed_m_s" in ch:
+        ax_v.plot(km, ch["speed_m_s"], label="vehicle", color="tab:blue", lw=1.2)
     ax_v.set_ylabel("speed [m/s]")
     right = ax_v.secondary_yaxis("right", functions=(lambda v: v * 3.6, lambda k: k / 3.6))
     right.set_ylabel("[km/h]")
