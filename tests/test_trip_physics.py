@@ -189,3 +189,24 @@ def test_the_trip_plot_is_drawn(grade_run, tmp_path):
 
     path = trip(grade_run, tmp_path / "trip.png")
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and path.stat().st_size > 20_000
+
+
+def test_the_urban_line_is_the_line_the_issue_asks_for():
+    p = load_scenario(ROOT / "scenarios" / "urban_line.toml")
+    al = Alignment.from_params(p.track)
+    assert p.track.length_m >= 4000.0
+    stations = mx.trip_stations(p)
+    assert len(stations) >= 3 and all(d > 0 for _, d in stations[1:-1])
+    assert float(np.max(np.abs(al.grade_at(np.linspace(0.0, p.track.length_m, 20001))))) == pytest.approx(GRADE)
+    tight = min(al.curves(), key=lambda c: c.radius_m)
+    assert tight.radius_m == 25.0 and tight.entry_clothoid_m > 0 and tight.cant_rad > 0
+    trip = Trip.from_params(p)
+    assert [leg.end_station_m for leg in trip.legs] == [s for s, _ in stations[1:]]
+    for leg in trip.legs:                                    # at rest at each station, for its dwell
+        assert trip.sample(leg.end_time_s + 0.5 * leg.dwell_s)[:2] == pytest.approx((leg.end_station_m, 0.0),
+                                                                                    abs=1e-6)
+    t = np.linspace(trip.start_time_s, trip.end_time_s, 20001)
+    _, v, a, j = trip.sample_array(t)
+    assert float(v.max()) == pytest.approx(44.4, rel=1e-9)             # 160 km/h
+    assert float(np.abs(a).max()) <= 1.6 + 1e-9 and float(np.abs(j).max()) <= 2.5 + 1e-9
+    assert p.sim.duration_s >= trip.end_time_s
