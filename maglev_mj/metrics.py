@@ -531,36 +531,47 @@ def curve_guidance(channels: Mapping[str, np.ndarray], curve, half_length_m: flo
 
     Returns (None without samples there or guidance wheels): ``from_m``, ``to_m``, ``radius_m``,
     ``peak_force_n`` (largest guidance-wheel force), ``peak_wheel`` (its name), ``both_sides_s``
-    (time with left and right guidance wheels loaded together), ``wedged`` (so over at least
-    :data:`WEDGED_FRACTION` of the curve proper, ``from_m`` to ``to_m``: the module is held
-    between the beam's faces, its geometry does not fit the curve), ``loaded_throughout``
+    (time with a module's left and right guidance wheels loaded together), ``wedged`` and
+    ``wedged_modules`` (so over at least :data:`WEDGED_FRACTION` of the curve proper, ``from_m``
+    to ``to_m``: the module is held between the beam's faces, its geometry does not fit the
+    curve; modules named by their wheels' ``m<i>`` prefix, "primary" for a one-module vehicle),
+    ``loaded_throughout``
     (wheels loaded over at least :data:`THROUGHOUT_FRACTION` of the curve proper: the vehicle
     leans on them all the way), and a one-line ``statement``.
     """
     t, x = channels.get("time_s"), channels.get("station_m")
-    names = [k for k in channels if k.startswith("wheel_force_n/guidance_")]
-    if t is None or x is None or not names:
+    wheels = [k.split("/", 1)[1] for k in channels if k.startswith("wheel_force_n/")]
+    wheels = [w for w in wheels if w.startswith("guidance_") or "_guidance_" in w]   # m<i>_guidance_... per module
+    if t is None or x is None or not wheels:
         return None
     x = np.asarray(x, float)
     a, b, radius = float(curve[0]), float(curve[1]), float(curve[2])
     near = (x >= a - half_length_m) & (x <= b + half_length_m)
     if not near.any():
         return None
-    forces = np.vstack([np.asarray(channels[k], float) for k in names])
-    wheels = [k.split("/", 1)[1] for k in names]
+    forces = np.vstack([np.asarray(channels[f"wheel_force_n/{w}"], float) for w in wheels])
+    module = np.array([w.split("guidance_", 1)[0] for w in wheels])     # "" for a one-module vehicle
     left = np.array(["_left" in w for w in wheels])
     right = np.array(["_right" in w for w in wheels])
     f = forces[:, near]
     peak = int(np.unravel_index(np.argmax(f), f.shape)[0])
-    both = np.any(forces[left] > 0, axis=0) & np.any(forces[right] > 0, axis=0)
-    both_s = time_where_s(t, near & both)
     inside = (x >= a) & (x <= b)
+    both = np.zeros(x.size, dtype=bool)
+    wedged_modules = []
+    for mod in dict.fromkeys(module.tolist()):      # a module's own wheels on both sides at once
+        on = module == mod
+        held = np.any(forces[on & left] > 0, axis=0) & np.any(forces[on & right] > 0, axis=0)
+        both |= held
+        if inside.any() and np.mean(held[inside]) >= WEDGED_FRACTION:
+            wedged_modules.append(mod.rstrip("_") or "primary")
+    both_s = time_where_s(t, near & both)
     throughout = [w for w, row in zip(wheels, forces) if inside.any() and np.mean(row[inside] > 0) >= THROUGHOUT_FRACTION]
-    wedged = bool(inside.any() and np.mean(both[inside]) >= WEDGED_FRACTION)
+    wedged = bool(wedged_modules)
     peak_n = float(f.max())
     if wedged:
-        statement = (f"wedged: guidance wheels on both sides loaded together for {both_s:.2f} s "
-                     f"(peak {peak_n / 1e3:.1f} kN at {wheels[peak]})")
+        statement = (f"wedged: {', '.join(wedged_modules)} held between its guidance wheels on both sides "
+                     f"over at least {WEDGED_FRACTION:.0%} of the curve ({both_s:.2f} s; peak {peak_n / 1e3:.1f} kN "
+                     f"at {wheels[peak]})")
     elif throughout:
         statement = f"leans on {', '.join(throughout)} throughout the curve (peak {peak_n / 1e3:.1f} kN)"
     elif peak_n > 0:
@@ -568,7 +579,8 @@ def curve_guidance(channels: Mapping[str, np.ndarray], curve, half_length_m: flo
     else:
         statement = "held by magnetic guidance alone: no guidance wheel loaded"
     return {"from_m": a, "to_m": b, "radius_m": radius, "peak_force_n": peak_n,
-            "peak_wheel": wheels[peak] if peak_n > 0 else None, "both_sides_s": both_s, "wedged": bool(wedged),
+            "peak_wheel": wheels[peak] if peak_n > 0 else None, "both_sides_s": both_s, "wedged": wedged,
+            "wedged_modules": wedged_modules,
             "loaded_throughout": throughout, "statement": statement}
 
 

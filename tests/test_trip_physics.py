@@ -177,11 +177,24 @@ def test_a_module_held_between_both_faces_is_wedged():
           "wheel_force_n/guidance_right_rear": np.where(inside & (x > 12.0), 3e3, 0.0),
           "wheel_force_n/guidance_left_rear": 0 * t, "wheel_force_n/guidance_right_front": 0 * t}
     g = mx.curve_guidance(ch, (10.0, 30.0, 25.0, 0.0), 2.0)
-    assert g["wedged"] and g["peak_force_n"] == 5e3 and g["peak_wheel"] == "guidance_left_front"
+    assert g["wedged"] and g["wedged_modules"] == ["primary"]
+    assert g["peak_force_n"] == 5e3 and g["peak_wheel"] == "guidance_left_front"
     assert g["both_sides_s"] == pytest.approx(1.8, abs=2e-3) and "wedged" in g["statement"]
     lean = dict(ch, **{"wheel_force_n/guidance_right_rear": 0 * t})
     g = mx.curve_guidance(lean, (10.0, 30.0, 25.0, 0.0), 2.0)
     assert not g["wedged"] and g["loaded_throughout"] == ["guidance_left_front"]
+    assert g["wedged_modules"] == [] and "leans on guidance_left_front" in g["statement"]
+    # two modules: each loaded on one side only is not a wedge, one held on both sides is
+    two = {"time_s": t, "station_m": x}
+    for m in ("m0", "m1"):
+        for w in ("left_front", "left_rear", "right_front", "right_rear"):
+            two[f"wheel_force_n/{m}_guidance_{w}"] = 0 * t
+    two["wheel_force_n/m0_guidance_left_front"] = np.where(inside, 5e3, 0.0)
+    two["wheel_force_n/m1_guidance_right_rear"] = np.where(inside, 4e3, 0.0)
+    assert not mx.curve_guidance(two, (10.0, 30.0, 25.0, 0.0), 6.0)["wedged"]
+    two["wheel_force_n/m1_guidance_left_front"] = np.where(inside, 2e3, 0.0)
+    g = mx.curve_guidance(two, (10.0, 30.0, 25.0, 0.0), 6.0)
+    assert g["wedged_modules"] == ["m1"] and g["peak_wheel"] == "m0_guidance_left_front"
 
 
 def test_the_trip_plot_is_drawn(grade_run, tmp_path):
