@@ -508,7 +508,7 @@ def felt_lateral_accel_m_s2(channels: Mapping[str, np.ndarray]) -> np.ndarray | 
     return ay + STANDARD_GRAVITY_M_S2 * 2.0 * (qy * qz + qx * w)
 
 
-def quasi_static_lateral(channels: Mapping[str, np.ndarray], sample_rate_hz: float | None,
+def quasi_static_lateral(channels: Mapping[str, np.ndarray], sample_rate_hz: float | None, *,
                          window_s: float = LATERAL_WINDOW_S) -> tuple[np.ndarray, np.ndarray] | None:
     """``(accel_m_s2, jerk_m_s3)`` (n,) each: the felt lateral acceleration's centred running mean
     over ``window_s`` and its change over ``window_s`` (``(a(t + w/2) - a(t - w/2)) / w`` of the
