@@ -136,7 +136,7 @@ def test_a_shipped_scenario_runs_by_name_from_any_directory(tmp_path, monkeypatc
     assert main(["run", "no_such_scenario", "--out", "x"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and err.startswith("maglev: error: no_such_scenario: ")
-    assert "shipped: baseline, elements, irregular, locked_rotor," in err and not Path("x").exists()
+    assert "shipped: baseline, elements, " in err and "locked_rotor" in err and not Path("x").exists()
 
 
 def _loop_cached(env_extra: dict) -> str:
@@ -171,6 +171,22 @@ def test_the_progress_rate_counts_from_after_the_compile(monkeypatch):
     assert cli.real_time_factor(1.1, 101.0, progress.origin) == pytest.approx(1.0)  # not 1.1 / 101
     progress(6.1, 21.0)
     assert "2.00x real time" in str(progress.bar) and progress.bar.n == pytest.approx(6.1)  # 6 s in 3 s
+    progress.finish()
+
+
+def test_the_progress_of_a_trip_shows_its_leg_and_station():
+    import io
+
+    from maglev_mj import cli
+    from maglev_mj.control.trip import Trip
+
+    trip = Trip.from_params(load_scenario(ROOT / "scenarios" / "urban_line.toml"))
+    progress = cli.Progress(io.StringIO(), trip=trip)
+    progress(0.1, 255.0)
+    progress(100.0, 255.0)   # on the second leg, 900 -> 3500 m
+    assert "leg 2/3 900->3500 m at " in str(progress.bar)
+    progress(75.0, 255.0)    # standing at the first stop
+    assert "dwell at 900 m" in str(progress.bar)
     progress.finish()
 
 

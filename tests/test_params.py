@@ -41,7 +41,8 @@ def test_every_field_is_documented_and_si_named():
                 "stops", "speed_limits", "curve_limits",  # route: lists of tables with SI fields
                 "irregularity", "enabled", "spectrum", "fra_class", "power_exponent", "side_correlation",
                 "drive_off_index", "gap_sensor_index", "gap_sensor_mode", "dc_sag_fraction",
-                "inverter_failed_level"}  # faults: which one, what mode, a fraction
+                "inverter_failed_level",  # faults: which one, what mode, a fraction
+                "passengers", "max_record_rows"}  # counts
     tables = [(sec, getattr(Params(), sec)) for sec in SECTIONS]
     while tables:
         sec, obj = tables.pop()
