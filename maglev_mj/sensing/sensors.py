@@ -14,7 +14,7 @@ each PWM period.
   reset mark crossed after the loss; the paper's Fig 6 case, every
   ``missing_pulse_period_s`` the reading short by ``missing_pulse_error_m`` for
   ``missing_pulse_duration_s``, is laid over the count as the paper states it (20 mm for 50
-  ms: one missed 18 mm pulse until the next reset, 43 ms at 10 m/s).
+  ms: about one missed 18 mm pulse until the next reset, up to 43 ms at 10 m/s).
 * Gap sensors (laser, paper Sec 3.4): levitation gap and lateral displacement of each
   magnet segment, with white noise and a latency of whole PWM periods. Fault: from
   ``gap_sensor_fault_s`` the levitation gap sensor of segment ``gap_sensor_index`` holds its
