@@ -31,6 +31,13 @@ sustained flight.
 drive held exactly at its rating (the locked-rotor stand drives 1.0 pu) is not overloaded.
 The peak is the largest finite sample; its speed the speed there.
 
+**Ringing and ripple** (issue #16). The *last contact station* of a wheel kind is the
+``station_m`` of the last sample in which any wheel of the kind pushes (None: never); the
+*lateral offset after a station* the largest ``|lateral_m/*|`` of any segment at or beyond
+it; the *ripple ratio* of a channel over a time window the r.m.s. of its deviation from its
+mean over ``|mean|``, samples weighted by their durations (``iq_cmd_a`` in cruise through the
+curve: the q-current command's ripple).
+
 **Times and integrals** weight each sample by the interval it ends (:func:`sample_durations_s`).
 **Wheel contact**: any wheel of the kind with a force > 0. **Ride comfort**: ISO 2631-1 on
 the secondary's accelerations over the whole record (:mod:`maglev_mj.comfort`).
@@ -68,10 +75,13 @@ __all__ = [
     "finite_max",
     "finite_min",
     "integral",
+    "last_contact_station_m",
     "levitation",
+    "max_lateral_after_m",
     "peak_current",
     "ride_comfort_metrics",
     "ride_index_metrics",
+    "ripple_ratio",
     "sample_durations_s",
     "time_above_s",
     "time_where_s",
@@ -258,6 +268,39 @@ def wheel_contact_time_s(channels: Mapping[str, np.ndarray], kind: str) -> float
     if forces is None or t is None:
         return None
     return time_where_s(t, np.any(forces > 0.0, axis=0))
+
+
+def last_contact_station_m(channels: Mapping[str, np.ndarray], kind: str) -> float | None:
+    """Station, m, of the last sample with a wheel ``wheel_force_n/<kind>*`` pushing (> 0 N); None if none ever does."""
+    forces = family(channels, "wheel_force_n", kind)
+    if forces is None:
+        return None
+    hit = np.flatnonzero(np.any(forces > 0.0, axis=0))
+    return float(np.asarray(channels["station_m"], dtype=float)[hit[-1]]) if hit.size else None
+
+
+def max_lateral_after_m(channels: Mapping[str, np.ndarray], station_m: float) -> float | None:
+    """Largest ``|lateral_m/*|``, m, of any segment in the samples at ``station_m`` or beyond; None without any."""
+    lat = family(channels, "lateral_m")
+    if lat is None:
+        return None
+    after = np.asarray(channels["station_m"], dtype=float) >= station_m
+    return finite_max(np.abs(lat[:, after]))
+
+
+def ripple_ratio(channels: Mapping[str, np.ndarray], name: str, *, t0_s: float, t1_s: float) -> float | None:
+    """r.m.s. deviation of channel ``name`` from its mean over ``t0_s <= time_s <= t1_s``, over ``|mean|``
+    (duration-weighted); None without samples there or with a zero mean."""
+    t = np.asarray(channels["time_s"], dtype=float)
+    x = np.asarray(channels[name], dtype=float)
+    w = (t >= t0_s) & (t <= t1_s) & np.isfinite(x)
+    dur = sample_durations_s(t)[w]
+    if not w.any() or dur.sum() <= 0.0:
+        return None
+    mean = float(np.sum(dur * x[w]) / dur.sum())
+    if mean == 0.0:
+        return None
+    return math.sqrt(float(np.sum(dur * (x[w] - mean) ** 2) / dur.sum())) / abs(mean)
 
 
 def ride_comfort_metrics(channels: Mapping[str, np.ndarray], sample_rate_hz: float | None) -> dict:

@@ -104,12 +104,14 @@ def suspension_constants(params: Params) -> dict[str, tuple[float, float]]:
     """Joint name -> (stiffness, damping) of the secondary suspension, SI (N/m or N m/rad)."""
     s = params.suspension
     m = params.vehicle.secondary_mass_kg
-    ixx, iyy, _ = box_inertia(m, secondary_size_m(params))
+    ixx, iyy, izz = box_inertia(m, secondary_size_m(params))
     out = {}
-    for joint, inertia, hz in (("susp_vertical", m, s.vertical_hz), ("susp_lateral", m, s.lateral_hz),
-                               ("susp_roll", ixx, s.roll_hz), ("susp_pitch", iyy, s.pitch_hz)):
+    z = s.damping_ratio
+    for joint, inertia, hz, zeta in (("susp_vertical", m, s.vertical_hz, z), ("susp_lateral", m, s.lateral_hz,
+                                      s.lateral_damping_ratio), ("susp_roll", ixx, s.roll_hz, z),
+                                     ("susp_pitch", iyy, s.pitch_hz, z), ("susp_yaw", izz, s.yaw_hz, s.yaw_damping_ratio)):
         k = inertia * (2 * math.pi * hz) ** 2
-        out[joint] = (k, 2 * s.damping_ratio * math.sqrt(k * inertia))
+        out[joint] = (k, 2 * zeta * math.sqrt(k * inertia))
     return out
 
 
@@ -171,7 +173,8 @@ def build_model(params: Params, *, alignment: Alignment | None = None) -> mujoco
 
 #: parameters :func:`edit_model` changes in a compiled model; any other change needs a rebuild
 EDITABLE = ("vehicle.mass_kg", "vehicle.primary_mass_kg", "suspension.vertical_hz", "suspension.lateral_hz",
-            "suspension.roll_hz", "suspension.pitch_hz", "suspension.damping_ratio")
+            "suspension.roll_hz", "suspension.pitch_hz", "suspension.yaw_hz", "suspension.damping_ratio",
+            "suspension.lateral_damping_ratio", "suspension.yaw_damping_ratio")
 
 
 def structure_key(params: Params) -> str:

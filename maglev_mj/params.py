@@ -100,7 +100,16 @@ class SuspensionParams:
     lateral_hz: float = p(1.0, "lateral frequency; softer than vertical as on passenger bogies", gt=0)
     roll_hz: float = p(1.0, "roll frequency of the secondary about the suspension roll axis", gt=0)
     pitch_hz: float = p(1.2, "pitch frequency; matched to bounce so pitch is not excited more than heave", gt=0)
-    damping_ratio: float = p(0.25, "damping ratio of every suspension mode; 0.2-0.3 typical with hydraulic dampers", gt=0, lt=2)
+    yaw_hz: float = p(1.2, "yaw frequency of the secondary on the primary; the lateral springs at the ends "
+                      "(+-1.6 m) give k_lat a^2 on the cabin's yaw inertia, 1.16 Hz", gt=0)
+    damping_ratio: float = p(
+        0.25, "damping ratio of the bounce, roll and pitch modes; 0.2-0.3 typical with hydraulic dampers", gt=0, lt=2)
+    lateral_damping_ratio: float = p(
+        0.4, "damping ratio of the lateral (sway) spring; at 0.25 the sway couples to the 0.9 Hz guidance yaw and keeps "
+        "only 0.11 closed loop, lateral dampers at 0.4 give 0.19 (maglev modes)", gt=0, lt=2)
+    yaw_damping_ratio: float = p(
+        0.5, "damping ratio of the yaw spring; yaw dampers at the ends, stiff as a bogie's anti-yaw dampers: the "
+        "0.8 Hz yaw mode 0.27 closed loop (0.21 at 0.25)", gt=0, lt=2)
 
 
 @dataclass
@@ -260,6 +269,14 @@ class ControllerParams:
         1.5, "speed band above lift-off over which the gap reference ramps from the rest gap to lev_gap_ref_m", gt=0)
     position_gain: float = p(1.0, "position-error weight in the velocity loop, in units of the critically damped "
                              "gain (0: pure speed loop)", ge=0)
+    speed_filter_hz: float = p(
+        3.0, "low-pass corner of the speed estimate the velocity loop uses, its gains re-placed around it; 3x the "
+        "speed bandwidth: a triple pole, a third of the unfiltered noise gain at 4 Hz (0: none)", ge=0)
+    yaw_damping_n_m_s: float = p(
+        6.0e4, "yaw damper by a left/right thrust difference: 0.3 of critical on the vehicle's 17 000 kg m2 at its "
+        "0.9 Hz guidance yaw mode (0: none)", ge=0)
+    yaw_rate_filter_hz: float = p(
+        10.0, "corner of the yaw-rate derivative filter on the lateral gap sensors; 10x the 0.9 Hz yaw mode", gt=0)
 
 
 @dataclass

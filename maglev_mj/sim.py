@@ -286,7 +286,7 @@ def run_periods(mj, pk, sk, vk, db, rec, scratch, state, k0, k1, n_rec):
         reading = position_reading(sk, x_c, t)
         dc = sample_sensors(sk, k, k, pk.seg[SEG.lev_gap_m], pk.seg[SEG.lateral_m], lines, vdc, gap_r, lat_r, cur_r)
         rd[RD.time_s], rd[RD.position_m], rd[RD.position_mark_m], rd[RD.dc_link_v] = t, reading, sk.position_mark_m, dc
-        controller_step(vk, rd, gap_r, cur_r)
+        controller_step(vk, rd, gap_r, lat_r, cur_r)
         # the previous command is what the inverters apply over this period
         power = 0.0
         loss = 0.0

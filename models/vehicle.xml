@@ -5,7 +5,7 @@
              (4137 kg, paper); the magnet-segment sites (lev_*, lsm_*) and wheel sites are
              added by maglev_mj.model for the scenario's segment count and wheelbase.
   secondary  cabin, structure and water ballast (total mass - 4137 kg) on the secondary
-             suspension: vertical and lateral slides, roll and pitch hinges. Stiffness,
+             suspension: vertical and lateral slides, roll, pitch and yaw hinges. Stiffness,
              damping and spring preload are set per scenario from the suspension frequencies.
 
   Body frame: x forward, y left, z up; the primary origin is its centre of mass.
@@ -57,6 +57,7 @@
         <joint name="susp_lateral" class="suspension" axis="0 1 0"/>
         <joint name="susp_roll" class="suspension" type="hinge" axis="1 0 0"/>
         <joint name="susp_pitch" class="suspension" type="hinge" axis="0 1 0"/>
+        <joint name="susp_yaw" class="suspension" type="hinge" axis="0 0 1"/>
         <inertial pos="0 0 0" mass="4863" diaginertia="4700 8400 9200"/>
         <geom name="cabin" class="shell" size="2.0 1.30 1.10"/>
         <site name="secondary_accel" pos="0 0 0"/>

@@ -152,3 +152,18 @@ def test_controller_sees_only_sensors():
     for mod in (c, lo, pr, e, vd):
         src = Path(mod.__file__).read_text()
         assert "import mujoco" not in src and "MjData" not in src, mod.__name__
+
+
+def test_no_ringing_after_the_curve_and_a_quiet_q_current_in_it(run):
+    """Issue #16 item 3: after station 90 m no guidance wheel touches, from 95 m every segment stays within
+    5 mm of the centre line, and in cruise through the curve (8.3-11.8 s) the q-current command's r.m.s.
+    ripple is at most 5 % of its mean (before the fixes: strikes to 92 m, 14 mm, 13.5 %)."""
+    from maglev_mj import metrics as mx
+
+    _, ch, _, _ = run
+    last = mx.last_contact_station_m(ch, "guidance")
+    assert last is None or last < 90.0, f"last guidance-wheel contact at {last} m"
+    lat = mx.max_lateral_after_m(ch, 95.0)
+    assert lat < 0.005, f"{lat * 1e3:.2f} mm after 95 m"
+    ripple = mx.ripple_ratio(ch, "iq_cmd_a", t0_s=8.3, t1_s=11.8)
+    assert ripple <= 0.05, f"iq ripple {ripple:.3f} of the mean"

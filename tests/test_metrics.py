@@ -288,3 +288,44 @@ def test_ride_comfort_of_a_record_and_of_none():
     partial = dict(ch)
     del partial["secondary_accel_y_m_s2"]
     assert set(mx.ride_comfort_metrics(partial, synthetic.RATE_HZ).values()) == {None}
+
+
+def _ringing_record() -> dict[str, np.ndarray]:
+    """1 kHz, 10 m/s from station 80 m: a right guidance wheel pushing in samples 100-199, segment
+    lateral offsets of 2 mm and -6 mm (the latter only up to station 95 m)."""
+    n = 2000
+    t = (np.arange(n) + 1) * DT
+    station = 80.0 + 10.0 * t
+    guide = np.zeros(n)
+    guide[100:200] = 50.0
+    a = np.full(n, 0.002)
+    b = np.where(station < 95.0, -0.006, 0.001)
+    return {"time_s": t, "station_m": station, "wheel_force_n/guidance_right_front": guide,
+            "wheel_force_n/guidance_left_front": np.zeros(n), "lateral_m/left_0": a, "lateral_m/right_0": b}
+
+
+def test_last_guidance_contact_station_is_the_last_pushing_sample():
+    ch = _ringing_record()
+    assert mx.last_contact_station_m(ch, "guidance") == pytest.approx(ch["station_m"][199])
+    ch["wheel_force_n/guidance_right_front"][:] = 0.0
+    assert mx.last_contact_station_m(ch, "guidance") is None  # never touches
+    assert mx.last_contact_station_m(ch, "start_off") is None  # no such wheels
+
+
+def test_max_lateral_after_a_station_includes_the_station_and_nothing_before():
+    ch = _ringing_record()
+    i95 = int(np.argmax(ch["station_m"] >= 95.0))
+    assert mx.max_lateral_after_m(ch, ch["station_m"][i95]) == pytest.approx(0.002)
+    assert mx.max_lateral_after_m(ch, ch["station_m"][i95 - 1]) == pytest.approx(0.006)  # the last -6 mm sample
+    assert mx.max_lateral_after_m({"time_s": ch["time_s"], "station_m": ch["station_m"]}, 0.0) is None
+
+
+def test_ripple_ratio_of_a_sine_on_a_mean_and_its_window():
+    t = (np.arange(4000) + 1) * DT
+    iq = 240.0 + 12.0 * np.sqrt(2.0) * np.sin(2 * np.pi * 10.0 * t)  # 12 A r.m.s. on 240 A: 5 %
+    iq[t > 3.0] = 0.0  # outside the window: ignored
+    ch = {"time_s": t, "iq_cmd_a": iq}
+    assert mx.ripple_ratio(ch, "iq_cmd_a", t0_s=1.0, t1_s=3.0) == pytest.approx(0.05, rel=1e-3)
+    assert mx.ripple_ratio(ch, "iq_cmd_a", t0_s=1.0, t1_s=3.5) > 0.5  # the window's edge includes the drop
+    assert mx.ripple_ratio(ch, "iq_cmd_a", t0_s=5.0, t1_s=6.0) is None  # no samples
+    assert mx.ripple_ratio(ch, "iq_cmd_a", t0_s=3.5, t1_s=3.9) is None  # zero mean

@@ -95,23 +95,25 @@ def test_step_size_does_not_matter(trimmed, closed):
         assert np.min(np.abs(coarse.s - s)) < 1e-3 + 1e-4 * abs(s), s
 
 
-def _least_damped(lin):
+def _least_damped(lin, rank: int = 0) -> int:
+    """Index of the ``rank``-th least-damped mode (0: the least) among the eigenvalues that are modes."""
     s = lin.s
     ok = (np.abs(lin.z) > MIN_ABS_Z) & (np.abs(lin.z - 1) > NEUTRAL_Z) & (lin.z.imag > 0)
     with np.errstate(invalid="ignore"):  # s = -inf + nan j where z = 0
         zeta = np.where(ok, -s.real / np.abs(s), np.inf)
-    return int(np.argmin(zeta))
+    return int(np.argsort(zeta)[rank])
 
 
 def _damped_cosine(t, amp, sigma, omega, phase, offset):
     return amp * np.exp(sigma * t) * np.cos(omega * t + phase) + offset
 
 
-def test_ringdown_matches_least_damped_eigenvalue(trimmed, closed):
-    """A small displacement along the least-damped mode, run in the nonlinear loop: the fitted frequency within
-    5 %, the damping ratio within 15 % of the eigenvalue's."""
+@pytest.mark.parametrize("rank", [0, 1, 2])
+def test_ringdown_matches_the_three_least_damped_eigenvalues(trimmed, closed, rank):
+    """A small displacement along each of the three least-damped modes, run in the nonlinear loop: the fitted
+    frequency within 5 %, the damping ratio within 15 % of the eigenvalue's."""
     sim, smap, base = trimmed.sim, closed.smap, trimmed.base
-    k = _least_damped(closed)
+    k = _least_damped(closed, rank)
     s = closed.s[k]
     f_eig, zeta_eig = s.imag / (2 * math.pi), -s.real / abs(s)
     mode = closed.right[:, k].real
@@ -119,7 +121,7 @@ def test_ringdown_matches_least_damped_eigenvalue(trimmed, closed):
     dom = int(np.argmax(np.abs(mode[mech])))
     x0 = smap.read(sim, base)
     smap.write(sim, base, x0 + 1e-4 * mode / np.abs(mode[mech]).max())  # 0.1 mm or 0.1 mrad at most
-    n = int(round(4.0 / sim.period_s))  # four cycles of a ~1 Hz mode
+    n = int(round(3.0 / sim.period_s))  # three cycles of a ~1 Hz mode
     y = np.empty(n)
     for i in range(n):
         done, reason = sim.advance(1)
@@ -130,11 +132,20 @@ def test_ringdown_matches_least_damped_eigenvalue(trimmed, closed):
     yc = y - y.mean()
     ups = np.flatnonzero((yc[:-1] < 0) & (yc[1:] >= 0))
     omega0 = 2 * math.pi / np.mean(np.diff(t[ups]))  # from the zero crossings, not from the eigenvalue
-    guess = (np.abs(yc).max(), 0.0, omega0, 0.0, y.mean())
+    guess = (np.abs(yc).max(), -1.0, omega0, 0.0, y.mean())
     (amp, sigma, omega, _, _), _ = curve_fit(_damped_cosine, t, y, p0=guess, maxfev=20000)
     f_fit, zeta_fit = abs(omega) / (2 * math.pi), -sigma / math.hypot(sigma, omega)
     assert f_fit == pytest.approx(f_eig, rel=0.05)
     assert zeta_fit == pytest.approx(zeta_eig, rel=0.15)
+
+
+def test_every_mechanical_mode_in_cruise_has_a_damping_ratio_of_at_least_0_1(trimmed, closed):
+    """Issue #16 item 3 at 10 m/s on the straight: the yaw damper, the secondary's yaw joint and lateral
+    dampers and the speed loop's filter (measured: least 0.19, the secondary sway)."""
+    rows = pd.DataFrame(mode_rows(closed, trimmed.sim.model, speed_m_s=SPEED_M_S))
+    mech = rows[~rows["label"].isin(["electrical", "observer"])]
+    worst = mech.loc[mech["damping_ratio"].idxmin()]
+    assert worst["damping_ratio"] >= 0.1, f"{worst['mode']}: {worst['damping_ratio']:.3f}"
 
 
 def test_critical_speed_interpolates_the_zero_crossing():
@@ -154,10 +165,10 @@ def test_modes_command_writes_table_plots_report(tmp_path, capsys):
     assert {"speed_m_s", "mode", "label", "real_1_s", "frequency_hz", "damping_ratio"} <= set(df.columns)
     assert (df["speed_m_s"] == SPEED_M_S).all() and df["levitated"].all()
     assert {"heave", "lateral", "yaw", "secondary bounce", "electrical", "observer"} <= set(df["label"])
-    yaw = df[df["label"] == "yaw"].iloc[0]
-    assert yaw["damping_ratio"] < 0 and yaw["frequency_hz"] == pytest.approx(1.0, abs=0.1)
+    assert (df.loc[df["label"] == "yaw", "damping_ratio"] > 0.1).all()
     report = (out / "report.md").read_text()
-    assert "| yaw | -0.00" in report and "**unstable**" in report
+    assert "**unstable**" not in report and "No damping ratio crosses zero" in report
+    assert "| current (per drive, d or q) |" in report and "| iq, left +1 / right -1 | 0 | -3" in report
     assert (out / "damping.png").stat().st_size > 0 and (out / "root_locus.png").stat().st_size > 0
 
 

@@ -36,7 +36,8 @@ def test_every_field_is_documented_and_si_named():
     units = ("_kg", "_m", "_s", "_n", "_a", "_v", "_hz", "_ohm", "_h", "_pu", "_n_m", "_m_s", "_m_s2", "_m_s3",
              "_deg", "_bytes")  # degrees only for the test-stand motor angle, as the paper tables it
     unitless = {"description", "mode", "turn", "grade", "connection", "levels", "model", "segments_per_side",
-                "damping_ratio", "gap_damping_ratio", "physics_substeps", "record_every", "seed", "drives",
+                "damping_ratio", "gap_damping_ratio", "lateral_damping_ratio", "yaw_damping_ratio", "physics_substeps",
+                "record_every", "seed", "drives",
                 "position_gain", "elements", "vertical", "allow_curvature_step",  # track: lists of tables
                 "stops", "speed_limits", "curve_limits"}  # route: lists of tables with SI fields
     for sec in SECTIONS:

@@ -3,8 +3,9 @@
 Once per PWM period, on a :class:`~maglev_mj.control.protocol.Readings` only:
 
     position marks -> angle observer -> theta_hat, omega_hat; gated motion observer -> x_hat, v_hat
-    profile(t) -> velocity loop -> thrust command -> IqCMD = F / Th_per_pu(g3_hat)
+    v_hat -> low-pass (speed_filter_hz) -> velocity loop -> thrust command -> IqCMD = F / Th_per_pu(g3_hat)
     mass preset + gap sensors -> vertical loop -> La command per drive -> IdCMD = La / La_per_pu(g3_hat)
+    lateral gap sensors -> yaw (front minus rear) -> rate -> yaw moment -c psi_dot -> left/right iq difference
     current limit (d first) -> current loops (measured line currents in the estimated frame)
     -> winding voltage dq -> pole voltage |V| and angle = arg(V_dq) + theta_hat + 1.5 w_hat T
 
@@ -46,14 +47,16 @@ from .profile import Profile
 _SQRT3 = math.sqrt(3.0)
 
 #: VectorController.config: the design constants of the kernel
-CONFIG = ("period_s", "gap_sum_m", "i_ref_a", "current_limit_pu", "mass_kg", "kv_1_s", "kx_1_s2", "start_station_m")
+CONFIG = ("period_s", "gap_sum_m", "i_ref_a", "current_limit_pu", "mass_kg", "kv_1_s", "kx_1_s2", "start_station_m",
+          "speed_filter_gain", "yaw_damping_n_m_s", "yaw_rate_filter_gain", "yaw_rate_filter_rad_s")
 #: the scalar readings the kernel takes (the arrays come separately)
 SCALAR_READINGS = ("time_s", "position_m", "position_mark_m", "dc_link_v")
 #: rows of VectorController.out, per drive: the command for the next period and the current commands
 OUTPUTS = ("v_mag_v", "angle_rad", "id_cmd_a", "iq_cmd_a", "lift_cmd_n")
 #: VectorController.status: its internal signals of the last period (what the recorder shows)
 STATUS = ("accel_model_m_s2", "x_hat_m", "v_hat_m_s", "theta_hat_rad", "x_ref_m", "v_ref_m_s", "a_ref_m_s2",
-          "thrust_cmd_n", "lift_active_cmd_n", "iq_applied_pu")
+          "thrust_cmd_n", "lift_active_cmd_n", "iq_applied_pu", "v_filtered_m_s", "yaw_filtered_rad",
+          "yaw_moment_cmd_n_m")
 CC = index_map("VectorConfig", CONFIG)
 RD = index_map("ScalarReadings", SCALAR_READINGS)
 OUT = index_map("VectorOutputs", OUTPUTS)
@@ -71,7 +74,9 @@ class VectorKernel(NamedTuple):
     1 where the drive feeds the segment, ``current_gains`` (3, n_drives) rows kp (ohm), ki
     (ohm/s), L (H), ``current_integral_v`` (n_drives,) complex, ``current_command_a``
     (n_drives,) complex id + j iq commands that replace the loops' (NaN: none), ``connection``
-    (winding/pole voltage, line/winding current) factors; outputs ``out`` (:data:`OUT` rows, n_drives),
+    (winding/pole voltage, line/winding current) factors, ``yaw_fit`` (n_seg,) the weights that
+    fit the yaw (rad) to the lateral readings, ``yaw_alloc`` (n_drives,) the thrust (N) per drive
+    per N m of yaw moment (least squares over the drives' mean lateral positions); outputs ``out`` (:data:`OUT` rows, n_drives),
     ``out_vdq_v`` winding voltage dq (n_drives,) complex, ``out_saturated`` (n_drives,).
     """
 
@@ -89,18 +94,39 @@ class VectorKernel(NamedTuple):
     current_integral_v: complex128[:]
     current_command_a: complex128[:]
     connection: complex128[:]
+    yaw_fit: float64[:]
+    yaw_alloc: float64[:]
     out: float64[:, :]
     out_vdq_v: complex128[:]
     out_saturated: boolean[:]
 
 
 @numba.njit(cache=True, inline="always")
-def controller_step(vk, rd, lev_gap_m, line_current_a):
+def yaw_damping_moment(vk, lateral_m):
+    """The yaw damper's moment command (N m, about body z, nose left positive) from the lateral readings (compiled).
+
+    The yaw is the least-squares fit of the lateral readings ``lateral_m`` (n_seg,) against the
+    segments' x; its rate the filtered derivative ``w_f (psi - psi_f)``, ``psi_f`` its low-pass at
+    ``w_f``. Updates the filter's state in ``vk.status``.
+    """
+    cc, cs = vk.config, vk.status
+    psi = 0.0
+    for j in range(lateral_m.shape[0]):
+        psi += vk.yaw_fit[j] * lateral_m[j]
+    rate = cc[CC.yaw_rate_filter_rad_s] * (psi - cs[CS.yaw_filtered_rad])
+    cs[CS.yaw_filtered_rad] += cc[CC.yaw_rate_filter_gain] * (psi - cs[CS.yaw_filtered_rad])
+    moment = -cc[CC.yaw_damping_n_m_s] * rate
+    cs[CS.yaw_moment_cmd_n_m] = moment
+    return moment
+
+
+@numba.njit(cache=True, inline="always")
+def controller_step(vk, rd, lev_gap_m, lateral_m, line_current_a):
     """One PWM period of the controller on sensor data (compiled).
 
     ``vk``: :class:`VectorKernel` (state updated, outputs written); ``rd``: the scalar
-    readings (:data:`RD`); ``lev_gap_m`` (n_seg,) and ``line_current_a`` (n_drives,) complex
-    the array readings. Writes per drive ``vk.out``: the pole-voltage magnitude and angle for
+    readings (:data:`RD`); ``lev_gap_m``, ``lateral_m`` (n_seg,) and ``line_current_a`` (n_drives,)
+    complex the array readings. Writes per drive ``vk.out``: the pole-voltage magnitude and angle for
     the next period, the id and iq commands (A), the active-force command (N); ``vk.out_vdq_v``
     the winding voltage dq (V); ``vk.out_saturated`` the voltage-limit flags.
     """
@@ -127,17 +153,20 @@ def controller_step(vk, rd, lev_gap_m, line_current_a):
     g1_mean /= n_seg
     g3_mean = gap_sum - g1_mean
 
-    # profile and velocity loop
+    # profile and velocity loop, on the low-passed speed estimate (VelocityLoop: the mark-phase ripple)
     x_ref, v_ref, a_ref, _ = sample_profile(vk.profile_table, cc[CC.start_station_m], time_s)
+    v_filt = cs[CS.v_filtered_m_s] + cc[CC.speed_filter_gain] * (v_hat - cs[CS.v_filtered_m_s])
+    cs[CS.v_filtered_m_s] = v_filt
     f_mean = segment_forces(laws_c, g1_mean, g3_mean, 0.0, v_hat, 0.0, 1.0)
     drag_hat = f_mean[1]
     th_pu_total = f_mean[2]
-    f_cmd = velocity_command(cc[CC.kv_1_s], cc[CC.kx_1_s2], cc[CC.mass_kg], x_ref, v_ref, a_ref, x_hat, v_hat,
+    f_cmd = velocity_command(cc[CC.kv_1_s], cc[CC.kx_1_s2], cc[CC.mass_kg], x_ref, v_ref, a_ref, x_hat, v_filt,
                              drag_hat)
     iq_pu = f_cmd / th_pu_total
 
-    # vertical loop
+    # vertical loop; yaw damper
     vertical_update(vk.vertical, lev_gap_m, v_hat, out_lift)
+    yaw_moment = yaw_damping_moment(vk, lateral_m)
 
     n_drives = out_vmag.shape[0]
     iq_applied = 0.0
@@ -158,7 +187,7 @@ def controller_step(vk, rd, lev_gap_m, line_current_a):
         th_pu_k, la_pu_k = lsm_per_unit(laws_c, g3_k, 0.0)
         la_pu = la_pu_k * share
         id_pu = out_lift[k] / la_pu if out_lift[k] != 0.0 else 0.0
-        iq_k = iq_pu
+        iq_k = iq_pu + yaw_moment * vk.yaw_alloc[k] / (th_pu_k * share)
         given = vk.current_command_a[k]
         if given.real == given.real:  # not NaN: the caller's current command replaces the loops'
             id_pu, iq_k = given.real / i_ref, given.imag / i_ref
@@ -257,7 +286,7 @@ class VectorController:
         self.motion_estimator = PositionEstimator(period_s=T, bandwidth_hz=c.estimator_bandwidth_hz,
                                                   initial_position_m=initial_position_m, gate_fraction=0.25)
         self.velocity = VelocityLoop(mass_kg=self.mass_kg, bandwidth_hz=c.speed_bandwidth_hz,
-                                     position_gain=c.position_gain)
+                                     position_gain=c.position_gain, filter_hz=c.speed_filter_hz, period_s=T)
         self.vertical = VerticalLoop(
             laws=self.laws, segment_xy_m=segment_xy_m, drive_of_segment=dos,
             mass_kg=self.mass_kg, modal_mass=modal_mass, gap_sum_m=params.magnets.gap_sum_m,
@@ -279,10 +308,19 @@ class VectorController:
         self.fac = np.array([self.v_fac, self.i_fac])
         self.drive_segments = np.zeros((nd, self.n_seg))
         self.drive_segments[dos, np.arange(self.n_seg)] = 1.0
+        # yaw damper: yaw = the slope of the lateral readings against x; a drive's thrust dF at mean lateral
+        # position y gives -y dF of yaw moment, so the least-norm split of a moment M is dF_k = -M y_k / sum y^2
+        self.yaw_fit = np.ascontiguousarray(np.linalg.pinv(np.column_stack([np.ones(self.n_seg), segment_xy_m[:, 0]]))[1])
+        y_drive = self.drive_segments @ segment_xy_m[:, 1] / self.drive_segments.sum(axis=1)
+        norm = float(np.sum(y_drive ** 2))
+        self.yaw_alloc = -y_drive / norm if norm > 1e-9 else np.zeros(nd)  # one drive: no yaw authority
+        w_yaw = 2 * math.pi * c.yaw_rate_filter_hz
         self.config = named_vector(CC, period_s=T, gap_sum_m=params.magnets.gap_sum_m, i_ref_a=lsm.i_ref_a,
                                    current_limit_pu=c.current_limit_pu, mass_kg=self.mass_kg,
                                    kv_1_s=self.velocity.kv, kx_1_s2=self.velocity.kx,
-                                   start_station_m=self.profile.start_station_m)
+                                   start_station_m=self.profile.start_station_m,
+                                   speed_filter_gain=self.velocity.filter_gain, yaw_damping_n_m_s=c.yaw_damping_n_m_s,
+                                   yaw_rate_filter_gain=1.0 - math.exp(-w_yaw * T), yaw_rate_filter_rad_s=w_yaw)
         self.status = np.zeros(len(STATUS))
         self._rd = np.zeros(len(SCALAR_READINGS))  # the scalar readings, as the kernel takes them
         self.out = np.zeros((len(OUTPUTS), nd))
@@ -298,7 +336,8 @@ class VectorController:
             angle_observer_state=a.state, motion_observer_config=m.config, motion_observer_state=m.state,
             profile_table=self.profile_table, laws_c=self.laws_c, vertical=self.vertical.kernel,
             drive_segments=self.drive_segments, current_gains=self.cur_gains, current_integral_v=self.cur_int,
-            current_command_a=self.current_command_a, connection=self.fac, out=self.out, out_vdq_v=self.v_dq,
+            current_command_a=self.current_command_a, connection=self.fac, yaw_fit=self.yaw_fit,
+            yaw_alloc=self.yaw_alloc, out=self.out, out_vdq_v=self.v_dq,
             out_saturated=self.saturated)
 
     @property
@@ -317,5 +356,6 @@ class VectorController:
         rd = self._rd
         rd[RD.time_s], rd[RD.position_m], rd[RD.position_mark_m], rd[RD.dc_link_v] = (
             r.time_s, r.position_m, r.position_mark_m, r.dc_link_v)
-        controller_step(self.kernel, rd, np.asarray(r.lev_gap_m, float), np.asarray(r.line_current_a, complex))
+        controller_step(self.kernel, rd, np.asarray(r.lev_gap_m, float), np.asarray(r.lateral_m, float),
+                        np.asarray(r.line_current_a, complex))
         return self._cmd

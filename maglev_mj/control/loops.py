@@ -47,25 +47,53 @@ def velocity_command(kv, kx, mass_kg, x_ref_m, v_ref_m_s, a_ref_m_s2, x_hat_m, v
 class VelocityLoop:
     """Thrust command from the profile and the estimated motion.
 
-    ``F = m (a_ref + kv (v_ref - v_hat) + kx (x_ref - x_hat)) + D_hat``
+    ``F = m (a_ref + kv (v_ref - v_f) + kx (x_ref - x_hat)) + D_hat``
 
     A PI speed loop written in its position form: the integral of the speed error is the
     position error against the profile, which is measured directly, so there is no
     integrator to wind up and the vehicle stops where the profile stops. Gains place a
-    critically damped pair at ``bandwidth_hz`` (``kv = 2 w``, ``kx = position_gain * w^2``).
-    ``D_hat`` is the drag the force laws predict at the sensed gap and estimated speed.
+    critically damped pair at ``bandwidth_hz`` (``kv = 2 w``, ``kx = position_gain * w^2``), or
+    with the filter below the triple pole. ``D_hat`` is the drag the force laws predict at the sensed gap and estimated speed.
+
+    ``v_f`` is the observer's speed through a first-order low-pass at ``filter_hz``
+    (``v_f += filter_gain (v_hat - v_f)`` per period; ``filter_hz = 0``: none). Why: at
+    10 m/s an 18 mm mark is crossed every 9.00 PWM periods, so the crossing's detection
+    delay (0-1 period, 0-2 mm) locks in phase instead of averaging out, and the speed
+    estimate carries a 2-15 Hz error of about 0.017 m/s r.m.s. that the unfiltered loop
+    turned into a 13.5 % r.m.s. ripple of the q current (at 9.7 m/s: 2 %). With the filter
+    the gains are placed for ``(s + w)^2 (s + p)``, ``p = w_f - 2 w`` (the filter corner ``w_f``
+    must exceed ``2 w``): ``kx = position_gain w^2 p / w_f``, ``kv = (w^2 + 2 w p - kx) / w_f``;
+    at ``w_f = 3 w`` a triple pole at ``-w`` and no resonance, and the speed error reaches the
+    thrust with ``m kv w_f / omega``, a third of the unfiltered ``m 2 w`` at 4 Hz. Without the
+    filter the same formulae give the critically damped ``kv = 2 w``, ``kx = position_gain w^2``.
+    The controller's kernel applies the filter
+    (:func:`~maglev_mj.control.controller.controller_step`); :meth:`thrust_command_n` is the law
+    on the speed it is given.
 
     Args:
         mass_kg: the operator's mass preset.
         bandwidth_hz: loop bandwidth.
         position_gain: weight of the position term (1 = critically damped, 0 = speed only).
+        filter_hz: corner of the speed estimate's low-pass (Hz; 0 = none; else above 2 ``bandwidth_hz``).
+        period_s: control period (s), for the filter's gain.
     """
 
-    def __init__(self, *, mass_kg: float, bandwidth_hz: float, position_gain: float = 1.0):
+    def __init__(self, *, mass_kg: float, bandwidth_hz: float, position_gain: float = 1.0, filter_hz: float = 0.0,
+                 period_s: float = 2e-4):
         w = TWO_PI * bandwidth_hz
         self.mass_kg = mass_kg
-        self.kv = 2.0 * w
-        self.kx = position_gain * w * w
+        if filter_hz > 0.0:
+            wf = TWO_PI * filter_hz
+            if wf <= 2.0 * w:
+                raise ValueError(f"speed filter {filter_hz:g} Hz: must exceed twice the {bandwidth_hz:g} Hz bandwidth")
+            p = wf - 2.0 * w
+            self.kx = position_gain * w * w * p / wf
+            self.kv = (w * w + 2.0 * w * p - self.kx) / wf
+            self.filter_gain = 1.0 - math.exp(-wf * period_s)
+        else:
+            self.kv = 2.0 * w
+            self.kx = position_gain * w * w
+            self.filter_gain = 1.0
 
     def thrust_command_n(self, *, x_ref_m: float, v_ref_m_s: float, a_ref_m_s2: float,
                          x_hat_m: float, v_hat_m_s: float, drag_hat_n: float) -> float:

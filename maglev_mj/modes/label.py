@@ -5,9 +5,10 @@ of state i in mode k is ``|left[i, k] right[i, k]|`` (left and right eigenvector
 to ``left[:, k] @ right[:, k] = 1``), which does not depend on the states' units. A mechanical
 degree of freedom's group holds its position and its velocity.
 
-Groups: the primary's ``heave``, ``pitch``, ``roll``, ``lateral``, ``yaw`` (its travel belongs
-to ``speed loop``, with the observers' model acceleration; in the open loop it is the travel alone); the ``secondary bounce``, ``sway``,
-``roll``, ``pitch`` (the suspension joints); ``electrical`` (LSM currents, the applied command,
+Groups: the primary's ``heave``, ``pitch``, ``roll``, ``lateral``, ``yaw`` (with the yaw damper's
+filter; its travel belongs to ``speed loop``, with the observers' model acceleration and the speed
+loop's filter; in the open loop it is the travel alone); the ``secondary bounce``, ``sway``,
+``roll``, ``pitch``, ``yaw`` (the suspension joints); ``electrical`` (LSM currents, the applied command,
 the current-loop integrators); ``observer`` (the two position observers, the gap reference the
 motion observer's speed sets, the gap sensors' latency line). The vertical loop's states of one
 modal motion -- integrator, modal observer position and rate, last command -- belong to that
@@ -33,7 +34,7 @@ MIN_ABS_Z = 1e-6
 NEUTRAL_Z = 1e-8
 _PRIMARY = ("speed loop", "lateral", "heave", "roll", "pitch", "yaw")  # free joint: t, n, u, about x, y, z
 _JOINTS = {"susp_vertical": "secondary bounce", "susp_lateral": "secondary sway", "susp_roll": "secondary roll",
-           "susp_pitch": "secondary pitch"}
+           "susp_pitch": "secondary pitch", "susp_yaw": "secondary yaw"}
 
 
 def _dof_labels(model) -> list[str]:
@@ -65,8 +66,10 @@ def state_groups(lin: Linearisation, model) -> tuple[list[str], np.ndarray]:
             names = dofs
         elif block in ("lsm", "command", "current_int"):
             names = ["electrical"] * len(idx)
-        elif block == "accel_model":
+        elif block in ("accel_model", "speed_filter"):
             names = ["speed loop"]
+        elif block == "yaw_filter":
+            names = ["yaw"]
         elif block == "vertical":  # integrators, observer x, observer v, last commands (heave, pitch, roll), g_ref
             names = ["heave", "pitch", "roll"] * 4 + ["observer"]
         else:  # position observers, gap latency line

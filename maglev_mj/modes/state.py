@@ -20,9 +20,12 @@ integrators, the observer's model acceleration), plus the loop's time and energy
 ``current_int``     per drive the current loop's integrator, d and q (V)
 ``position_obs``    angle observer x, v, motion observer x, v (m, m/s)
 ``accel_model``     the observers' model acceleration of the last period (m/s^2)
+``speed_filter``    the velocity loop's low-passed speed estimate (m/s)
+``yaw_filter``      the yaw damper's low-passed yaw (rad)
 ``vertical``        modal integrators (3), observer positions (3) and rates (3), last modal
                     commands (3), gap reference (1) (m s, m or rad, m/s or rad/s, N or N m, m)
 ``gap_pending``     the gap readings in the sensors' latency line, oldest first (m)
+``lateral_pending`` the lateral readings in the same latency line (m)
 ==================  =====================================================================
 
 The discrete bookkeeping (the observers' last reading, mark flag and time since a mark; the
@@ -115,7 +118,8 @@ class StateMap:
         sizes = [("mech_pos", nv), ("mech_vel", nv)]
         if not mechanical_only:
             sizes += [("lsm", 2 * nd), ("command", 2 * nd), ("current_int", 2 * nd), ("position_obs", 4),
-                      ("accel_model", 1), ("vertical", len(_VERTICAL)), ("gap_pending", self.delay * self.n_seg)]
+                      ("accel_model", 1), ("speed_filter", 1), ("yaw_filter", 1), ("vertical", len(_VERTICAL)),
+                      ("gap_pending", self.delay * self.n_seg), ("lateral_pending", self.delay * self.n_seg)]
         self.blocks: dict[str, slice] = {}
         i = 0
         for name, n in sizes:
@@ -150,8 +154,10 @@ class StateMap:
             h[b["current_int"]] = 1e-3  # V
             h[b["position_obs"]] = [1e-6, 1e-5, 1e-6, 1e-5]
             h[b["accel_model"]] = 1e-5
+            h[b["speed_filter"]] = 1e-5  # m/s
+            h[b["yaw_filter"]] = 1e-6  # rad
             h[b["vertical"]] = [1e-8] * 3 + [1e-6] * 3 + [1e-5] * 3 + [1e-2] * 3 + [1e-6]
-            h[b["gap_pending"]] = 1e-6
+            h[b["gap_pending"]] = h[b["lateral_pending"]] = 1e-6
         return h
 
     def _pending_slots(self, k: int) -> list[int]:
@@ -179,9 +185,12 @@ class StateMap:
         a, mo = c.angle_estimator.state, c.motion_estimator.state
         x[b["position_obs"]] = [a[X], a[V], mo[X], mo[V]]
         x[b["accel_model"]] = c.status[CS.accel_model_m_s2]
+        x[b["speed_filter"]] = c.status[CS.v_filtered_m_s]
+        x[b["yaw_filter"]] = c.status[CS.yaw_filtered_rad]
         x[b["vertical"]] = c.vertical.kernel.state[_VERTICAL]
         buf = sim.sensors._gap_buf
         x[b["gap_pending"]] = buf[self._pending_slots(sim.sensors._k)].ravel()
+        x[b["lateral_pending"]] = sim.sensors._lat_buf[self._pending_slots(sim.sensors._k)].ravel()
         return x
 
     def write(self, sim, base: Snapshot, x: np.ndarray) -> None:
@@ -208,9 +217,12 @@ class StateMap:
         a, mo = c.angle_estimator.state, c.motion_estimator.state
         a[X], a[V], mo[X], mo[V] = po
         c.status[CS.accel_model_m_s2] = x[b["accel_model"]][0]
+        c.status[CS.v_filtered_m_s] = x[b["speed_filter"]][0]
+        c.status[CS.yaw_filtered_rad] = x[b["yaw_filter"]][0]
         c.vertical.kernel.state[_VERTICAL] = x[b["vertical"]]
-        sim.sensors._gap_buf[self._pending_slots(sim.sensors._k)] = x[b["gap_pending"]].reshape(self.delay,
-                                                                                                 self.n_seg)
+        pending = self._pending_slots(sim.sensors._k)
+        sim.sensors._gap_buf[pending] = x[b["gap_pending"]].reshape(self.delay, self.n_seg)
+        sim.sensors._lat_buf[pending] = x[b["lateral_pending"]].reshape(self.delay, self.n_seg)
 
     def difference(self, x_plus: np.ndarray, x_minus: np.ndarray) -> np.ndarray:
         """``x_plus - x_minus`` with the command angles' difference wrapped to (-pi, pi]."""

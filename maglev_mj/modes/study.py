@@ -5,8 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Callable, Sequence
 
+from ..params import load_scenario
 from .label import mode_rows
 from .linearise import linearise
+from .margins import format_margins
 from .report import format_report, modes_table, write_modes
 from .trim import TrimError, trim
 
@@ -49,8 +51,9 @@ def run_modes(scenario: str | Path, *, speeds_m_s: Sequence[float], out: str | P
     name = Path(str(scenario)).stem
     loop = "open loop" if open_loop else "closed loop"
     title = f"{name}: {loop}, " + ("straight" if radius_m is None else f"arc R = {radius_m:g} m")
-    write_modes(Path(out), df, format_report(df, scenario=name, open_loop=open_loop, radius_m=radius_m, notes=notes),
-                title=title, force=force)
+    report = format_report(df, scenario=name, open_loop=open_loop, radius_m=radius_m, notes=notes)
+    report += "\n" + format_margins(load_scenario(scenario, dict(overrides or {})), speed_m_s=float(df["speed_m_s"].max()))
+    write_modes(Path(out), df, report, title=title, force=force)
     if interrupted:
         raise KeyboardInterrupt
     return df

@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..control.controller import CS
 from ..params import Params, load_scenario
 from ..plant import WHEEL_NAMES
 from ..sim import Simulation
@@ -91,6 +92,7 @@ def _start_at_speed(sim: Simulation, speed_m_s: float, kappa_1_m: float) -> None
     c.kernel = c.kernel._replace(profile_table=table)
     for est in (c.angle_estimator, c.motion_estimator):
         est.state[1] = speed_m_s
+    c.status[CS.v_filtered_m_s] = speed_m_s
     d = sim.data
     _, rot = sim.alignment.frame(np.array([s0]))
     d.qvel[:] = 0.0
