@@ -107,9 +107,10 @@ def suspension_constants(params: Params) -> dict[str, tuple[float, float]]:
     ixx, iyy, izz = box_inertia(m, secondary_size_m(params))
     out = {}
     z = s.damping_ratio
-    for joint, inertia, hz, zeta in (("susp_vertical", m, s.vertical_hz, z), ("susp_lateral", m, s.lateral_hz,
-                                      s.lateral_damping_ratio), ("susp_roll", ixx, s.roll_hz, z),
-                                     ("susp_pitch", iyy, s.pitch_hz, z), ("susp_yaw", izz, s.yaw_hz, s.yaw_damping_ratio)):
+    for joint, inertia, hz, zeta in (("susp_vertical", m, s.vertical_hz, z),
+                                     ("susp_lateral", m, s.lateral_hz, s.lateral_damping_ratio),
+                                     ("susp_roll", ixx, s.roll_hz, z), ("susp_pitch", iyy, s.pitch_hz, z),
+                                     ("susp_yaw", izz, s.yaw_hz, s.yaw_damping_ratio)):
         k = inertia * (2 * math.pi * hz) ** 2
         out[joint] = (k, 2 * zeta * math.sqrt(k * inertia))
     return out

@@ -526,3 +526,52 @@ def test_observer_starts_in_the_cell_of_the_first_reading():
     assert outside.update(3.006, MARK_M, 0.0)[0] == pytest.approx(3.006 + 0.5 * MARK_M, abs=1e-12)
     inside = PositionEstimator(period_s=PERIOD_S, bandwidth_hz=CTRL.estimator_bandwidth_hz, initial_position_m=3.0)
     assert inside.update(2.988, MARK_M, 0.0) == (3.0, 0.0)
+
+
+def test_velocity_loop_with_its_speed_filter_places_a_triple_pole():
+    """With the low-pass at 3x the bandwidth the loop (vehicle 1/(m s^2), filter w_f/(s + w_f)) has a triple pole at
+    -w; without it, the critically damped pair; a filter below 2 w cannot be placed."""
+    w = 2 * math.pi * CTRL.speed_bandwidth_hz
+    loop = VelocityLoop(mass_kg=MASS_KG, bandwidth_hz=CTRL.speed_bandwidth_hz, filter_hz=3 * CTRL.speed_bandwidth_hz,
+                        period_s=PERIOD_S)
+    wf = 6 * math.pi * CTRL.speed_bandwidth_hz
+    assert loop.filter_gain == pytest.approx(1 - math.exp(-wf * PERIOD_S))
+    s = control.tf([1, 0], [1])
+    open_loop = (loop.kv * control.tf([wf], [1, wf]) * s + loop.kx) * control.tf([1], [1, 0, 0])
+    poles = control.feedback(open_loop, 1).poles()
+    assert np.allclose(poles, -w, atol=1e-3 * w)  # a triple root is found to ~eps^(1/3)
+    plain = VelocityLoop(mass_kg=MASS_KG, bandwidth_hz=CTRL.speed_bandwidth_hz)
+    assert (plain.kv, plain.kx, plain.filter_gain) == (pytest.approx(2 * w), pytest.approx(w * w), 1.0)
+    with pytest.raises(ValueError, match="twice"):
+        VelocityLoop(mass_kg=MASS_KG, bandwidth_hz=1.0, filter_hz=2.0)
+
+
+def test_yaw_damper_opposes_the_yaw_rate_through_a_left_right_thrust_difference():
+    """A steady nose-left yaw rate seen by the lateral gap sensors: the moment settles at -c psi_dot, the left drives'
+    thrust rises and the right drives' falls (nose right), and the single drive has no yaw authority."""
+    from maglev_mj.control.controller import VectorController, yaw_damping_moment
+    from maglev_mj.params import load_scenario
+    from maglev_mj.resources import resolve_scenario
+
+    params = load_scenario(resolve_scenario("baseline"))
+    c = VectorController(params)
+    xy = _segment_xy(params)  # segments in plant order; the baseline has a drive per segment
+    x = xy[:, 0]
+    rate = 0.01  # rad/s, nose left: the front segments move left
+    n = int(round(1.0 / PERIOD_S))  # 1 s: 60 time constants of the 10 Hz derivative filter
+    for k in range(n):
+        moment = yaw_damping_moment(c.kernel, x * rate * k * PERIOD_S)
+    a = 2 * math.pi * params.controller.yaw_rate_filter_hz * PERIOD_S
+    # the sampled derivative reads a ramp high by a / (1 - exp(-a)) = 1 + w_f T / 2 (0.6 %)
+    assert moment == pytest.approx(-params.controller.yaw_damping_n_m_s * rate * a / (1 - math.exp(-a)), rel=1e-6)
+    thrust = moment * c.yaw_alloc  # N per drive
+    left = (c.drive_segments @ xy[:, 1]) > 0
+    assert (thrust[left] > 0).all() and (thrust[~left] < 0).all()
+    single = VectorController(load_scenario(resolve_scenario("single_drive")))
+    assert not single.yaw_alloc.any()
+
+
+def _segment_xy(params):
+    from maglev_mj.vehicle_design import segment_xy_m
+
+    return segment_xy_m(params)

@@ -28,14 +28,14 @@ RANK = {v: i for i, v in enumerate(validate.VERDICTS)}
 
 #: The verdicts of the quick report (the full report's are the same).
 EXPECTED = {"static_lift": "PASS", "locked_rotor": "PASS", "figure5": "PARTIAL", "drag_peak": "PARTIAL",
-            "missing_pulses": "PARTIAL", "curve": "PARTIAL", "mass": "PARTIAL", "ride": "PASS", "numerics": "PASS"}
+            "missing_pulses": "PASS", "curve": "PARTIAL", "mass": "PARTIAL", "ride": "PASS", "numerics": "PASS"}
 
 #: Checks (item key, check id) that do not match the paper, with the class of reason the report gives.
 KNOWN = {
     ("figure5", "fig5.no_active_force_9000kg"): "reconstructed law",
+    ("figure5", "fig5.touchdown_wheel_frequency"): "model limit",
     ("drag_peak", "drag.time_above_1pu"): "model limit",
     ("drag_peak", "drag.time_above_90pct"): "reconstructed law",
-    ("missing_pulses", "fig6.thrust_change_small"): "model limit",
     ("curve", "curve.magnetic_guidance_10ms"): "reconstructed law",
     ("mass", "mass.no_active_force_9000kg"): "reconstructed law",
 }
@@ -44,9 +44,11 @@ KNOWN = {
 #: a change of the physics, the controller or a metric's rule moves them out.
 PINNED = {
     "fig5.no_active_force_9000kg": (-0.18, -0.12),  # La / weight in cruise: -14.9 %
+    # Hz: 5.0, the search band's floor -- the soft touch-down is one damped pulse, no ring (14.2 Hz before the yaw
+    # damper and the secondary's yaw joint, the vehicle's own vibration then; the check's reason foresees it)
+    "fig5.touchdown_wheel_frequency": (4.9, 11.5),
     "drag.time_above_1pu": (2.4, 3.0),  # s above 1 pu in the acceleration: 2.68 s
     "drag.time_above_90pct": (2.3, 2.8),  # s above 90 % of the drag-peak current: 2.56 s
-    "fig6.thrust_change_small": (0.10, 0.15),  # r.m.s. thrust change / r.m.s. thrust: 12.5 %
     "curve.magnetic_guidance_10ms": (2.5, 4.0),  # lowest v_max with guidance-wheel contact: 3 m/s (2.5 full)
     "mass.no_active_force_9000kg": (-0.18, -0.12),  # La / weight at 9000 kg: -14.9 %
 }
@@ -351,10 +353,11 @@ def test_shipped_numbers_are_the_sustained_flight_ones(shipped):
 
     base = shipped["baseline.toml"].summary
     assert base["liftoff_speed_m_s"] == pytest.approx(5.05, abs=0.02)
-    assert base["touchdown_speed_m_s"] == pytest.approx(4.86, abs=0.02)
+    assert base["touchdown_speed_m_s"] == pytest.approx(4.82, abs=0.02)  # 4.86 before the speed loop's filter
     heavy = shipped["mass_11500.toml"].summary
     assert heavy["liftoff_speed_m_s"] == pytest.approx(6.56, abs=0.05)
-    assert heavy["touchdown_speed_m_s"] == pytest.approx(6.31, abs=0.05)
+    # 6.31 before the secondary's yaw joint (5.92 with it; 5.91-6.02 with the yaw damper or speed filter off)
+    assert heavy["touchdown_speed_m_s"] == pytest.approx(5.92, abs=0.05)
     again = run_scenario(validate.SCENARIOS / "baseline.toml").summary
     for k in validate.REPORTED:
         assert again[k] == base[k], k

@@ -76,8 +76,8 @@ class VectorKernel(NamedTuple):
     (n_drives,) complex id + j iq commands that replace the loops' (NaN: none), ``connection``
     (winding/pole voltage, line/winding current) factors, ``yaw_fit`` (n_seg,) the weights that
     fit the yaw (rad) to the lateral readings, ``yaw_alloc`` (n_drives,) the thrust (N) per drive
-    per N m of yaw moment (least squares over the drives' mean lateral positions); outputs ``out`` (:data:`OUT` rows, n_drives),
-    ``out_vdq_v`` winding voltage dq (n_drives,) complex, ``out_saturated`` (n_drives,).
+    per N m of yaw moment (least squares over the drives' mean lateral positions); outputs ``out``
+    (:data:`OUT` rows, n_drives), ``out_vdq_v`` winding voltage dq (n_drives,) complex, ``out_saturated`` (n_drives,).
     """
 
     config: float64[:]
@@ -310,7 +310,8 @@ class VectorController:
         self.drive_segments[dos, np.arange(self.n_seg)] = 1.0
         # yaw damper: yaw = the slope of the lateral readings against x; a drive's thrust dF at mean lateral
         # position y gives -y dF of yaw moment, so the least-norm split of a moment M is dF_k = -M y_k / sum y^2
-        self.yaw_fit = np.ascontiguousarray(np.linalg.pinv(np.column_stack([np.ones(self.n_seg), segment_xy_m[:, 0]]))[1])
+        fit = np.linalg.pinv(np.column_stack([np.ones(self.n_seg), segment_xy_m[:, 0]]))
+        self.yaw_fit = np.ascontiguousarray(fit[1])
         y_drive = self.drive_segments @ segment_xy_m[:, 1] / self.drive_segments.sum(axis=1)
         norm = float(np.sum(y_drive ** 2))
         self.yaw_alloc = -y_drive / norm if norm > 1e-9 else np.zeros(nd)  # one drive: no yaw authority

@@ -53,7 +53,8 @@ class VelocityLoop:
     position error against the profile, which is measured directly, so there is no
     integrator to wind up and the vehicle stops where the profile stops. Gains place a
     critically damped pair at ``bandwidth_hz`` (``kv = 2 w``, ``kx = position_gain * w^2``), or
-    with the filter below the triple pole. ``D_hat`` is the drag the force laws predict at the sensed gap and estimated speed.
+    with the filter as below. ``D_hat`` is the drag the force laws predict at the sensed gap and
+    estimated speed.
 
     ``v_f`` is the observer's speed through a first-order low-pass at ``filter_hz``
     (``v_f += filter_gain (v_hat - v_f)`` per period; ``filter_hz = 0``: none). Why: at

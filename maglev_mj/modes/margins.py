@@ -111,7 +111,8 @@ def actuator_authority(params: Params, *, lateral_m: float) -> list[dict]:
 def format_margins(params: Params, *, speed_m_s: float) -> str:
     """The report's Markdown section: the loops' margins and the actuators' authority at ``speed_m_s``."""
     lines = ["## Margins of the individual loops", "",
-             f"Each loop broken at its actuator, the others left out (`maglev_mj/modes/margins.py`), at {speed_m_s:g} m/s.",
+             "Each loop broken at its actuator, the others left out (`maglev_mj/modes/margins.py`), "
+             f"at {speed_m_s:g} m/s.",
              "", "| loop | gain margin (dB) | phase margin (deg) | gain crossover (Hz) | phase crossover (Hz) |",
              "|---|---|---|---|---|"]
     for r in loop_margins(params, speed_m_s=speed_m_s):
@@ -120,7 +121,8 @@ def format_margins(params: Params, *, speed_m_s: float) -> str:
     lines += ["", "The gap loop's plant is open-loop unstable (negative net stiffness): its gain margin below "
               "0 dB is the factor by which the gain may fall before heave diverges.", "",
               "## Actuator authority over lateral and yaw", "",
-              "| actuator (per pu) | lateral force at d = 0 (N) | yaw moment at d = 0 (N m) | lateral force at d = 5 mm (N) "
+              "| actuator (per pu) | lateral force at d = 0 (N) | yaw moment at d = 0 (N m) "
+              "| lateral force at d = 5 mm (N) "
               "| yaw moment at d = 5 mm (N m) |", "|---|---|---|---|---|"]
     at0, at5 = actuator_authority(params, lateral_m=0.0), actuator_authority(params, lateral_m=0.005)
     for a, b in zip(at0, at5):

@@ -71,7 +71,7 @@ def _arrays(sim) -> dict[str, np.ndarray]:
     c = sim.controller
     return dict(applied=sim._drives.applied, status=c.status, angle_obs=c.angle_estimator.state,
                 motion_obs=c.motion_estimator.state, cur_int=c.cur_int, vertical=c.vertical.kernel.state,
-                gap_buf=sim.sensors._gap_buf, lat_buf=sim.sensors._lat_buf, loop=sim._state,
+                gap_buf=sim.sensors.latency_lines_m[0], lat_buf=sim.sensors.latency_lines_m[1], loop=sim._state,
                 history=sim._recorder.secondary_history_m)
 
 
@@ -188,9 +188,10 @@ class StateMap:
         x[b["speed_filter"]] = c.status[CS.v_filtered_m_s]
         x[b["yaw_filter"]] = c.status[CS.yaw_filtered_rad]
         x[b["vertical"]] = c.vertical.kernel.state[_VERTICAL]
-        buf = sim.sensors._gap_buf
-        x[b["gap_pending"]] = buf[self._pending_slots(sim.sensors._k)].ravel()
-        x[b["lateral_pending"]] = sim.sensors._lat_buf[self._pending_slots(sim.sensors._k)].ravel()
+        gap_buf, lat_buf = sim.sensors.latency_lines_m
+        pending = self._pending_slots(sim.sensors._k)
+        x[b["gap_pending"]] = gap_buf[pending].ravel()
+        x[b["lateral_pending"]] = lat_buf[pending].ravel()
         return x
 
     def write(self, sim, base: Snapshot, x: np.ndarray) -> None:
@@ -221,8 +222,9 @@ class StateMap:
         c.status[CS.yaw_filtered_rad] = x[b["yaw_filter"]][0]
         c.vertical.kernel.state[_VERTICAL] = x[b["vertical"]]
         pending = self._pending_slots(sim.sensors._k)
-        sim.sensors._gap_buf[pending] = x[b["gap_pending"]].reshape(self.delay, self.n_seg)
-        sim.sensors._lat_buf[pending] = x[b["lateral_pending"]].reshape(self.delay, self.n_seg)
+        gap_buf, lat_buf = sim.sensors.latency_lines_m
+        gap_buf[pending] = x[b["gap_pending"]].reshape(self.delay, self.n_seg)
+        lat_buf[pending] = x[b["lateral_pending"]].reshape(self.delay, self.n_seg)
 
     def difference(self, x_plus: np.ndarray, x_minus: np.ndarray) -> np.ndarray:
         """``x_plus - x_minus`` with the command angles' difference wrapped to (-pi, pi]."""

@@ -82,6 +82,11 @@ class Sensors:
         self._draw()
 
     @property
+    def latency_lines_m(self) -> tuple[np.ndarray, np.ndarray]:
+        """The gap and the lateral readings' latency ring buffers, (delay + 1, n_seg) each, m (live views)."""
+        return self._gap_buf, self._lat_buf
+
+    @property
     def origin_m(self) -> float:
         """Absolute position of the counter's zero (m); the marks lie at ``origin + n * step``."""
         return self._origin_m
