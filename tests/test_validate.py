@@ -33,6 +33,7 @@ EXPECTED = {"static_lift": "PASS", "locked_rotor": "PASS", "figure5": "PARTIAL",
 #: Checks (item key, check id) that do not match the paper, with the class of reason the report gives.
 KNOWN = {
     ("figure5", "fig5.no_active_force_9000kg"): "reconstructed law",
+    ("figure5", "fig5.touchdown_wheel_frequency"): "model limit",
     ("drag_peak", "drag.time_above_1pu"): "model limit",
     ("drag_peak", "drag.time_above_90pct"): "reconstructed law",
     ("curve", "curve.magnetic_guidance_10ms"): "reconstructed law",
@@ -43,6 +44,9 @@ KNOWN = {
 #: a change of the physics, the controller or a metric's rule moves them out.
 PINNED = {
     "fig5.no_active_force_9000kg": (-0.18, -0.12),  # La / weight in cruise: -14.9 %
+    # Hz: 5.0, the search band's floor -- the soft touch-down is one damped pulse, no ring (14.2 Hz before the yaw
+    # damper and the secondary's yaw joint, the vehicle's own vibration then; the check's reason foresees it)
+    "fig5.touchdown_wheel_frequency": (4.9, 11.5),
     "drag.time_above_1pu": (2.4, 3.0),  # s above 1 pu in the acceleration: 2.68 s
     "drag.time_above_90pct": (2.3, 2.8),  # s above 90 % of the drag-peak current: 2.56 s
     "curve.magnetic_guidance_10ms": (2.5, 4.0),  # lowest v_max with guidance-wheel contact: 3 m/s (2.5 full)
@@ -356,10 +360,11 @@ def test_shipped_numbers_are_the_sustained_flight_ones(shipped):
 
     base = shipped["baseline.toml"].summary
     assert base["liftoff_speed_m_s"] == pytest.approx(5.05, abs=0.02)
-    assert base["touchdown_speed_m_s"] == pytest.approx(4.86, abs=0.02)
+    assert base["touchdown_speed_m_s"] == pytest.approx(4.82, abs=0.02)  # 4.86 before the speed loop's filter
     heavy = shipped["mass_11500.toml"].summary
     assert heavy["liftoff_speed_m_s"] == pytest.approx(6.56, abs=0.05)
-    assert heavy["touchdown_speed_m_s"] == pytest.approx(6.31, abs=0.05)
+    # 6.31 before the secondary's yaw joint (5.92 with it; 5.91-6.02 with the yaw damper or speed filter off)
+    assert heavy["touchdown_speed_m_s"] == pytest.approx(5.92, abs=0.05)
     again = run_scenario(validate.SCENARIOS / "baseline.toml").summary
     for k in validate.REPORTED:
         assert again[k] == base[k], k
