@@ -5,7 +5,9 @@ A channel is a 1-D float array, one value per recorded sample (``sim.record_ever
 periods). Per-segment and per-drive channels are families named ``<family>/<member>``:
 segments are ``left_0, left_1, ..., right_0, ...`` (front first), drives are the same
 names (one drive per segment) or ``all`` (the paper's single inverter), wheels are
-``<kind>_<side>_<end>`` (:data:`maglev_mj.plant.WHEEL_NAMES`).
+``<kind>_<side>_<end>`` (:data:`maglev_mj.plant.WHEEL_NAMES`). A vehicle of several magnet
+modules prefixes segments, drives and wheels with their module: ``m0_left_0``,
+``m2_guidance_right_rear`` (:func:`maglev_mj.plant.wheel_names`).
 
 Sign conventions are those of :mod:`maglev_mj.track` (t forward, n left, u up) and
 :mod:`maglev_mj.magnetics` (forces); electrical quantities those of
@@ -49,6 +51,7 @@ SCALAR: dict[str, Channel] = {
     "lift_lsm_active_n": Channel("N", "magnetics", "LSM active vertical force La from id, up positive"),
     "lift_total_n": Channel("N", "magnetics", "EDS lift + Lp + La + start-off wheels - vertical limit wheels"),
     "guidance_n": Channel("N", "magnetics", "LSM lateral guidance force, positive left"),
+    "aero_drag_n": Channel("N", "mechanics", "aerodynamic drag on the car body, 1/2 rho Cd A v^2, against the travel"),
     # drive (truth; means over the drives unless said otherwise)
     "id_a": Channel("A", "drive", "d-axis winding current, mean over the drives"),
     "iq_a": Channel("A", "drive", "q-axis winding current, mean over the drives"),

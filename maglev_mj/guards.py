@@ -44,15 +44,15 @@ STAND_SERIES = 9
 
 def n_channels(params: Params) -> int:
     """Columns of the recording buffer: the scalar channels and the segment, drive and wheel families."""
-    n_seg = 2 * params.magnets.segments_per_side
+    n_seg = 2 * params.magnets.segments_per_side * params.vehicle.modules
     n_drives = 1 if params.lsm.drives == "single" else n_seg
     return (len(SCALAR) + len(SEGMENT_FAMILIES) * n_seg + len(DRIVE_FAMILIES) * n_drives
-            + len(WHEEL_FAMILY) * len(WHEEL_NAMES))
+            + len(WHEEL_FAMILY) * len(WHEEL_NAMES) * params.vehicle.modules)
 
 
 def _periods(params: Params) -> tuple[int, int]:
     """(PWM periods the mode simulates, drives whose currents are measured)."""
-    n_seg = 2 * params.magnets.segments_per_side
+    n_seg = 2 * params.magnets.segments_per_side * params.vehicle.modules
     mode = params.scenario.mode
     if mode == "locked_rotor":
         s = params.stand
@@ -70,7 +70,7 @@ def run_memory_breakdown(params: Params) -> dict[str, int]:
     for the locked-rotor stand, its time series; ``noise``: the sensors' pre-drawn noise at
     its peak while drawn, and the gap delay line; ``fixed``: :data:`FIXED_BYTES`.
     """
-    n_seg = 2 * params.magnets.segments_per_side
+    n_seg = 2 * params.magnets.segments_per_side * params.vehicle.modules
     n_periods, n_drives = _periods(params)
     noise_periods = max(n_periods, 1)
     gap = noise_periods * 2 * n_seg * F64_BYTES

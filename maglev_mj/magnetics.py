@@ -41,10 +41,13 @@ __all__ = [
     "ForceLaws",
     "SegmentForces",
     "WAVELENGTH_M",
+    "REFERENCE_ARRAY_LENGTH_M",
     "WAVENUMBER_PER_M",
 ]
 
 WAVELENGTH_M = 0.432  #: Halbach (and LSM) wavelength lambda, paper Table 1
+#: array length per side the fits are totals of: the test vehicle's 9 wavelengths (paper Table 1)
+REFERENCE_ARRAY_LENGTH_M = 3.888
 WAVENUMBER_PER_M = 2.0 * math.pi / WAVELENGTH_M  #: k = 2 pi / lambda = 14.544 1/m
 
 _KN = 1.0e3  # N per kN

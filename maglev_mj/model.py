@@ -16,6 +16,24 @@ Vertical layout in the guideway frame (heights above the ladder track surface, t
     start-off running face RUNNING_FACE_M (shim raises the wheel by shim_m)
 
 Every geom is visual; forces come from :mod:`maglev_mj.plant`.
+
+The kinematic tree. ``vehicle.modules = 1`` (the test vehicle)::
+
+    primary (free joint; arrays, wheels)
+      secondary (susp_vertical, susp_lateral, susp_roll, susp_pitch)
+
+``vehicle.modules = N > 1`` (the full-size vehicle: N magnet modules under one car body)::
+
+    primary = module 0, the front one (free joint; its arrays and wheels, sites ``m0_*``)
+      secondary, the car body (susp_vertical, susp_lateral, susp_roll, susp_pitch, susp_yaw:
+                  the car on module 0)
+        module_<i>, i = 1 .. N-1 (module_<i>_vertical, _lateral, _roll, _pitch, _yaw: module i
+                  under the car; its arrays and wheels, sites ``m<i>_*``)
+
+Every module is thus free to heave, sway, roll, pitch and yaw against the car body (module 0
+through the car body's own joints, the others through theirs), each through one N-th of the
+secondary suspension; longitudinally they are rigid with the car (the traction rods). With
+N = 1 the tree, the names and every number are the test vehicle's, unchanged.
 """
 
 from __future__ import annotations
@@ -41,6 +59,32 @@ STATOR_HEIGHT_M = 0.12  # LSM stator iron + coils (visual)
 
 SIDES = ("left", "right")
 ENDS = ("front", "rear")
+MODULE_JOINTS = ("vertical", "lateral", "roll", "pitch", "yaw")  # a module's joints under the car (N > 1)
+
+
+def module_prefix(i: int, n_modules: int) -> str:
+    """Site and name prefix of module ``i``: none for the one-module test vehicle, else ``m<i>_``."""
+    return "" if n_modules == 1 else f"m{i}_"
+
+
+def module_body(i: int) -> str:
+    """MuJoCo body name of module ``i``: ``primary`` for module 0, ``module_<i>`` for the others."""
+    return "primary" if i == 0 else f"module_{i}"
+
+
+def module_x_m(params: Params) -> tuple[float, ...]:
+    """Module centres along the car body's x (m), front first; ``(0.0,)`` for one module."""
+    v = params.vehicle
+    n = v.modules
+    if n == 1:
+        return (0.0,)
+    return tuple((n - 1) / 2 * v.module_spacing_m - i * v.module_spacing_m for i in range(n))
+
+
+def chassis_length_m(params: Params) -> float:
+    """Length of one module's chassis box (m): the vehicle's for one module."""
+    v = params.vehicle
+    return v.length_m if v.modules == 1 else v.module_length_m
 
 
 @dataclass(frozen=True)
@@ -65,6 +109,7 @@ class Layout:
     running_face_m: float  # start-off running face above the datum (without shim)
     upstop_face_m: float  # underside the vertical limiting wheels bear on, relative to the wheel site at rest
     primary_rest_height_m: float  # primary CoM above the datum at rest on unshimmed wheels
+    module_x_m: tuple[float, ...] = (0.0,)  # module centres along the car body, front first
 
     @staticmethod
     def from_params(params: Params) -> "Layout":
@@ -86,6 +131,7 @@ class Layout:
             running_face_m=RUNNING_FACE_M,
             upstop_face_m=RUNNING_FACE_M + w.vertical_travel_m,
             primary_rest_height_m=h,
+            module_x_m=module_x_m(params),
         )
 
 
@@ -101,22 +147,44 @@ def secondary_size_m(params: Params) -> tuple[float, float, float]:
 
 
 def suspension_constants(params: Params) -> dict[str, tuple[float, float]]:
-    """Joint name -> (stiffness, damping) of the secondary suspension, SI (N/m or N m/rad)."""
+    """Joint name -> (stiffness, damping) of the secondary suspension, SI (N/m or N m/rad).
+
+    One module: the car body's bounce, sway, roll and pitch frequencies on the one suspension.
+    N modules: each module's suspension is one N-th of it in bounce, sway and roll (the car
+    body keeps those frequencies on all N); a module's pitch is held by its vertical springs
+    over its wheels (``k_vertical (wheelbase/2)^2``: the car body's pitch comes from the
+    modules' bounce springs at their spacing), its yaw by ``suspension.module_yaw_n_m_rad``.
+    The same constants serve the car body's joints on module 0 (``susp_*``) and module i's
+    joints under the car body (``module_<i>_*``).
+    """
     s = params.suspension
+    n = params.vehicle.modules
     m = params.vehicle.secondary_mass_kg
     ixx, iyy, _ = box_inertia(m, secondary_size_m(params))
     out = {}
-    for joint, inertia, hz in (("susp_vertical", m, s.vertical_hz), ("susp_lateral", m, s.lateral_hz),
-                               ("susp_roll", ixx, s.roll_hz), ("susp_pitch", iyy, s.pitch_hz)):
-        k = inertia * (2 * math.pi * hz) ** 2
+    if n == 1:
+        for joint, inertia, hz in (("susp_vertical", m, s.vertical_hz), ("susp_lateral", m, s.lateral_hz),
+                                   ("susp_roll", ixx, s.roll_hz), ("susp_pitch", iyy, s.pitch_hz)):
+            k = inertia * (2 * math.pi * hz) ** 2
+            out[joint] = (k, 2 * s.damping_ratio * math.sqrt(k * inertia))
+        return out
+    mi = module_inertia(params)
+    arm2 = (params.wheels.wheelbase_m / 2) ** 2
+    kv = m / n * (2 * math.pi * s.vertical_hz) ** 2
+    kl = m / n * (2 * math.pi * s.lateral_hz) ** 2
+    kr = ixx / n * (2 * math.pi * s.roll_hz) ** 2
+    for joint, k, inertia in (("susp_vertical", kv, m / n), ("susp_lateral", kl, m / n), ("susp_roll", kr, ixx / n),
+                              ("susp_pitch", kv * arm2, mi[1]), ("susp_yaw", s.module_yaw_n_m_rad, mi[2])):
         out[joint] = (k, 2 * s.damping_ratio * math.sqrt(k * inertia))
     return out
 
 
 def start_pose(params: Params, alignment: Alignment) -> tuple[np.ndarray, np.ndarray]:
-    """World position of the primary CoM and its quaternion at rest on the (shimmed) wheels."""
+    """World position of the primary CoM (module 0's) and its quaternion at rest on the (shimmed) wheels."""
     s0 = params.profile.start_station_m if params.scenario.mode == "run" else min(
         params.profile.start_station_m, alignment.length_m / 2)
+    if params.vehicle.modules > 1:
+        s0 = s0 + module_x_m(params)[0]
     origin, rot = alignment.frame(np.array([s0]))
     origin, rot = origin[0], rot[0]
     height = params.vehicle.primary_cg_height_m + params.wheels.shim_m
@@ -140,8 +208,12 @@ def build_spec(params: Params, *, alignment: Alignment | None = None) -> mujoco.
     v = params.vehicle
 
     primary = spec.body("primary")
-    primary.mass = v.primary_mass_kg
-    primary.inertia = box_inertia(v.primary_mass_kg, (v.length_m, v.width_m, v.primary_height_m))
+    if v.modules == 1:
+        primary.mass = v.primary_mass_kg
+        primary.inertia = box_inertia(v.primary_mass_kg, (v.length_m, v.width_m, v.primary_height_m))
+    else:
+        primary.mass = v.module_mass_kg
+        primary.inertia = module_inertia(params)
     primary.ipos = [0, 0, 0]
     pos, quat = start_pose(params, alignment)
     primary.pos, primary.quat = pos.tolist(), quat.tolist()
@@ -149,19 +221,65 @@ def build_spec(params: Params, *, alignment: Alignment | None = None) -> mujoco.
     secondary = spec.body("secondary")
     secondary.mass = v.secondary_mass_kg
     secondary.inertia = box_inertia(v.secondary_mass_kg, secondary_size_m(params))
-    secondary.pos = [0, 0, v.secondary_cg_height_m - v.primary_cg_height_m]
+    dz = v.secondary_cg_height_m - v.primary_cg_height_m
+    secondary.pos = [-lay.module_x_m[0], 0, dz]
     spec.geom("cabin").size = [v.length_m / 2, v.width_m / 2, (v.height_m - v.primary_height_m) / 2]
     for name, (k, c) in suspension_constants(params).items():
+        if name == "susp_yaw":
+            continue  # modules > 1: added with the modules
         joint = spec.joint(name)
         joint.stiffness = [k, 0, 0]
         joint.damping = [c, 0, 0]
-    # the vertical spring carries the secondary's weight at zero deflection
+    # the vertical spring carries the secondary's weight (its share of it) at zero deflection
     k_vert = suspension_constants(params)["susp_vertical"][0]
-    spec.joint("susp_vertical").springref = v.secondary_mass_kg * STANDARD_GRAVITY_M_S2 / k_vert
+    spec.joint("susp_vertical").springref = v.secondary_mass_kg / v.modules * STANDARD_GRAVITY_M_S2 / k_vert
+    if v.modules > 1:
+        _add_modules(spec, params, lay, secondary, dz)
 
-    _add_vehicle_geometry(spec, params, lay)
+    for i in range(v.modules):
+        _add_vehicle_geometry(spec, params, lay, module=i)
     _add_guideway(spec, params, alignment, lay)
     return spec
+
+
+def module_inertia(params: Params) -> list[float]:
+    """Principal moments (kg m^2) of one module (modules > 1): a uniform chassis box."""
+    v = params.vehicle
+    return box_inertia(v.module_mass_kg, (v.module_length_m, v.width_m, v.primary_height_m))
+
+
+def _add_modules(spec: mujoco.MjSpec, params: Params, lay: Layout, secondary, dz: float) -> None:
+    """Modules 1 .. N-1 as children of the car body, each on its five suspension joints, and the
+    car body's yaw joint on module 0 (the tree in the module docstring)."""
+    consts = suspension_constants(params)
+    k, c = consts["susp_yaw"]
+    secondary.add_joint(name="susp_yaw", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 0, 1], stiffness=[k, 0, 0],
+                        damping=[c, 0, 0], limited=mujoco.mjtLimited.mjLIMITED_FALSE)
+    # the car body's hinges on module 0 pass through module 0's CoM, as module i's pass through its own:
+    # each module then carries its share of the car at its own centre (no lever arm to the car's middle)
+    anchor = [lay.module_x_m[0], 0, -dz]
+    for name in ("susp_roll", "susp_pitch", "susp_yaw"):
+        spec.joint(name).pos = anchor
+    v = params.vehicle
+    chassis = spec.find_default("chassis")
+    half = v.module_length_m / 2
+    for i in range(1, v.modules):
+        body = secondary.add_body(name=module_body(i), pos=[lay.module_x_m[i], 0, -dz],
+                                  mass=v.module_mass_kg, inertia=module_inertia(params), ipos=[0, 0, 0])
+        for kind in MODULE_JOINTS:
+            k, c = consts[f"susp_{kind}"]
+            slide = kind in ("vertical", "lateral")
+            axis = {"vertical": [0, 0, 1], "lateral": [0, 1, 0], "roll": [1, 0, 0], "pitch": [0, 1, 0],
+                    "yaw": [0, 0, 1]}[kind]
+            jt = body.add_joint(name=f"module_{i}_{kind}", axis=axis, stiffness=[k, 0, 0], damping=[c, 0, 0],
+                                type=mujoco.mjtJoint.mjJNT_SLIDE if slide else mujoco.mjtJoint.mjJNT_HINGE,
+                                limited=mujoco.mjtLimited.mjLIMITED_FALSE)
+            if kind == "vertical":  # the module's spring carries its share of the car body at zero deflection
+                jt.springref = -v.secondary_mass_kg / v.modules * STANDARD_GRAVITY_M_S2 / k
+        for name, size, pos in (("chassis_left", [half, 0.18, 0.30], [0, 1.12, 0]),
+                                ("chassis_right", [half, 0.18, 0.30], [0, -1.12, 0]),
+                                ("chassis_deck", [half, 1.30, 0.06], [0, 0, 0.30])):
+            body.add_geom(name=f"m{i}_{name}", default=chassis, size=size, pos=pos)
 
 
 def build_model(params: Params, *, alignment: Alignment | None = None) -> mujoco.MjModel:
@@ -190,8 +308,10 @@ def structure_key(params: Params) -> str:
 def edit_model(model: mujoco.MjModel, params: Params) -> mujoco.MjModel:
     """Set the masses, inertias and secondary-suspension constants of ``params`` in a model
     built for the same :func:`structure_key`, then recompute MuJoCo's derived constants
-    (``mj_setConst``). Equal, array for array, to :func:`build_model` of ``params``."""
+    (``mj_setConst``). Equal, array for array, to :func:`build_model` of ``params``. One module only."""
     v = params.vehicle
+    if v.modules != 1:
+        raise ValueError(f"edit_model: vehicle.modules = {v.modules}: only the one-module vehicle is edited in place")
 
     def bid(name):
         return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
@@ -215,33 +335,35 @@ def edit_model(model: mujoco.MjModel, params: Params) -> mujoco.MjModel:
     return model
 
 
-def _add_vehicle_geometry(spec: mujoco.MjSpec, params: Params, lay: Layout) -> None:
-    primary = spec.body("primary")
+def _add_vehicle_geometry(spec: mujoco.MjSpec, params: Params, lay: Layout, *, module: int = 0) -> None:
+    """Magnet-segment, wheel and guidance-wheel sites and their geoms on module ``module``'s body."""
+    primary = spec.body(module_body(module))
+    pre = module_prefix(module, params.vehicle.modules)
     seg_len = params.magnets.array_length_m / params.magnets.segments_per_side
     for side, sign in zip(SIDES, (1.0, -1.0)):
         y = sign * lay.array_y_m
         for i, x in enumerate(lay.segment_x_m):
-            primary.add_site(name=f"lev_{side}_{i}", pos=[x, y, lay.lev_site_z_m])
-            primary.add_site(name=f"lsm_{side}_{i}", pos=[x, y, lay.lsm_site_z_m])
-            primary.add_geom(name=f"lev_array_{side}_{i}", default=spec.find_default("magnet"),
+            primary.add_site(name=f"{pre}lev_{side}_{i}", pos=[x, y, lay.lev_site_z_m])
+            primary.add_site(name=f"{pre}lsm_{side}_{i}", pos=[x, y, lay.lsm_site_z_m])
+            primary.add_geom(name=f"{pre}lev_array_{side}_{i}", default=spec.find_default("magnet"),
                              size=[seg_len / 2 * 0.98, ARRAY_WIDTH_M / 2, LEV_ARRAY_HEIGHT_M / 2],
                              pos=[x, y, lay.lev_site_z_m + LEV_ARRAY_HEIGHT_M / 2])
-            primary.add_geom(name=f"lsm_array_{side}_{i}", default=spec.find_default("magnet"),
+            primary.add_geom(name=f"{pre}lsm_array_{side}_{i}", default=spec.find_default("magnet"),
                              size=[seg_len / 2 * 0.98, ARRAY_WIDTH_M / 2, LSM_ARRAY_HEIGHT_M / 2],
                              pos=[x, y, lay.lsm_site_z_m - LSM_ARRAY_HEIGHT_M / 2],
                              rgba=[0.15, 0.15, 0.55, 1])
         # bracket joining the arrays to the chassis side member
-        primary.add_geom(name=f"bracket_{side}", default=spec.find_default("chassis"),
+        primary.add_geom(name=f"{pre}bracket_{side}", default=spec.find_default("chassis"),
                          size=[params.magnets.array_length_m / 2, 0.03, 0.2],
                          pos=[0, sign * (lay.array_y_m + 0.08), lay.lev_site_z_m + 0.15])
         r = params.wheels.radius_m
         for end, xsign in zip(ENDS, (1.0, -1.0)):
             x = xsign * lay.wheel_x_m
-            primary.add_site(name=f"wheel_{side}_{end}", pos=[x, sign * WHEEL_LATERAL_M, lay.wheel_site_z_m])
-            primary.add_geom(name=f"start_off_wheel_{side}_{end}", default=spec.find_default("wheel"),
+            primary.add_site(name=f"{pre}wheel_{side}_{end}", pos=[x, sign * WHEEL_LATERAL_M, lay.wheel_site_z_m])
+            primary.add_geom(name=f"{pre}start_off_wheel_{side}_{end}", default=spec.find_default("wheel"),
                              size=[r, 0.04, 0], pos=[x, sign * WHEEL_LATERAL_M, lay.wheel_site_z_m + r])
-            primary.add_site(name=f"guide_{side}_{end}", pos=[x, sign * lay.guide_site_y_m, lay.guide_site_z_m])
-            primary.add_geom(name=f"guide_wheel_{side}_{end}", default=spec.find_default("guide_wheel"),
+            primary.add_site(name=f"{pre}guide_{side}_{end}", pos=[x, sign * lay.guide_site_y_m, lay.guide_site_z_m])
+            primary.add_geom(name=f"{pre}guide_wheel_{side}_{end}", default=spec.find_default("guide_wheel"),
                              size=[0.1, 0.04, 0],
                              pos=[x, sign * (lay.guide_site_y_m + 0.1), lay.guide_site_z_m])
 

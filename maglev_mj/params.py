@@ -65,7 +65,9 @@ class ScenarioMeta:
 
 @dataclass
 class VehicleParams:
-    """Mass and geometry of the test vehicle (paper Table 1, Sec 3.5.1)."""
+    """Mass and geometry of the test vehicle (paper Table 1, Sec 3.5.1), or of the full-size vehicle
+    as ``modules`` magnet modules under one car body (``primary_mass_kg``: all modules together,
+    ``magnets`` and ``wheels``: per module)."""
 
     mass_kg: float = p(9000.0, "total vehicle mass; paper baseline, midway between 6000 and 11500", gt=0)
     primary_mass_kg: float = p(4137.0, "primary (magnet-carrying) body mass; paper", gt=0)
@@ -77,10 +79,33 @@ class VehicleParams:
         0.35, "primary centre of mass above the ladder track at rest on unshimmed wheels; low-slung chassis", gt=0)
     secondary_cg_height_m: float = p(
         1.6, "secondary centre of mass above the ladder track; cabin and water ballast mid-height of the 3 m body", gt=0)
+    modules: int = p(
+        1, "magnet modules (rigid chassis with their own arrays and wheels) under the one car body, each free to "
+        "heave, sway, roll, pitch and yaw on the secondary suspension; 1 = the test vehicle's one rigid primary",
+        ge=1, le=6)
+    module_length_m: float = p(
+        4.0, "chassis length of one module (modules > 1); the test vehicle's 4 m chassis", gt=0)
+    module_spacing_m: float = p(
+        4.0, "distance between neighbouring module centres (modules > 1); 4 m chassis end to end", gt=0)
+    drag_coefficient: float = p(
+        0.0, "aerodynamic drag coefficient Cd of the car body (Davis term 1/2 rho Cd A v^2); 0 = no aero drag, "
+        "the test vehicle at <= 10 m/s", ge=0, le=3)
+    frontal_area_m2: float = p(0.0, "frontal area A of the aero drag; 0 = width_m x height_m", ge=0)
+    air_density_kg_m3: float = p(1.225, "air density of the aero drag; ISA sea level, 15 C", gt=0)
 
     @property
     def secondary_mass_kg(self) -> float:
         return self.mass_kg - self.primary_mass_kg
+
+    @property
+    def module_mass_kg(self) -> float:
+        """Mass of one magnet module (kg): the primary's mass shared equally."""
+        return self.primary_mass_kg / self.modules
+
+    @property
+    def aero_area_m2(self) -> float:
+        """Frontal area of the aero drag (m^2)."""
+        return self.frontal_area_m2 or self.width_m * self.height_m
 
     @property
     def weight_n(self) -> float:
@@ -101,6 +126,9 @@ class SuspensionParams:
     roll_hz: float = p(1.0, "roll frequency of the secondary about the suspension roll axis", gt=0)
     pitch_hz: float = p(1.2, "pitch frequency; matched to bounce so pitch is not excited more than heave", gt=0)
     damping_ratio: float = p(0.25, "damping ratio of every suspension mode; 0.2-0.3 typical with hydraulic dampers", gt=0, lt=2)
+    module_yaw_n_m_rad: float = p(
+        2.0e4, "yaw stiffness of a module under the car body (modules > 1); a slewing bolster with a yaw damper: "
+        "soft, so a module steers into a 25 m curve (0.16 rad at the end modules: 3 kN m)", gt=0)
 
 
 @dataclass
@@ -587,10 +615,18 @@ def _check_cross(pr: Params, source: str) -> None:
     if w.vertical_travel_m >= m.lsm_gap_rest_m:
         raise bad("wheels.vertical_travel_m", w.vertical_travel_m,
                   f"must be less than magnets.lsm_gap_rest_m ({m.lsm_gap_rest_m:g}): arrays would touch the LSM")
-    if w.wheelbase_m > v.length_m:
-        raise bad("wheels.wheelbase_m", w.wheelbase_m, f"must not exceed vehicle.length_m ({v.length_m:g})")
-    if m.array_length_m > v.length_m:
-        raise bad("magnets.array_length_m", m.array_length_m, f"must not exceed vehicle.length_m ({v.length_m:g})")
+    chassis = ("vehicle.length_m", v.length_m) if v.modules == 1 else ("vehicle.module_length_m", v.module_length_m)
+    if w.wheelbase_m > chassis[1]:
+        raise bad("wheels.wheelbase_m", w.wheelbase_m, f"must not exceed {chassis[0]} ({chassis[1]:g})")
+    if m.array_length_m > chassis[1]:
+        raise bad("magnets.array_length_m", m.array_length_m, f"must not exceed {chassis[0]} ({chassis[1]:g})")
+    if v.modules > 1 and (v.modules - 1) * v.module_spacing_m + v.module_length_m > v.length_m + 1e-9:
+        raise bad("vehicle.modules", v.modules, f"{v.modules} modules of vehicle.module_length_m "
+                  f"({v.module_length_m:g}) at vehicle.module_spacing_m ({v.module_spacing_m:g}) must fit under "
+                  f"vehicle.length_m ({v.length_m:g})")
+    if v.modules > 1 and v.module_spacing_m < v.module_length_m:
+        raise bad("vehicle.module_spacing_m", v.module_spacing_m,
+                  f"modules would overlap: must be at least vehicle.module_length_m ({v.module_length_m:g})")
     if 2 * m.array_lateral_offset_m > v.width_m:
         raise bad("magnets.array_lateral_offset_m", m.array_lateral_offset_m,
                   f"arrays must lie within vehicle.width_m ({v.width_m:g})")

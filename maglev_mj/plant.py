@@ -1,11 +1,14 @@
 """Vehicle-guideway interaction: gaps per magnet segment, magnetic and wheel forces.
 
-Every physics step (between ``mj_step1`` and ``mj_step2``) :meth:`Plant.apply` reads the
-primary body's pose and velocity, projects the magnet-segment and wheel sites onto the
-analytic alignment (:mod:`maglev_mj.track`), evaluates the force laws
-(:mod:`maglev_mj.magnetics`) per segment from the gaps that segment really sees, adds the
-wheel contact forces, and writes the resulting wrench about the primary's centre of mass
-into ``data.xfrc_applied``. Currents come in as per-unit inputs: this module knows nothing
+Every physics step (between ``mj_step1`` and ``mj_step2``) :meth:`Plant.apply` projects the
+magnet-segment and wheel sites onto the analytic alignment (:mod:`maglev_mj.track`), takes
+each point's velocity from its body's, evaluates the force laws
+(:mod:`maglev_mj.magnetics`, scaled with the vehicle's array length by
+:func:`~maglev_mj.vehicle_design.vehicle_force_laws`) per segment from the gaps that segment
+really sees, adds the wheel contact forces, and writes the resulting wrench about each body's
+centre of mass into ``data.xfrc_applied``: the primary's, or with ``vehicle.modules > 1``
+each module's (every segment and wheel knows its module), and the aerodynamic drag
+``1/2 rho Cd A v^2`` on the car body (zero unless ``vehicle.drag_coefficient`` is given). Currents come in as per-unit inputs: this module knows nothing
 of the controller.
 
 Each force acts along the guideway's local axes (t, n, u) at the segment's own station:
@@ -35,25 +38,32 @@ from numba.types import boolean, float64, int64  # noqa: F401  (the bundle's fie
 
 from .bundles import bundle, index_map
 from .magnetics import WAVENUMBER_PER_M, ForceLaws, segment_forces
-from .model import BEAM_HALF_WIDTH_M, ENDS, SIDES, Layout
+from .model import BEAM_HALF_WIDTH_M, ENDS, SIDES, Layout, module_body, module_prefix
 from .params import Params
 from .track import Alignment, project_axes_near
+from .vehicle_design import vehicle_force_laws
 
 WHEEL_KINDS = ("start_off", "vertical_limit", "guidance")
 WHEEL_NAMES = tuple(f"{kind}_{side}_{end}" for kind in WHEEL_KINDS for side in SIDES for end in ENDS)
 
 
+def wheel_names(n_modules: int) -> tuple[str, ...]:
+    """Every wheel, 12 per module, module by module: :data:`WHEEL_NAMES`, prefixed ``m<i>_`` with modules."""
+    return tuple(f"{module_prefix(m, n_modules)}{w}" for m in range(n_modules) for w in WHEEL_NAMES)
+
+
 # --------------------------------------------------------------------------- compiled kernels
 #
 # Point order of the geometry scratch ``geo`` (n_pts, GEO_COLS): the levitation sites (one per
-# segment), the four start-off wheel sites, the four guidance wheel sites. Columns:
+# segment, module by module), the start-off wheel sites (four per module), the guidance wheel
+# sites (four per module). Columns:
 # s, lat, vert, t (3), n (3), u (3), v_t, v_n, v_u (guideway-frame velocity of the point),
 # and the alignment row the point was found in (warm start of the next projection; -1: none).
 # ``seg`` (len(SEGMENT_ROWS), n_seg): rows named by SEG. ``tot``: totals named by TOT.
-# ``wheel`` (12,): WHEEL_NAMES order.
+# ``wheel`` (12 n_modules,): wheel_names order.
 
 TOTALS = ("thrust_n", "drag_n", "lift_eds_n", "lift_lsm_passive_n", "lift_lsm_active_n", "guidance_n",
-          "thrust_per_pu_n", "centre_station_m", "centre_speed_m_s")
+          "thrust_per_pu_n", "aero_drag_n", "centre_station_m", "centre_speed_m_s")
 SEGMENT_ROWS = ("lev_gap_m", "lsm_gap_m", "lateral_m", "speed_m_s", "station_m", "thrust_per_pu_n")
 TOT = index_map("PlantTotals", TOTALS)  #: total name -> index in ``PlantKernel.tot``
 SEG = index_map("SegmentRows", SEGMENT_ROWS)  #: per-segment quantity -> row of ``PlantKernel.seg``
@@ -72,7 +82,10 @@ class PlantKernel(NamedTuple):
     (g1 + g3); ``array_y_m`` (n_seg,) the arrays' body y; ``laws_c``
     per-segment force-law constants; ``wheel_c`` (:data:`WHEEL_CONSTANTS`); scratch and
     results ``geo``, ``seg`` (:data:`SEG` rows), ``tot`` (:data:`TOT`), ``wheel_force_n``
-    (12,), ``wrench`` (force N, torque N m about the CoM, world frame); the failure limits.
+    (12 n_modules,), ``wrench`` (n_body, 6) per MuJoCo body (force N, torque N m about its CoM,
+    world frame); the failure limits. ``point_body`` (n_pts,) the MuJoCo body of each projected
+    point, ``bodies`` the bodies the plant pushes (modules, car body), ``root_body`` the vehicle's
+    root; ``aero_n_s2_m2`` 1/2 rho Cd A (N s^2/m^2) on ``aero_body`` (the car body).
     """
 
     proj_sites: int64[:]
@@ -92,25 +105,29 @@ class PlantKernel(NamedTuple):
     seg: float64[:, :]
     tot: float64[:]
     wheel_force_n: float64[:]
-    wrench: float64[:]
+    wrench: float64[:, :]
+    point_body: int64[:]
+    bodies: int64[:]
+    root_body: int64
+    aero_n_s2_m2: float64
+    aero_body: int64
     lateral_limit_m: float64
     station_min_m: float64
     station_max_m: float64
 
 
 @numba.njit(cache=True, inline="always")
-def plant_sense(pk, site_xpos, xpos_b, xmat_b, qvel):
+def plant_sense(pk, site_xpos, cvel, subtree_com):
     """Gaps, offsets and velocities of the projected points (truth) into ``pk.geo``, ``pk.seg``, ``pk.tot``.
 
-    ``pk``: :class:`PlantKernel`; MuJoCo's ``site_xpos`` (n_site, 3), the primary's
-    ``xpos_b`` (3,) and ``xmat_b`` (9,), ``qvel`` (nv,) after ``mj_step1``.
+    ``pk``: :class:`PlantKernel`; MuJoCo's ``site_xpos`` (n_site, 3), ``cvel`` (n_body, 6) and
+    ``subtree_com`` (n_body, 3) after ``mj_step1``. A point's velocity is its body's spatial
+    velocity (``cvel``: angular, then linear at the subtree centre of mass of the vehicle's root
+    body, world frame) at the point: one formula for the free primary and the modules under the car.
     """
     geo, seg, tot = pk.geo, pk.seg, pk.tot
     n_seg = seg.shape[1]
-    # angular velocity in the world frame: xmat @ omega_body (free joint qvel[3:6] is body-frame)
-    wx = xmat_b[0] * qvel[3] + xmat_b[1] * qvel[4] + xmat_b[2] * qvel[5]
-    wy = xmat_b[3] * qvel[3] + xmat_b[4] * qvel[4] + xmat_b[5] * qvel[5]
-    wz = xmat_b[6] * qvel[3] + xmat_b[7] * qvel[4] + xmat_b[8] * qvel[5]
+    root = subtree_com[pk.root_body]
     s_sum = 0.0
     v_sum = 0.0
     for k in range(pk.proj_sites.shape[0]):
@@ -118,10 +135,12 @@ def plant_sense(pk, site_xpos, xpos_b, xmat_b, qvel):
         sk, lat, vert, row, tx, ty, tz, nx, ny, nz, ux, uy, uz = project_axes_near(
             pk.track_rows, pk.track_geom, pk.track_newton, pk.track_prof, p[0], p[1], p[2], int(geo[k, 15]))
         geo[k, 15] = row
-        rx, ry, rz = p[0] - xpos_b[0], p[1] - xpos_b[1], p[2] - xpos_b[2]
-        vx = qvel[0] + wy * rz - wz * ry
-        vy = qvel[1] + wz * rx - wx * rz
-        vz = qvel[2] + wx * ry - wy * rx
+        cv = cvel[pk.point_body[k]]
+        wx, wy, wz = cv[0], cv[1], cv[2]
+        rx, ry, rz = p[0] - root[0], p[1] - root[1], p[2] - root[2]
+        vx = cv[3] + wy * rz - wz * ry
+        vy = cv[4] + wz * rx - wx * rz
+        vz = cv[5] + wx * ry - wy * rx
         g = geo[k]
         g[0], g[1], g[2] = sk, lat, vert
         g[3], g[4], g[5], g[6], g[7], g[8], g[9], g[10], g[11] = tx, ty, tz, nx, ny, nz, ux, uy, uz
@@ -152,20 +171,25 @@ def _add_force(wrench, rx, ry, rz, fx, fy, fz):
 
 
 @numba.njit(cache=True, inline="always")
-def plant_forces(pk, site_xpos, xipos_b, id_seg, iq_seg):
-    """Magnetic and wheel forces from the sensed geometry; the wrench about the CoM into ``pk.wrench`` (6,).
+def plant_forces(pk, site_xpos, xipos, id_seg, iq_seg):
+    """Magnetic, wheel and aerodynamic forces from the sensed geometry; each body's wrench about
+    its CoM into ``pk.wrench[body]`` (6,).
 
-    ``pk``: :class:`PlantKernel` after :func:`plant_sense`; ``xipos_b`` (3,) the primary's
-    CoM; ``id_seg``, ``iq_seg``: (n_seg,) per-unit currents of each segment's drive.
+    ``pk``: :class:`PlantKernel` after :func:`plant_sense`; ``xipos`` (n_body, 3) MuJoCo's
+    body CoMs; ``id_seg``, ``iq_seg``: (n_seg,) per-unit currents of each segment's drive.
     """
     geo, seg, wheel, wrench, laws_c, wc = pk.geo, pk.seg, pk.wheel_force_n, pk.wrench, pk.laws_c, pk.wheel_c
+    pb = pk.point_body
     n_seg = seg.shape[1]
-    for q in range(6):
-        wrench[q] = 0.0
+    for b in pk.bodies:
+        for q in range(6):
+            wrench[b, q] = 0.0
     th_sum = dr_sum = fl_sum = lp_sum = la_sum = gd_sum = thpu_sum = 0.0
-    cx, cy, cz = xipos_b[0], xipos_b[1], xipos_b[2]
     for k in range(n_seg):
         g = geo[k]
+        b = pb[k]
+        cx, cy, cz = xipos[b, 0], xipos[b, 1], xipos[b, 2]
+        w = wrench[b]
         g1, g3, d, v = seg[SEG.lev_gap_m, k], seg[SEG.lsm_gap_m, k], seg[SEG.lateral_m, k], seg[SEG.speed_m_s, k]
         fl, dr, th, lp, la, gp, ga = segment_forces(laws_c, g1, g3, d, v, id_seg[k], iq_seg[k])
         thpu = th / iq_seg[k] if iq_seg[k] != 0.0 else segment_forces(laws_c, g1, g3, d, v, 0.0, 1.0)[2]
@@ -177,7 +201,7 @@ def plant_forces(pk, site_xpos, xipos_b, id_seg, iq_seg):
         ax = f_t * g[3] + f_u * g[9]
         ay = f_t * g[4] + f_u * g[10]
         az = f_t * g[5] + f_u * g[11]
-        _add_force(wrench, px - cx, py - cy, pz - cz, ax, ay, az)
+        _add_force(w, px - cx, py - cy, pz - cz, ax, ay, az)
         # propulsion array: thrust along t, Lp + La along u, guidance along n
         f_n = gp + ga
         f_u = lp + la
@@ -185,38 +209,60 @@ def plant_forces(pk, site_xpos, xipos_b, id_seg, iq_seg):
         ax = th * g[3] + f_u * g[9] + f_n * g[6]
         ay = th * g[4] + f_u * g[10] + f_n * g[7]
         az = th * g[5] + f_u * g[11] + f_n * g[8]
-        _add_force(wrench, px - cx, py - cy, pz - cz, ax, ay, az)
+        _add_force(w, px - cx, py - cy, pz - cz, ax, ay, az)
         th_sum += th; dr_sum += dr; fl_sum += fl; lp_sum += lp; la_sum += la; gd_sum += f_n; thpu_sum += thpu
     k_start, c_start, k_guide, c_guide = wc[WC.k_start_n_m], wc[WC.c_start_n_s_m], wc[WC.k_guide_n_m], \
         wc[WC.c_guide_n_s_m]
     face, upstop, guide_face = wc[WC.running_face_m], wc[WC.upstop_m], wc[WC.guide_face_m]
-    for j in range(4):
+    n_w = pk.wheel_sites.shape[0]  # four per module
+    for jw in range(n_w):
+        m, j = jw // 4, jw % 4
+        w0 = 12 * m
         # start-off (up) and vertical limit (down) wheels at the wheel sites
-        g = geo[n_seg + j]
+        g = geo[n_seg + jw]
+        b = pb[n_seg + jw]
+        cx, cy, cz = xipos[b, 0], xipos[b, 1], xipos[b, 2]
         vert, v_u = g[2], g[14]
         pen = face - vert
         f_start = max(k_start * pen - c_start * v_u, 0.0) if pen > 0.0 else 0.0
         pen = vert - upstop
         f_up = max(k_guide * pen + c_guide * v_u, 0.0) if pen > 0.0 else 0.0
-        wheel[j], wheel[4 + j] = f_start, f_up
+        wheel[w0 + j], wheel[w0 + 4 + j] = f_start, f_up
         f = f_start - f_up
-        px, py, pz = site_xpos[pk.wheel_sites[j]]
+        px, py, pz = site_xpos[pk.wheel_sites[jw]]
         ax, ay, az = f * g[9], f * g[10], f * g[11]
-        _add_force(wrench, px - cx, py - cy, pz - cz, ax, ay, az)
+        _add_force(wrench[b], px - cx, py - cy, pz - cz, ax, ay, az)
         # guidance wheels: left ones (j < 2) bear when the vehicle moves right, and vice versa
-        g = geo[n_seg + 4 + j]
+        g = geo[n_seg + n_w + jw]
         side = 1.0 if j < 2 else -1.0
         pen = guide_face - g[1] * side
         f_gd = max(k_guide * pen - c_guide * g[13] * side, 0.0) if pen > 0.0 else 0.0
-        wheel[8 + j] = f_gd
+        wheel[w0 + 8 + j] = f_gd
         f = f_gd * side
-        px, py, pz = site_xpos[pk.guide_sites[j]]
+        px, py, pz = site_xpos[pk.guide_sites[jw]]
         ax, ay, az = f * g[6], f * g[7], f * g[8]
-        _add_force(wrench, px - cx, py - cy, pz - cz, ax, ay, az)
+        _add_force(wrench[b], px - cx, py - cy, pz - cz, ax, ay, az)
     tot = pk.tot
+    # aerodynamic drag on the car body, at its CoM, against the travel along the mean segment tangent
+    aero = 0.0
+    if pk.aero_n_s2_m2 > 0.0:
+        tx = ty = tz = 0.0
+        for k in range(n_seg):
+            tx += geo[k, 3]
+            ty += geo[k, 4]
+            tz += geo[k, 5]
+        norm = math.sqrt(tx * tx + ty * ty + tz * tz)
+        v = tot[TOT.centre_speed_m_s]
+        aero = pk.aero_n_s2_m2 * v * v
+        f = -(aero if v >= 0.0 else -aero) / norm
+        ws = wrench[pk.aero_body]
+        ws[0] += f * tx
+        ws[1] += f * ty
+        ws[2] += f * tz
     tot[TOT.thrust_n], tot[TOT.drag_n], tot[TOT.lift_eds_n] = th_sum, dr_sum, fl_sum
     tot[TOT.lift_lsm_passive_n], tot[TOT.lift_lsm_active_n], tot[TOT.guidance_n] = lp_sum, la_sum, gd_sum
     tot[TOT.thrust_per_pu_n] = thpu_sum
+    tot[TOT.aero_drag_n] = aero
 
 FAIL_NONE, FAIL_NOT_FINITE, FAIL_LEV_GAP, FAIL_LSM_GAP, FAIL_LATERAL, FAIL_STATION = range(6)
 
@@ -260,8 +306,9 @@ class PlantState:
     ``station_m``. Totals (N): ``thrust_n`` (forward), ``drag_n`` (EDS drag magnitude),
     ``lift_eds_n``, ``lift_lsm_passive_n``, ``lift_lsm_active_n`` (up), ``guidance_n``
     (lateral, positive left), ``thrust_per_pu_n`` (the thrust 1 pu iq would give now).
-    ``wheel_force_n``: magnitude per wheel in :data:`WHEEL_NAMES` order (>= 0).
-    ``wrench``: the force (3) and torque about the CoM (3) applied, world frame.
+    ``wheel_force_n``: magnitude per wheel in :func:`wheel_names` order (>= 0).
+    ``wrench``: the force (3) and torque about the CoM (3) applied to the primary (module 0), world frame.
+    ``aero_drag_n``: the aerodynamic drag on the car body (magnitude, N).
     """
 
     lev_gap_m: np.ndarray
@@ -278,12 +325,14 @@ class PlantState:
     lift_lsm_active_n: float = 0.0
     guidance_n: float = 0.0
     thrust_per_pu_n: float = 0.0
+    aero_drag_n: float = 0.0
     centre_station_m: float = 0.0
     centre_speed_m_s: float = 0.0
 
 
 class Plant:
-    """Magnetic and wheel forces on the primary body, from the gaps each segment sees.
+    """Magnetic and wheel forces on the primary body (each module's body), from the gaps each
+    segment sees, and the aerodynamic drag on the car body.
 
     Args:
         model: the compiled scene (:func:`maglev_mj.model.build_model`).
@@ -297,28 +346,39 @@ class Plant:
         self.alignment = alignment or Alignment.from_params(params.track)
         self.layout = lay = Layout.from_params(params)
         n = params.magnets.segments_per_side
-        self.n_seg = 2 * n
-        self.laws_total = ForceLaws()
+        n_mod = params.vehicle.modules
+        self.n_modules = n_mod
+        self.n_seg = 2 * n * n_mod
+        self.laws_total = vehicle_force_laws(params)
         self.laws = self.laws_total.scaled(1.0 / self.n_seg)
         self.gap_sum_m = params.magnets.gap_sum_m
 
         def sid(name):
             return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, name)
 
-        self.body_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "primary")
-        self.secondary_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "secondary")
-        self.lev_sites = np.array([sid(f"lev_{s}_{i}") for s in SIDES for i in range(n)])
-        self.lsm_sites = np.array([sid(f"lsm_{s}_{i}") for s in SIDES for i in range(n)])
-        self.wheel_sites = np.array([sid(f"wheel_{s}_{e}") for s in SIDES for e in ENDS])
-        self.guide_sites = np.array([sid(f"guide_{s}_{e}") for s in SIDES for e in ENDS])
+        def bid(name):
+            return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
+
+        self.body_id = bid("primary")
+        self.secondary_id = bid("secondary")
+        self.module_ids = np.array([bid(module_body(m)) for m in range(n_mod)])
+        pre = [module_prefix(m, n_mod) for m in range(n_mod)]
+        self.lev_sites = np.array([sid(f"{p}lev_{s}_{i}") for p in pre for s in SIDES for i in range(n)])
+        self.lsm_sites = np.array([sid(f"{p}lsm_{s}_{i}") for p in pre for s in SIDES for i in range(n)])
+        self.wheel_sites = np.array([sid(f"{p}wheel_{s}_{e}") for p in pre for s in SIDES for e in ENDS])
+        self.guide_sites = np.array([sid(f"{p}guide_{s}_{e}") for p in pre for s in SIDES for e in ENDS])
         self.proj_sites = np.concatenate([self.lev_sites, self.wheel_sites, self.guide_sites])
-        if np.any(self.proj_sites < 0):
+        if np.any(self.proj_sites < 0) or np.any(self.module_ids < 0):
             raise ValueError("model lacks magnet or wheel sites; build it with maglev_mj.model.build_model")
-        self.array_y = np.array([lay.array_y_m] * n + [-lay.array_y_m] * n)
+        self.point_body = np.ascontiguousarray(model.site_bodyid[self.proj_sites], dtype=np.int64)
+        self.bodies = np.append(self.module_ids, self.secondary_id).astype(np.int64)
+        self.array_y = np.array(([lay.array_y_m] * n + [-lay.array_y_m] * n) * n_mod)
         self.side_sign4 = np.array([1.0, 1.0, -1.0, -1.0])  # wheel order: left front, left rear, right ...
+        v = params.vehicle
+        self.aero_n_s2_m2 = 0.5 * v.air_density_kg_m3 * v.drag_coefficient * v.aero_area_m2
 
         w = params.wheels
-        m_share = params.vehicle.mass_kg / 4  # each wheel set of four carries a quarter of the vehicle
+        m_share = params.vehicle.mass_kg / (4 * n_mod)  # each wheel set of four carries a quarter of its module's load
         self.k_start, self.k_guide = w.start_off_stiffness_n_m, w.guidance_stiffness_n_m
         self.c_start = 2 * w.damping_ratio * math.sqrt(self.k_start * m_share)
         self.c_guide = 2 * w.damping_ratio * math.sqrt(self.k_guide * m_share)
@@ -336,10 +396,12 @@ class Plant:
         self.tot = np.zeros(len(TOTALS))
         self._id = np.zeros(self.n_seg)
         self._iq = np.zeros(self.n_seg)
+        self.wrench = np.zeros((model.nbody, 6))
+        self.wheel_names = wheel_names(n_mod)
         self.state = PlantState(
             lev_gap_m=self.seg[SEG.lev_gap_m], lsm_gap_m=self.seg[SEG.lsm_gap_m], lateral_m=self.seg[SEG.lateral_m],
             speed_m_s=self.seg[SEG.speed_m_s], station_m=self.seg[SEG.station_m],
-            wheel_force_n=np.zeros(len(WHEEL_NAMES)), wrench=np.zeros(6))
+            wheel_force_n=np.zeros(len(self.wheel_names)), wrench=self.wrench[self.body_id])
         rows, geom, newton, prof = self.alignment.tables
         lateral_limit_m, station_min_m, station_max_m = self.check_limits()
         self.kernel = bundle(
@@ -347,8 +409,10 @@ class Plant:
             wheel_sites=self.wheel_sites, guide_sites=self.guide_sites, track_rows=rows, track_geom=geom,
             track_newton=newton, track_prof=prof, gap_sum_m=self.gap_sum_m, array_y_m=self.array_y,
             laws_c=self.laws_c, wheel_c=self.wheel_c, geo=self.geo, seg=self.seg, tot=self.tot,
-            wheel_force_n=self.state.wheel_force_n, wrench=self.state.wrench, lateral_limit_m=lateral_limit_m,
-            station_min_m=station_min_m, station_max_m=station_max_m)
+            wheel_force_n=self.state.wheel_force_n, wrench=self.wrench, point_body=self.point_body,
+            bodies=self.bodies, root_body=int(model.body_rootid[self.body_id]), aero_n_s2_m2=self.aero_n_s2_m2,
+            aero_body=self.secondary_id, lateral_limit_m=lateral_limit_m, station_min_m=station_min_m,
+            station_max_m=station_max_m)
 
     # ------------------------------------------------------------------ one step
 
@@ -364,8 +428,7 @@ class Plant:
 
     def sense(self, data: mujoco.MjData) -> PlantState:
         """Update the geometry: gaps, lateral offsets, speeds and stations per segment (truth)."""
-        b = self.body_id
-        plant_sense(self.kernel, data.site_xpos, data.xpos[b], data.xmat[b], data.qvel)
+        plant_sense(self.kernel, data.site_xpos, data.cvel, data.subtree_com)
         st = self.state
         st.centre_station_m = float(self.tot[TOT.centre_station_m])
         st.centre_speed_m_s = float(self.tot[TOT.centre_speed_m_s])
@@ -379,8 +442,9 @@ class Plant:
         st = self.state
         self._id[:] = id_pu
         self._iq[:] = iq_pu
-        plant_forces(self.kernel, data.site_xpos, data.xipos[self.body_id], self._id, self._iq)
-        data.xfrc_applied[self.body_id] = st.wrench
+        plant_forces(self.kernel, data.site_xpos, data.xipos, self._id, self._iq)
+        for b in self.bodies:
+            data.xfrc_applied[b] = self.wrench[b]
         t = self.tot
         for name in TOTALS[:TOT.centre_station_m]:  # the force totals (the centre's station and speed: sense)
             setattr(st, name, float(t[getattr(TOT, name)]))
@@ -436,4 +500,5 @@ class Plant:
         return f"unknown failure code {code} at t = {t:.4f} s"
 
     def segment_names(self) -> list[str]:
-        return [f"{s}_{i}" for s in SIDES for i in range(self.params.magnets.segments_per_side)]
+        n_mod, n = self.n_modules, self.params.magnets.segments_per_side
+        return [f"{module_prefix(m, n_mod)}{s}_{i}" for m in range(n_mod) for s in SIDES for i in range(n)]

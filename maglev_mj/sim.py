@@ -52,7 +52,7 @@ from .engine.reference import ReferenceLoop
 from .magnetics import WAVENUMBER_PER_M, lsm_per_unit
 from .model import build_model
 from .params import Params, load_scenario
-from .plant import FAIL_NONE, SEG, TOT, WHEEL_NAMES, Plant, plant_failure, plant_forces, plant_sense
+from .plant import FAIL_NONE, SEG, TOT, Plant, wheel_names, plant_failure, plant_forces, plant_sense
 from .sensing.sensors import Sensors, position_reading, sample_sensors
 from .track import Alignment
 from .vehicle_design import DriveLayout, drive_assignment  # noqa: F401  (drive_assignment re-exported)
@@ -102,7 +102,8 @@ class Simulation:
         self.drive_names = list(self.layout.drive_names)
         self.period_s = params.pwm_period_s
         self.n_periods = int(round(params.sim.duration_s / self.period_s))
-        self.channel_names = channel_names(self.layout.segment_names, self.drive_names, WHEEL_NAMES)
+        self.channel_names = channel_names(self.layout.segment_names, self.drive_names,
+                                           wheel_names(params.vehicle.modules))
         # (3, n_seg): (mean, d/dx, d/dy) of a per-segment quantity; gaps -> heave, pitch (nose up), roll (left up)
         self._plane_fit = np.linalg.pinv(np.column_stack([np.ones(self.n_seg), self.layout.segment_xy_m]))
         self._rows = np.full((self.n_periods // params.sim.record_every + 1, len(self.channel_names)), np.nan)
@@ -272,11 +273,10 @@ def run_periods(mj, pk, sk, vk, db, rec, scratch, state, k0, k1, n_rec):
     i_mean, v_mean, id_seg, iq_seg, psi_d = sc.i_mean_a, sc.v_mean_v, sc.id_seg_pu, sc.iq_seg_pu, sc.psi_wb
     dts, vs, poles = sc.interval_s, sc.interval_v, sc.interval_levels
     signals = ControllerSignals(status=vk.status, out=out, out_vdq_v=vk.out_vdq_v)
-    prim = mj.primary_id
     t = state[LS.time_s]
     for k in range(k0, k1):
         mj_step1(mj.model_ptr, mj.data_ptr)
-        plant_sense(pk, mj.site_xpos, mj.xpos[prim], mj.xmat[prim], mj.qvel)
+        plant_sense(pk, mj.site_xpos, mj.cvel, mj.subtree_com)
         x_c, v_c = pk.tot[TOT.centre_station_m], pk.tot[TOT.centre_speed_m_s]
         theta = WAVENUMBER_PER_M * x_c
         omega = WAVENUMBER_PER_M * v_c
@@ -322,7 +322,7 @@ def run_periods(mj, pk, sk, vk, db, rec, scratch, state, k0, k1, n_rec):
         _forces_and_step(mj, pk, id_seg, iq_seg)
         for _ in range(nsub - 1):
             mj_step1(mj.model_ptr, mj.data_ptr)
-            plant_sense(pk, mj.site_xpos, mj.xpos[prim], mj.xmat[prim], mj.qvel)
+            plant_sense(pk, mj.site_xpos, mj.cvel, mj.subtree_com)
             _forces_and_step(mj, pk, id_seg, iq_seg)
         code, idx = plant_failure(pk, mj.qpos, mj.qvel)
         if code == FAIL_NONE and not math.isfinite(power):
@@ -345,10 +345,10 @@ def run_periods(mj, pk, sk, vk, db, rec, scratch, state, k0, k1, n_rec):
 @numba.njit(cache=True, inline="always")
 def _forces_and_step(mj, pk, id_seg, iq_seg):
     """The plant's forces at the sensed geometry into ``xfrc_applied``, then ``mj_step2``."""
-    prim = mj.primary_id
-    plant_forces(pk, mj.site_xpos, mj.xipos[prim], id_seg, iq_seg)
-    for q in range(6):
-        mj.xfrc_applied[prim, q] = pk.wrench[q]
+    plant_forces(pk, mj.site_xpos, mj.xipos, id_seg, iq_seg)
+    for b in pk.bodies:
+        for q in range(6):
+            mj.xfrc_applied[b, q] = pk.wrench[b, q]
     mj_step2(mj.model_ptr, mj.data_ptr)
 
 

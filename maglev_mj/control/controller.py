@@ -33,10 +33,10 @@ from numba.types import boolean, complex128, float64  # noqa: F401  (the bundle'
 
 from ..bundles import bundle, index_map, named_vector
 from ..drive.lsm import DELTA_CURRENT_FACTOR, DELTA_VOLTAGE_FACTOR
-from ..magnetics import WAVENUMBER_PER_M, ForceLaws, lsm_per_unit, segment_forces
+from ..magnetics import WAVENUMBER_PER_M, lsm_per_unit, segment_forces
 from ..params import Params
 from ..sensing.estimator import PositionEstimator, estimator_update
-from ..vehicle_design import DriveLayout, initial_station_m, modal_design_mass
+from ..vehicle_design import DriveLayout, initial_station_m, modal_design_mass, vehicle_force_laws
 from .protocol import Command, Readings
 from .loops import CurrentLoop, VelocityLoop, VerticalKernel, VerticalLoop, current_update, limit_currents, \
     vertical_update, velocity_command
@@ -213,7 +213,8 @@ class VectorController:
     Args:
         params: scenario parameters (the controller uses only design data from them).
         drive_of_segment: (n_seg,) index of the drive feeding each magnet segment.
-        segment_xy_m: (n_seg, 2) body-frame x, y of each segment (m).
+        segment_xy_m: (n_seg, 2) body-frame x, y of each segment (m); default: on its module
+            (the vertical loop runs per magnet module).
         modal_mass: heave mass (kg), pitch and roll inertia (kg m^2) the vertical loop designs for.
         initial_position_m: where the vehicle is known to stand at start (m).
     """
@@ -230,13 +231,15 @@ class VectorController:
         o = self._design
         lay = DriveLayout.from_params(params)
         dos = lay.drive_of_segment if o["drive_of_segment"] is None else o["drive_of_segment"]
-        xy = lay.segment_xy_m if o["segment_xy_m"] is None else o["segment_xy_m"]
+        xy = lay.segment_module_xy_m if o["segment_xy_m"] is None else o["segment_xy_m"]
+        mos = lay.module_of_segment if o["segment_xy_m"] is None else None
         modal = modal_design_mass(params) if o["modal_mass"] is None else o["modal_mass"]
         x0 = initial_station_m(params) if o["initial_position_m"] is None else o["initial_position_m"]
-        self._build(params, np.asarray(dos, int), np.asarray(xy, float), tuple(modal), float(x0))
+        self._build(params, np.asarray(dos, int), np.asarray(xy, float), tuple(modal), float(x0), mos)
 
     def _build(self, params: Params, dos: np.ndarray, segment_xy_m: np.ndarray,
-               modal_mass: tuple[float, float, float], initial_position_m: float) -> None:
+               modal_mass: tuple[float, float, float], initial_position_m: float,
+               module_of_segment: np.ndarray | None = None) -> None:
         c, lsm = params.controller, params.lsm
         self.params = params
         self.period_s = T = params.pwm_period_s
@@ -244,7 +247,7 @@ class VectorController:
         self.n_seg = len(dos)
         self.n_drives = nd = int(dos.max()) + 1
         self.share = np.bincount(dos, minlength=nd).astype(float) / self.n_seg  # each drive's share
-        self.laws = ForceLaws()
+        self.laws = vehicle_force_laws(params)
         self.laws_c = self.laws.constants
         self.i_ref_a = lsm.i_ref_a
         self.mass_kg = params.mass_preset_kg
@@ -264,7 +267,7 @@ class VectorController:
             lev_gap_ref_m=params.lev_gap_ref_m, bandwidth_hz=c.gap_bandwidth_hz,
             damping_ratio=c.gap_damping_ratio, observer_hz=c.gap_observer_hz, period_s=T,
             gap_ramp_m_s=c.gap_ramp_m_s, liftoff_speed_m_s=c.liftoff_speed_m_s,
-            v_max_m_s=params.profile.v_max_m_s, lift_assist_pu=c.lift_assist_pu)
+            v_max_m_s=params.profile.v_max_m_s, lift_assist_pu=c.lift_assist_pu, module_of_segment=module_of_segment)
         loops = [CurrentLoop(resistance_ohm=lsm.resistance_ohm * s, inductance_h=lsm.inductance_h * s,
                              bandwidth_hz=c.current_bandwidth_hz, period_s=T) for s in self.share]
         self.cur_gains = np.array([[lp.kp for lp in loops], [lp.ki for lp in loops], [lp.l for lp in loops]])

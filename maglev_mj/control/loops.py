@@ -80,10 +80,11 @@ class VelocityLoop:
 (VC_WEIGHT, VC_GAP_SUM, VC_GREF, VC_RAMP, VC_LIFTOFF, VC_DT, VC_KP, VC_KD, VC_KI, VC_OBS_L1, VC_OBS_L2,
  VC_ENGAGE, VC_ATTITUDE, VC_LIFT_DETECT, VC_RELEASE, VC_VMAX, VC_ASSIST) = range(17)
 VC_LEN = 17
-# VerticalLoop.state indices (the observers' x, v and the integrals are 3-vectors)
+# VerticalLoop.state indices (the observers' x, v and the integrals are 3-vectors, one per module
+# with modules: vertical_slots; these are the one-module vehicle's)
 (VS_ENGAGED, VS_ATT, VS_REST, VS_SPEEDS_FOR, VS_ENGAGE_V, VS_ATT_V, VS_GREF, VS_PRESET) = range(8)
 VS_INT, VS_OBX, VS_OBV, VS_LAST, VS_MODAL = 8, 11, 14, 17, 20
-VS_LEN = 23
+VS_LEN = 26  # ... and the modal coordinates of the last fit (23-25)
 
 
 @numba.njit(cache=True)
@@ -154,25 +155,33 @@ def vertical_update(vk, lev_gap_m, speed_m_s, out):
     """One period of :class:`VerticalLoop` (compiled): active-force command per drive into ``out``.
 
     ``vk``: :class:`VerticalKernel`; ``lev_gap_m`` (n_seg,) gap readings; ``speed_m_s``
-    the estimated speed; ``out`` (n_drives,) N, up.
+    the estimated speed; ``out`` (n_drives,) N, up. Modes ``3 m + (0, 1, 2)`` are module m's
+    heave, pitch and roll; the state's modal blocks are :func:`vertical_slots`.
     """
     cfg, st, laws_c, m_pinv, alloc = vk.config, vk.state, vk.laws_c, vk.m_pinv, vk.alloc
     drive_share, controlled, modal_mass, geom_sq = vk.drive_share, vk.controlled, vk.modal_mass, vk.geom_sq
     n_seg = lev_gap_m.shape[0]
-    q0 = q1 = q2 = 0.0
+    nm = m_pinv.shape[0]
+    n_mod = nm // 3
+    s_int, s_obx, s_obv, s_last, s_modal, s_q = VS_INT, VS_INT + nm, VS_INT + 2 * nm, VS_INT + 3 * nm, \
+        VS_INT + 4 * nm, VS_INT + 5 * nm
+    for i in range(nm):
+        st[s_q + i] = 0.0
     g_max = -math.inf
     for j in range(n_seg):
         g = lev_gap_m[j]
-        q0 += m_pinv[0, j] * g
-        q1 += m_pinv[1, j] * g
-        q2 += m_pinv[2, j] * g
+        for i in range(nm):
+            st[s_q + i] += m_pinv[i, j] * g
         g_max = max(g_max, g)
-    q = (q0, q1, q2)
+    heave = 0.0  # the mean of the modules' heave: the vehicle's
+    for m in range(n_mod):
+        heave += st[s_q + 3 * m]
+    heave /= n_mod
     v = abs(speed_m_s)
     engaged = st[VS_ENGAGED] > 0.5
     if st[VS_REST] != st[VS_REST] or (not engaged and v < 0.5):
         # on the wheels at standstill: learn the rest gap
-        g = q[0]
+        g = heave
         st[VS_REST] = g if st[VS_REST] != st[VS_REST] else st[VS_REST] + 0.01 * (g - st[VS_REST])
         if abs(st[VS_REST] - st[VS_SPEEDS_FOR]) > 2e-5:  # re-solve only when the rest gap moved
             st[VS_SPEEDS_FOR] = st[VS_REST]
@@ -181,59 +190,73 @@ def vertical_update(vk, lev_gap_m, speed_m_s, out):
     lifting = g_max > st[VS_REST] + cfg[VC_LIFT_DETECT]
     if not engaged and (v >= st[VS_ENGAGE_V] or (lifting and v >= st[VS_ATT_V])):
         engaged = True
-        st[VS_INT] = 0.0
-        st[VS_OBX], st[VS_OBV] = q[0], 0.0
+        for i in range(0, nm, 3):
+            st[s_int + i] = 0.0
+            st[s_obx + i], st[s_obv + i] = st[s_q + i], 0.0
     elif engaged and v < st[VS_ENGAGE_V] - cfg[VC_RELEASE]:
         engaged = False
     st[VS_ENGAGED] = 1.0 if engaged else 0.0
     attitude = v >= st[VS_ATT_V]
     if attitude and st[VS_ATT] < 0.5:
-        for i in (1, 2):
-            st[VS_INT + i] = 0.0
-            st[VS_OBX + i], st[VS_OBV + i] = q[i], 0.0
+        for i in range(nm):
+            if i % 3 != 0:
+                st[s_int + i] = 0.0
+                st[s_obx + i], st[s_obv + i] = st[s_q + i], 0.0
     st[VS_ATT] = 1.0 if attitude else 0.0
-    active = (controlled[0] > 0.5 and engaged, controlled[1] > 0.5 and attitude, controlled[2] > 0.5 and attitude)
+    any_active = False
+    for i in range(nm):
+        if controlled[i] > 0.5 and (engaged if i % 3 == 0 else attitude):
+            any_active = True
 
     # modal observers, predicting with the last modal command and the stiffness model
     _, k_net = passive_lift_and_stiffness(laws_c, st[VS_GREF], cfg[VC_GAP_SUM] - st[VS_GREF], v)
     dt = cfg[VC_DT]
-    q_ref = (st[VS_GREF], 0.0, 0.0)
-    for i in range(3):
-        x, xd = st[VS_OBX + i], st[VS_OBV + i]
-        acc = (st[VS_LAST + i] - k_net * geom_sq[i] * (x - q_ref[i])) / modal_mass[i] if active[i] else 0.0
+    for i in range(nm):
+        act = controlled[i] > 0.5 and (engaged if i % 3 == 0 else attitude)
+        q_ref = st[VS_GREF] if i % 3 == 0 else 0.0
+        x, xd = st[s_obx + i], st[s_obv + i]
+        acc = (st[s_last + i] - k_net * geom_sq[i] * (x - q_ref)) / modal_mass[i] if act else 0.0
         x += xd * dt + 0.5 * acc * dt * dt
         xd += acc * dt
-        err = q[i] - x
-        st[VS_OBX + i] = x + cfg[VC_OBS_L1] * err
-        st[VS_OBV + i] = xd + cfg[VC_OBS_L2] * err
+        err = st[s_q + i] - x
+        st[s_obx + i] = x + cfg[VC_OBS_L1] * err
+        st[s_obv + i] = xd + cfg[VC_OBS_L2] * err
     n_drives = out.shape[0]
-    if not (active[0] or active[1] or active[2]):
+    if not any_active:
         st[VS_PRESET] = 0.0
-        for i in range(3):
-            st[VS_LAST + i] = 0.0
-            st[VS_MODAL + i] = 0.0
+        for i in range(nm):
+            st[s_last + i] = 0.0
+            st[s_modal + i] = 0.0
         for k in range(n_drives):
             out[k] = 0.0
         return
     g_ref = gap_reference(cfg, st, v)
     st[VS_GREF] = g_ref
-    q_ref = (g_ref, 0.0, 0.0)
     st[VS_PRESET] = cfg[VC_WEIGHT] - passive_lift_n(laws_c, cfg[VC_GAP_SUM], g_ref, v) if engaged else 0.0
-    for i in range(3):
+    for i in range(nm):
         f = 0.0
-        if active[i]:
+        if controlled[i] > 0.5 and (engaged if i % 3 == 0 else attitude):
             m = modal_mass[i]
-            e = q_ref[i] - st[VS_OBX + i]
-            st[VS_INT + i] += e * dt
+            e = (g_ref if i % 3 == 0 else 0.0) - st[s_obx + i]
+            st[s_int + i] += e * dt
             kp = m * cfg[VC_KP] - k_net * geom_sq[i]  # k_net < 0 adds the unstable stiffness back
-            f = kp * e - m * cfg[VC_KD] * st[VS_OBV + i] + m * cfg[VC_KI] * st[VS_INT + i]
-        st[VS_LAST + i] = f
-        st[VS_MODAL + i] = f
+            f = kp * e - m * cfg[VC_KD] * st[s_obv + i] + m * cfg[VC_KI] * st[s_int + i]
+        st[s_last + i] = f
+        st[s_modal + i] = f
     for k in range(n_drives):
         acc = st[VS_PRESET] * drive_share[k]
-        for i in range(3):
-            acc += alloc[k, i] * st[VS_MODAL + i]
+        for i in range(nm):
+            acc += alloc[k, i] * st[s_modal + i]
         out[k] = acc
+
+
+def vertical_slots(n_modules: int) -> dict[str, int]:
+    """First index in :attr:`VerticalLoop.state` of each modal block (3 n_modules long each):
+    ``int``, ``obx``, ``obv``, ``last``, ``modal``, ``q``; and ``len``, the state's length."""
+    nm = 3 * n_modules
+    out = {name: VS_INT + b * nm for b, name in enumerate(("int", "obx", "obv", "last", "modal", "q"))}
+    out["len"] = VS_INT + 6 * nm
+    return out
 
 
 class VerticalLoop:
@@ -266,9 +289,14 @@ class VerticalLoop:
 
     The arithmetic is the compiled :func:`vertical_update` on :attr:`config` and :attr:`state`.
 
+    A vehicle of several magnet modules (``module_of_segment``) gets this per module: each
+    module's heave, pitch and roll fitted to its own segments' gaps (``segment_xy_m`` then on
+    the module), each with its PID for ``modal_mass`` (per module), engagement and preset
+    for the whole vehicle.
+
     Args:
         laws: total force laws (vehicle totals).
-        segment_xy_m: (n_seg, 2) body x, y of each segment (m).
+        segment_xy_m: (n_seg, 2) body x, y of each segment (m), on its module.
         drive_of_segment: (n_seg,) index of the drive feeding each segment.
         mass_kg: the operator's mass preset (total vehicle).
         modal_mass: (3,) heave mass (kg), pitch and roll inertia (kg m^2) for the PD design.
@@ -276,6 +304,7 @@ class VerticalLoop:
         lev_gap_ref_m, bandwidth_hz, damping_ratio, observer_hz, period_s, gap_ramp_m_s,
             liftoff_speed_m_s, lift_assist_pu: see :class:`~maglev_mj.params.ControllerParams`.
         v_max_m_s: the profile's top speed.
+        module_of_segment: (n_seg,) module of each segment; default: one module.
     """
 
     ENGAGE_FRACTION = 0.99  # heave loop on at 99% of the weight: just before the passive lift-off
@@ -287,27 +316,35 @@ class VerticalLoop:
                  mass_kg: float, modal_mass: tuple[float, float, float], gap_sum_m: float,
                  lev_gap_ref_m: float, bandwidth_hz: float, damping_ratio: float, observer_hz: float,
                  period_s: float, gap_ramp_m_s: float, liftoff_speed_m_s: float = 0.0,
-                 v_max_m_s: float = math.inf, lift_assist_pu: float = 0.0):
+                 v_max_m_s: float = math.inf, lift_assist_pu: float = 0.0,
+                 module_of_segment: np.ndarray | None = None):
         self.laws_c = laws.constants
         xy = np.asarray(segment_xy_m, float)
         n = len(xy)
         dos = np.asarray(drive_of_segment, int)
+        mos = np.zeros(n, int) if module_of_segment is None else np.asarray(module_of_segment, int)
+        self.n_modules = n_mod = int(mos.max()) + 1
+        nm = 3 * n_mod
         self.n_drives = nd = int(dos.max()) + 1
-        # modal geometry: g = M q, q = (h, theta, phi)
-        M = np.column_stack([np.ones(n), xy[:, 0], xy[:, 1]])
-        self.m_pinv = np.ascontiguousarray(np.linalg.pinv(M))  # (3, n): q from gaps
+        # modal geometry: g = M q, q = (h, theta, phi) per module (xy on the module)
+        M = np.zeros((n, nm))
+        for m in range(n_mod):
+            on = mos == m
+            M[on, 3 * m:3 * m + 3] = np.column_stack([np.ones(n), xy[:, 0], xy[:, 1]])[on]
+        self.m_pinv = np.ascontiguousarray(np.linalg.pinv(M))  # (3 n_mod, n): q from gaps
         B = np.zeros((n, nd))
         B[np.arange(n), dos] = 1.0  # a drive's force acts on its segments equally
-        gen = M.T @ (B / np.maximum(B.sum(axis=0), 1.0))  # (3, n_drives): modal force per unit drive force, spread over its segments
-        self.controlled = np.zeros(3)
-        self.controlled[:] = 1.0 if np.linalg.matrix_rank(gen) >= 3 else 0.0
-        self.controlled[0] = 1.0  # heave always (single drive: heave only)
+        gen = M.T @ (B / np.maximum(B.sum(axis=0), 1.0))  # (3 n_mod, n_drives): modal force per unit drive force, spread over its segments
+        self.controlled = np.zeros(nm)
+        self.controlled[:] = 1.0 if np.linalg.matrix_rank(gen) >= nm else 0.0
+        self.controlled[0::3] = 1.0  # heave always (single drive: heave only)
         ctrl = self.controlled > 0.5
-        self.alloc = np.zeros((nd, 3))
+        self.alloc = np.zeros((nd, nm))
         self.alloc[:, ctrl] = np.linalg.pinv(gen[ctrl])
         self.drive_share = B.sum(axis=0) / n
-        self.modal_mass = np.asarray(modal_mass, float)
-        self.geom_sq = np.array([n, np.sum(xy[:, 0] ** 2), np.sum(xy[:, 1] ** 2)]) / n  # stiffness scaling
+        self.modal_mass = np.tile(np.asarray(modal_mass, float), n_mod)
+        self.geom_sq = np.concatenate([np.array([np.sum(mos == m), np.sum(xy[mos == m, 0] ** 2),
+                                                 np.sum(xy[mos == m, 1] ** 2)]) / n for m in range(n_mod)])
         w = TWO_PI * bandwidth_hz
         z = damping_ratio
         a = w / 4.0  # (s^2 + 2 z w s + w^2)(s + a)
@@ -316,7 +353,7 @@ class VerticalLoop:
                                 liftoff_speed_m_s, period_s, w * w + 2.0 * z * w * a, 2.0 * z * w + a, w * w * a,
                                 l1, l2, self.ENGAGE_FRACTION, self.ATTITUDE_FRACTION, self.LIFT_DETECT_M,
                                 self.RELEASE_MARGIN_M_S, v_max_m_s, lift_assist_pu])
-        self.state = np.zeros(VS_LEN)
+        self.state = np.zeros(vertical_slots(n_mod)["len"])
         self.state[VS_REST] = math.nan
         self.state[VS_SPEEDS_FOR] = -1.0
         self.state[VS_ENGAGE_V] = self.state[VS_ATT_V] = math.nan

@@ -89,6 +89,8 @@ class MjArrays(NamedTuple):
     xmat: float64[:, :]
     xquat: float64[:, :]
     xipos: float64[:, :]
+    cvel: float64[:, :]
+    subtree_com: float64[:, :]
     qpos: float64[:]
     qvel: float64[:]
     xfrc_applied: float64[:, :]
@@ -103,5 +105,5 @@ def mj_arrays(model: mujoco.MjModel, data: mujoco.MjData, *, substeps: int, prim
     d = data
     return bundle(MjArrays, model_ptr=model._address, data_ptr=d._address, timestep_s=model.opt.timestep,
                   substeps=substeps, site_xpos=d.site_xpos, xpos=d.xpos, xmat=d.xmat, xquat=d.xquat, xipos=d.xipos,
-                  qpos=d.qpos, qvel=d.qvel, xfrc_applied=d.xfrc_applied, primary_id=primary_id,
+                  cvel=d.cvel, subtree_com=d.subtree_com, qpos=d.qpos, qvel=d.qvel, xfrc_applied=d.xfrc_applied, primary_id=primary_id,
                   secondary_id=secondary_id, secondary_site=secondary_site)

@@ -2,7 +2,7 @@
 
 Columns: the scalar channels in :data:`~maglev_mj.channels.SCALAR` order, then each
 segment family (n_seg columns each, :data:`~maglev_mj.channels.SEGMENT_FAMILIES` order),
-each drive family (n_drives each), the wheel family (12). :data:`COL` (scalar name ->
+each drive family (n_drives each), the wheel family (12 per module). :data:`COL` (scalar name ->
 column) and :data:`SEG_FAMILY`, :data:`DRIVE_FAMILY` (family -> block index) are generated
 from the registry at import, so the compiled kernels see them as constants and no index
 list is written out anywhere. Both engines write their rows with the same kernel,
@@ -150,7 +150,12 @@ def record_row(rec, i_row, mj, pk, db, signals, sample):
         roll += plane_fit[2, i] * seg[SEG.lev_gap_m, i]
         yaw += plane_fit[1, i] * seg[SEG.lateral_m, i]
     r[COL.pitch_rad], r[COL.roll_rad], r[COL.yaw_rad] = pitch, roll, yaw
-    start_max = max(max(wheel[0], wheel[1]), max(wheel[2], wheel[3]))
+    start_max = 0.0
+    lift = tot[TOT.lift_eds_n] + tot[TOT.lift_lsm_passive_n] + tot[TOT.lift_lsm_active_n]
+    for w0 in range(0, wheel.shape[0], 12):  # each module's start-off (0-3) and vertical limit wheels (4-7)
+        start_max = max(start_max, max(max(wheel[w0], wheel[w0 + 1]), max(wheel[w0 + 2], wheel[w0 + 3])))
+        lift = (lift + wheel[w0] + wheel[w0 + 1] + wheel[w0 + 2] + wheel[w0 + 3] - wheel[w0 + 4] - wheel[w0 + 5]
+                - wheel[w0 + 6] - wheel[w0 + 7])
     r[COL.levitated] = 1.0 if start_max <= 0.0 else 0.0
     ax, ay, az = sample.accel_x_m_s2, sample.accel_y_m_s2, sample.accel_z_m_s2
     sm = xmat[sec]  # world -> secondary body frame: transpose of xmat
@@ -161,8 +166,8 @@ def record_row(rec, i_row, mj, pk, db, signals, sample):
     r[COL.lift_lsm_passive_n] = tot[TOT.lift_lsm_passive_n]
     r[COL.lift_lsm_active_n] = tot[TOT.lift_lsm_active_n]
     r[COL.guidance_n] = tot[TOT.guidance_n]
-    r[COL.lift_total_n] = (tot[TOT.lift_eds_n] + tot[TOT.lift_lsm_passive_n] + tot[TOT.lift_lsm_active_n]
-                           + wheel[0] + wheel[1] + wheel[2] + wheel[3] - wheel[4] - wheel[5] - wheel[6] - wheel[7])
+    r[COL.aero_drag_n] = tot[TOT.aero_drag_n]
+    r[COL.lift_total_n] = lift
     id_s = iq_s = ipu = vd = vq = vmax = idc = iqc = 0.0
     i_ref = db.i_ref_a
     v_fac_abs = abs(db.voltage_factor)
