@@ -45,6 +45,7 @@ reference within :data:`TRIP_SPEED_RMS_M_S` r.m.s. and :data:`TRIP_SPEED_MAX_M_S
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -120,10 +121,25 @@ def finite_min(x: np.ndarray | None) -> float | None:
     return float(np.min(f)) if f.size else None
 
 
+_MODULE_PREFIX = re.compile(r"m\d+_")
+
+
+def family_members(channels: Mapping[str, np.ndarray], name: str, prefix: str = "") -> list[str]:
+    """Channel names ``name/<prefix>*``, and with magnet modules ``name/m<i>_<prefix>*``, in order."""
+    start = f"{name}/"
+    out = []
+    for k in channels:
+        if k.startswith(start):
+            member = k[len(start):]
+            m = _MODULE_PREFIX.match(member)
+            if (member[m.end():] if m else member).startswith(prefix):
+                out.append(k)
+    return out
+
+
 def family(channels: Mapping[str, np.ndarray], name: str, prefix: str = "") -> np.ndarray | None:
-    """Members of ``name/<prefix>*`` stacked -> (n_members, n), or None if there are none."""
-    start = f"{name}/{prefix}"
-    cols = [np.asarray(v, dtype=float) for k, v in channels.items() if k.startswith(start)]
+    """Members of ``name/<prefix>*`` (of every module) stacked -> (n_members, n), or None if there are none."""
+    cols = [np.asarray(channels[k], dtype=float) for k in family_members(channels, name, prefix)]
     return np.vstack(cols) if cols else None
 
 

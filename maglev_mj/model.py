@@ -255,9 +255,12 @@ def _add_modules(spec: mujoco.MjSpec, params: Params, lay: Layout, secondary, dz
     k, c = consts["susp_yaw"]
     secondary.add_joint(name="susp_yaw", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 0, 1], stiffness=[k, 0, 0],
                         damping=[c, 0, 0], limited=mujoco.mjtLimited.mjLIMITED_FALSE)
-    # the car body's hinges on module 0 pass through module 0's CoM, as module i's pass through its own:
-    # each module then carries its share of the car at its own centre (no lever arm to the car's middle)
-    anchor = [lay.module_x_m[0], 0, -dz]
+    # The car body's hinges on module 0 sit over module 0's centre, as module i's over its own: each
+    # module carries its share of the car at its own centre (no lever arm to the car's middle). They sit
+    # at the height of the guidance wheels (the lateral links' height): the lateral load a curve puts
+    # between car and module then meets the wheels' reaction without rolling the module.
+    z_link = lay.guide_site_z_m
+    anchor = [lay.module_x_m[0], 0, -dz + z_link]
     for name in ("susp_roll", "susp_pitch", "susp_yaw"):
         spec.joint(name).pos = anchor
     v = params.vehicle
@@ -272,6 +275,7 @@ def _add_modules(spec: mujoco.MjSpec, params: Params, lay: Layout, secondary, dz
             axis = {"vertical": [0, 0, 1], "lateral": [0, 1, 0], "roll": [1, 0, 0], "pitch": [0, 1, 0],
                     "yaw": [0, 0, 1]}[kind]
             jt = body.add_joint(name=f"module_{i}_{kind}", axis=axis, stiffness=[k, 0, 0], damping=[c, 0, 0],
+                                pos=[0, 0, z_link],
                                 type=mujoco.mjtJoint.mjJNT_SLIDE if slide else mujoco.mjtJoint.mjJNT_HINGE,
                                 limited=mujoco.mjtLimited.mjLIMITED_FALSE)
             if kind == "vertical":  # the module's spring carries its share of the car body at zero deflection

@@ -471,9 +471,21 @@ class Plant:
         return int(code), int(i)
 
     def check_limits(self) -> tuple[float, float, float]:
-        """(lateral limit, lowest and highest centre station) of :func:`plant_failure` (m)."""
+        """(lateral limit, lowest and highest centre station) of :func:`plant_failure` (m).
+
+        The lateral limit is three guidance travels beyond the track centre, plus what the
+        chassis geometry puts between a segment and its wheels in the alignment's tightest
+        curve: a rigid module is a chord, so with its guidance wheels on the beam a segment at
+        x sits ``kappa ((wheelbase/2)^2 - x^2) / 2`` inward of them (28 mm for a 2.6 m wheelbase
+        in a 25 m curve) -- a module riding on its wheels there has not left the guideway.
+        """
         half = self.params.vehicle.length_m / 2
-        return (3.0 * self.params.wheels.guidance_travel_m, half - 1.0, self.alignment.length_m - half + 1.0)
+        al = self.alignment
+        n = max(2, int(al.length_m / 0.5) + 1)
+        kappa = float(np.max(np.abs(al.curvature(np.linspace(0.0, al.length_m, n)))))
+        wb2 = (self.params.wheels.wheelbase_m / 2) ** 2
+        chord = kappa * max(max(wb2 - x * x, 0.0) for x in self.layout.segment_x_m) / 2
+        return (3.0 * self.params.wheels.guidance_travel_m + chord, half - 1.0, al.length_m - half + 1.0)
 
     def failure_reason(self, code: int, i: int, time_s: float) -> str | None:
         """The one-line reason for a :func:`plant_failure` code (None for 0)."""

@@ -29,6 +29,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from .atomic import atomic_file
+from .metrics import family_members
 
 if TYPE_CHECKING:
     from .results import Result
@@ -67,8 +68,7 @@ def _save(fig: Figure, path: str | Path) -> Path:
 
 
 def _members(channels: dict, family: str, prefix: str = "") -> list[str]:
-    start = f"{family}/{prefix}"
-    return [k for k in channels if k.startswith(start)]
+    return family_members(channels, family, prefix)
 
 
 def _line(ax, x: np.ndarray, channels: dict, name: str, *, scale: float = 1.0, **kw) -> bool:

@@ -1,0 +1,193 @@
+"""The full-size vehicle as magnet modules (issue 15 item 3): the MuJoCo tree, the plant's
+wrench per body, the force laws scaled with array length, the aero drag, and a levitated
+cruise at 160 km/h of ``scenarios/full_size.toml``. The one-module test vehicle is checked
+unchanged by every other test file; here only that its tree stayed as it was.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+from maglev_mj.magnetics import ForceLaws
+from maglev_mj.metrics import family_members
+from maglev_mj.model import build_model
+from maglev_mj.params import STANDARD_GRAVITY_M_S2, load_scenario, params_from_mapping
+from maglev_mj.plant import Plant, wheel_names
+from maglev_mj.sim import Simulation
+from maglev_mj.vehicle_design import DriveLayout, vehicle_force_laws
+
+ROOT = Path(__file__).resolve().parent.parent
+FULL = ROOT / "scenarios" / "full_size.toml"
+CRUISE_FROM_S = 30.0  # the profile reaches 44.44 m/s at 28.9 s (1.6 m/s^2, 2.5 m/s^3, 0.5 s delay)
+CRUISE_TO_S = 36.0
+
+
+def _names(model, obj, n):
+    return [mujoco.mj_id2name(model, obj, i) for i in range(n)]
+
+
+@pytest.fixture(scope="module")
+def full():
+    p = load_scenario(FULL)
+    return p, build_model(p)
+
+
+def test_full_size_tree(full):
+    p, m = full
+    bodies = _names(m, mujoco.mjtObj.mjOBJ_BODY, m.nbody)
+    assert bodies[:5] == ["world", "primary", "secondary", "module_1", "module_2"]
+    joints = _names(m, mujoco.mjtObj.mjOBJ_JOINT, m.njnt)
+    assert joints[:6] == ["primary", "susp_vertical", "susp_lateral", "susp_roll", "susp_pitch", "susp_yaw"]
+    for i in (1, 2):
+        assert [j for j in joints if j.startswith(f"module_{i}_")] == [
+            f"module_{i}_{k}" for k in ("vertical", "lateral", "roll", "pitch", "yaw")]
+    assert m.nv == 6 + 5 + 2 * 5  # free module 0, the car body on it, two modules under the car
+    ids = {b: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in ("primary", "secondary", "module_1",
+                                                                            "module_2")}
+    assert {int(m.body_rootid[i]) for i in ids.values()} == {ids["primary"]}
+    assert sum(m.body_mass[ids[b]] for b in ids) == pytest.approx(p.vehicle.mass_kg, rel=1e-12)
+    sites = _names(m, mujoco.mjtObj.mjOBJ_SITE, m.nsite)
+    for i, b in enumerate(("primary", "module_1", "module_2")):
+        own = [s for s, bid in zip(sites, m.site_bodyid) if bid == ids[b]]
+        assert sorted(own) == sorted([f"m{i}_{k}_{s}_{j}" for k in ("lev", "lsm") for s in ("left", "right")
+                                      for j in range(2)] + [f"m{i}_{k}_{s}_{e}" for k in ("wheel", "guide")
+                                                            for s in ("left", "right") for e in ("front", "rear")])
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    x = [d.xipos[ids[b], 0] for b in ("primary", "module_1", "module_2")]
+    np.testing.assert_allclose(np.diff(x), [-4.0, -4.0], atol=1e-12)  # modules 4 m apart, front first
+    assert d.xipos[ids["secondary"], 0] == pytest.approx(x[1], abs=1e-12)  # the car centred on the middle one
+
+
+def test_test_vehicle_tree_unchanged():
+    m = build_model(load_scenario(ROOT / "scenarios" / "baseline.toml"))
+    assert _names(m, mujoco.mjtObj.mjOBJ_BODY, m.nbody) == ["world", "primary", "secondary", "guideway"]
+    assert _names(m, mujoco.mjtObj.mjOBJ_JOINT, m.njnt) == ["primary", "susp_vertical", "susp_lateral",
+                                                            "susp_roll", "susp_pitch"]
+    assert "lev_left_0" in _names(m, mujoco.mjtObj.mjOBJ_SITE, m.nsite)
+
+
+def test_laws_scale_with_array_length(full):
+    p, _ = full
+    assert vehicle_force_laws(load_scenario(ROOT / "scenarios" / "baseline.toml")).constants.tobytes() == \
+        ForceLaws().constants.tobytes()  # the test vehicle: the paper's laws, bit for bit
+    scale = 3 * 2.16 / 3.888  # three modules of 5-wavelength arrays against the test vehicle's 9
+    a, b = vehicle_force_laws(p).segment(0.025, 0.0286, 0.003, 44.4, 0.2, 0.5), ForceLaws().segment(
+        0.025, 0.0286, 0.003, 44.4, 0.2, 0.5)
+    np.testing.assert_allclose(np.array(a), scale * np.array(b), rtol=1e-12)
+
+
+def test_layout_and_channel_names(full):
+    p, _ = full
+    lay = DriveLayout.from_params(p)
+    assert lay.n_segments == lay.n_drives == 12
+    assert lay.segment_names[:5] == ("m0_left_0", "m0_left_1", "m0_right_0", "m0_right_1", "m1_left_0")
+    np.testing.assert_array_equal(lay.module_of_segment, np.repeat([0, 1, 2], 4))
+    np.testing.assert_allclose(lay.segment_xy_m[:, 0] - lay.segment_module_xy_m[:, 0], np.repeat([4.0, 0, -4.0], 4))
+    names = wheel_names(3)
+    assert len(names) == 36 and names[0] == "m0_start_off_left_front" and names[-1] == "m2_guidance_right_rear"
+    ch = {f"wheel_force_n/{w}": None for w in names}
+    assert len(family_members(ch, "wheel_force_n", "guidance_")) == 12
+
+
+def _settle_on_wheels(p, m, seconds):
+    """The vehicle at rest on its wheels, zero current, stepped ``seconds``: the plant each step."""
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    plant = Plant(m, p)
+    for _ in range(int(seconds / m.opt.timestep)):
+        mujoco.mj_step1(m, d)
+        plant.apply(d, 0.0, 0.0)
+        mujoco.mj_step2(m, d)
+    return plant, d
+
+
+def test_wrench_per_body_carries_each_modules_share(full):
+    """At rest (zero current) the plant's vertical force on each module -- passive LSM attraction
+    plus its start-off wheels -- is the module's weight plus a third of the car body's: the
+    suspension shares the car over the modules and each module's wrench lands on its own body."""
+    p, m = full
+    plant, d = _settle_on_wheels(p, m, 0.4)
+    v = p.vehicle
+    share = (v.module_mass_kg + v.secondary_mass_kg / 3) * STANDARD_GRAVITY_M_S2
+    fz = [plant.wrench[b, 2] for b in plant.module_ids]
+    # 0.4 s is 6 periods of the 15 Hz wheel bounce at damping 0.3: the residual ring is < 0.1 %
+    np.testing.assert_allclose(fz, share, rtol=2e-3)
+    np.testing.assert_array_equal(d.xfrc_applied[plant.module_ids], plant.wrench[plant.module_ids])
+    assert sum(fz) == pytest.approx(v.weight_n, rel=2e-3)
+    assert plant.state.lift_lsm_passive_n > 0.2 * v.weight_n  # the magnets carry part of it even at rest
+
+
+def test_aero_drag_on_the_car_body(full):
+    p, m = full
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    d.qvel[0] = 30.0  # the whole vehicle at 30 m/s along the straight (+x)
+    mujoco.mj_forward(m, d)
+    plant = Plant(m, p)
+    plant.apply(d, 0.0, 0.0)
+    expected = 0.5 * 1.225 * 0.9 * 7.8 * 30.0 ** 2
+    assert plant.state.aero_drag_n == pytest.approx(expected, rel=1e-9)
+    np.testing.assert_allclose(d.xfrc_applied[plant.secondary_id], [-expected, 0, 0, 0, 0, 0], atol=1e-6)
+    base = load_scenario(ROOT / "scenarios" / "baseline.toml")
+    assert Plant(build_model(base), base).aero_n_s2_m2 == 0.0  # the test vehicle has none
+
+
+def test_lateral_limit_allows_a_modules_chord_in_the_tightest_curve():
+    p = params_from_mapping({
+        "vehicle": {"mass_kg": 18000.0, "primary_mass_kg": 6900.0, "length_m": 12.0, "modules": 3,
+                    "module_length_m": 3.0},
+        "wheels": {"wheelbase_m": 2.6}, "magnets": {"array_length_m": 2.16},
+        "track": {"elements": [{"type": "straight", "length_m": 30.0}, {"type": "arc", "length_m": 30.0,
+                                                                        "radius_m": 25.0},
+                               {"type": "straight", "length_m": 30.0}], "allow_curvature_step": True},
+        "profile": {"start_station_m": 8.0, "stop_margin_m": 8.0}})
+    plant = Plant(build_model(p), p)
+    chord = (1.3 ** 2 - 0.54 ** 2) / (2 * 25.0)  # segment centres at +-0.54 m, wheels at +-1.3 m
+    assert plant.check_limits()[0] == pytest.approx(0.06 + chord, rel=1e-9)
+
+
+@pytest.fixture(scope="module")
+def cruise():
+    p = load_scenario(FULL, {"sim.duration_s": CRUISE_TO_S})
+    sim = Simulation(p)
+    ch, completed, reason = sim.run()
+    assert completed, reason
+    return p, ch
+
+
+def test_full_size_cruises_levitated_at_160_km_h(cruise):
+    p, ch = cruise
+    t = ch["time_s"]
+    on = t >= CRUISE_FROM_S
+    assert np.all(ch["speed_ref_m_s"][on] == pytest.approx(44.44))
+    assert np.max(np.abs(ch["speed_m_s"][on] - 44.44)) < 0.1
+    assert np.all(ch["levitated"][on] == 1.0), "no start-off wheel may touch in cruise"
+    for kind in ("vertical_limit_", "guidance_"):
+        assert not np.any(np.concatenate([ch[k][on] for k in family_members(ch, "wheel_force_n", kind)]) > 0)
+    gaps = np.array([ch[k][on] for k in family_members(ch, "lev_gap_m")])
+    assert gaps.shape[0] == 12
+    # every segment of every module holds the 25 mm reference within 0.5 mm (sensor noise 0.1 mm rms)
+    assert np.max(np.abs(gaps - p.lev_gap_ref_m)) < 5e-4
+    aero = 0.5 * 1.225 * 0.9 * 7.8 * ch["speed_m_s"][on] ** 2
+    np.testing.assert_allclose(ch["aero_drag_n"][on], aero, rtol=1e-3)  # car speed = mean segment speed
+    # thrust balances the drags in cruise: EDS + aero within the speed loop's ripple
+    drag = np.mean(ch["drag_n"][on] + ch["aero_drag_n"][on])
+    assert np.mean(ch["thrust_n"][on]) == pytest.approx(drag, rel=0.05)
+
+
+def test_full_size_engines_agree():
+    p = load_scenario(FULL, {"sim.duration_s": 0.1})
+    out = []
+    for engine in ("compiled", "python"):
+        sim = Simulation(p, engine=engine)
+        ch, completed, reason = sim.run()
+        assert completed, reason
+        out.append(ch)
+    a, b = out
+    for name in a:
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
