@@ -312,10 +312,11 @@ def structure_key(params: Params) -> str:
 def edit_model(model: mujoco.MjModel, params: Params) -> mujoco.MjModel:
     """Set the masses, inertias and secondary-suspension constants of ``params`` in a model
     built for the same :func:`structure_key`, then recompute MuJoCo's derived constants
-    (``mj_setConst``). Equal, array for array, to :func:`build_model` of ``params``. One module only."""
+    (``mj_setConst``). Equal, array for array, to :func:`build_model` of ``params``. A vehicle of
+    several magnet modules (whose joints share the suspension per module) is rebuilt instead."""
     v = params.vehicle
     if v.modules != 1:
-        raise ValueError(f"edit_model: vehicle.modules = {v.modules}: only the one-module vehicle is edited in place")
+        return build_model(params)
 
     def bid(name):
         return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)

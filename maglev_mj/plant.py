@@ -127,7 +127,8 @@ def plant_sense(pk, site_xpos, cvel, subtree_com):
     """
     geo, seg, tot = pk.geo, pk.seg, pk.tot
     n_seg = seg.shape[1]
-    root = subtree_com[pk.root_body]
+    r0 = pk.root_body
+    ox, oy, oz = subtree_com[r0, 0], subtree_com[r0, 1], subtree_com[r0, 2]
     s_sum = 0.0
     v_sum = 0.0
     for k in range(pk.proj_sites.shape[0]):
@@ -135,12 +136,12 @@ def plant_sense(pk, site_xpos, cvel, subtree_com):
         sk, lat, vert, row, tx, ty, tz, nx, ny, nz, ux, uy, uz = project_axes_near(
             pk.track_rows, pk.track_geom, pk.track_newton, pk.track_prof, p[0], p[1], p[2], int(geo[k, 15]))
         geo[k, 15] = row
-        cv = cvel[pk.point_body[k]]
-        wx, wy, wz = cv[0], cv[1], cv[2]
-        rx, ry, rz = p[0] - root[0], p[1] - root[1], p[2] - root[2]
-        vx = cv[3] + wy * rz - wz * ry
-        vy = cv[4] + wz * rx - wx * rz
-        vz = cv[5] + wx * ry - wy * rx
+        b = pk.point_body[k]
+        wx, wy, wz = cvel[b, 0], cvel[b, 1], cvel[b, 2]
+        rx, ry, rz = p[0] - ox, p[1] - oy, p[2] - oz
+        vx = cvel[b, 3] + wy * rz - wz * ry
+        vy = cvel[b, 4] + wz * rx - wx * rz
+        vz = cvel[b, 5] + wx * ry - wy * rx
         g = geo[k]
         g[0], g[1], g[2] = sk, lat, vert
         g[3], g[4], g[5], g[6], g[7], g[8], g[9], g[10], g[11] = tx, ty, tz, nx, ny, nz, ux, uy, uz
@@ -160,14 +161,14 @@ def plant_sense(pk, site_xpos, cvel, subtree_com):
 
 
 @numba.njit(cache=True, inline="always")
-def _add_force(wrench, rx, ry, rz, fx, fy, fz):
-    """Add force (fx, fy, fz) (N) acting at offset (rx, ry, rz) (m) from the CoM to ``wrench`` (6,)."""
-    wrench[0] += fx
-    wrench[1] += fy
-    wrench[2] += fz
-    wrench[3] += ry * fz - rz * fy
-    wrench[4] += rz * fx - rx * fz
-    wrench[5] += rx * fy - ry * fx
+def _add_force(wrench, b, rx, ry, rz, fx, fy, fz):
+    """Add force (fx, fy, fz) (N) acting at offset (rx, ry, rz) (m) from body ``b``'s CoM to ``wrench[b]`` (6,)."""
+    wrench[b, 0] += fx
+    wrench[b, 1] += fy
+    wrench[b, 2] += fz
+    wrench[b, 3] += ry * fz - rz * fy
+    wrench[b, 4] += rz * fx - rx * fz
+    wrench[b, 5] += rx * fy - ry * fx
 
 
 @numba.njit(cache=True, inline="always")
@@ -189,7 +190,6 @@ def plant_forces(pk, site_xpos, xipos, id_seg, iq_seg):
         g = geo[k]
         b = pb[k]
         cx, cy, cz = xipos[b, 0], xipos[b, 1], xipos[b, 2]
-        w = wrench[b]
         g1, g3, d, v = seg[SEG.lev_gap_m, k], seg[SEG.lsm_gap_m, k], seg[SEG.lateral_m, k], seg[SEG.speed_m_s, k]
         fl, dr, th, lp, la, gp, ga = segment_forces(laws_c, g1, g3, d, v, id_seg[k], iq_seg[k])
         thpu = th / iq_seg[k] if iq_seg[k] != 0.0 else segment_forces(laws_c, g1, g3, d, v, 0.0, 1.0)[2]
@@ -201,7 +201,7 @@ def plant_forces(pk, site_xpos, xipos, id_seg, iq_seg):
         ax = f_t * g[3] + f_u * g[9]
         ay = f_t * g[4] + f_u * g[10]
         az = f_t * g[5] + f_u * g[11]
-        _add_force(w, px - cx, py - cy, pz - cz, ax, ay, az)
+        _add_force(wrench, b, px - cx, py - cy, pz - cz, ax, ay, az)
         # propulsion array: thrust along t, Lp + La along u, guidance along n
         f_n = gp + ga
         f_u = lp + la
@@ -209,7 +209,7 @@ def plant_forces(pk, site_xpos, xipos, id_seg, iq_seg):
         ax = th * g[3] + f_u * g[9] + f_n * g[6]
         ay = th * g[4] + f_u * g[10] + f_n * g[7]
         az = th * g[5] + f_u * g[11] + f_n * g[8]
-        _add_force(w, px - cx, py - cy, pz - cz, ax, ay, az)
+        _add_force(wrench, b, px - cx, py - cy, pz - cz, ax, ay, az)
         th_sum += th; dr_sum += dr; fl_sum += fl; lp_sum += lp; la_sum += la; gd_sum += f_n; thpu_sum += thpu
     k_start, c_start, k_guide, c_guide = wc[WC.k_start_n_m], wc[WC.c_start_n_s_m], wc[WC.k_guide_n_m], \
         wc[WC.c_guide_n_s_m]
@@ -231,7 +231,7 @@ def plant_forces(pk, site_xpos, xipos, id_seg, iq_seg):
         f = f_start - f_up
         px, py, pz = site_xpos[pk.wheel_sites[jw]]
         ax, ay, az = f * g[9], f * g[10], f * g[11]
-        _add_force(wrench[b], px - cx, py - cy, pz - cz, ax, ay, az)
+        _add_force(wrench, b, px - cx, py - cy, pz - cz, ax, ay, az)
         # guidance wheels: left ones (j < 2) bear when the vehicle moves right, and vice versa
         g = geo[n_seg + n_w + jw]
         side = 1.0 if j < 2 else -1.0
@@ -241,7 +241,7 @@ def plant_forces(pk, site_xpos, xipos, id_seg, iq_seg):
         f = f_gd * side
         px, py, pz = site_xpos[pk.guide_sites[jw]]
         ax, ay, az = f * g[6], f * g[7], f * g[8]
-        _add_force(wrench[b], px - cx, py - cy, pz - cz, ax, ay, az)
+        _add_force(wrench, b, px - cx, py - cy, pz - cz, ax, ay, az)
     tot = pk.tot
     # aerodynamic drag on the car body, at its CoM, against the travel along the mean segment tangent
     aero = 0.0
@@ -255,10 +255,9 @@ def plant_forces(pk, site_xpos, xipos, id_seg, iq_seg):
         v = tot[TOT.centre_speed_m_s]
         aero = pk.aero_n_s2_m2 * v * v
         f = -(aero if v >= 0.0 else -aero) / norm
-        ws = wrench[pk.aero_body]
-        ws[0] += f * tx
-        ws[1] += f * ty
-        ws[2] += f * tz
+        wrench[pk.aero_body, 0] += f * tx
+        wrench[pk.aero_body, 1] += f * ty
+        wrench[pk.aero_body, 2] += f * tz
     tot[TOT.thrust_n], tot[TOT.drag_n], tot[TOT.lift_eds_n] = th_sum, dr_sum, fl_sum
     tot[TOT.lift_lsm_passive_n], tot[TOT.lift_lsm_active_n], tot[TOT.guidance_n] = lp_sum, la_sum, gd_sum
     tot[TOT.thrust_per_pu_n] = thpu_sum

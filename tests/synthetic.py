@@ -76,6 +76,7 @@ def synthetic_channels(params: Params) -> dict[str, np.ndarray]:
     ch["lift_lsm_active_n"] = 0.01 * weight * np.sin(2 * np.pi * 5.0 * t)
     wheel_up = np.where(levitated > 0, 0.0, weight - lift_eds + 0.2 * weight)
     ch["guidance_n"] = -2.0e3 * np.sin(np.pi * t / 2.0)
+    ch["aero_drag_n"] = np.zeros(N)  # the test vehicle: no aero drag
     ch["id_a"] = 50.0 * np.sin(2 * np.pi * 5.0 * t)
     ch["iq_a"] = 500.0 * np.cos(np.pi * t / 2.0)
     current = np.full(N, 0.5)

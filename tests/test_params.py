@@ -34,11 +34,12 @@ def test_defaults_are_the_paper_values():
 
 def test_every_field_is_documented_and_si_named():
     units = ("_kg", "_m", "_s", "_n", "_a", "_v", "_hz", "_ohm", "_h", "_pu", "_n_m", "_m_s", "_m_s2", "_m_s3",
-             "_deg", "_bytes")  # degrees only for the test-stand motor angle, as the paper tables it
+             "_deg", "_bytes", "_m2", "_kg_m3", "_n_m_rad")  # degrees only for the test-stand motor angle, as the paper tables it
     unitless = {"description", "mode", "turn", "grade", "connection", "levels", "model", "segments_per_side",
                 "damping_ratio", "gap_damping_ratio", "physics_substeps", "record_every", "seed", "drives",
                 "position_gain", "elements", "vertical", "allow_curvature_step",  # track: lists of tables
-                "stops", "speed_limits", "curve_limits"}  # route: lists of tables with SI fields
+                "stops", "speed_limits", "curve_limits",  # route: lists of tables with SI fields
+                "modules", "drag_coefficient"}  # vehicle: a count, Cd
     for sec in SECTIONS:
         for f in dataclasses.fields(getattr(Params(), sec)):
             assert f.metadata.get("doc"), f"{sec}.{f.name} has no doc"
