@@ -8,6 +8,11 @@
              suspension: vertical and lateral slides, roll and pitch hinges. Stiffness,
              damping and spring preload are set per scenario from the suspension frequencies.
 
+  vehicle.modules > 1 (the full-size vehicle): primary is magnet module 0 (its sites m0_*), the
+  secondary is the car body and gains susp_yaw (its hinges over module 0's centre), and
+  maglev_mj.model adds modules 1 .. N-1 as children of the secondary, each on five joints
+  module_<i>_vertical/lateral/roll/pitch/yaw (the tree: maglev_mj/model.py docstring).
+
   Body frame: x forward, y left, z up; the primary origin is its centre of mass.
   Positions below are those of the default scenario; maglev_mj.model rewrites every
   mass-, geometry- and suspension-dependent value through MjSpec.
