@@ -136,7 +136,7 @@ def test_a_shipped_scenario_runs_by_name_from_any_directory(tmp_path, monkeypatc
     assert main(["run", "no_such_scenario", "--out", "x"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and err.startswith("maglev: error: no_such_scenario: ")
-    assert "shipped: baseline, elements, locked_rotor," in err and not Path("x").exists()
+    assert f"shipped: {', '.join(p.stem for p in SCENARIOS)}" in err and not Path("x").exists()
 
 
 def _loop_cached(env_extra: dict) -> str:
