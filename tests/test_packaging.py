@@ -88,4 +88,4 @@ def test_a_scenario_by_name_by_path_or_neither(tmp_path):
             resources.resolve_scenario(bad)
         msg = str(err.value)
         assert msg.startswith(f"{bad}: ") and "\n" not in msg
-        assert "baseline, elements, locked_rotor" in msg  # the shipped names
+        assert ", ".join(n.removesuffix(".toml") for n in SCENARIOS) in msg  # the shipped names

@@ -215,7 +215,8 @@ class VectorController:
         drive_of_segment: (n_seg,) index of the drive feeding each magnet segment.
         segment_xy_m: (n_seg, 2) body-frame x, y of each segment (m); default: on its module
             (the vertical loop runs per magnet module).
-        modal_mass: heave mass (kg), pitch and roll inertia (kg m^2) the vertical loop designs for.
+        modal_mass: heave mass (kg), pitch and roll inertia (kg m^2) the vertical loop designs for
+            (per magnet module in turn with modules).
         initial_position_m: where the vehicle is known to stand at start (m).
     """
 
@@ -232,14 +233,13 @@ class VectorController:
         lay = DriveLayout.from_params(params)
         dos = lay.drive_of_segment if o["drive_of_segment"] is None else o["drive_of_segment"]
         xy = lay.segment_module_xy_m if o["segment_xy_m"] is None else o["segment_xy_m"]
-        mos = lay.module_of_segment if o["segment_xy_m"] is None else None
-        modal = modal_design_mass(params) if o["modal_mass"] is None else o["modal_mass"]
+        # the vertical loop runs per magnet module: each module's heave, pitch and roll for its modal mass
+        modal = modal_design_mass(params) * params.vehicle.modules if o["modal_mass"] is None else o["modal_mass"]
         x0 = initial_station_m(params) if o["initial_position_m"] is None else o["initial_position_m"]
-        self._build(params, np.asarray(dos, int), np.asarray(xy, float), tuple(modal), float(x0), mos)
+        self._build(params, np.asarray(dos, int), np.asarray(xy, float), tuple(modal), float(x0))
 
     def _build(self, params: Params, dos: np.ndarray, segment_xy_m: np.ndarray,
-               modal_mass: tuple[float, float, float], initial_position_m: float,
-               module_of_segment: np.ndarray | None = None) -> None:
+               modal_mass: tuple[float, ...], initial_position_m: float) -> None:
         c, lsm = params.controller, params.lsm
         self.params = params
         self.period_s = T = params.pwm_period_s
@@ -267,7 +267,7 @@ class VectorController:
             lev_gap_ref_m=params.lev_gap_ref_m, bandwidth_hz=c.gap_bandwidth_hz,
             damping_ratio=c.gap_damping_ratio, observer_hz=c.gap_observer_hz, period_s=T,
             gap_ramp_m_s=c.gap_ramp_m_s, liftoff_speed_m_s=c.liftoff_speed_m_s,
-            v_max_m_s=params.profile.v_max_m_s, lift_assist_pu=c.lift_assist_pu, module_of_segment=module_of_segment)
+            v_max_m_s=params.profile.v_max_m_s, lift_assist_pu=c.lift_assist_pu)
         loops = [CurrentLoop(resistance_ohm=lsm.resistance_ohm * s, inductance_h=lsm.inductance_h * s,
                              bandwidth_hz=c.current_bandwidth_hz, period_s=T) for s in self.share]
         self.cur_gains = np.array([[lp.kp for lp in loops], [lp.ki for lp in loops], [lp.l for lp in loops]])

@@ -289,22 +289,22 @@ class VerticalLoop:
 
     The arithmetic is the compiled :func:`vertical_update` on :attr:`config` and :attr:`state`.
 
-    A vehicle of several magnet modules (``module_of_segment``) gets this per module: each
-    module's heave, pitch and roll fitted to its own segments' gaps (``segment_xy_m`` then on
-    the module), each with its PID for ``modal_mass`` (per module), engagement and preset
-    for the whole vehicle.
+    A vehicle of several magnet modules (``modal_mass`` given per module) gets this per module:
+    each module's heave, pitch and roll fitted to its own segments' gaps (the segments module by
+    module in equal numbers, as the plant orders them; ``segment_xy_m`` then on the module), each
+    with its PID for its modal mass; engagement and preset for the whole vehicle.
 
     Args:
         laws: total force laws (vehicle totals).
         segment_xy_m: (n_seg, 2) body x, y of each segment (m), on its module.
         drive_of_segment: (n_seg,) index of the drive feeding each segment.
         mass_kg: the operator's mass preset (total vehicle).
-        modal_mass: (3,) heave mass (kg), pitch and roll inertia (kg m^2) for the PD design.
+        modal_mass: (3,) heave mass (kg), pitch and roll inertia (kg m^2) for the PD design; (3 n_modules,)
+            those of each magnet module in turn.
         gap_sum_m: g1 + g3 (m).
         lev_gap_ref_m, bandwidth_hz, damping_ratio, observer_hz, period_s, gap_ramp_m_s,
             liftoff_speed_m_s, lift_assist_pu: see :class:`~maglev_mj.params.ControllerParams`.
         v_max_m_s: the profile's top speed.
-        module_of_segment: (n_seg,) module of each segment; default: one module.
     """
 
     ENGAGE_FRACTION = 0.99  # heave loop on at 99% of the weight: just before the passive lift-off
@@ -316,14 +316,16 @@ class VerticalLoop:
                  mass_kg: float, modal_mass: tuple[float, float, float], gap_sum_m: float,
                  lev_gap_ref_m: float, bandwidth_hz: float, damping_ratio: float, observer_hz: float,
                  period_s: float, gap_ramp_m_s: float, liftoff_speed_m_s: float = 0.0,
-                 v_max_m_s: float = math.inf, lift_assist_pu: float = 0.0,
-                 module_of_segment: np.ndarray | None = None):
+                 v_max_m_s: float = math.inf, lift_assist_pu: float = 0.0):
         self.laws_c = laws.constants
         xy = np.asarray(segment_xy_m, float)
         n = len(xy)
         dos = np.asarray(drive_of_segment, int)
-        mos = np.zeros(n, int) if module_of_segment is None else np.asarray(module_of_segment, int)
-        self.n_modules = n_mod = int(mos.max()) + 1
+        self.n_modules = n_mod = len(modal_mass) // 3
+        if n_mod < 1 or len(modal_mass) != 3 * n_mod or n % n_mod:
+            raise ValueError(f"modal_mass: {len(modal_mass)} values for {n} segments: give 3 per module, "
+                             "the segments in equal numbers per module")
+        mos = np.repeat(np.arange(n_mod), n // n_mod)
         nm = 3 * n_mod
         self.n_drives = nd = int(dos.max()) + 1
         # modal geometry: g = M q, q = (h, theta, phi) per module (xy on the module)
@@ -342,7 +344,7 @@ class VerticalLoop:
         self.alloc = np.zeros((nd, nm))
         self.alloc[:, ctrl] = np.linalg.pinv(gen[ctrl])
         self.drive_share = B.sum(axis=0) / n
-        self.modal_mass = np.tile(np.asarray(modal_mass, float), n_mod)
+        self.modal_mass = np.asarray(modal_mass, float).copy()
         self.geom_sq = np.concatenate([np.array([np.sum(mos == m), np.sum(xy[mos == m, 0] ** 2),
                                                  np.sum(xy[mos == m, 1] ** 2)]) / n for m in range(n_mod)])
         w = TWO_PI * bandwidth_hz
