@@ -83,6 +83,8 @@ __all__ = [
     "MONTE_CARLO_QUANTILE",
     "RATED_CURRENT_PU",
     "STATION_MOVE_M",
+    "ARRIVE_DISTANCE_M",
+    "ARRIVE_SPEED_M_S",
     "THROUGHOUT_FRACTION",
     "TRIP_SPEED_MAX_M_S",
     "TRIP_SPEED_RMS_M_S",
@@ -532,6 +534,12 @@ def fault_outcome(params: Params, channels: Mapping[str, np.ndarray], *, fault_t
 #: The vehicle has left a station when its centre is this far past it, and arrived when this
 #: close before the next, m (a jerk-limited start covers 1 mm in (6 mm / J)^(1/3), 0.13-0.16 s).
 STATION_MOVE_M = 1e-3
+#: It has arrived when its centre is within this distance of the next station, m (the station-stop
+#: accuracy issue 15 asks for) and moving slower than :data:`ARRIVE_SPEED_M_S`: the speed loop's
+#: last centimetres of creep (a triple pole at 1 Hz on 18 mm position marks) are not trip time.
+ARRIVE_DISTANCE_M = 0.1
+#: Zero-speed detection for the arrival, m/s (0.36 km/h: below a door release's usual 0.5-3 km/h).
+ARRIVE_SPEED_M_S = 0.1
 #: Quasi-static lateral acceleration: the centred running mean over this window, s; the lateral
 #: jerk is the change of that mean over the same window. It keeps the curve's level (entered
 #: over a clothoid in seconds) and removes the suspension and wheel vibration above 1 Hz that
@@ -572,13 +580,15 @@ def leg_times_s(channels: Mapping[str, np.ndarray], stations) -> list[tuple[floa
     """``(departure_s, arrival_s)`` of each leg between consecutive ``stations`` (m, increasing).
 
     Departure: the vehicle's centre (``station_m``) passes :data:`STATION_MOVE_M` beyond the
-    leg's first station; arrival: it comes within :data:`STATION_MOVE_M` of the next one
-    (both interpolated between samples), searched in order. None where it did not happen.
+    leg's first station (interpolated between samples); arrival: the first sample after it within
+    :data:`ARRIVE_DISTANCE_M` of the next one and slower than :data:`ARRIVE_SPEED_M_S` (``speed_m_s``;
+    position alone where the record has no speed), searched in order. None where it did not happen.
     """
     t, x = channels.get("time_s"), channels.get("station_m")
     if t is None or x is None or len(stations) < 2:
         return [(None, None)] * max(len(stations) - 1, 0)
     t, x = np.asarray(t, float), np.asarray(x, float)
+    v = np.asarray(channels["speed_m_s"], float) if "speed_m_s" in channels else np.zeros_like(x)
     out: list[tuple[float | None, float | None]] = []
     i0: int | None = 0  # where the search for the next departure starts; None once an arrival failed
     for a, b in zip(stations, stations[1:]):
@@ -587,9 +597,9 @@ def leg_times_s(channels: Mapping[str, np.ndarray], stations) -> list[tuple[floa
         if moved.size:
             i = i0 + int(moved[0])
             dep = _crossing_s(t, x, i, a + STATION_MOVE_M)
-            there = np.flatnonzero(x[i:] >= b - STATION_MOVE_M)
+            there = np.flatnonzero((x[i:] >= b - ARRIVE_DISTANCE_M) & (np.abs(v[i:]) < ARRIVE_SPEED_M_S))
             i0 = i + int(there[0]) if there.size else None
-            arr = _crossing_s(t, x, i0, b - STATION_MOVE_M) if i0 is not None else None
+            arr = float(t[i0]) if i0 is not None else None
         else:
             i0 = None
         out.append((dep, arr))
