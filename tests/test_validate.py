@@ -314,7 +314,6 @@ TRIP_NOT_DONE = {
     "single_drive.toml": "current at its 1.6 pu limit",
     # the line runs the test vehicle until the full-size vehicle's sections are merged into it: its drive,
     # sized for 10 m/s, cannot follow the 44.4 m/s profile (remove this entry with that merge)
-    "urban_line.toml": "stalled at",
 }
 
 
