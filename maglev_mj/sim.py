@@ -234,9 +234,15 @@ class Simulation:
     # ------------------------------------------------------------------ the compiled engine
 
     def _compiled_periods(self, k0: int, k1: int) -> tuple[int, str | None]:
-        k, self._n_rec, code, idx = run_periods(self._mj, self.plant.kernel, self.sensors.kernel,
-                                                self.controller.kernel, self._drives, self._recorder,
-                                                self._scratch, self._state, k0, k1, self._n_rec)
+        sensors, k, code, idx = self.sensors, k0, FAIL_NONE, -1
+        while k < k1 and code == FAIL_NONE:  # block by block of the sensors' pre-drawn noise
+            if k >= sensors.noise_base + sensors.noise_block_periods:
+                sensors.next_noise_block()
+            end = min(k1, sensors.noise_base + sensors.noise_block_periods)
+            k, self._n_rec, code, idx = run_periods(self._mj, self.plant.kernel, sensors.kernel,
+                                                    self.controller.kernel, self._drives, self._recorder,
+                                                    self._scratch, self._state, k, end, self._n_rec,
+                                                    sensors.noise_base)
         for j, lsm in enumerate(self.lsm):
             lsm.i_dq = complex(self._drives.i_dq_a[j])
         return k, failure_reason(self.plant, code, idx, self.data.time)
@@ -246,7 +252,7 @@ class Simulation:
 # for the whole call, and it allocates nothing, so numba's atomic incref/decref pairs on each
 # array view and inlined argument (a fifth of the period's time, measured with perf) buy nothing.
 @numba.njit(cache=True, _nrt=False)  # compiled once per machine (about a minute), then loaded from numba's cache
-def run_periods(mj, pk, sk, vk, db, rec, scratch, state, k0, k1, n_rec):
+def run_periods(mj, pk, sk, vk, db, rec, scratch, state, k0, k1, n_rec, noise_base):
     """Periods ``k0 .. k1 - 1`` of the closed loop, compiled, MuJoCo stepped through its C API.
 
     One period: mj_step1 -> plant_sense -> sensors -> controller_step -> inverter_period and
@@ -256,7 +262,8 @@ def run_periods(mj, pk, sk, vk, db, rec, scratch, state, k0, k1, n_rec):
     ``sk`` :class:`~maglev_mj.sensing.sensors.SensorKernel`, ``vk``
     :class:`~maglev_mj.control.controller.VectorKernel`, ``db``
     :class:`~maglev_mj.drive.bank.DriveBank`, ``rec`` :class:`~maglev_mj.engine.record.Recorder`,
-    ``scratch`` :class:`LoopScratch`; ``state`` (:data:`LS`) the running totals. Returns
+    ``scratch`` :class:`LoopScratch`; ``state`` (:data:`LS`) the running totals; ``noise_base``
+    the first period of the sensors' noise block (``k0 .. k1`` inside it). Returns
     ``(k_next, n_rec, code, segment)`` with ``code`` a :data:`~maglev_mj.plant.FAIL_NONE`-style
     failure code. Compiled without reference counting, so nothing it calls may return a new
     array (all return scalars or tuples).
@@ -287,7 +294,7 @@ def run_periods(mj, pk, sk, vk, db, rec, scratch, state, k0, k1, n_rec):
         for j in range(nd):
             lines[j] = i_dq[j] * rot * db.current_factor
         reading = position_reading(sk, x_c, t)
-        dc = sample_sensors(sk, k, k, t, pk.seg[SEG.lev_gap_m], pk.seg[SEG.lateral_m], lines, vdc, gap_r, lat_r, cur_r)
+        dc = sample_sensors(sk, k - noise_base, k, t, pk.seg[SEG.lev_gap_m], pk.seg[SEG.lateral_m], lines, vdc, gap_r, lat_r, cur_r)
         rd[RD.time_s], rd[RD.position_m], rd[RD.position_mark_m], rd[RD.dc_link_v] = t, reading, sk.position_mark_m, dc
         controller_step(vk, rd, gap_r, lat_r, cur_r)
         # the previous command is what the inverters apply over this period

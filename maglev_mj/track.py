@@ -80,8 +80,13 @@ _GL_W_NB = np.ascontiguousarray(_GL_W)
 # Columns of the profile table (one row per alignment row, local station u from the row start):
 # z = z0 + u (g0 + q u / 2), grade g0 + q u, roll r0 + dr u; flat = 1.0 where g0 == q == 0
 # (the normal plane is vertical: the plan projection is the projection); plain = 1.0 on flat
-# rows without roll that the locating circles give exactly (not finished by Newton).
-PROF_Z0, PROF_G0, PROF_Q, PROF_R0, PROF_DR, PROF_FLAT, PROF_PLAIN = range(7)
+# rows without roll that the locating circles give exactly (not finished by Newton); exact =
+# 1.0 where the row's locating circle is the row itself (a straight or an arc): a point that
+# projects inside its station range projects there, whatever its neighbours are.
+PROF_Z0, PROF_G0, PROF_Q, PROF_R0, PROF_DR, PROF_FLAT, PROF_PLAIN, PROF_EXACT = range(8)
+#: The approximate rows' station ranges are padded for points this close to the track, m; a
+#: warm-started projection trusts its guessed row only this close to it.
+_PAD_LAT_M = 10.0
 # --------------------------------------------------------------------------- local curves
 
 
@@ -148,22 +153,30 @@ def _on_circle(row, x, y):
 def _project_unrolled(rows, geom, newton, prof, x, y, z, r_guess):
     """``(s, lat0, vert0, row)``: station and offsets along n0, u0 (the frame before roll).
 
-    On a row of zero grade (``prof`` flat) a straight or circular row is exact in closed
-    form: if the point projects inside the guessed row's station range, that is the
-    projection (it is unique within the tube), and the scan over all rows is skipped. A
+    On a row of zero grade (``prof`` flat) a straight or circular row (``PROF_EXACT``, also
+    beside a clothoid) is exact in closed form: if the point projects inside the guessed row's
+    station range, that is the projection (it is unique within the tube), and the scan over
+    all rows is skipped. A
     point moving along the track stays in its row for many steps, so this is the usual case.
     """
-    if r_guess >= 0 and prof[r_guess, PROF_FLAT] != 0.0 and not newton[r_guess]:
+    if r_guess >= 0 and prof[r_guess, PROF_FLAT] != 0.0 and prof[r_guess, PROF_EXACT] != 0.0:
         uj, lj = _on_circle(rows[r_guess], x, y)
         if rows[r_guess, 6] <= uj <= rows[r_guess, 7]:
             return rows[r_guess, 5] + uj, lj, z - prof[r_guess, PROF_Z0], r_guess
-    best, r, s, lat = math.inf, 0, 0.0, 0.0
-    for j in range(rows.shape[0]):
-        uj, lj = _on_circle(rows[j], x, y)
-        loa, hia, weight, s_a = rows[j, 6], rows[j, 7], rows[j, 8], rows[j, 5]
-        score = math.hypot(lj, weight * (min(max(uj, loa), hia) - uj))
-        if score < best:
-            best, r, s, lat = score, j, s_a + uj, lj
+    r = -1
+    if r_guess >= 0:
+        uj, lj = _on_circle(rows[r_guess], x, y)
+        # inside the guessed row's (padded) station range and its tube: Newton starts there, no scan
+        if rows[r_guess, 6] <= uj <= rows[r_guess, 7] and abs(lj) <= _PAD_LAT_M:
+            r, s, lat = r_guess, rows[r_guess, 5] + uj, lj
+    if r < 0:
+        best, r, s, lat = math.inf, 0, 0.0, 0.0
+        for j in range(rows.shape[0]):
+            uj, lj = _on_circle(rows[j], x, y)
+            loa, hia, weight, s_a = rows[j, 6], rows[j, 7], rows[j, 8], rows[j, 5]
+            score = math.hypot(lj, weight * (min(max(uj, loa), hia) - uj))
+            if score < best:
+                best, r, s, lat = score, j, s_a + uj, lj
     if prof[r, PROF_FLAT] != 0.0 and not newton[r]:
         return s, lat, z - prof[r, PROF_Z0], r
     # Newton on f(u) = (p - c).t w = a + g dz (a along the plan tangent, dz above c), moving
@@ -171,12 +184,25 @@ def _project_unrolled(rows, geom, newton, prof, x, y, z, r_guess):
     u = s - geom[r, 0]
     n_rows = geom.shape[0]
     s0 = a = b = dz = g = 0.0
+    last_move = 0
     for attempt in range(n_rows):
         s0, lo, hi, x0, y0, psi0, k0, c = geom[r]
         z0, g0, q = prof[r, PROF_Z0], prof[r, PROF_G0], prof[r, PROF_Q]
         c0, sn0 = math.cos(psi0), math.sin(psi0)
         qx = (x - x0) * c0 + (y - y0) * sn0
         qy = (y - y0) * c0 - (x - x0) * sn0
+        if last_move == 2:
+            # sent back here by the next row: the point lies in the sliver at the joint that
+            # each row's normals miss (a curvature change): its foot is the joint itself
+            u = min(max(u, lo), hi)
+            lx, ly = _local_xy_scalar(u, k0, c)
+            th = u * (k0 + 0.5 * c * u)
+            ct, st = math.cos(th), math.sin(th)
+            a = (qx - lx) * ct + (qy - ly) * st
+            b = (qy - ly) * ct - (qx - lx) * st
+            g = g0 + q * u
+            dz = z - (z0 + u * (g0 + 0.5 * q * u))
+            break
         for _ in range(_NEWTON_MAX_IT):
             lx, ly = _local_xy_scalar(u, k0, c)
             th = u * (k0 + 0.5 * c * u)
@@ -197,6 +223,7 @@ def _project_unrolled(rows, geom, newton, prof, x, y, z, r_guess):
             break
         r += move
         u += s0 - geom[r, 0]
+        last_move = 2 if move == -last_move else move
     return s0 + u, b, (dz - g * a) / math.sqrt(1.0 + g * g), r
 
 
@@ -430,7 +457,7 @@ class Alignment:
         # times 10 m plus the half length). The extensions count as points (the track
         # ends) with weight 1, so the track itself wins where an extension passes near it.
         dpsi = np.abs(c) * length ** 2 / 8 + np.where(line, np.abs(ka) * length / 2, 0.0)
-        pad = np.where(approx, dpsi * (10.0 + length / 2) + 1e-3, 0.0)
+        pad = np.where(approx, dpsi * (_PAD_LAT_M + length / 2) + 1e-3, 0.0)
         ext = ~(np.isfinite(lo) & np.isfinite(hi))
         lo_s = np.where(ext, s0, s0 + lo - pad)
         hi_s = np.where(ext, s0, s0 + hi + pad)
@@ -442,14 +469,14 @@ class Alignment:
         self._geom_nb = np.ascontiguousarray(np.column_stack(
             [s0, lo, hi, z0.real, z0.imag, psi0, k0, c]), dtype=float)
         self._newton_nb = np.ascontiguousarray(newton, dtype=np.bool_)
-        self._prof = self._profile_table(s0, profile, np.array(roll0), np.array(droll), newton)
+        self._prof = self._profile_table(s0, profile, np.array(roll0), np.array(droll), newton, ~approx)
 
     @staticmethod
     def _profile_table(s0: np.ndarray, profile, roll0: np.ndarray, droll: np.ndarray,
-                       newton: np.ndarray) -> np.ndarray:
-        """The profile table (rows, 7), :data:`PROF_Z0` ... columns, from the pieces of z(s)
-        (:func:`_profile_pieces`) at each row start ``s0`` (m), each row's roll polynomial and
-        the rows Newton finishes ``newton``.
+                       newton: np.ndarray, exact: np.ndarray) -> np.ndarray:
+        """The profile table (rows, 8), :data:`PROF_Z0` ... columns, from the pieces of z(s)
+        (:func:`_profile_pieces`) at each row start ``s0`` (m), each row's roll polynomial,
+        the rows Newton finishes ``newton`` and the rows their locating circles are ``exact``.
         The extension before s = 0 keeps the start grade (the first piece)."""
         starts, refs, zs, gs, qs = profile
         piece = np.searchsorted(starts, s0, side="right") - 1
@@ -460,7 +487,7 @@ class Alignment:
         g = gs[piece] + q * d
         flat = (g == 0.0) & (q == 0.0)
         plain = flat & (roll0 == 0.0) & (droll == 0.0) & ~newton
-        return np.ascontiguousarray(np.column_stack([z, g, q, roll0, droll, flat, plain]), dtype=float)
+        return np.ascontiguousarray(np.column_stack([z, g, q, roll0, droll, flat, plain, exact]), dtype=float)
 
     # ----------------------------------------------------------------- properties
 

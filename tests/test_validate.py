@@ -312,8 +312,6 @@ TRIP_NOT_DONE = {
     # one inverter: the common id holds heave but not pitch and roll; the vehicle pitches onto its
     # limiting wheels once it lifts off, and the drag there holds the drive at its current limit
     "single_drive.toml": "current at its 1.6 pu limit",
-    # the line runs the test vehicle until the full-size vehicle's sections are merged into it: its drive,
-    # sized for 10 m/s, cannot follow the 44.4 m/s profile (remove this entry with that merge)
 }
 
 

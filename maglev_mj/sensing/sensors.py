@@ -77,6 +77,12 @@ class SensorKernel(NamedTuple):
     gap_held_m: float64[:]
 
 
+#: Noise is pre-drawn for at most this many periods at a time (26 s at 5 kHz): a run up to that
+#: long draws it once; a longer one draws the next block when it has used one (``noise_base``),
+#: so a trip of minutes holds 26 s of noise (50 MB with 12 segments), not all of it.
+NOISE_BLOCK_PERIODS = 2 ** 17
+
+
 class Sensors:
     """Sensor models with noise, quantisation, latency and faults.
 
@@ -84,7 +90,8 @@ class Sensors:
         params: scenario parameters.
         n_segments: number of magnet segments with gap sensors.
         n_drives: number of drives whose line currents are measured.
-        n_periods: periods to pre-draw noise for (the run length); more are drawn as needed.
+        n_periods: periods to pre-draw noise for (the run length, at most
+            :data:`NOISE_BLOCK_PERIODS`); the next block is drawn as needed.
     """
 
     def __init__(self, params: Params, *, n_segments: int, n_drives: int, n_periods: int):
@@ -96,7 +103,8 @@ class Sensors:
         self._gap_buf = np.zeros((self.delay + 1, n_segments))
         self._lat_buf = np.zeros((self.delay + 1, n_segments))
         self._k = 0
-        self._n_periods = max(int(n_periods), 1)
+        self._n_periods = min(max(int(n_periods), 1), NOISE_BLOCK_PERIODS)
+        self.noise_base = -self._n_periods  # first period of the current noise block (0 after the first draw)
         self._origin_m = 0.0
         self._counter = np.zeros(3)
         self._gap_held = np.zeros(2)
@@ -119,14 +127,34 @@ class Sensors:
         self._counter[:] = 0.0  # the counter is absolute again at its next reading
         self.kernel = self.kernel._replace(position_origin_m=self._origin_m)
 
+    def next_noise_block(self) -> None:
+        """Draw the next block of noise (periods ``noise_base .. noise_base + block - 1`` after it)."""
+        self._draw()
+
+    @property
+    def noise_block_periods(self) -> int:
+        """Periods per pre-drawn noise block."""
+        return self._n_periods
+
     def _draw(self) -> None:
         n = self._n_periods
-        self._gap_noise = self.rng.standard_normal((n, 2 * self.n_seg)) * self.p.gap_noise_m
+        self.noise_base += n
+        if self.noise_base > 0:  # the next block, drawn into the same arrays (no new memory)
+            self.rng.standard_normal(out=self._gap_z)
+            self.rng.standard_normal(out=self._cur_z)
+            self.rng.standard_normal(out=self._dc_noise)
+        else:
+            self._gap_z = self.rng.standard_normal((n, 2 * self.n_seg))
+            self._cur_z = self.rng.standard_normal((n, 2 * self.n_drives))
+            self._dc_noise = self.rng.standard_normal(n)
+            self._gap_noise = np.empty_like(self._gap_z)
+            self._cur_noise = np.empty((n, self.n_drives), complex)
+        np.multiply(self._gap_z, self.p.gap_noise_m, out=self._gap_noise)
         # three independent phase noises -> amplitude-invariant space vector: sigma*sqrt(2/3) per axis
         sig = self.p.current_noise_a * _SQRT_2_3
-        z = self.rng.standard_normal((n, 2 * self.n_drives)) * sig
-        self._cur_noise = z[:, : self.n_drives] + 1j * z[:, self.n_drives:]
-        self._dc_noise = self.rng.standard_normal(n) * self.p.dc_link_noise_v
+        np.multiply(self._cur_z[:, : self.n_drives], sig, out=self._cur_noise.real)
+        np.multiply(self._cur_z[:, self.n_drives:], sig, out=self._cur_noise.imag)
+        self._dc_noise *= self.p.dc_link_noise_v
         self._i = 0
         f = self.f
         self.kernel = bundle(
