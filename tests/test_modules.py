@@ -67,7 +67,7 @@ def test_test_vehicle_tree_unchanged():
     m = build_model(load_scenario(ROOT / "scenarios" / "baseline.toml"))
     assert _names(m, mujoco.mjtObj.mjOBJ_BODY, m.nbody) == ["world", "primary", "secondary", "guideway"]
     assert _names(m, mujoco.mjtObj.mjOBJ_JOINT, m.njnt) == ["primary", "susp_vertical", "susp_lateral",
-                                                            "susp_roll", "susp_pitch"]
+                                                            "susp_roll", "susp_pitch", "susp_yaw"]
     assert "lev_left_0" in _names(m, mujoco.mjtObj.mjOBJ_SITE, m.nsite)
 
 
