@@ -195,22 +195,10 @@ def _project_unrolled(rows, geom, newton, prof, x, y, z, r_guess):
             # sent back here by the next row: the point lies in the sliver at the joint that
             # each row's normals miss (a curvature change): its foot is the joint itself
             u = min(max(u, lo), hi)
-            lx, ly = _local_xy_scalar(u, k0, c)
-            th = u * (k0 + 0.5 * c * u)
-            ct, st = math.cos(th), math.sin(th)
-            a = (qx - lx) * ct + (qy - ly) * st
-            b = (qy - ly) * ct - (qx - lx) * st
-            g = g0 + q * u
-            dz = z - (z0 + u * (g0 + 0.5 * q * u))
+            a, b, g, dz = _row_offsets(qx, qy, z, u, k0, c, z0, g0, q)
             break
         for _ in range(_NEWTON_MAX_IT):
-            lx, ly = _local_xy_scalar(u, k0, c)
-            th = u * (k0 + 0.5 * c * u)
-            ct, st = math.cos(th), math.sin(th)
-            a = (qx - lx) * ct + (qy - ly) * st
-            b = (qy - ly) * ct - (qx - lx) * st
-            g = g0 + q * u
-            dz = z - (z0 + u * (g0 + 0.5 * q * u))
+            a, b, g, dz = _row_offsets(qx, qy, z, u, k0, c, z0, g0, q)
             kappa = k0 + c * u
             step = (a + g * dz) / (1.0 + g * g - kappa * b - q * dz)
             u += step
@@ -225,6 +213,22 @@ def _project_unrolled(rows, geom, newton, prof, x, y, z, r_guess):
         u += s0 - geom[r, 0]
         last_move = 2 if move == -last_move else move
     return s0 + u, b, (dz - g * a) / math.sqrt(1.0 + g * g), r
+
+
+@numba.njit(cache=True, inline="always")
+def _row_offsets(qx, qy, z, u, k0, c, z0, g0, q):
+    """``(a, b, g, dz)`` of a point at ``(qx, qy)`` in a row's start frame and height ``z`` against the
+    row's point at local station ``u``: along and across its plan tangent, the grade there and the
+    height above it (plan curvature ``k0 + c u``, profile ``z0 + u (g0 + q u / 2)``)."""
+    if k0 == 0.0 and c == 0.0:  # a straight in plan: exact, no quadrature (its weights sum to 1 to rounding)
+        a, b = qx - u, qy
+    else:
+        lx, ly = _local_xy_scalar(u, k0, c)
+        th = u * (k0 + 0.5 * c * u)
+        ct, st = math.cos(th), math.sin(th)
+        a = (qx - lx) * ct + (qy - ly) * st
+        b = (qy - ly) * ct - (qx - lx) * st
+    return a, b, g0 + q * u, z - (z0 + u * (g0 + 0.5 * q * u))
 
 
 @numba.njit(cache=True, inline="always")
