@@ -7,7 +7,9 @@ segments are ``left_0, left_1, ..., right_0, ...`` (front first), drives are the
 names (one drive per segment) or ``all`` (the paper's single inverter), wheels are
 ``<kind>_<side>_<end>`` (:data:`maglev_mj.plant.WHEEL_NAMES`). A vehicle of several magnet
 modules prefixes segments, drives and wheels with their module: ``m0_left_0``,
-``m2_guidance_right_rear`` (:func:`maglev_mj.plant.wheel_names`).
+``m2_guidance_right_rear`` (:func:`maglev_mj.plant.wheel_names`), and records the world pose of
+each module beyond the primary (module 0) as ``module_<i>_<quantity>``, i = 1 .. N-1
+(:data:`MODULE_POSE_FAMILY`, :func:`module_pose_names`): ``module_1_x_m`` .. ``module_1_qz``.
 
 Sign conventions are those of :mod:`maglev_mj.track` (t forward, n left, u up) and
 :mod:`maglev_mj.magnetics` (forces); electrical quantities those of
@@ -16,6 +18,7 @@ Sign conventions are those of :mod:`maglev_mj.track` (t forward, n left, u up) a
 
 from __future__ import annotations
 
+import re
 from typing import NamedTuple
 
 
@@ -108,11 +111,32 @@ WHEEL_FAMILY: dict[str, Channel] = {
     "wheel_force_n": Channel("N", "mechanics", "wheel contact force magnitude (>= 0)"),
 }
 
+#: World pose of magnet module i >= 1 (MuJoCo body ``module_<i>``), columns ``module_<i>_<key>``,
+#: in this order (contiguous per module: x y z, then the quaternion w x y z).
+MODULE_POSE_FAMILY: dict[str, Channel] = {
+    "x_m": Channel("m", "pose", "magnet module body origin, world x"),
+    "y_m": Channel("m", "pose", "magnet module body origin, world y"),
+    "z_m": Channel("m", "pose", "magnet module body origin, world z"),
+    "qw": Channel("1", "pose", "magnet module body orientation quaternion, w (MuJoCo order w x y z)"),
+    "qx": Channel("1", "pose", "magnet module body orientation quaternion, x"),
+    "qy": Channel("1", "pose", "magnet module body orientation quaternion, y"),
+    "qz": Channel("1", "pose", "magnet module body orientation quaternion, z"),
+}
+_MODULE_POSE = re.compile(r"module_([1-9][0-9]*)_(.+)")
+
+
+def module_pose_names(n_modules: int) -> list[str]:
+    """The pose channels of modules 1 .. ``n_modules`` - 1, in record order (none for one module)."""
+    return [f"module_{i}_{key}" for i in range(1, n_modules) for key in MODULE_POSE_FAMILY]
+
 
 def channel_info(name: str) -> Channel:
-    """Unit, group and doc of a channel name (scalar or ``family/member``)."""
+    """Unit, group and doc of a channel name (scalar, ``family/member`` or ``module_<i>_<key>``)."""
     if name in SCALAR:
         return SCALAR[name]
+    pose = _MODULE_POSE.fullmatch(name)
+    if pose and pose.group(2) in MODULE_POSE_FAMILY:
+        return MODULE_POSE_FAMILY[pose.group(2)]
     family = name.split("/", 1)[0]
     for table in (SEGMENT_FAMILIES, DRIVE_FAMILIES, WHEEL_FAMILY):
         if family in table:

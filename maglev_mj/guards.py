@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 
-from .channels import DRIVE_FAMILIES, SCALAR, SEGMENT_FAMILIES, WHEEL_FAMILY
+from .channels import DRIVE_FAMILIES, SCALAR, SEGMENT_FAMILIES, WHEEL_FAMILY, module_pose_names
 from .params import Params, ScenarioError
 from .plant import WHEEL_NAMES
 
@@ -43,11 +43,12 @@ STAND_SERIES = 9
 
 
 def n_channels(params: Params) -> int:
-    """Columns of the recording buffer: the scalar channels and the segment, drive and wheel families."""
+    """Columns of the recording buffer: the scalar channels, the segment, drive and wheel families, the module poses."""
     n_seg = 2 * params.magnets.segments_per_side * params.vehicle.modules
     n_drives = 1 if params.lsm.drives == "single" else n_seg
     return (len(SCALAR) + len(SEGMENT_FAMILIES) * n_seg + len(DRIVE_FAMILIES) * n_drives
-            + len(WHEEL_FAMILY) * len(WHEEL_NAMES) * params.vehicle.modules)
+            + len(WHEEL_FAMILY) * len(WHEEL_NAMES) * params.vehicle.modules
+            + len(module_pose_names(params.vehicle.modules)))
 
 
 def _periods(params: Params) -> tuple[int, int]:

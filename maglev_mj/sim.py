@@ -104,7 +104,7 @@ class Simulation:
         self.period_s = params.pwm_period_s
         self.n_periods = int(round(params.sim.duration_s / self.period_s))
         self.channel_names = channel_names(self.layout.segment_names, self.drive_names,
-                                           wheel_names(params.vehicle.modules))
+                                           wheel_names(params.vehicle.modules), n_modules=params.vehicle.modules)
         # (3, n_seg): (mean, d/dx, d/dy) of a per-segment quantity; gaps -> heave, pitch (nose up), roll (left up)
         self._plane_fit = np.linalg.pinv(np.column_stack([np.ones(self.n_seg), self.layout.segment_xy_m]))
         self._rows = np.full((self.n_periods // params.record_every_periods + 1, len(self.channel_names)), np.nan)
@@ -131,7 +131,8 @@ class Simulation:
         plant.sense(d)
         sec_site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "secondary_accel")
         self._mj = mj_arrays(m, d, substeps=p.sim.physics_substeps, primary_id=plant.body_id,
-                             secondary_id=plant.secondary_id, secondary_site=sec_site)
+                             secondary_id=plant.secondary_id, secondary_site=sec_site,
+                             module_ids=plant.module_ids[1:])
         self._state = named_vector(LS, time_s=d.time, energy_in_j=0.0, copper_loss_j=0.0, airgap_j=0.0)
         history = np.array([d.site_xpos[sec_site]] * 2)  # the secondary site one and two periods back
         self._rows[:] = np.nan

@@ -7,10 +7,14 @@ called any number of times in one process) to an ``.rrd`` file and/or a spawned 
     z up (MuJoCo's world frame). ``/world/guideway/<geom>``: the guideway meshes of the
     compiled model (:func:`maglev_mj.model.build_model`), static, in world coordinates.
     ``/world/primary`` and ``/world/secondary``: the bodies' world poses (``primary_*`` and
-    ``secondary_*`` channels) as ``Transform3D`` on ``sim_time``, decimated to 50-100 Hz;
-    under each, its geoms as static ``Boxes3D``/``Cylinders3D`` in the body frame, and
-    ``/world/primary/marker`` the overview's vehicle marker (a point of fixed screen size).
-    ``/world/follow`` (:data:`FOLLOW_FRAME`): the follow view's frame, at the primary's
+    ``secondary_*`` channels) as ``Transform3D`` on ``sim_time``, decimated to 50-100 Hz,
+    and, for a vehicle of several magnet modules, ``/world/module_<i>`` (modules 1 .. N-1,
+    ``module_<i>_*`` channels) likewise (:func:`vehicle_bodies`); under each, its geoms as
+    static ``Boxes3D``/``Cylinders3D`` in the body frame, and ``/world/<followed>/marker``
+    the overview's vehicle marker (a point of fixed screen size) on the followed body
+    (:func:`followed_body`: the primary of the one-module test vehicle, the car body
+    ``secondary`` of a vehicle of several modules).
+    ``/world/follow`` (:data:`FOLLOW_FRAME`): the follow view's frame, at the followed body's
     origin turned by its heading alone (:func:`follow_pose`), at the same samples.
     ``/world/stations``: labelled posts beside the guideway (:func:`station_spacing_m`).
     ``/world/overview/guideway/<geom>``: the guideway meshes with fewer cross-sections
@@ -62,20 +66,20 @@ if TYPE_CHECKING:
     from .results import Result
 
 __all__ = ["APPLICATION_ID", "FOLLOW_FRAME", "OVERVIEW", "TIMELINE", "blueprint", "decimate_sweep", "entity_path",
-           "follow_pose", "overview_eye", "overview_tolerance_m", "pose_stride", "record", "station_spacing_m",
-           "viewer_executable"]
+           "follow_pose", "followed_body", "overview_eye", "overview_tolerance_m", "pose_stride", "record", "station_spacing_m",
+           "vehicle_bodies", "viewer_executable"]
 
 APPLICATION_ID = "maglev_mj"
 TIMELINE = "sim_time"
 #: Pose transforms are decimated to at most this rate (and at least half of it when the
 #: recording is that fast).
 POSE_RATE_HZ = 100.0
-BODIES = ("primary", "secondary")
+BODIES = ("primary", "secondary")  #: every vehicle's bodies; modules 1 .. N-1 add ``module_<i>``
 VIEWER_PORT = 9876  # rerun's default
 SPAWN_FLUSH_TIMEOUT_S = 300.0
 _DEFAULT_RGBA = (0.5, 0.5, 0.5, 1.0)  # MuJoCo's geom rgba default: the material colour applies
 
-#: The follow view's reference frame: at the primary's origin, turned with its heading (yaw) only.
+#: The follow view's reference frame: at the followed body's origin, turned with its heading (yaw) only.
 FOLLOW_FRAME = "/world/follow"
 #: The follow view's eye and look target in FOLLOW_FRAME, per metre of vehicle length: behind
 #: the vehicle, to its right, above (for the 4 m test vehicle the eye is 12 m from it).
@@ -87,7 +91,7 @@ OVERVIEW = "/world/overview"
 #: one (about a pixel when the whole line spans 2000 pixels), and never tighter than the minimum.
 OVERVIEW_TOLERANCE_FRACTION = 5e-4
 OVERVIEW_MIN_TOLERANCE_M = 0.02
-#: The overview's vehicle marker, a point of fixed on-screen size under /world/primary.
+#: The overview's vehicle marker, a point of fixed on-screen size under the followed body.
 MARKER = "marker"
 MARKER_RADIUS_UI = 9.0
 MARKER_RGB = (230, 40, 40)
@@ -106,6 +110,19 @@ STATION_RGB = (40, 90, 200)
 POST_LATERAL_M = 1.5
 POST_BOTTOM_M = -0.9
 POST_TOP_M = 2.0
+
+
+def vehicle_bodies(n_modules: int) -> tuple[str, ...]:
+    """The MuJoCo bodies the viewer draws and poses: :data:`BODIES`, then ``module_1`` ..
+    ``module_<n_modules - 1>`` (:func:`maglev_mj.model.module_body`); their pose channels are
+    ``<body>_x_m`` .. ``<body>_qz`` (:mod:`maglev_mj.channels`)."""
+    return BODIES + tuple(f"module_{i}" for i in range(1, n_modules))
+
+
+def followed_body(n_modules: int) -> str:
+    """The body the follow view and the overview's marker follow: the primary of the
+    one-module test vehicle, the car body (``secondary``, the vehicle's middle) of several modules."""
+    return "primary" if n_modules == 1 else "secondary"
 
 
 def entity_path(name: str) -> str:
@@ -285,11 +302,11 @@ def _log_geometry(rec, model: mujoco.MjModel, meshes, params) -> None:
         small_v, small_f = decimate_sweep(verts, faces, tolerance_m=overview_tolerance_m(bounds))
         rec.log(f"{OVERVIEW}/guideway/{name}", _flat_mesh(small_v, small_f, rgba), static=True)
     _log_stations(rec, params)
-    rec.log(f"/world/primary/{MARKER}",
+    rec.log(f"/world/{followed_body(params.vehicle.modules)}/{MARKER}",
             rr.Points3D([[0.0, 0.0, 0.0]], radii=rr.components.Radius.ui_points(MARKER_RADIUS_UI),
                         colors=[MARKER_RGB], labels=["vehicle"], show_labels=True),
             static=True)
-    _log_vehicle(rec, model)
+    _log_vehicle(rec, model, vehicle_bodies(params.vehicle.modules))
 
 
 def station_spacing_m(length_m: float, *, at_most: int = MAX_STATION_POSTS) -> float:
@@ -410,12 +427,12 @@ def decimate_sweep(verts: np.ndarray, faces: np.ndarray, *, tolerance_m: float,
     return verts.reshape(k, sides, 3)[keep].reshape(-1, 3), _sweep_faces(len(keep), sides)
 
 
-def _log_vehicle(rec, model: mujoco.MjModel) -> None:
-    """The bodies' box and cylinder geoms, static in their body frames."""
+def _log_vehicle(rec, model: mujoco.MjModel, bodies: tuple[str, ...]) -> None:
+    """The box and cylinder geoms of ``bodies`` (names), static in their body frames."""
     import mujoco
     import rerun as rr
 
-    for body in BODIES:
+    for body in bodies:
         b = model.body(body).id
         boxes, cylinders = [], []
         for g in range(model.ngeom):
@@ -458,7 +475,8 @@ def _log_poses(rec, result: Result) -> None:
     idx = np.arange(0, len(t), pose_stride(t))
     if idx[-1] != len(t) - 1:
         idx = np.append(idx, len(t) - 1)
-    for body in BODIES:
+    followed = followed_body(result.params.vehicle.modules)
+    for body in vehicle_bodies(result.params.vehicle.modules):
         names = [f"{body}_{a}" for a in ("x_m", "y_m", "z_m", "qw", "qx", "qy", "qz")]
         if not all(n in ch for n in names):
             continue
@@ -472,7 +490,7 @@ def _log_poses(rec, result: Result) -> None:
         index = [rr.TimeColumn(TIMELINE, duration=t[idx][ok])]
         rec.send_columns(f"/world/{body}", indexes=index,
                          columns=rr.Transform3D.columns(translation=pos[ok], quaternion=_xyzw(quat)))
-        if body == "primary":
+        if body == followed:
             translation, heading = follow_pose(pos[ok], quat)
             rec.send_columns(FOLLOW_FRAME, indexes=index,
                              columns=rr.Transform3D.columns(translation=translation, quaternion=heading))
@@ -641,15 +659,16 @@ def blueprint(result: Result, *, guideway_points_m: np.ndarray | None = None):
         ts("Commands", "/control/thrust_cmd_n", "/control/lift_active_cmd_n"),
         name="Control")
     length_m = result.params.vehicle.length_m
+    marker = f"/world/{followed_body(result.params.vehicle.modules)}/{MARKER}"
     follow = rrb.Spatial3DView(
         name="Following the vehicle", origin=FOLLOW_FRAME,
-        contents=["+ /world/**", f"- {OVERVIEW}/**", f"- /world/primary/{MARKER}"],
+        contents=["+ /world/**", f"- {OVERVIEW}/**", f"- {marker}"],
         eye_controls=rrb.EyeControls3D(position=np.multiply(FOLLOW_EYE_PER_LENGTH, length_m).tolist(),
                                        look_target=np.multiply(FOLLOW_TARGET_PER_LENGTH, length_m).tolist(),
                                        eye_up=(0.0, 0.0, 1.0)))
     overview = rrb.Spatial3DView(
         name="Whole line", origin="/world",
-        contents=[f"+ {OVERVIEW}/**", f"+ /world/primary/{MARKER}"],
+        contents=[f"+ {OVERVIEW}/**", f"+ {marker}"],
         eye_controls=overview_eye(guideway_points_m))
     left = rrb.Vertical(
         follow, overview,

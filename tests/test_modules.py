@@ -67,7 +67,7 @@ def test_test_vehicle_tree_unchanged():
     m = build_model(load_scenario(ROOT / "scenarios" / "baseline.toml"))
     assert _names(m, mujoco.mjtObj.mjOBJ_BODY, m.nbody) == ["world", "primary", "secondary", "guideway"]
     assert _names(m, mujoco.mjtObj.mjOBJ_JOINT, m.njnt) == ["primary", "susp_vertical", "susp_lateral",
-                                                            "susp_roll", "susp_pitch"]
+                                                            "susp_roll", "susp_pitch", "susp_yaw"]
     assert "lev_left_0" in _names(m, mujoco.mjtObj.mjOBJ_SITE, m.nsite)
 
 
@@ -178,6 +178,27 @@ def test_full_size_cruises_levitated_at_160_km_h(cruise):
     # thrust balances the drags in cruise: EDS + aero within the speed loop's ripple
     drag = np.mean(ch["drag_n"][on] + ch["aero_drag_n"][on])
     assert np.mean(ch["thrust_n"][on]) == pytest.approx(drag, rel=0.05)
+
+
+def test_module_poses_are_recorded_from_mujoco():
+    """The pose channels of modules 1 and 2 are MuJoCo's xpos/xquat of bodies module_1, module_2:
+    at the last recorded period (every period recorded) the last row equals the data's, and the
+    modules ride 4 and 8 m behind the primary (modules 4 m apart). The test vehicle has none."""
+    p = load_scenario(FULL, {"sim.duration_s": 0.2, "sim.record_every": 1})
+    sim = Simulation(p)
+    ch, completed, reason = sim.run()
+    assert completed, reason
+    keys = ("x_m", "y_m", "z_m", "qw", "qx", "qy", "qz")
+    assert [n for n in sim.channel_names if n.startswith("module_")] == [
+        f"module_{i}_{k}" for i in (1, 2) for k in keys]
+    for i in (1, 2):
+        b = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_BODY, f"module_{i}")
+        np.testing.assert_array_equal([ch[f"module_{i}_{k}"][-1] for k in keys[:3]], sim.data.xpos[b])
+        np.testing.assert_array_equal([ch[f"module_{i}_{k}"][-1] for k in keys[3:]], sim.data.xquat[b])
+        # rigid fore and aft with the car (traction rods): 4 i m behind the primary to well under a mm
+        np.testing.assert_allclose(ch["primary_x_m"] - ch[f"module_{i}_x_m"], 4.0 * i, atol=1e-4)
+    base = load_scenario(ROOT / "scenarios" / "baseline.toml", {"sim.duration_s": 0.001})
+    assert not [n for n in Simulation(base).channel_names if n.startswith("module_")]
 
 
 def test_full_size_engines_agree():

@@ -8,7 +8,8 @@ from synthetic import synthetic_result
 from maglev_mj.output import save_run
 from maglev_mj.results import RECORDING_FILE
 from maglev_mj.viewer import (APPLICATION_ID, FOLLOW_FRAME, MARKER, OVERVIEW, TIMELINE, blueprint, decimate_sweep,
-                              entity_path, overview_tolerance_m, pose_stride, record, station_spacing_m)
+                              entity_path, followed_body, overview_tolerance_m, pose_stride, record,
+                              station_spacing_m, vehicle_bodies)
 
 
 @pytest.fixture(scope="module")
@@ -45,6 +46,7 @@ def test_every_channel_and_the_scene_are_entities(result, rrd):
             f"{OVERVIEW}/guideway/beam", f"{OVERVIEW}/stations", f"/world/primary/{MARKER}", "/world/stations"} <= paths
     assert {"/sensors/vs_truth/pos_est_error_m", "/sensors/vs_truth/speed_est_error_m_s",
             "/sensors/vs_truth/lev_gap_sensor_error_m/right_1", "/summary", "/reference/weight_n"} <= paths
+    assert not [p for p in paths if p.startswith("/world/module_")]  # the test vehicle: one module
 
 
 def test_channels_are_on_sim_time_at_every_sample(result, rrd):
@@ -306,3 +308,75 @@ def test_decimate_any_swept_section():
     assert 15 <= len(small_v) // sides <= 40
     gap = _point_triangle_distance(verts, small_v[small_f]).min(axis=1)
     assert tol / 2 < gap.max() <= tol
+
+
+# --------------------------------------------------------------------------- several magnet modules
+
+
+def _pose_rows(path, entity):
+    """(times s, translations (n, 3), quaternions x y z w (n, 4)) of an entity's transforms."""
+    (chunk,) = [c for c in chunks_of(path, entity) if not c.is_static]
+    batch = chunk.to_record_batch()
+    return (batch.column(TIMELINE).cast("int64").to_numpy() * 1e-9,
+            np.array([row[0] for row in batch.column("Transform3D:translation").to_pylist()]),
+            np.array([row[0] for row in batch.column("Transform3D:quaternion").to_pylist()]))
+
+
+@pytest.fixture(scope="module")
+def modules_rrd(result, tmp_path_factory):
+    """The synthetic channels on the three-module full-size vehicle (a 60 m straight), with
+    module poses: module i 4 i m behind the primary, yawing i x 0.1 rad over the run."""
+    import dataclasses
+    from pathlib import Path
+
+    from maglev_mj.params import load_scenario
+
+    full = Path(__file__).resolve().parent.parent / "scenarios" / "full_size.toml"
+    params = load_scenario(full, {"track.elements": [{"type": "straight", "length_m": 60.0}]})
+    ch = dict(result.channels)
+    t = ch["time_s"]
+    for i in (1, 2):
+        yaw = 0.1 * i * t / t[-1]
+        pose = dict(x_m=ch["primary_x_m"] - 4.0 * i, y_m=ch["primary_y_m"], z_m=ch["primary_z_m"],
+                    qw=np.cos(yaw / 2), qx=np.zeros_like(t), qy=np.zeros_like(t), qz=np.sin(yaw / 2))
+        ch.update({f"module_{i}_{k}": v for k, v in pose.items()})
+    multi = dataclasses.replace(result, params=params, channels=ch)
+    return multi, record(multi, rrd_path=tmp_path_factory.mktemp("modules") / "modules.rrd")
+
+
+def test_every_module_is_drawn_at_its_own_pose(modules_rrd):
+    multi, path = modules_rrd
+    assert vehicle_bodies(3) == ("primary", "secondary", "module_1", "module_2") and vehicle_bodies(1) == (
+        "primary", "secondary")
+    paths = set(RrdReader(path).store().schema().entity_paths())
+    for body in ("primary", "module_1", "module_2"):  # each module's chassis, arrays and wheels
+        assert {f"/world/{body}", f"/world/{body}/boxes", f"/world/{body}/wheels"} <= paths, body
+    assert {"/pose/module_1_x_m", "/pose/module_2_qz"} <= paths
+    ch = multi.channels
+    for i in (1, 2):
+        times_s, xyz, xyzw = _pose_rows(path, f"/world/module_{i}")
+        k = np.searchsorted(ch["time_s"], times_s - 1e-9)
+        assert len(k) > 100 and k[-1] == len(ch["time_s"]) - 1
+        np.testing.assert_allclose(xyz, np.stack([ch[f"module_{i}_{a}_m"][k] for a in "xyz"], axis=1), rtol=1e-6)
+        np.testing.assert_allclose(xyzw, np.stack([ch[f"module_{i}_q{a}"][k] for a in "xyzw"], axis=1), atol=1e-6)
+    # module 1's chassis is sized for its module: module_length_m long
+    (boxes,) = [c for c in chunks_of(path, "/world/module_1/boxes")]
+    half = np.array(boxes.to_record_batch().column("Boxes3D:half_sizes").to_pylist()[0])
+    assert np.max(half[:, 0]) == pytest.approx(multi.params.vehicle.module_length_m / 2, rel=1e-6)
+
+
+def test_the_follow_view_follows_the_car_body_of_several_modules(modules_rrd):
+    multi, path = modules_rrd
+    assert followed_body(1) == "primary" and followed_body(3) == "secondary"
+    ch = multi.channels
+    times_s, xyz, _ = _pose_rows(path, FOLLOW_FRAME)
+    k = np.searchsorted(ch["time_s"], times_s - 1e-9)
+    np.testing.assert_allclose(xyz, np.stack([ch[f"secondary_{a}_m"][k] for a in "xyz"], axis=1), rtol=1e-6)
+    paths = set(RrdReader(path).store().schema().entity_paths())
+    assert f"/world/secondary/{MARKER}" in paths and f"/world/primary/{MARKER}" not in paths
+    views = {v.name: v for v in _views(blueprint(multi).root_container)}
+    assert f"+ /world/secondary/{MARKER}" in views["Whole line"].contents
+    for view in views.values():  # every query of the layout matches something recorded
+        for query in view.contents if isinstance(view.contents, list) else []:
+            stem = query.removeprefix("+ ").removeprefix("- ").removesuffix("/**")
+            assert any(p == stem or p.startswith(stem + "/") for p in paths), (view.name, query)

@@ -15,6 +15,7 @@ from typing import NamedTuple
 import llvmlite.binding as llvm_binding
 import mujoco
 import numba
+import numpy as np
 from numba.types import float64, int64, intp  # noqa: F401  (the bundle's field types)
 
 from ..bundles import bundle
@@ -76,8 +77,9 @@ class MjArrays(NamedTuple):
     """MuJoCo's model and data as the compiled loop sees them (build with :func:`mj_arrays`).
 
     The C pointers, the physics step (s) and steps per PWM period, views of the ``mjData``
-    arrays the loop reads and writes (valid while the ``MjData`` lives), and the ids of the
-    primary and secondary bodies and of the secondary's acceleration site.
+    arrays the loop reads and writes (valid while the ``MjData`` lives), the ids of the
+    primary and secondary bodies and of the secondary's acceleration site, and ``module_ids``
+    (N - 1,) the body ids of magnet modules 1 .. N-1 (empty for one module), whose poses are recorded.
     """
 
     model_ptr: intp
@@ -97,13 +99,15 @@ class MjArrays(NamedTuple):
     primary_id: int64
     secondary_id: int64
     secondary_site: int64
+    module_ids: int64[:]
 
 
 def mj_arrays(model: mujoco.MjModel, data: mujoco.MjData, *, substeps: int, primary_id: int, secondary_id: int,
-              secondary_site: int) -> MjArrays:
-    """The :class:`MjArrays` of ``model`` and ``data``."""
+              secondary_site: int, module_ids: np.ndarray) -> MjArrays:
+    """The :class:`MjArrays` of ``model`` and ``data``; ``module_ids`` (N - 1,) int body ids of modules 1 .. N-1."""
     d = data
     return bundle(MjArrays, model_ptr=model._address, data_ptr=d._address, timestep_s=model.opt.timestep,
                   substeps=substeps, site_xpos=d.site_xpos, xpos=d.xpos, xmat=d.xmat, xquat=d.xquat, xipos=d.xipos,
                   cvel=d.cvel, subtree_com=d.subtree_com, qpos=d.qpos, qvel=d.qvel, xfrc_applied=d.xfrc_applied, primary_id=primary_id,
-                  secondary_id=secondary_id, secondary_site=secondary_site)
+                  secondary_id=secondary_id, secondary_site=secondary_site,
+                  module_ids=np.ascontiguousarray(module_ids, dtype=np.int64))

@@ -2,7 +2,9 @@
 
 Columns: the scalar channels in :data:`~maglev_mj.channels.SCALAR` order, then each
 segment family (n_seg columns each, :data:`~maglev_mj.channels.SEGMENT_FAMILIES` order),
-each drive family (n_drives each), the wheel family (12 per module). :data:`COL` (scalar name ->
+each drive family (n_drives each), the wheel family (12 per module), then the pose of each
+module beyond the primary (:data:`~maglev_mj.channels.MODULE_POSE_FAMILY`, 7 per module i >= 1,
+from MuJoCo's ``xpos``/``xquat`` of the bodies ``MjArrays.module_ids``; none for one module). :data:`COL` (scalar name ->
 column) and :data:`SEG_FAMILY`, :data:`DRIVE_FAMILY` (family -> block index) are generated
 from the registry at import, so the compiled kernels see them as constants and no index
 list is written out anywhere. Both engines write their rows with the same kernel,
@@ -18,7 +20,7 @@ import numba
 from numba.types import complex128, float64, int64  # noqa: F401  (the bundle's field types)
 
 from ..bundles import index_map
-from ..channels import DRIVE_FAMILIES, SCALAR, SEGMENT_FAMILIES, WHEEL_FAMILY
+from ..channels import DRIVE_FAMILIES, MODULE_POSE_FAMILY, SCALAR, SEGMENT_FAMILIES, WHEEL_FAMILY, module_pose_names
 from ..control.controller import CS, OUT
 from ..plant import SEG, TOT
 
@@ -32,6 +34,8 @@ N_SCALAR = len(SCALAR)
 N_SEG_FAMILIES = len(SEGMENT_FAMILIES)
 N_DRIVE_FAMILIES = len(DRIVE_FAMILIES)
 _POSE = [f"{b}_{q}" for b in ("primary", "secondary") for q in ("x_m", "y_m", "z_m", "qw", "qx", "qy", "qz")]
+assert list(MODULE_POSE_FAMILY) == ["x_m", "y_m", "z_m", "qw", "qx", "qy", "qz"], \
+    "module pose columns: x y z qw qx qy qz"
 assert [getattr(COL, n) for n in _POSE] == list(range(COL.primary_x_m, COL.primary_x_m + 14)), \
     "pose channels must be contiguous: primary x y z qw qx qy qz, then secondary"
 
@@ -81,8 +85,8 @@ class PeriodSample(NamedTuple):
     accel_z_m_s2: float64
 
 
-def channel_names(segment_names, drive_names, wheel_names) -> list[str]:
-    """Every column's channel name, in record order."""
+def channel_names(segment_names, drive_names, wheel_names, *, n_modules: int) -> list[str]:
+    """Every column's channel name, in record order (``n_modules``: magnet modules of the vehicle)."""
     names = list(SCALAR)
     for fam in SEGMENT_FAMILIES:
         names += [f"{fam}/{s}" for s in segment_names]
@@ -90,7 +94,7 @@ def channel_names(segment_names, drive_names, wheel_names) -> list[str]:
         names += [f"{fam}/{d}" for d in drive_names]
     for fam in WHEEL_FAMILY:
         names += [f"{fam}/{w}" for w in wheel_names]
-    return names
+    return names + module_pose_names(n_modules)
 
 
 @numba.njit(cache=True, inline="always")
@@ -205,3 +209,11 @@ def record_row(rec, i_row, mj, pk, db, signals, sample):
     w0 = drv0 + N_DRIVE_FAMILIES * nd
     for q in range(wheel.shape[0]):
         r[w0 + q] = wheel[q]
+    m0 = w0 + wheel.shape[0]
+    mods = mj.module_ids
+    for i in range(mods.shape[0]):  # modules 1 .. N-1: x y z, qw qx qy qz
+        b = mods[i]
+        for q in range(3):
+            r[m0 + 7 * i + q] = xpos[b, q]
+        for q in range(4):
+            r[m0 + 7 * i + 3 + q] = xquat[b, q]
