@@ -190,7 +190,8 @@ def record(result: Result, *, rrd_path: str | Path | None = None, spawn: bool = 
     Parameters
     ----------
     result : the run (channels as in :mod:`maglev_mj.channels`; the pose channels drive
-        the 3D view, missing ones leave the bodies at the origin).
+        the 3D view, missing ones leave the primary and the car body at the origin, and a
+        module beyond the primary without them is not drawn).
     rrd_path : write the recording to this file (atomically: a temporary sibling renamed
         into place; parents are created; an existing file is replaced).
     spawn : start a rerun viewer (or reuse one on the default port) and stream to it.
@@ -224,7 +225,10 @@ def record(result: Result, *, rrd_path: str | Path | None = None, spawn: bool = 
         stack.callback(rec.disconnect)  # first out: closes the file (its footer) before it is renamed
         rec.set_sinks(*sinks, default_blueprint=bp)
         rec.send_recording_name(result.params.name)
-        _log_geometry(rec, model, meshes, result.params)
+        # modules without pose channels (a recording from before they were recorded) are not drawn
+        bodies = tuple(b for b in vehicle_bodies(result.params.vehicle.modules)
+                       if b in BODIES or f"{b}_x_m" in result.channels)
+        _log_geometry(rec, model, meshes, result.params, bodies)
         _log_poses(rec, result)
         _log_channels(rec, result)
         _log_summary(rec, result)
@@ -291,8 +295,8 @@ def _bounds(meshes) -> np.ndarray | None:
     return np.stack([allv.min(axis=0), allv.max(axis=0)])
 
 
-def _log_geometry(rec, model: mujoco.MjModel, meshes, params) -> None:
-    """Static scene: full and decimated guideway, station posts, the vehicle's geoms and marker."""
+def _log_geometry(rec, model: mujoco.MjModel, meshes, params, bodies: tuple[str, ...]) -> None:
+    """Static scene: full and decimated guideway, station posts, the geoms of ``bodies`` and the marker."""
     import rerun as rr
 
     rec.log("/world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
@@ -306,7 +310,7 @@ def _log_geometry(rec, model: mujoco.MjModel, meshes, params) -> None:
             rr.Points3D([[0.0, 0.0, 0.0]], radii=rr.components.Radius.ui_points(MARKER_RADIUS_UI),
                         colors=[MARKER_RGB], labels=["vehicle"], show_labels=True),
             static=True)
-    _log_vehicle(rec, model, vehicle_bodies(params.vehicle.modules))
+    _log_vehicle(rec, model, bodies)
 
 
 def station_spacing_m(length_m: float, *, at_most: int = MAX_STATION_POSTS) -> float:

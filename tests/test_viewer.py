@@ -380,3 +380,14 @@ def test_the_follow_view_follows_the_car_body_of_several_modules(modules_rrd):
         for query in view.contents if isinstance(view.contents, list) else []:
             stem = query.removeprefix("+ ").removeprefix("- ").removesuffix("/**")
             assert any(p == stem or p.startswith(stem + "/") for p in paths), (view.name, query)
+
+
+def test_a_module_without_pose_channels_is_not_drawn(modules_rrd, tmp_path):
+    """A recording made before module poses were recorded: module 2 is left out, not put at the origin."""
+    import dataclasses
+
+    multi, _ = modules_rrd
+    ch = {k: v for k, v in multi.channels.items() if not k.startswith("module_2_")}
+    path = record(dataclasses.replace(multi, channels=ch), rrd_path=tmp_path / "old.rrd")
+    paths = set(RrdReader(path).store().schema().entity_paths())
+    assert "/world/module_1/boxes" in paths and not [p for p in paths if p.startswith("/world/module_2")]
