@@ -220,8 +220,15 @@ def _row_offsets(qx, qy, z, u, k0, c, z0, g0, q):
     """``(a, b, g, dz)`` of a point at ``(qx, qy)`` in a row's start frame and height ``z`` against the
     row's point at local station ``u``: along and across its plan tangent, the grade there and the
     height above it (plan curvature ``k0 + c u``, profile ``z0 + u (g0 + q u / 2)``)."""
-    if k0 == 0.0 and c == 0.0:  # a straight in plan: exact, no quadrature (its weights sum to 1 to rounding)
-        a, b = qx - u, qy
+    if c == 0.0:  # a straight or an arc in plan: closed form, no quadrature
+        if k0 == 0.0:
+            a, b = qx - u, qy
+        else:
+            th = u * k0
+            ct, st = math.cos(th), math.sin(th)
+            lx, ly = st / k0, st * st / (k0 * (1.0 + ct))  # (1 - cos) = sin^2 / (1 + cos): no cancellation
+            a = (qx - lx) * ct + (qy - ly) * st
+            b = (qy - ly) * ct - (qx - lx) * st
     else:
         lx, ly = _local_xy_scalar(u, k0, c)
         th = u * (k0 + 0.5 * c * u)

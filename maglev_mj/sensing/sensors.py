@@ -140,16 +140,15 @@ class Sensors:
         n = self._n_periods
         self.noise_base += n
         if self.noise_base > 0:  # the next block, drawn into the same arrays (no new memory)
-            self.rng.standard_normal(out=self._gap_z)
+            self.rng.standard_normal(out=self._gap_noise)
             self.rng.standard_normal(out=self._cur_z)
             self.rng.standard_normal(out=self._dc_noise)
         else:
-            self._gap_z = self.rng.standard_normal((n, 2 * self.n_seg))
+            self._gap_noise = self.rng.standard_normal((n, 2 * self.n_seg))
             self._cur_z = self.rng.standard_normal((n, 2 * self.n_drives))
             self._dc_noise = self.rng.standard_normal(n)
-            self._gap_noise = np.empty_like(self._gap_z)
             self._cur_noise = np.empty((n, self.n_drives), complex)
-        np.multiply(self._gap_z, self.p.gap_noise_m, out=self._gap_noise)
+        self._gap_noise *= self.p.gap_noise_m
         # three independent phase noises -> amplitude-invariant space vector: sigma*sqrt(2/3) per axis
         sig = self.p.current_noise_a * _SQRT_2_3
         np.multiply(self._cur_z[:, : self.n_drives], sig, out=self._cur_noise.real)
