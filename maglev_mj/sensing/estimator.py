@@ -25,7 +25,12 @@ the preset mass), corrected by the position marks:
   beyond, say, a quarter mark (4.5 mm, twice the observer's worst error in a run) is
   more than the thrust over the mass could explain since the last mark -- a missing or
   spurious pulse -- and is rejected, as is a mark counted backwards while the model says
-  the vehicle moves forwards (or the reverse) faster than 0.2 m/s.
+  the vehicle moves forwards (or the reverse) faster than 0.2 m/s;
+* re-acquisition (gated): the model is not the vehicle (it knows no grade, no wheel drag), so
+  an estimate that has drifted past the gate would reject every later mark and coast on the
+  model for good. Once readings have been rejected for ``reacquire_s`` (0.1 s: twice the
+  paper's 50 ms position fault, which stays rejected whole), the next mark crossing or count
+  jump is believed: the estimate is put on it and the speed kept.
 
 The controller runs two: an angle observer that follows every reading (the motor angle
 must track the marks), and a gated motion observer for the velocity loop. A position fault
@@ -60,10 +65,12 @@ def observer_gains(omega_rad_s, damping, interval_s):
 
 
 # state and configuration vectors of the compiled observer
-X, V, LAST, HAS_LAST, SINCE = range(5)  # state: x_hat (m), v_hat (m/s), last reading (m), 0/1, time since a mark (s)
-STATE_LEN = 5
-DT, OMEGA, DAMPING, CELL_L1, CELL_L2, GATE, REVERSAL = range(7)  # configuration
-CONFIG_LEN = 7
+# state: x_hat (m), v_hat (m/s), last reading (m), 0/1, time since a mark (s), time readings have
+# been rejected (s; -1: none is)
+X, V, LAST, HAS_LAST, SINCE, REJECTED = range(6)
+STATE_LEN = 6
+DT, OMEGA, DAMPING, CELL_L1, CELL_L2, GATE, REVERSAL, REACQUIRE = range(8)  # configuration
+CONFIG_LEN = 8
 
 
 @numba.njit(cache=True, inline="always")
@@ -78,6 +85,8 @@ def estimator_update(st, cfg, reading_m, mark_m, accel_m_s2):
     since = st[SINCE] + dt
     gated = cfg[GATE] < math.inf
     gate = cfg[GATE] * mark_m
+    rejected = st[REJECTED] + dt if st[REJECTED] >= 0.0 else -1.0
+    believe = rejected >= cfg[REACQUIRE]  # rejected long enough: the next crossing or jump is believed
     if st[HAS_LAST] == 0.0:
         lo = reading_m
         if not (lo <= x < lo + mark_m):
@@ -93,6 +102,12 @@ def estimator_update(st, cfg, reading_m, mark_m, accel_m_s2):
                 l1, l2 = observer_gains(cfg[OMEGA], cfg[DAMPING], max(since, dt))
                 x += l1 * err
                 v += l2 * err
+                rejected = -1.0
+            elif believe:  # re-acquire: on the mark, the speed kept
+                x = y
+                rejected = -1.0
+            elif rejected < 0.0:
+                rejected = 0.0
             since = 0.0
         elif reading_m != last:  # the count jumped (a reset after lost marks, a fault): only the cell is known
             lo, hi = reading_m, reading_m + mark_m
@@ -101,6 +116,11 @@ def estimator_update(st, cfg, reading_m, mark_m, accel_m_s2):
                 if err != 0.0 and abs(err) <= gate and not backward:
                     x += cfg[CELL_L1] * err
                     v += cfg[CELL_L2] * err
+                elif err != 0.0 and believe:  # re-acquire: into the new cell, the speed kept
+                    x = min(max(x, lo), hi)
+                    rejected = -1.0
+                elif err != 0.0 and rejected < 0.0:
+                    rejected = 0.0
             else:  # follow the count: the estimate moves with the jump (into its cell), the speed is kept
                 x = min(max(x + step, lo), hi)
         else:
@@ -109,7 +129,7 @@ def estimator_update(st, cfg, reading_m, mark_m, accel_m_s2):
             if err != 0.0 and abs(err) <= gate and not (gated and abs(v) > cfg[REVERSAL]):
                 x += cfg[CELL_L1] * err
                 v += cfg[CELL_L2] * err
-    st[X], st[V], st[LAST], st[HAS_LAST], st[SINCE] = x, v, reading_m, 1.0, since
+    st[X], st[V], st[LAST], st[HAS_LAST], st[SINCE], st[REJECTED] = x, v, reading_m, 1.0, since, rejected
     return x, v
 
 
@@ -123,18 +143,21 @@ class PositionEstimator:
         damping: observer damping ratio.
         gate_fraction: innovation (in marks) beyond which a reading is implausible for the
             thrust/mass model and is rejected (default: trust every reading).
+        reacquire_s: how long readings may be rejected before the next one is believed (s).
 
     The arithmetic is the compiled :func:`estimator_update` on :attr:`state` and :attr:`config`.
     """
 
     REVERSAL_SPEED_M_S = 0.2  # gated: a mark counted backwards above this speed is implausible
+    REACQUIRE_S = 0.1  # gated: twice the paper's 50 ms position fault (Figure 6), which stays rejected whole
 
     def __init__(self, *, period_s: float, bandwidth_hz: float, initial_position_m: float = 0.0,
-                 damping: float = 0.8, gate_fraction: float = math.inf):
+                 damping: float = 0.8, gate_fraction: float = math.inf, reacquire_s: float = REACQUIRE_S):
         omega = 2.0 * math.pi * bandwidth_hz
         l1, l2 = observer_gains(omega, damping, period_s)
-        self.config = np.array([period_s, omega, damping, l1, l2, gate_fraction, self.REVERSAL_SPEED_M_S])
-        self.state = np.array([initial_position_m, 0.0, 0.0, 0.0, 0.0])
+        self.config = np.array([period_s, omega, damping, l1, l2, gate_fraction, self.REVERSAL_SPEED_M_S,
+                                reacquire_s])
+        self.state = np.array([initial_position_m, 0.0, 0.0, 0.0, 0.0, -1.0])
 
     @property
     def x(self) -> float:
