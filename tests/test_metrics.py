@@ -241,7 +241,10 @@ def test_a_vehicle_that_stalls_on_a_grade_did_not_complete_its_trip(bad_trips):
     s = bad_trips["stalls"]
     assert s["completed"] is True and s["trip_completed"] is False
     assert s["trip_reason"].startswith(f"stalled at {s['final_station_m']:.1f} m of 117 m")
-    assert 10.0 < s["final_station_m"] < 13.0
+    # the 15 % grade's 13 kN on top of the drag peak hold the drive at its current limit: the vehicle
+    # falls behind its profile (9 m/s at most) and is short of the end when the run's time is up
+    assert "current at its 1.6 pu limit" in s["trip_reason"]
+    assert s["final_station_m"] < 117.0 - 10.0 and s["max_speed_m_s"] < 9.5
 
 
 def test_a_stall_at_the_current_limit_says_so_and_one_below_it_does_not():
