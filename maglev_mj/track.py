@@ -191,12 +191,6 @@ def _project_unrolled(rows, geom, newton, prof, x, y, z, r_guess):
         c0, sn0 = math.cos(psi0), math.sin(psi0)
         qx = (x - x0) * c0 + (y - y0) * sn0
         qy = (y - y0) * c0 - (x - x0) * sn0
-        if last_move == 2:
-            # sent back here by the next row: the point lies in the sliver at the joint that
-            # each row's normals miss (a curvature change): its foot is the joint itself
-            u = min(max(u, lo), hi)
-            a, b, g, dz = _row_offsets(qx, qy, z, u, k0, c, z0, g0, q)
-            break
         for _ in range(_NEWTON_MAX_IT):
             a, b, g, dz = _row_offsets(qx, qy, z, u, k0, c, z0, g0, q)
             kappa = k0 + c * u
@@ -209,9 +203,15 @@ def _project_unrolled(rows, geom, newton, prof, x, y, z, r_guess):
         move = int(u > hi + _JOINT_EPS_M) - int(u < lo - _JOINT_EPS_M)
         if move == 0 or attempt == n_rows - 1:
             break
+        if move == -last_move:
+            # sent back to the row it came from: the point lies in the sliver at the joint that
+            # both rows' normals miss (a curvature change): its foot is the joint itself
+            u = min(max(u, lo), hi)
+            a, b, g, dz = _row_offsets(qx, qy, z, u, k0, c, z0, g0, q)
+            break
         r += move
         u += s0 - geom[r, 0]
-        last_move = 2 if move == -last_move else move
+        last_move = move
     return s0 + u, b, (dz - g * a) / math.sqrt(1.0 + g * g), r
 
 
