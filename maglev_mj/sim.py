@@ -236,6 +236,10 @@ class Simulation:
 
     def _compiled_periods(self, k0: int, k1: int) -> tuple[int, str | None]:
         sensors, k, code, idx = self.sensors, k0, FAIL_NONE, -1
+        if k1 <= k0:  # zero periods: the call compiles run_periods (or loads it from the cache) and does nothing
+            run_periods(self._mj, self.plant.kernel, sensors.kernel, self.controller.kernel, self._drives,
+                        self._recorder, self._scratch, self._state, k0, k0, self._n_rec, sensors.noise_base)
+            return k0, None
         while k < k1 and code == FAIL_NONE:  # block by block of the sensors' pre-drawn noise
             if k >= sensors.noise_base + sensors.noise_block_periods:
                 sensors.next_noise_block()

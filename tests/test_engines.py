@@ -256,3 +256,22 @@ def test_engines_agree_bit_for_bit_under_faults(name):
     if "faults.power_off_s" in FAULT_SETS[name]:  # the faults acted: the currents fell to zero after the gates went off
         after = a["time_s"] > 0.45
         assert np.max(np.abs(a["drive_iq_a/left_0"][after])) == 0.0
+
+
+def test_the_constructor_compiles_the_loop_outside_any_timing(monkeypatch):
+    """``Simulation(...)`` calls the compiled loop once for zero periods, so its compilation (or
+    the load from numba's cache) is not inside ``run()``'s clock; the call changes nothing."""
+    import maglev_mj.sim as sim_mod
+    calls = []
+    real = sim_mod.run_periods
+
+    def spy(*args):
+        calls.append((args[8], args[9]))  # k0, k1
+        return real(*args)
+
+    monkeypatch.setattr(sim_mod, "run_periods", spy)
+    sim = Simulation(_params(0.01))
+    assert calls == [(0, 0)]
+    assert sim.k == 0 and sim.time_s == 0.0 and sim.data.time == 0.0
+    sim.advance(3)
+    assert sim.k == 3 and calls[-1] == (0, 3)
