@@ -93,6 +93,7 @@ __all__ = [
     "acceleration_end_index",
     "cruise_mask",
     "curve_guidance",
+    "curve_lateral",
     "energy_in_j",
     "family",
     "fault_outcome",
@@ -108,6 +109,8 @@ __all__ = [
     "max_lateral_after_m",
     "mechanical_energy_change_j",
     "peak_current",
+    "pose_lateral_m_s2",
+    "pose_prefixes",
     "quasi_static_lateral",
     "ride_comfort_metrics",
     "ride_index_metrics",
@@ -662,14 +665,102 @@ def felt_lateral_accel_m_s2(channels: Mapping[str, np.ndarray]) -> np.ndarray | 
 
     The secondary's acceleration in its own frame (``secondary_accel_y_m_s2``, gravity removed)
     plus gravity's component along its left axis: ``g R[2, 1]`` from ``secondary_q*``. In a
-    steady curve of radius R and cant phi it is ``v^2 cos(phi)/R - g sin(phi)``, toward the
-    outside of the curve when positive on a right curve (positive left). None without those channels.
+    steady curve of radius R and cant phi it is ``v^2 cos(phi)/R - g sin(phi)`` toward the curve's
+    centre (positive left: > 0 on a left-hand curve with a cant deficiency, as an accelerometer reads
+    it; the passengers are pushed the other way, outward). None without those channels.
     """
     keys = ("secondary_accel_y_m_s2", "secondary_qw", "secondary_qx", "secondary_qy", "secondary_qz")
     if any(k not in channels for k in keys):
         return None
     ay, w, qx, qy, qz = (np.asarray(channels[k], float) for k in keys)
     return ay + STANDARD_GRAVITY_M_S2 * 2.0 * (qy * qz + qx * w)
+
+
+def pose_prefixes(n_modules: int) -> list[str]:
+    """Channel prefixes of the magnet modules' recorded world poses: ``primary_`` (module 0, the
+    test vehicle's one primary) and ``module_<i>_`` for i = 1 .. N-1."""
+    return ["primary_"] + [f"module_{i}_" for i in range(1, n_modules)]
+
+
+def pose_lateral_m_s2(channels: Mapping[str, np.ndarray], prefix: str, sample_rate_hz: float | None
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """A body's lateral specific force, roll and horizontal speed from its recorded world pose
+    (``<prefix>x_m .. z_m``, ``<prefix>qw .. qz``, uniformly sampled at ``sample_rate_hz``).
+
+    Returns ``(felt_m_s2, roll_rad, speed_m_s)``, each (n,): the acceleration (second central
+    difference of the position) plus gravity's part, along the body's left axis (positive left,
+    as :func:`felt_lateral_accel_m_s2`); ``asin`` of its left axis' upward component (positive:
+    left side up); the speed of its position in the horizontal plane. None without the channels.
+    """
+    keys = [prefix + k for k in ("x_m", "y_m", "z_m", "qw", "qx", "qy", "qz")]
+    if not sample_rate_hz or any(k not in channels for k in keys) or len(channels[keys[0]]) < 3:
+        return None
+    x, y, z, w, qx, qy, qz = (np.asarray(channels[k], float) for k in keys)
+    dt = 1.0 / sample_rate_hz
+    pos = np.stack([x, y, z], axis=1)
+    vel = np.gradient(pos, dt, axis=0)
+    acc = np.gradient(vel, dt, axis=0)
+    left = np.stack([2.0 * (qx * qy - w * qz), 1.0 - 2.0 * (qx * qx + qz * qz), 2.0 * (qy * qz + w * qx)], axis=1)
+    felt = np.einsum("ni,ni->n", acc, left) + STANDARD_GRAVITY_M_S2 * left[:, 2]
+    return felt, np.arcsin(np.clip(left[:, 2], -1.0, 1.0)), np.hypot(vel[:, 0], vel[:, 1])
+
+
+def curve_lateral(params: Params, channels: Mapping[str, np.ndarray], curve, sample_rate_hz: float | None,
+                  *, window_s: float = LATERAL_WINDOW_S) -> dict | None:
+    """Quasi-static curving in the tightest element of one curve (``curve``: an
+    :class:`~maglev_mj.track.CurveSpan`; its ``arc_from_m .. arc_to_m``), over the samples with the
+    whole vehicle and the whole ``window_s`` running mean inside it. Means there, m/s^2 and rad:
+
+    * ``uncompensated_m_s2``: ``v^2 cos(cant)/R - g sin(cant)``, the lateral acceleration in the
+      canted track plane from the speed, the radius and the cant (> 0 toward the curve's centre, as an
+      accelerometer reads a cant deficiency: the passengers are pushed the other way, outward);
+    * ``running_gear_m_s2``: what the magnet modules feel (their mean; ``modules_m_s2`` each):
+      levitated and guided, they roll with the track, so they feel the uncompensated acceleration;
+    * ``car_body_m_s2``: what the car body feels (:func:`felt_lateral_accel_m_s2`), the passengers'
+      lateral acceleration; ``car_body_roll_rad`` its roll from the track plane (> 0 outward);
+    * ``car_body_circle_m_s2``: ``v_b (v/R) cos(phi_b) - g sin(phi_b)``, the same law at the car
+      body's own roll ``phi_b`` and on its own circle (``v_b`` its horizontal speed, ``v/R`` the
+      vehicle's yaw rate): a car body rolled on its springs and set inward feels this;
+    * ``flexibility_coefficient``: ``s = g car_body_roll_rad / uncompensated_m_s2``, the railway
+      one (EN 14363): the car body's roll from the track per cant-deficiency angle; it feels about
+      ``(1 + s)`` times the uncompensated acceleration.
+
+    Also ``from_m``, ``to_m`` (the element), ``radius_m``, ``cant_rad``, ``speed_m_s``,
+    ``samples``. None without samples there or the pose channels.
+    """
+    x, v = channels.get("station_m"), channels.get("speed_m_s")
+    if x is None or v is None or not sample_rate_hz:
+        return None
+    x, v = np.asarray(x, float), np.asarray(v, float)
+    a, b = float(curve.arc_from_m), float(curve.arc_to_m)
+    radius, cant = float(curve.radius_m), float(curve.cant_rad)
+    reach = 0.5 * params.vehicle.length_m + 0.5 * window_s * np.abs(v)
+    sel = (x - reach >= a) & (x + reach <= b)
+    n = int(round(window_s * sample_rate_hz)) | 1
+    body = felt_lateral_accel_m_s2(channels)
+    poses = [pose_lateral_m_s2(channels, pre, sample_rate_hz) for pre in pose_prefixes(params.vehicle.modules)]
+    body_pose = pose_lateral_m_s2(channels, "secondary_", sample_rate_hz)
+    if not sel.any() or body is None or body_pose is None or any(p is None for p in poses):
+        return None
+
+    def mean(y):
+        return float(np.nanmean(running_mean(y, n)[sel]))
+
+    g = STANDARD_GRAVITY_M_S2
+    centripetal = mean(poses[0][0] - g * np.sin(poses[0][1]))   # module 0's acceleration along its left axis
+    side = 1.0 if centripetal > 0.0 else -1.0       # the centre's side in left-positive terms (+1: a left-hand curve)
+    unc = float(np.mean(v[sel] ** 2)) * math.cos(cant) / radius - g * math.sin(cant)
+    modules = [side * mean(p[0]) for p in poses]
+    felt_b, roll_b, speed_b = body_pose
+    phi_b = -side * mean(roll_b)                    # the car body's roll toward the inside (> 0 with cant)
+    circle = float(np.nanmean(running_mean(speed_b * np.abs(v) / radius, n)[sel])) * math.cos(phi_b) \
+        - g * math.sin(phi_b)
+    roll_out = cant - phi_b
+    return {"from_m": a, "to_m": b, "radius_m": radius, "cant_rad": cant, "speed_m_s": float(np.mean(np.abs(v[sel]))),
+            "samples": int(sel.sum()), "uncompensated_m_s2": unc, "running_gear_m_s2": float(np.mean(modules)),
+            "modules_m_s2": modules, "car_body_m_s2": side * mean(body), "car_body_circle_m_s2": circle,
+            "car_body_roll_rad": roll_out,
+            "flexibility_coefficient": g * roll_out / unc if abs(unc) > 1e-9 else None}
 
 
 def quasi_static_lateral(channels: Mapping[str, np.ndarray], sample_rate_hz: float | None, *,
@@ -769,7 +860,8 @@ def trip_report(params: Params, channels: Mapping[str, np.ndarray], *, sample_ra
     (over the trip's distance; None if it did not arrive), ``energy_kwh_per_pax_km`` (None
     without ``route.passengers``), ``lateral_accel_max_m_s2``
     and ``lateral_jerk_max_m_s3`` (largest magnitudes of :func:`quasi_static_lateral`), and
-    ``guidance_per_curve`` (:func:`curve_guidance` of each curve).
+    ``guidance_per_curve`` (:func:`curve_guidance` of each curve) and ``lateral_per_curve``
+    (:func:`curve_lateral` of each curve the vehicle ran through the whole of, with its window).
     """
     stations = trip_stations(params)
     xs = [s for s, _ in stations]
@@ -799,4 +891,6 @@ def trip_report(params: Params, channels: Mapping[str, np.ndarray], *, sample_ra
     out["lateral_jerk_max_m_s3"] = finite_max(np.abs(lat[1])) if lat is not None else None
     half = 0.5 * params.vehicle.length_m
     out["guidance_per_curve"] = [g for g in (curve_guidance(channels, c, half) for c in curves) if g is not None]
+    out["lateral_per_curve"] = [c for c in (curve_lateral(params, channels, c, sample_rate_hz) for c in curves)
+                                if c is not None]
     return out

@@ -539,7 +539,8 @@ class Alignment:
     def curves(self) -> list[CurveSpan]:
         """The curves, for the trip planner's curve limits: each maximal run of elements with
         curvature (a reverse curve through zero curvature inside a clothoid is one run), its
-        tightest radius, the cant of its tightest element, and its leading clothoid's length."""
+        tightest radius, the cant of its tightest element, its leading clothoid's length and the
+        tightest element's extent."""
         out: list[CurveSpan] = []
         run: dict | None = None
         s = 0.0
@@ -550,12 +551,17 @@ class Alignment:
                 run = None
             elif run is None:
                 run = dict(from_m=s, to_m=s + e.length_m, radius_m=1.0 / k, cant_rad=cant,
-                           entry_clothoid_m=e.length_m if isinstance(e, Clothoid) else 0.0)
+                           entry_clothoid_m=e.length_m if isinstance(e, Clothoid) else 0.0,
+                           arc_from_m=s, arc_to_m=s + e.length_m)
+                tightest_is_arc = not isinstance(e, Clothoid)
                 out.append(run)
             else:
                 run["to_m"] = s + e.length_m
-                if 1.0 / k < run["radius_m"]:
-                    run.update(radius_m=1.0 / k, cant_rad=cant)
+                # the tightest element; of equals, the arc (the clothoid leading into it reaches its curvature)
+                if 1.0 / k < run["radius_m"] or (1.0 / k == run["radius_m"] and not tightest_is_arc
+                                                 and not isinstance(e, Clothoid)):
+                    run.update(radius_m=1.0 / k, cant_rad=cant, arc_from_m=s, arc_to_m=s + e.length_m)
+                    tightest_is_arc = not isinstance(e, Clothoid)
             s += e.length_m
         return [CurveSpan(**r) for r in out]
 

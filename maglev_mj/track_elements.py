@@ -137,6 +137,8 @@ class CurveSpan(NamedTuple):
     radius_m: float           #: tightest radius (m)
     cant_rad: float           #: cant at the tightest element (rad, >= 0)
     entry_clothoid_m: float   #: length of the clothoid leading into the curve (m), 0 if none
+    arc_from_m: float         #: where its tightest element starts (m): the arc of clothoid-arc-clothoid
+    arc_to_m: float           #: where that element ends (m)
 
 
 

@@ -120,7 +120,7 @@ def test_shipped_track_resolves_clothoids_cant_and_grades():
     s = np.array([0.0, 10.0, 15.0, 30.0, 60.0, 90.0, 100.0, 110.0])
     np.testing.assert_allclose(al.grade_at(s), [0, 0, 0, 0.02, 0.02, 0.02, 0, 0], atol=1e-15)
     np.testing.assert_allclose(al.position(s)[:, 2], [0, 0, 0, 0.2, 0.8, 1.4, 1.5, 1.5], atol=1e-13)
-    assert al.curves() == [CurveSpan(40.0, 80.0, 50.0, CANT_RAD, 10.0)]
+    assert al.curves() == [CurveSpan(40.0, 80.0, 50.0, CANT_RAD, 10.0, 50.0, 70.0)]
 
 
 def test_vertical_curve_is_the_parabola_of_its_radius():
@@ -188,8 +188,8 @@ def test_curves_for_the_trip_planner():
         [_straight(20.0), _clothoid(8.0), _arc(30.0, 60.0, "left", 0.04), _clothoid(6.0),
          _arc(10.0, 25.0, "left", 0.1), _clothoid(12.0), _straight(10.0), _arc(15.0, 80.0, "right")],
         allow_curvature_step=True))
-    assert al.curves() == [CurveSpan(20.0, 86.0, 25.0, pytest.approx(0.1, abs=1e-15), 8.0),
-                           CurveSpan(96.0, 111.0, 80.0, 0.0, 0.0)]
+    assert al.curves() == [CurveSpan(20.0, 86.0, 25.0, pytest.approx(0.1, abs=1e-15), 8.0, 64.0, 74.0),
+                           CurveSpan(96.0, 111.0, 80.0, 0.0, 0.0, 96.0, 111.0)]
 
 
 # --------------------------------------------------------------------------- continuity errors

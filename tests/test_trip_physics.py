@@ -24,7 +24,7 @@ from maglev_mj import metrics as mx
 from maglev_mj.control.trip import Trip, plan_trip
 from maglev_mj.params import STANDARD_GRAVITY_M_S2 as G, load_scenario
 from maglev_mj.sim import run_scenario
-from maglev_mj.track import Alignment
+from maglev_mj.track import Alignment, CurveSpan
 
 ROOT = Path(__file__).resolve().parent.parent
 GRADE = 0.07
@@ -92,6 +92,14 @@ def test_lateral_acceleration_in_the_curve(grade_run):
     expected = float(np.mean(ch["speed_m_s"][sel] ** 2)) / radius - G * math.sin(cant)
     assert felt == pytest.approx(expected, rel=0.02)
     assert s["lateral_accel_max_m_s2"] >= 0.98 * abs(felt)
+    # the summary's curving report of the arc says the same: the test vehicle's car body rolls on a
+    # hinge at its own centre of mass (no lever arm), so it feels what its one primary feels
+    (c,) = s["lateral_per_curve"]
+    assert (c["from_m"], c["to_m"], c["radius_m"]) == (150.0, 180.0, radius)
+    assert c["running_gear_m_s2"] == pytest.approx(c["uncompensated_m_s2"], rel=0.02)
+    assert c["car_body_m_s2"] == pytest.approx(c["uncompensated_m_s2"], rel=0.02)
+    assert c["car_body_m_s2"] == pytest.approx(abs(felt), rel=0.02)
+    assert abs(c["flexibility_coefficient"]) < 0.01
 
 
 def test_trip_time_against_an_independent_integration_of_the_plan(grade_run):
@@ -172,6 +180,46 @@ def test_quasi_static_lateral_of_a_clothoid_entry():
     assert np.nanmax(np.abs(jerk)) == pytest.approx(0.6, abs=0.01)
     tilted = dict(ch, secondary_qw=one * math.cos(0.025), secondary_qx=one * math.sin(0.025))  # rolled 0.05 rad
     assert mx.felt_lateral_accel_m_s2(tilted)[0] == pytest.approx(G * math.sin(0.05), rel=1e-9)
+
+
+def _circle_pose(prefix, t, radius, omega, turn, roll, inward_m=0.0):
+    """World pose channels of a body on a circle (centre on the ``turn`` side: +1 left, -1 right),
+    ``inward_m`` inside the track's radius, heading along it, rolled ``roll`` (rad, left side up > 0)."""
+    r = radius - inward_m
+    psi = turn * omega * t
+    x, y = r * np.sin(omega * t), turn * (radius - r * np.cos(omega * t))
+    one = np.ones_like(t)
+    cp, sp, cr, sr = np.cos(psi / 2), np.sin(psi / 2), math.cos(roll / 2), math.sin(roll / 2)
+    return {prefix + "x_m": x, prefix + "y_m": y, prefix + "z_m": 0 * t, prefix + "qw": cp * cr,
+            prefix + "qx": cp * sr, prefix + "qy": sp * sr, prefix + "qz": sp * cr * one}
+
+
+@pytest.mark.parametrize("turn", [1, -1])
+def test_curve_lateral_of_a_car_body_rolled_outward_on_a_circle(turn):
+    """Constructed: the module on the 100 m circle banked at the 4 deg cant, the car body 0.2 m
+    inside it and rolled 0.01 rad outward from the track. Each number is the closed form."""
+    p = load_scenario(ROOT / "scenarios" / "grade.toml")
+    fs, radius, v, cant, out, inward = 200.0, 100.0, 12.0, 0.0698, 0.01, 0.2
+    t = np.arange(0.0, 20.0, 1.0 / fs)
+    omega = v / radius
+    ch = {"time_s": t, "station_m": v * t, "speed_m_s": np.full_like(t, v)}
+    ch.update(_circle_pose("primary_", t, radius, omega, turn, -turn * cant))
+    phi_b = cant - out                                       # the car body's bank toward the centre
+    ch.update(_circle_pose("secondary_", t, radius, omega, turn, -turn * phi_b, inward))
+    a_b = omega ** 2 * (radius - inward)                     # toward the centre, horizontal
+    ch["secondary_accel_y_m_s2"] = np.full_like(t, turn * a_b * math.cos(phi_b))   # along its left axis
+    curve = CurveSpan(0.0, 240.0, radius, cant, 0.0, 20.0, 220.0)
+    c = mx.curve_lateral(p, ch, curve, fs)
+    unc = v * v * math.cos(cant) / radius - G * math.sin(cant)
+    body = a_b * math.cos(phi_b) - G * math.sin(phi_b)
+    assert c["uncompensated_m_s2"] == pytest.approx(unc, rel=1e-12)
+    assert c["modules_m_s2"] == [pytest.approx(unc, rel=1e-6)]
+    assert c["car_body_m_s2"] == pytest.approx(body, rel=1e-6)
+    assert c["car_body_circle_m_s2"] == pytest.approx(body, rel=1e-6)
+    assert c["car_body_roll_rad"] == pytest.approx(out, rel=1e-6)
+    assert c["flexibility_coefficient"] == pytest.approx(G * out / unc, rel=1e-6)
+    # the whole 4 m vehicle and its 1 s window in the arc: 20 + 2 + 6 m to 220 - 8 m
+    assert c["samples"] == pytest.approx((212.0 - 28.0) / v * fs, abs=2)
 
 
 def test_a_module_held_between_both_faces_is_wedged():

@@ -87,7 +87,7 @@ def curves_from_alignment(alignment: Alignment) -> list[Curve]:
     """The curves of ``alignment`` (:meth:`~maglev_mj.track.Alignment.curves`): each maximal run
     of elements with curvature, its tightest radius, the cant there (the largest guideway roll
     of that element: an arc's cant, or a clothoid's ramped end), its leading clothoid's length."""
-    return [Curve(*c) for c in alignment.curves()]
+    return [Curve(*c[:5]) for c in alignment.curves()]
 
 
 def curve_speed_limit_m_s(curve: Curve, *, lateral_accel_max_m_s2: float, lateral_jerk_max_m_s3: float,
