@@ -8,7 +8,9 @@ degree of freedom's group holds its position and its velocity.
 Groups: the primary's ``heave``, ``pitch``, ``roll``, ``lateral``, ``yaw`` (with the yaw damper's
 filter; its travel belongs to ``speed loop``, with the observers' model acceleration and the speed
 loop's filter; in the open loop it is the travel alone); the ``secondary bounce``, ``sway``,
-``roll``, ``pitch``, ``yaw`` (the suspension joints); ``electrical`` (LSM currents, the applied command,
+``roll``, ``pitch``, ``yaw`` (the suspension joints; with several magnet modules the car body on module 0,
+and ``module <i> bounce``, ``sway``, ``roll``, ``pitch``, ``yaw`` module i's joints under the car body);
+``electrical`` (LSM currents, the applied command,
 the current-loop integrators); ``observer`` (the two position observers, the gap reference the
 motion observer's speed sets, the gap sensors' latency line). The vertical loop's states of one
 modal motion -- integrator, modal observer position and rate, last command -- belong to that
@@ -35,6 +37,15 @@ NEUTRAL_Z = 1e-8
 _PRIMARY = ("speed loop", "lateral", "heave", "roll", "pitch", "yaw")  # free joint: t, n, u, about x, y, z
 _JOINTS = {"susp_vertical": "secondary bounce", "susp_lateral": "secondary sway", "susp_roll": "secondary roll",
            "susp_pitch": "secondary pitch", "susp_yaw": "secondary yaw"}
+#: a module's joints under the car body (vehicle.modules > 1, ``module_<i>_<kind>``): ``module <i> <motion>``
+_MODULE_MOTIONS = {"vertical": "bounce", "lateral": "sway", "roll": "roll", "pitch": "pitch", "yaw": "yaw"}
+
+
+def _joint_label(name: str) -> str:
+    if name.startswith("module_"):
+        _, i, kind = name.split("_", 2)
+        return f"module {i} {_MODULE_MOTIONS[kind]}"
+    return _JOINTS[name]
 
 
 def _dof_labels(model) -> list[str]:
@@ -46,7 +57,7 @@ def _dof_labels(model) -> list[str]:
         if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE:
             out[adr:adr + 6] = _PRIMARY
         else:
-            out[adr] = _JOINTS[mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j)]
+            out[adr] = _joint_label(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j))
     return out
 
 
