@@ -32,8 +32,11 @@ The kinematic tree. ``vehicle.modules = 1`` (the test vehicle)::
 
 Every module is thus free to heave, sway, roll, pitch and yaw against the car body (module 0
 through the car body's own joints, the others through theirs), each through one N-th of the
-secondary suspension; longitudinally they are rigid with the car (the traction rods). With
-N = 1 the tree, the names and every number are the test vehicle's, unchanged.
+secondary suspension in bounce and roll; in sway the two end modules carry the car body, and
+the modules between them hang on a soft slide (:func:`inner_module_lateral_constants`), so
+that in a curve they follow the guideway outside the car's chord. Longitudinally they are
+rigid with the car (the traction rods). With N = 1 the tree, the names and every number are
+the test vehicle's, unchanged.
 """
 
 from __future__ import annotations
@@ -150,12 +153,14 @@ def suspension_constants(params: Params) -> dict[str, tuple[float, float]]:
     """Joint name -> (stiffness, damping) of the secondary suspension, SI (N/m or N m/rad).
 
     One module: the car body's bounce, sway, roll and pitch frequencies on the one suspension.
-    N modules: each module's suspension is one N-th of it in bounce, sway and roll (the car
-    body keeps those frequencies on all N); a module's pitch is held by its vertical springs
-    over its wheels (``k_vertical (wheelbase/2)^2``: the car body's pitch comes from the
-    modules' bounce springs at their spacing), its yaw by ``suspension.module_yaw_n_m_rad``.
-    The same constants serve the car body's joints on module 0 (``susp_*``) and module i's
-    joints under the car body (``module_<i>_*``).
+    N modules: each module's suspension is one N-th of it in bounce and roll (the car body
+    keeps those frequencies on all N); in sway the two end modules carry it, a half each (the
+    modules between them are on a soft slide, :func:`inner_module_lateral_constants`); a
+    module's pitch is held by its vertical springs over its wheels (``k_vertical
+    (wheelbase/2)^2``: the car body's pitch comes from the modules' bounce springs at their
+    spacing), its yaw by ``suspension.module_yaw_n_m_rad``. The same constants serve the car
+    body's joints on module 0 (``susp_*``) and module i's joints under the car body
+    (``module_<i>_*``), but for the inner modules' lateral joints.
     """
     s = params.suspension
     n = params.vehicle.modules
@@ -174,14 +179,36 @@ def suspension_constants(params: Params) -> dict[str, tuple[float, float]]:
     mi = module_inertia(params)
     arm2 = (params.wheels.wheelbase_m / 2) ** 2
     kv = m / n * (2 * math.pi * s.vertical_hz) ** 2
-    kl = m / n * (2 * math.pi * s.lateral_hz) ** 2
+    n_end = min(n, 2)  # the modules at the car's ends, which carry its sway
+    kl = m / n_end * (2 * math.pi * s.lateral_hz) ** 2
     kr = ixx / n * (2 * math.pi * s.roll_hz) ** 2
     z = s.damping_ratio
-    for joint, k, inertia, zeta in (("susp_vertical", kv, m / n, z), ("susp_lateral", kl, m / n, s.lateral_damping_ratio),
+    for joint, k, inertia, zeta in (("susp_vertical", kv, m / n, z),
+                                    ("susp_lateral", kl, m / n_end, s.lateral_damping_ratio),
                                     ("susp_roll", kr, ixx / n, z), ("susp_pitch", kv * arm2, mi[1], z),
                                     ("susp_yaw", s.module_yaw_n_m_rad, mi[2], s.yaw_damping_ratio)):
         out[joint] = (k, 2 * zeta * math.sqrt(k * inertia))
     return out
+
+
+def is_inner_module(i: int, n_modules: int) -> bool:
+    """Whether module ``i`` of ``n_modules`` is between the car's end modules (0 and N-1)."""
+    return 0 < i < n_modules - 1
+
+
+def inner_module_lateral_constants(params: Params) -> tuple[float, float]:
+    """(stiffness N/m, damping N s/m) of the lateral joint of a module between the car's end
+    modules (``module_<i>_lateral``, 0 < i < N-1): a slide table under the car body.
+
+    On a curve of radius R the straight car body is a chord between its end modules; a module
+    at distance a from the chord's middle rides (s^2 - a^2)/(2R) outside it, where s is half the
+    end modules' spacing (0.32 m for the middle one at s = 4 m, R = 25 m). On the car body's
+    share of the sway spring it would be pulled that far off its guidance; the slide lets it
+    follow the guideway on its own magnetic guidance, the end modules setting the car's
+    lateral position (``suspension.inner_module_lateral_n_m``, ``_damping_n_s_m``).
+    """
+    s = params.suspension
+    return s.inner_module_lateral_n_m, s.inner_module_lateral_damping_n_s_m
 
 
 def start_pose(params: Params, alignment: Alignment) -> tuple[np.ndarray, np.ndarray]:
@@ -271,6 +298,8 @@ def _add_modules(spec: mujoco.MjSpec, params: Params, lay: Layout, secondary, dz
                                   mass=v.module_mass_kg, inertia=module_inertia(params), ipos=[0, 0, 0])
         for kind in MODULE_JOINTS:
             k, c = consts[f"susp_{kind}"]
+            if kind == "lateral" and is_inner_module(i, v.modules):
+                k, c = inner_module_lateral_constants(params)
             slide = kind in ("vertical", "lateral")
             axis = {"vertical": [0, 0, 1], "lateral": [0, 1, 0], "roll": [1, 0, 0], "pitch": [0, 1, 0],
                     "yaw": [0, 0, 1]}[kind]
@@ -294,7 +323,8 @@ def build_model(params: Params, *, alignment: Alignment | None = None) -> mujoco
 #: parameters :func:`edit_model` changes in a compiled model; any other change needs a rebuild
 EDITABLE = ("vehicle.mass_kg", "vehicle.primary_mass_kg", "suspension.vertical_hz", "suspension.lateral_hz",
             "suspension.roll_hz", "suspension.pitch_hz", "suspension.yaw_hz", "suspension.damping_ratio",
-            "suspension.lateral_damping_ratio", "suspension.yaw_damping_ratio")
+            "suspension.lateral_damping_ratio", "suspension.yaw_damping_ratio", "suspension.inner_module_lateral_n_m",
+            "suspension.inner_module_lateral_damping_n_s_m")
 
 
 def structure_key(params: Params) -> str:

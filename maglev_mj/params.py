@@ -128,7 +128,8 @@ class SuspensionParams:
     """
 
     vertical_hz: float = p(1.2, "vertical (bounce) frequency; 1-1.5 Hz is the comfort range for rail vehicles", gt=0)
-    lateral_hz: float = p(1.0, "lateral frequency; softer than vertical as on passenger bogies", gt=0)
+    lateral_hz: float = p(1.0, "lateral frequency; softer than vertical as on passenger bogies (modules > 1: on the "
+                          "two end modules' springs)", gt=0)
     roll_hz: float = p(1.0, "roll frequency of the secondary about the suspension roll axis", gt=0)
     pitch_hz: float = p(1.2, "pitch frequency; matched to bounce so pitch is not excited more than heave", gt=0)
     yaw_hz: float = p(1.2, "yaw frequency of the secondary on the primary; the lateral springs at the ends "
@@ -144,6 +145,14 @@ class SuspensionParams:
     module_yaw_n_m_rad: float = p(
         2.0e4, "yaw stiffness of a module under the car body (modules > 1); a slewing bolster with a yaw damper: "
         "soft, so a module steers into a 25 m curve (0.16 rad at the end modules: 3 kN m)", gt=0)
+    inner_module_lateral_n_m: float = p(
+        1.0e4, "lateral spring of a module not at the car's ends (modules > 2) under the car body, a slide table (the "
+        "end modules carry the car's sway): in a 25 m curve the middle module rides 0.29 m outside the car's chord, "
+        "2.9 kN there, a third of its 8 kN magnetic guidance (a third of the sway spring, 146 kN/m, pulled it 47 mm "
+        "off centre onto its wheels)", gt=0)
+    inner_module_lateral_damping_n_s_m: float = p(
+        1.5e4, "the slide's lateral damper (modules > 2): the module's 2.2 Hz sway on its magnetic guidance (0.45 MN/m, "
+        "2300 kg) has no other damping; 0.26 at 44 m/s, 0 without (maglev modes)", ge=0)
 
 
 @dataclass
