@@ -212,3 +212,74 @@ def test_full_size_engines_agree():
     a, b = out
     for name in a:
         np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+
+
+URBAN = ROOT / "scenarios" / "urban_line.toml"
+IN_ARC_S = 21.0  # the urban line's car centre at 164 m, on the 25 m arc (140-179 m) with all three modules
+
+
+def _joint(m, name):
+    j = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)
+    return float(m.jnt_stiffness[j]), float(m.dof_damping[m.jnt_dofadr[j]]), int(m.jnt_qposadr[j])
+
+
+def test_middle_module_hangs_on_its_slide():
+    """Module 1 (between the end modules) has the slide's spring and damper from the parameters;
+    the end modules carry the car body's sway, a half each, so the car keeps suspension.lateral_hz;
+    the middle module's other joints are the suspension's as before."""
+    p = load_scenario(FULL, {"suspension.inner_module_lateral_n_m": 12345.0,
+                             "suspension.inner_module_lateral_damping_n_s_m": 678.0})
+    m = build_model(p)
+    assert _joint(m, "module_1_lateral")[:2] == (12345.0, 678.0)
+    s, half = p.suspension, p.vehicle.secondary_mass_kg / 2
+    k_end = half * (2 * np.pi * s.lateral_hz) ** 2
+    c_end = 2 * s.lateral_damping_ratio * np.sqrt(k_end * half)
+    for name in ("susp_lateral", "module_2_lateral"):
+        np.testing.assert_allclose(_joint(m, name)[:2], (k_end, c_end), rtol=1e-12)
+    for kind in ("vertical", "roll", "pitch", "yaw"):
+        assert _joint(m, f"module_1_{kind}")[:2] == _joint(m, f"module_2_{kind}")[:2]
+    # two end springs and the scenario's slide: the car body's sway within 1.5 % of 1 Hz on stiff modules
+    k_car = 2 * k_end + load_scenario(FULL).suspension.inner_module_lateral_n_m
+    assert np.sqrt(k_car / p.vehicle.secondary_mass_kg) / (2 * np.pi) == pytest.approx(s.lateral_hz, rel=0.015)
+    # two modules: both at the car's ends, no slide; each the half share as before (1/N)
+    two = build_model(load_scenario(FULL, {"vehicle.modules": 2, "vehicle.module_spacing_m": 8.0}))
+    np.testing.assert_allclose(_joint(two, "module_1_lateral")[:2], (k_end, c_end), rtol=1e-12)
+
+
+def _in_the_arc(overrides):
+    p = load_scenario(URBAN, {"sim.duration_s": IN_ARC_S, **overrides})
+    sim = Simulation(p)
+    ch, completed, reason = sim.run()
+    assert completed, reason
+    slide_m = sim.data.qpos[_joint(sim.model, "module_1_lateral")[2]]
+    lateral = np.array([ch[f"lateral_m/m1_{s}_{j}"][-1] for s in ("left", "right") for j in (0, 1)])
+    guide_peak = np.max([ch[f"wheel_force_n/m1_guidance_{s}_{e}"] for s in ("left", "right") for e in ("front", "rear")])
+    start_off = np.array([ch[f"wheel_force_n/m1_start_off_{s}_{e}"][-1] for s in ("left", "right")
+                          for e in ("front", "rear")])
+    return p, ch, slide_m, lateral, guide_peak, start_off
+
+
+def test_middle_module_follows_the_25_m_curve_on_its_slide():
+    """The urban line to 164 m (the car on the 25 m arc, all three modules on it, 7.1 m/s). The car body
+    is a chord between the end modules, whose middle is (4 m)^2 / (2 x 25 m) = 0.32 m inside the middle
+    module: on the slide the module travels nearly all of that outward (the end modules and the car body
+    sit a few cm inward of the beam), stays within the guidance travel on its magnetic guidance and off
+    its start-off wheels, its guidance wheels loaded at most lightly. On a third of the sway spring
+    instead (the car body's share before the slide, 146 kN/m) it is pulled beyond the guidance travel
+    (measured 47 mm), its guidance wheels take more than five times as much (measured 14.6 kN against
+    1.8 kN, peaks over the run to here) and it sinks onto its outer start-off wheels (the LSM attraction fades
+    with the offset)."""
+    p, ch, slide_m, lateral, peak, start_off = _in_the_arc({})
+    assert ch["station_m"][-1] == pytest.approx(164.0, abs=2.0)
+    sagitta = p.vehicle.module_spacing_m ** 2 / (2 * 25.0)
+    assert -sagitta < slide_m < -0.8 * sagitta  # outward (right, in a left curve), by most of the chord's sagitta
+    k, _, _ = _joint(build_model(p), "module_1_lateral")
+    assert abs(k * slide_m) < 0.5 * 8.0e3  # under half the module's ~8 kN peak magnetic guidance
+    assert np.all(np.abs(lateral) < p.wheels.guidance_travel_m)
+    assert np.all(start_off == 0.0)
+    third = p.vehicle.secondary_mass_kg / 3 * (2 * np.pi * p.suspension.lateral_hz) ** 2
+    _, _, _, lateral_stiff, peak_stiff, start_off_stiff = _in_the_arc(
+        {"suspension.inner_module_lateral_n_m": third})
+    assert np.all(np.abs(lateral_stiff) > 2 * p.wheels.guidance_travel_m)
+    assert start_off_stiff.max() > 0.0  # on its outer start-off wheels
+    assert peak < 0.2 * peak_stiff
