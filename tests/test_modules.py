@@ -283,3 +283,32 @@ def test_middle_module_follows_the_25_m_curve_on_its_slide():
     assert np.all(np.abs(lateral_stiff) > 2 * p.wheels.guidance_travel_m)
     assert start_off_stiff.max() > 0.0  # on its outer start-off wheels
     assert peak < 0.2 * peak_stiff
+
+
+def test_the_slide_damps_the_middle_modules_sway():
+    """Closed loop at 44 m/s on the straight (maglev_mj.modes): the middle module sways on its magnetic
+    guidance, which has no damping of its own, against the slide's soft spring; its damper alone damps
+    it. A single mass: f = sqrt((k_guidance + k_slide) / m) / 2 pi, zeta = c / (2 sqrt((k_guidance +
+    k_slide) m)), k_guidance the module's share of the LSM's passive guidance slope at the trim gaps
+    (0.445 MN/m: measured 2.29 Hz, 0.26 against 2.24 Hz, 0.23 by hand; the module's roll and the car body
+    take part). Without the damper the mode has none (measured 0.000)."""
+    import pandas as pd
+
+    from maglev_mj.modes import linearise, mode_rows, trim
+
+    tr = trim(FULL, speed_m_s=44.0)
+    rows = pd.DataFrame(mode_rows(linearise(tr), tr.sim.model, speed_m_s=44.0))
+    sway = rows[rows["label"] == "module 1 sway"]
+    assert len(sway) == 1
+    p = tr.sim.params
+    laws, h = vehicle_force_laws(p), 1e-5
+    g1 = float(tr.lev_gap_m.mean())
+    guide = [sum(laws.segment(g1, p.magnets.gap_sum_m - g1, d, 44.0, float(tr.id_seg_pu.mean()), 0.0)[5:7])
+             for d in (h, -h)]
+    k_guidance = -(guide[0] - guide[1]) / (2 * h) / p.vehicle.modules
+    k = k_guidance + p.suspension.inner_module_lateral_n_m
+    m = p.vehicle.module_mass_kg
+    assert float(sway["natural_hz"].iloc[0]) == pytest.approx(np.sqrt(k / m) / (2 * np.pi), rel=0.05)
+    zeta = p.suspension.inner_module_lateral_damping_n_s_m / (2 * np.sqrt(k * m))
+    assert float(sway["damping_ratio"].iloc[0]) == pytest.approx(zeta, rel=0.25)
+    assert float(sway["damping_ratio"].iloc[0]) >= 0.15
