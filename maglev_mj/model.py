@@ -28,7 +28,8 @@ The kinematic tree. ``vehicle.modules = 1`` (the test vehicle)::
       secondary, the car body (susp_vertical, susp_lateral, susp_roll, susp_pitch, susp_yaw:
                   the car on module 0)
         module_<i>, i = 1 .. N-1 (module_<i>_vertical, _lateral, _roll, _pitch, _yaw: module i
-                  under the car; its arrays and wheels, sites ``m<i>_*``)
+                  under the car; its arrays and wheels, sites ``m<i>_*``; the modules between
+                  the end ones have their lateral joint, a slide, last)
 
 Every module is thus free to heave, sway, roll, pitch and yaw against the car body (module 0
 through the car body's own joints, the others through theirs), each through one N-th of the
@@ -63,6 +64,8 @@ STATOR_HEIGHT_M = 0.12  # LSM stator iron + coils (visual)
 SIDES = ("left", "right")
 ENDS = ("front", "rear")
 MODULE_JOINTS = ("vertical", "lateral", "roll", "pitch", "yaw")  # a module's joints under the car (N > 1)
+#: an inner module's (0 < i < N-1): the slide last, below the springs, so the car body's support stays under it
+INNER_MODULE_JOINTS = ("vertical", "roll", "pitch", "yaw", "lateral")
 
 
 def module_prefix(i: int, n_modules: int) -> str:
@@ -205,7 +208,13 @@ def inner_module_lateral_constants(params: Params) -> tuple[float, float]:
     end modules' spacing (0.32 m for the middle one at s = 4 m, R = 25 m). On the car body's
     share of the sway spring it would be pulled that far off its guidance; the slide lets it
     follow the guideway on its own magnetic guidance, the end modules setting the car's
-    lateral position (``suspension.inner_module_lateral_n_m``, ``_damping_n_s_m``).
+    lateral position (``suspension.inner_module_lateral_n_m``, ``_damping_n_s_m``). The slide is
+    the module's last joint (:data:`INNER_MODULE_JOINTS`): the springs and hinges stay under the car
+    body and the module slides beneath them, as a slide table under a bolster's air springs. (With
+    the slide first the roll hinge would travel 0.29 m outward with the module, its share of the
+    car's weight rolling the car 0.004 rad inward of what the end modules' curves give: the car body's
+    flexibility coefficient 0.048 in the 25 m curve against 0.081 in the 150 m one; with it last 0.085
+    and 0.083.)
     """
     s = params.suspension
     return s.inner_module_lateral_n_m, s.inner_module_lateral_damping_n_s_m
@@ -296,9 +305,10 @@ def _add_modules(spec: mujoco.MjSpec, params: Params, lay: Layout, secondary, dz
     for i in range(1, v.modules):
         body = secondary.add_body(name=module_body(i), pos=[lay.module_x_m[i], 0, -dz],
                                   mass=v.module_mass_kg, inertia=module_inertia(params), ipos=[0, 0, 0])
-        for kind in MODULE_JOINTS:
+        inner = is_inner_module(i, v.modules)
+        for kind in INNER_MODULE_JOINTS if inner else MODULE_JOINTS:
             k, c = consts[f"susp_{kind}"]
-            if kind == "lateral" and is_inner_module(i, v.modules):
+            if kind == "lateral" and inner:
                 k, c = inner_module_lateral_constants(params)
             slide = kind in ("vertical", "lateral")
             axis = {"vertical": [0, 0, 1], "lateral": [0, 1, 0], "roll": [1, 0, 0], "pitch": [0, 1, 0],

@@ -152,7 +152,7 @@ class SuspensionParams:
         "off centre onto its wheels)", gt=0)
     inner_module_lateral_damping_n_s_m: float = p(
         1.5e4, "the slide's lateral damper (modules > 2): the module's 2.2 Hz sway on its magnetic guidance (0.45 MN/m, "
-        "2300 kg) has no other damping; 0.26 at 44 m/s, 0 without (maglev modes)", ge=0)
+        "2300 kg) has no other damping; 0.27 at 44 m/s, 0 without (maglev modes)", ge=0)
 
 
 @dataclass

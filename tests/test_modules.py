@@ -42,9 +42,9 @@ def test_full_size_tree(full):
     assert bodies[:5] == ["world", "primary", "secondary", "module_1", "module_2"]
     joints = _names(m, mujoco.mjtObj.mjOBJ_JOINT, m.njnt)
     assert joints[:6] == ["primary", "susp_vertical", "susp_lateral", "susp_roll", "susp_pitch", "susp_yaw"]
-    for i in (1, 2):
-        assert [j for j in joints if j.startswith(f"module_{i}_")] == [
-            f"module_{i}_{k}" for k in ("vertical", "lateral", "roll", "pitch", "yaw")]
+    for i, kinds in ((1, ("vertical", "roll", "pitch", "yaw", "lateral")),   # the middle one: the slide last
+                     (2, ("vertical", "lateral", "roll", "pitch", "yaw"))):
+        assert [j for j in joints if j.startswith(f"module_{i}_")] == [f"module_{i}_{k}" for k in kinds]
     assert m.nv == 6 + 5 + 2 * 5  # free module 0, the car body on it, two modules under the car
     ids = {b: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in ("primary", "secondary", "module_1",
                                                                             "module_2")}
@@ -252,11 +252,15 @@ def _in_the_arc(overrides):
     ch, completed, reason = sim.run()
     assert completed, reason
     slide_m = sim.data.qpos[_joint(sim.model, "module_1_lateral")[2]]
+    # the middle module's roll hinge (its springs' seat) in the car body's frame, relative to the module's place
+    car = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_BODY, "secondary")
+    hinge = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_JOINT, "module_1_roll")
+    hinge_y_m = (sim.data.xmat[car].reshape(3, 3).T @ (sim.data.xanchor[hinge] - sim.data.xpos[car]))[1]
     lateral = np.array([ch[f"lateral_m/m1_{s}_{j}"][-1] for s in ("left", "right") for j in (0, 1)])
     guide_peak = np.max([ch[f"wheel_force_n/m1_guidance_{s}_{e}"] for s in ("left", "right") for e in ("front", "rear")])
     start_off = np.array([ch[f"wheel_force_n/m1_start_off_{s}_{e}"][-1] for s in ("left", "right")
                           for e in ("front", "rear")])
-    return p, ch, slide_m, lateral, guide_peak, start_off
+    return p, ch, slide_m, lateral, guide_peak, start_off, hinge_y_m
 
 
 def test_middle_module_follows_the_25_m_curve_on_its_slide():
@@ -269,16 +273,19 @@ def test_middle_module_follows_the_25_m_curve_on_its_slide():
     (measured 47 mm), its guidance wheels take more than five times as much (measured 14.6 kN against
     1.8 kN, peaks over the run to here) and it sinks onto its outer start-off wheels (the LSM attraction fades
     with the offset)."""
-    p, ch, slide_m, lateral, peak, start_off = _in_the_arc({})
+    p, ch, slide_m, lateral, peak, start_off, hinge_y_m = _in_the_arc({})
     assert ch["station_m"][-1] == pytest.approx(164.0, abs=2.0)
     sagitta = p.vehicle.module_spacing_m ** 2 / (2 * 25.0)
     assert -sagitta < slide_m < -0.8 * sagitta  # outward (right, in a left curve), by most of the chord's sagitta
+    # the slide is below the springs: their seat stays under the car body (the car's support does not move
+    # outward with the module and roll the car)
+    assert abs(hinge_y_m) < 0.05 * abs(slide_m)
     k, _, _ = _joint(build_model(p), "module_1_lateral")
     assert abs(k * slide_m) < 0.5 * 8.0e3  # under half the module's ~8 kN peak magnetic guidance
     assert np.all(np.abs(lateral) < p.wheels.guidance_travel_m)
     assert np.all(start_off == 0.0)
     third = p.vehicle.secondary_mass_kg / 3 * (2 * np.pi * p.suspension.lateral_hz) ** 2
-    _, _, _, lateral_stiff, peak_stiff, start_off_stiff = _in_the_arc(
+    _, _, _, lateral_stiff, peak_stiff, start_off_stiff, _ = _in_the_arc(
         {"suspension.inner_module_lateral_n_m": third})
     assert np.all(np.abs(lateral_stiff) > 2 * p.wheels.guidance_travel_m)
     assert start_off_stiff.max() > 0.0  # on its outer start-off wheels
@@ -290,8 +297,8 @@ def test_the_slide_damps_the_middle_modules_sway():
     guidance, which has no damping of its own, against the slide's soft spring; its damper alone damps
     it. A single mass: f = sqrt((k_guidance + k_slide) / m) / 2 pi, zeta = c / (2 sqrt((k_guidance +
     k_slide) m)), k_guidance the module's share of the LSM's passive guidance slope at the trim gaps
-    (0.445 MN/m: measured 2.29 Hz, 0.26 against 2.24 Hz, 0.23 by hand; the module's roll and the car body
-    take part). Without the damper the mode has none (measured 0.000)."""
+    (0.445 MN/m: measured 2.29 Hz, 0.27 against 2.24 Hz, 0.23 by hand; the module's roll and the car body
+    take part). Without the damper the mode has none (measured 0.0003)."""
     import pandas as pd
 
     from maglev_mj.modes import linearise, mode_rows, trim
