@@ -270,8 +270,8 @@ def test_middle_module_follows_the_25_m_curve_on_its_slide():
     sit a few cm inward of the beam), stays within the guidance travel on its magnetic guidance and off
     its start-off wheels, its guidance wheels loaded at most lightly. On a third of the sway spring
     instead (the car body's share before the slide, 146 kN/m) it is pulled beyond the guidance travel
-    (measured 47 mm), its guidance wheels take more than five times as much (measured 14.6 kN against
-    1.8 kN, peaks over the run to here) and it sinks onto its outer start-off wheels (the LSM attraction fades
+    (measured 47 mm), its guidance wheels take more than five times as much (measured 15.0 kN against
+    2.7 kN, peaks over the run to here) and it sinks onto its outer start-off wheels (the LSM attraction fades
     with the offset)."""
     p, ch, slide_m, lateral, peak, start_off, hinge_y_m = _in_the_arc({})
     assert ch["station_m"][-1] == pytest.approx(164.0, abs=2.0)
