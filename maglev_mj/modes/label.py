@@ -14,7 +14,7 @@ and ``module <i> bounce``, ``sway``, ``roll``, ``pitch``, ``yaw`` module i's joi
 the current-loop integrators); ``observer`` (the two position observers, the gap reference the
 motion observer's speed sets, the gap sensors' latency line). The vertical loop's states of one
 modal motion -- integrator, modal observer position and rate, last command -- belong to that
-motion (heave, pitch, roll), since a closed-loop mode moves the estimate with the truth; but a
+motion (heave, pitch, roll; module i's to ``module <i> bounce``, ``pitch``, ``roll``), since a closed-loop mode moves the estimate with the truth; but a
 mode in which the estimator states (position and modal observers) carry more than half the
 participation is an ``observer`` mode (an estimation error decaying, the vehicle hardly moving).
 """
@@ -48,6 +48,15 @@ def _joint_label(name: str) -> str:
     return _JOINTS[name]
 
 
+def _vertical_labels(n_modules: int) -> list[str]:
+    """The motion each of the vertical loop's modal states (heave, pitch, roll per module) belongs to: module 0's
+    the primary's, module i's its joints' under the car body."""
+    out = ["heave", "pitch", "roll"]
+    for i in range(1, n_modules):
+        out += [f"module {i} {_MODULE_MOTIONS[k]}" for k in ("vertical", "pitch", "roll")]
+    return out
+
+
 def _dof_labels(model) -> list[str]:
     import mujoco
 
@@ -67,7 +76,8 @@ def state_groups(lin: Linearisation, model) -> tuple[list[str], np.ndarray]:
     dofs = _dof_labels(model)
     groups = [""] * smap.n
     estimate = np.zeros(smap.n, bool)
-    for block, first, count in (("position_obs", 0, 4), ("vertical", 3, 6)):  # observers x, v; modal x (3), v (3)
+    nm = 3 * smap.n_modules
+    for block, first, count in (("position_obs", 0, 4), ("vertical", nm, 2 * nm)):  # observers x, v; modal x, v
         if block in smap.blocks:
             start = smap.blocks[block].start + first
             estimate[start:start + count] = True
@@ -82,7 +92,7 @@ def state_groups(lin: Linearisation, model) -> tuple[list[str], np.ndarray]:
         elif block == "yaw_filter":
             names = ["yaw"]
         elif block == "vertical":  # integrators, observer x, observer v, last commands (heave, pitch, roll), g_ref
-            names = ["heave", "pitch", "roll"] * 4 + ["observer"]
+            names = _vertical_labels(smap.n_modules) * 4 + ["observer"]
         else:  # position observers, gap latency line
             names = ["observer"] * len(idx)
         for i, name in zip(idx, names):

@@ -23,7 +23,8 @@ integrators, the observer's model acceleration), plus the loop's time and energy
 ``speed_filter``    the velocity loop's low-passed speed estimate (m/s)
 ``yaw_filter``      the yaw damper's low-passed yaw (rad)
 ``vertical``        modal integrators (3), observer positions (3) and rates (3), last modal
-                    commands (3), gap reference (1) (m s, m or rad, m/s or rad/s, N or N m, m)
+                    commands (3), each 3 per magnet module (heave, pitch, roll), gap reference (1)
+                    (m s, m or rad, m/s or rad/s, N or N m, m)
 ``gap_pending``     the gap readings in the sensors' latency line, oldest first (m)
 ``lateral_pending`` the lateral readings in the same latency line (m)
 ==================  =====================================================================
@@ -42,15 +43,23 @@ import mujoco
 import numpy as np
 
 from ..control.controller import CS
-from ..control.loops import VS_GREF, VS_INT, VS_LAST, VS_OBV, VS_OBX
+from ..control.loops import VS_GREF, vertical_slots
 from ..drive.bank import APPLIED
 from ..sensing.estimator import V, X
 
 __all__ = ["Snapshot", "StateMap", "snapshot", "restore"]
 
 _MJ_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
-_VERTICAL = [VS_INT + i for i in range(3)] + [VS_OBX + i for i in range(3)] + \
-            [VS_OBV + i for i in range(3)] + [VS_LAST + i for i in range(3)] + [VS_GREF]
+
+
+def vertical_states(n_modules: int) -> list[int]:
+    """Indices in the vertical loop's state of its dynamic states: the modal integrators, observer positions,
+    observer rates and last commands (each 3 per module: heave, pitch, roll of module 0, then module 1, ...),
+    then the gap reference. The per-module blocks are :func:`~maglev_mj.control.loops.vertical_slots`: the
+    one-module offsets (``VS_OBX`` ...) would read module 1's integrators as module 0's observer and leave
+    the other modules' observers and commands out of the state (held at the trim every period)."""
+    sl, nm = vertical_slots(n_modules), 3 * n_modules
+    return [sl[b] + i for b in ("int", "obx", "obv", "last") for i in range(nm)] + [VS_GREF]
 
 
 @dataclass
@@ -114,11 +123,13 @@ class StateMap:
         self.n_seg = sim.n_seg
         self.delay = sim.sensors.delay
         self.rot = np.asarray(frame_rot, float)
+        self.n_modules = sim.controller.vertical.n_modules
+        self._vertical = vertical_states(self.n_modules)
         self.mechanical_only = mechanical_only
         sizes = [("mech_pos", nv), ("mech_vel", nv)]
         if not mechanical_only:
             sizes += [("lsm", 2 * nd), ("command", 2 * nd), ("current_int", 2 * nd), ("position_obs", 4),
-                      ("accel_model", 1), ("speed_filter", 1), ("yaw_filter", 1), ("vertical", len(_VERTICAL)),
+                      ("accel_model", 1), ("speed_filter", 1), ("yaw_filter", 1), ("vertical", len(self._vertical)),
                       ("gap_pending", self.delay * self.n_seg), ("lateral_pending", self.delay * self.n_seg)]
         self.blocks: dict[str, slice] = {}
         i = 0
@@ -156,7 +167,8 @@ class StateMap:
             h[b["accel_model"]] = 1e-5
             h[b["speed_filter"]] = 1e-5  # m/s
             h[b["yaw_filter"]] = 1e-6  # rad
-            h[b["vertical"]] = [1e-8] * 3 + [1e-6] * 3 + [1e-5] * 3 + [1e-2] * 3 + [1e-6]
+            nm = 3 * self.n_modules
+            h[b["vertical"]] = [1e-8] * nm + [1e-6] * nm + [1e-5] * nm + [1e-2] * nm + [1e-6]
             h[b["gap_pending"]] = h[b["lateral_pending"]] = 1e-6
         return h
 
@@ -187,7 +199,7 @@ class StateMap:
         x[b["accel_model"]] = c.status[CS.accel_model_m_s2]
         x[b["speed_filter"]] = c.status[CS.v_filtered_m_s]
         x[b["yaw_filter"]] = c.status[CS.yaw_filtered_rad]
-        x[b["vertical"]] = c.vertical.kernel.state[_VERTICAL]
+        x[b["vertical"]] = c.vertical.kernel.state[self._vertical]
         gap_buf, lat_buf = sim.sensors.latency_lines_m
         pending = self._pending_slots(sim.sensors._k)
         x[b["gap_pending"]] = gap_buf[pending].ravel()
@@ -220,7 +232,7 @@ class StateMap:
         c.status[CS.accel_model_m_s2] = x[b["accel_model"]][0]
         c.status[CS.v_filtered_m_s] = x[b["speed_filter"]][0]
         c.status[CS.yaw_filtered_rad] = x[b["yaw_filter"]][0]
-        c.vertical.kernel.state[_VERTICAL] = x[b["vertical"]]
+        c.vertical.kernel.state[self._vertical] = x[b["vertical"]]
         pending = self._pending_slots(sim.sensors._k)
         gap_buf, lat_buf = sim.sensors.latency_lines_m
         gap_buf[pending] = x[b["gap_pending"]].reshape(self.delay, self.n_seg)
