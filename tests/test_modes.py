@@ -1,7 +1,8 @@
 """Modes against speed (maglev_mj.modes): the linearisation checked by hand and in the time domain.
 
 One trim at 10 m/s on a straight (about 3 s of simulated settling in the Python reference loop)
-serves every test of the module.
+serves the test vehicle's tests; one of the full-size vehicle (three magnet modules, about 5 s) the
+tests of the several-module state.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from maglev_mj.modes import linearise, mode_rows, trim
 from maglev_mj.modes.label import MIN_ABS_Z, NEUTRAL_Z
 from maglev_mj.modes.linearise import continuous_poles
 from maglev_mj.modes.report import critical_speeds, least_damped
-from maglev_mj.modes.state import restore
+from maglev_mj.modes.state import StateMap, restore, snapshot
 from maglev_mj.resources import resolve_scenario
 
 SPEED_M_S = 10.0
@@ -181,3 +182,171 @@ def test_modes_cli_bad_input_is_one_line_exit_2(tmp_path, capsys, argv, needle):
     assert main(["modes", "baseline", "--out", str(tmp_path / "m"), *argv]) == 2
     err = capsys.readouterr().err.strip()
     assert needle in err and len(err.splitlines()) == 1
+
+
+# --------------------------------------------------------------------------- the state is the whole state
+
+def _two_periods_through_the_state(tr, smap) -> tuple[float, float]:
+    """From the trim displaced by 10 steps (random signs) in every state: the second period's state run on from
+    the first's (truth) against run from the first's state vector written into the trim one period on (the
+    map). Returns (max |truth - map| / step, max |truth - trim| / step): any state a period reads that ``x``
+    misses (held at the trim by ``write``) shows in the first."""
+    sim, b0 = tr.sim, tr.base
+    h = smap.scales()
+    restore(sim, b0)
+    sim.advance(1)
+    b1 = snapshot(sim)
+    sim.advance(1)
+    b2 = snapshot(sim)
+    x_trim2 = smap.read(sim, b2)
+    restore(sim, b0)
+    d = np.random.default_rng(0).choice([-10.0, 10.0], smap.n) * h
+    smap.write(sim, b0, smap.read(sim, b0) + d)
+    sim.advance(1)
+    x1 = smap.read(sim, b1)
+    sim.advance(1)
+    truth = smap.read(sim, b2)
+    smap.write(sim, b1, x1)
+    sim.advance(1)
+    mapped = smap.read(sim, b2)
+    restore(sim, b0)
+    return (float(np.abs(smap.difference(truth, mapped) / h).max()),
+            float(np.abs(smap.difference(truth, x_trim2) / h).max()))
+
+
+def test_the_state_vector_holds_every_state_a_period_reads(trimmed, closed):
+    """The period map is a map of ``x`` alone: two periods run on agree with one period, its state written into
+    the trim one period on, then the next, to rounding (1e-6 of a step against a response of thousands)."""
+    err, response = _two_periods_through_the_state(trimmed, closed.smap)
+    assert response > 100.0
+    assert err < 1e-6
+
+
+FULL_SIZE = "full_size"
+RINGDOWN_S = 3.0
+
+
+@pytest.fixture(scope="module")
+def full_trimmed():
+    tr = trim(resolve_scenario(FULL_SIZE), speed_m_s=SPEED_M_S)
+    assert tr.levitated and not tr.guidance_contact
+    return tr
+
+
+@pytest.fixture(scope="module")
+def full_closed(full_trimmed):
+    return linearise(full_trimmed)
+
+
+@pytest.fixture(scope="module")
+def full_rows(full_trimmed, full_closed):
+    """The modes, each with ``k``, its eigenvalue's index in ``full_closed``."""
+    rows = pd.DataFrame(mode_rows(full_closed, full_trimmed.sim.model, speed_m_s=SPEED_M_S))
+    s = rows["real_1_s"].to_numpy() + 2j * math.pi * rows["frequency_hz"].to_numpy()
+    rows["k"] = [int(np.argmin(np.abs(full_closed.s - si))) for si in s]
+    return rows
+
+
+@pytest.fixture(scope="module")
+def full_reference(full_trimmed, full_closed):
+    """The trim run on undisturbed for RINGDOWN_S, its state each period (the ringdowns' datum)."""
+    return _run(full_trimmed, full_closed.smap, None, RINGDOWN_S)
+
+
+def _run(tr, smap, x, duration_s: float) -> np.ndarray:
+    """(n, smap.n) the state after each of the periods of ``duration_s`` in the nonlinear loop from the trim
+    (``x`` None) or the state ``x``."""
+    sim, base = tr.sim, tr.base
+    restore(sim, base)
+    if x is not None:
+        smap.write(sim, base, x)
+    n = int(round(duration_s / sim.period_s))
+    out = np.empty((n, smap.n))
+    for i in range(n):
+        done, reason = sim.advance(1)
+        assert done == 1 and reason is None
+        out[i] = smap.read(sim, base)
+    restore(sim, base)
+    return out
+
+
+def _module_vertical(label: str) -> bool:
+    """A magnet module's heave, pitch or roll (module 0 the primary's free joint, module i its joints)."""
+    return label in ("heave", "pitch", "roll") or (label.startswith("module ") and
+                                                   label.split()[-1] in ("bounce", "pitch", "roll"))
+
+
+_VERTICAL = ("secondary bounce", "secondary pitch", "secondary roll")
+
+
+def test_full_size_state_vector_holds_every_state_a_period_reads(full_trimmed, full_closed):
+    """Three magnet modules: the vertical loop's per-module observers, integrators and commands are in ``x``
+    (with the one-module slots the map was 1.9e4 steps off, in the commands)."""
+    err, response = _two_periods_through_the_state(full_trimmed, full_closed.smap)
+    assert response > 100.0
+    assert err < 1e-6
+
+
+def test_full_size_in_cruise_has_no_unstable_mode(full_rows):
+    """The time domain cruises at 10 m/s with the gaps' std a steady 0.046 mm: no mode grows (measured:
+    least 0.059, the primary's lateral; the magnet modules' heave, pitch and roll 0.55 or more; with the
+    vertical loop's state of module 0 alone, pitch -0.163 and heave -0.075)."""
+    worst = full_rows.loc[full_rows["damping_ratio"].idxmin()]
+    assert worst["damping_ratio"] > 0.0, f"{worst['mode']}: {worst['damping_ratio']:.3f}"
+    modules = full_rows[full_rows["label"].map(_module_vertical) & (full_rows["frequency_hz"] > 0.0)]
+    assert len(modules) >= 6 and modules["damping_ratio"].min() > 0.3
+
+
+def _fit_damped_cosine(t, y, f_guess_hz):
+    yc = y - y.mean()
+    ups = np.flatnonzero((yc[:-1] < 0) & (yc[1:] >= 0))
+    omega0 = 2 * math.pi / np.mean(np.diff(t[ups])) if len(ups) > 1 else 2 * math.pi * f_guess_hz
+    guess = (np.abs(yc).max(), -1.0, omega0, 0.0, 0.0)
+    (_, sigma, omega, _, _), _ = curve_fit(_damped_cosine, t, y, p0=guess, maxfev=20000)
+    return abs(omega) / (2 * math.pi), -sigma / math.hypot(sigma, omega)
+
+
+@pytest.mark.parametrize("rank", [0, 1])
+def test_full_size_ringdown_matches_the_least_damped_vertical_modes(full_trimmed, full_closed, full_rows,
+                                                                     full_reference, rank):
+    """The car body's bounce and pitch on the three modules (the least-damped vertical modes at 10 m/s;
+    measured 1.166 Hz, 0.221 and 1.003 Hz, 0.331; the fits the same to 4 digits): 0.1 mm along the mode
+    in the nonlinear loop, the dominant coordinate's deviation from the undisturbed run fitted over 3 s;
+    frequency within 1 %, damping ratio within 3 %."""
+    vertical = full_rows[full_rows["label"].isin(_VERTICAL) & (full_rows["frequency_hz"] > 0.0)]
+    row = vertical.sort_values("damping_ratio").iloc[rank]
+    smap, k = full_closed.smap, int(row["k"])
+    mode = full_closed.right[:, k].real
+    mech = smap.blocks["mech_pos"]
+    dom = int(np.argmax(np.abs(mode[mech])))
+    x0 = smap.read(full_trimmed.sim, full_trimmed.base)
+    y = _run(full_trimmed, smap, x0 + 1e-4 * mode / np.abs(mode[mech]).max(), RINGDOWN_S)
+    dev = np.array([smap.difference(a, b) for a, b in zip(y, full_reference)])[:, mech][:, dom]
+    t = np.arange(1, len(dev) + 1) * full_trimmed.sim.period_s
+    f_fit, zeta_fit = _fit_damped_cosine(t, dev, row["frequency_hz"])
+    assert f_fit == pytest.approx(row["frequency_hz"], rel=0.01)
+    assert zeta_fit == pytest.approx(row["damping_ratio"], rel=0.03)
+
+
+def test_full_size_magnet_modules_decay_at_their_eigenvalues(full_trimmed, full_closed, full_rows, full_reference):
+    """The magnet modules' heave, pitch and roll (where the one-module state slots put pitch at 4.84 Hz,
+    +5.0 1/s): 0.1 mm along each mode in the nonlinear loop, its modal coordinate (the left eigenvector on the
+    deviation from the undisturbed run) decays as z^n: log|c| and arg c fitted against time give the
+    eigenvalue within 1 % of |s| (measured 2e-4), the run over 7 time constants."""
+    smap = full_closed.smap
+    x0 = smap.read(full_trimmed.sim, full_trimmed.base)
+    mech = smap.blocks["mech_pos"]
+    period_s = full_trimmed.sim.period_s
+    modules = full_rows[full_rows["label"].map(_module_vertical) & (full_rows["frequency_hz"] > 0.0)
+                        & (full_rows["frequency_hz"] < 10.0)]
+    assert len(modules) >= 4
+    for _, row in modules.iterrows():
+        k = int(row["k"])
+        s = full_closed.s[k]
+        mode = full_closed.right[:, k].real
+        amp = 1e-4 / np.abs(mode[mech]).max()
+        y = _run(full_trimmed, smap, x0 + amp * mode, 7.0 / abs(s.real))
+        c = np.array([smap.difference(a, b) for a, b in zip(y, full_reference)]) @ full_closed.left[:, k] / (amp / 2)
+        t = np.arange(1, len(c) + 1) * period_s
+        fit = np.polyfit(t, np.log(np.abs(c)), 1)[0] + 1j * np.polyfit(t, np.unwrap(np.angle(c)), 1)[0]
+        assert abs(fit - s) < 0.01 * abs(s), (row["mode"], s, fit)
