@@ -226,17 +226,29 @@ def start_pose(params: Params, alignment: Alignment) -> tuple[np.ndarray, np.nda
         params.profile.start_station_m, alignment.length_m / 2)
     if params.vehicle.modules > 1:
         s0 = s0 + module_x_m(params)[0]
-    origin, rot = alignment.frame(np.array([s0]))
+    return module_pose(params, alignment, s0)
+
+
+def module_pose(params: Params, alignment: Alignment, station_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """World position of a module's CoM (the primary's with one module) at rest on its (shimmed) wheels at
+    ``station_m`` (m), and its quaternion: the guideway frame there, the CoM shifted inward off the centreline
+    by :func:`chord_inward_m`."""
+    origin, rot = alignment.frame(np.array([station_m]))
     origin, rot = origin[0], rot[0]
     height = params.vehicle.primary_cg_height_m + params.wheels.shim_m
-    # on a curve the straight vehicle is a chord: shift it inward by half the wheelbase
-    # sagitta so that its middle and its ends clear the beam equally
-    half_wb = params.wheels.wheelbase_m / 2
-    inward = float(alignment.curvature(np.array([s0]))[0]) * half_wb * half_wb / 4
+    inward = chord_inward_m(params, float(alignment.curvature(np.array([station_m]))[0]))
     pos = origin + height * rot[:, 2] + inward * rot[:, 1]
     quat = np.zeros(4)
     mujoco.mju_mat2Quat(quat, np.ascontiguousarray(rot).ravel())
     return pos, quat
+
+
+def chord_inward_m(params: Params, curvature_1_m: float) -> float:
+    """Lateral shift (m, along n: left +) of a module's centre off the centreline on a curve of
+    ``curvature_1_m`` (1/m, > 0 left): the straight module is a chord of its wheelbase, shifted inward by half
+    the wheelbase sagitta so that its middle and its ends clear the beam equally."""
+    half_wb = params.wheels.wheelbase_m / 2
+    return curvature_1_m * half_wb * half_wb / 4
 
 
 def build_spec(params: Params, *, alignment: Alignment | None = None) -> mujoco.MjSpec:

@@ -102,7 +102,7 @@ def linearise(trim: Trim, *, open_loop: bool = False, step_factor: float = 1.0) 
 
     Leaves ``trim.sim`` back in the trim state.
     """
-    smap = StateMap(trim.sim, frame_rot=trim.frame_rot, mechanical_only=open_loop)
+    smap = StateMap(trim.sim, frame_rot=trim.primary_frame_rot, mechanical_only=open_loop)
     step = (held_current_map if open_loop else period_map)(trim, smap)
     restore(trim.sim, trim.base)
     x0 = smap.read(trim.sim, trim.base)
