@@ -319,3 +319,57 @@ def test_the_slide_damps_the_middle_modules_sway():
     zeta = p.suspension.inner_module_lateral_damping_n_s_m / (2 * np.sqrt(k * m))
     assert float(sway["damping_ratio"].iloc[0]) == pytest.approx(zeta, rel=0.25)
     assert float(sway["damping_ratio"].iloc[0]) >= 0.15
+
+
+ARC_R_M = 25.0
+
+
+def test_modes_trim_starts_every_module_on_the_arc():
+    """``maglev modes --radius`` with three modules: each module starts centred on the arc at its station
+    (its lateral offset the one-module chord's inward shift, its heading the tangent's), the car body the
+    chord between the end modules (8 m long, so their stations are 8.04 m apart on the 25 m arc), the middle
+    module's slide outward by the chord's sagitta R_c (1 - cos asin(4 m / R_c)) (0.32 m). (Rigid along module
+    0's tangent, module 2 started 1.2 m off the centreline and the trim stopped at once.)"""
+    from maglev_mj.model import chord_inward_m, module_x_m
+    from maglev_mj.modes.trim import _place_on_arc, module_stations_m, trim_params
+
+    p = trim_params(FULL, speed_m_s=7.0, radius_m=ARC_R_M)
+    sim = Simulation(p, engine="python")
+    m, d = sim.model, sim.data
+    s_c = sim.controller.profile.start_station_m
+    stations = module_stations_m(p, s_c, 1.0 / ARC_R_M)
+    assert _place_on_arc(sim, 1.0 / ARC_R_M) == stations[0]
+    inward = chord_inward_m(p, 1.0 / ARC_R_M)
+    centres = []
+    for i, body in enumerate(("primary", "module_1", "module_2")):
+        b = m.body(body).id
+        s, lat, _ = sim.alignment.project(d.xpos[b])
+        assert s == pytest.approx(stations[i], abs=1e-9) and lat == pytest.approx(inward, abs=1e-9)
+        tangent = sim.alignment.frame(np.array([s]))[1][0][:, 0]
+        assert np.linalg.norm(d.xmat[b].reshape(3, 3)[:, 0] - tangent) < 1e-9
+        centres.append(d.xpos[b].copy())
+    chord = centres[0] - centres[2]
+    car_x = d.xmat[m.body("secondary").id].reshape(3, 3)[:, 0]
+    assert np.linalg.norm(chord) == pytest.approx(-2 * module_x_m(p)[2], abs=1e-9)
+    assert np.linalg.norm(np.cross(car_x, chord / np.linalg.norm(chord))) < 1e-9
+    r_c = ARC_R_M - inward
+    sagitta = r_c * (1 - np.cos(np.arcsin(module_x_m(p)[0] / r_c)))
+    assert d.qpos[m.joint("module_1_lateral").qposadr[0]] == pytest.approx(-sagitta, abs=1e-9)  # outward: right
+    for name in ("module_2_lateral", "susp_lateral"):
+        assert abs(d.qpos[m.joint(name).qposadr[0]]) < 1e-9
+
+
+def test_modes_trim_on_the_25_m_arc_levitates_with_the_middle_module_on_its_slide():
+    """The trim at 7 m/s on the uncanted 25 m arc settles levitated (2 m/s^2 outward: a third of the car's
+    on each module, more than its ~8 kN magnetic guidance, so the outer guidance wheels bear), every segment
+    within the guidance travel of the centreline, the middle module out on its slide by most of the sagitta
+    (the car body pushed outward on the end modules' sway springs takes the rest: measured 0.264 of 0.322 m)."""
+    from maglev_mj.modes import trim
+
+    tr = trim(FULL, speed_m_s=7.0, radius_m=ARC_R_M)
+    p, m, d = tr.sim.params, tr.sim.model, tr.sim.data
+    assert tr.levitated and tr.residual_m_s < 1e-4
+    assert np.all(np.abs(tr.sim.plant.state.lateral_m) < p.wheels.guidance_travel_m)
+    sagitta = p.vehicle.module_spacing_m ** 2 / (2 * ARC_R_M)
+    slide = d.qpos[m.joint("module_1_lateral").qposadr[0]]
+    assert -sagitta < slide < -0.7 * sagitta
