@@ -373,3 +373,31 @@ def test_modes_trim_on_the_25_m_arc_levitates_with_the_middle_module_on_its_slid
     sagitta = p.vehicle.module_spacing_m ** 2 / (2 * ARC_R_M)
     slide = d.qpos[m.joint("module_1_lateral").qposadr[0]]
     assert -sagitta < slide < -0.7 * sagitta
+
+
+def test_a_dead_gap_sensor_is_replaced_by_its_own_modules_estimate():
+    """A gap reading out of range (a dead sensor reads 0) is replaced by the vertical loop's modal estimate
+    h + x theta + y phi of the segment's own module (its observer's slots: with three modules the
+    one-module offsets read module 1's integrators, ~0, for every segment, and in a 10 m/s cruise a
+    dead sensor on module 0 lifted that module from 25.0 to 29.4 mm, one segment to 34 mm; with its own
+    module's estimate the gaps stay at 25.00 mm, max 25.11)."""
+    from maglev_mj.control import VectorController
+    from maglev_mj.control.controller import _plausible_gaps
+    from maglev_mj.control.loops import vertical_slots
+
+    p = load_scenario(FULL)
+    c = VectorController(p)
+    vk = c.kernel
+    n_mod = p.vehicle.modules
+    obx = vertical_slots(n_mod)["obx"]
+    planes = np.array([[0.024 + 0.001 * m, 1e-3 * (m + 1), -2e-3 * (m + 1)] for m in range(n_mod)])
+    c.vertical.state[obx:obx + 3 * n_mod] = planes.ravel()
+    xy = vk.segment_xy_m
+    per = len(xy) // n_mod
+    for j in range(len(xy)):
+        gaps = np.full(len(xy), 0.025)
+        gaps[j] = 0.0
+        out = _plausible_gaps(vk, gaps, p.magnets.gap_sum_m)
+        h, theta, phi = planes[j // per]
+        assert out[j] == pytest.approx(h + xy[j, 0] * theta + xy[j, 1] * phi, abs=1e-12)
+        assert np.all(np.delete(out, j) == 0.025)

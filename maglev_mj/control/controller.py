@@ -39,7 +39,7 @@ from ..params import Params
 from ..sensing.estimator import PositionEstimator, estimator_update
 from ..vehicle_design import DriveLayout, initial_station_m, modal_design_mass, vehicle_force_laws
 from .protocol import Command, Readings
-from .loops import VS_OBX, CurrentLoop, VelocityLoop, VerticalKernel, VerticalLoop, current_update, \
+from .loops import VS_INT, CurrentLoop, VelocityLoop, VerticalKernel, VerticalLoop, current_update, \
     limit_currents, vertical_update, velocity_command
 from .motion_table import sample_profile
 from .profile import Profile
@@ -224,12 +224,17 @@ def controller_step(vk, rd, lev_gap_m, lateral_m, line_current_a):
 @numba.njit(cache=True, inline="always")
 def _plausible_gaps(vk, lev_gap_m, gap_sum_m):
     """The gap readings with any out of ``(0, gap_sum_m)`` (a dead sensor reads 0) replaced by the
-    vertical loop's modal estimate at that segment, ``h + x theta + y phi`` (into ``vk.gap_used_m``)."""
+    vertical loop's modal estimate at that segment, ``h + x theta + y phi`` of the segment's module (its
+    observer's slots, :func:`~maglev_mj.control.loops.vertical_slots`; into ``vk.gap_used_m``)."""
     st, xy, out = vk.vertical.state, vk.segment_xy_m, vk.gap_used_m
-    for j in range(lev_gap_m.shape[0]):
+    n_seg = lev_gap_m.shape[0]
+    nm = vk.vertical.m_pinv.shape[0]  # 3 per module
+    per_module = n_seg // (nm // 3)  # the segments module by module in equal numbers
+    for j in range(n_seg):
         g = lev_gap_m[j]
         if not (0.0 < g < gap_sum_m):
-            g = st[VS_OBX] + xy[j, 0] * st[VS_OBX + 1] + xy[j, 1] * st[VS_OBX + 2]
+            o = VS_INT + nm + 3 * (j // per_module)  # the module's observed heave, pitch, roll
+            g = st[o] + xy[j, 0] * st[o + 1] + xy[j, 1] * st[o + 2]
         out[j] = g
     return out
 
