@@ -59,7 +59,9 @@ def wheel_names(n_modules: int) -> tuple[str, ...]:
 # segment, module by module), the start-off wheel sites (four per module), the guidance wheel
 # sites (four per module). Columns:
 # s, lat, vert, t (3), n (3), u (3), v_t, v_n, v_u (guideway-frame velocity of the point),
-# and the alignment row the point was found in (warm start of the next projection; -1: none).
+# the alignment row the point was found in (warm start of the next projection; -1: none), and the
+# station's change since the projection before (m): the next projection's Newton starts at the
+# station extrapolated from the last two (one evaluation of the row where Newton finishes).
 # ``seg`` (len(SEGMENT_ROWS), n_seg): rows named by SEG. ``tot``: totals named by TOT.
 # ``wheel`` (12 n_modules,): wheel_names order.
 
@@ -71,7 +73,7 @@ SEG = index_map("SegmentRows", SEGMENT_ROWS)  #: per-segment quantity -> row of 
 WHEEL_CONSTANTS = ("k_start_n_m", "c_start_n_s_m", "k_guide_n_m", "c_guide_n_s_m", "running_face_m", "upstop_m",
                    "guide_face_m")
 WC = index_map("WheelConstants", WHEEL_CONSTANTS)  #: wheel constant -> index in ``PlantKernel.wheel_c``
-GEO_COLS = 16
+GEO_COLS = 17
 
 
 class PlantKernel(NamedTuple):
@@ -100,6 +102,7 @@ class PlantKernel(NamedTuple):
     track_geom: float64[:, :]
     track_newton: boolean[:]
     track_prof: float64[:, :]
+    track_ser: float64[:, :]
     gap_sum_m: float64
     array_y_m: float64[:]
     laws_c: float64[:]
@@ -138,9 +141,13 @@ def plant_sense(pk, site_xpos, cvel, subtree_com):
     v_sum = 0.0
     for k in range(pk.proj_sites.shape[0]):
         p = site_xpos[pk.proj_sites[k]]
+        row0, s_prev = int(geo[k, 15]), geo[k, 0]
+        s_guess = s_prev + geo[k, 16] if row0 >= 0 else math.nan
         sk, lat, vert, row, tx, ty, tz, nx, ny, nz, ux, uy, uz = project_axes_near(
-            pk.track_rows, pk.track_geom, pk.track_newton, pk.track_prof, p[0], p[1], p[2], int(geo[k, 15]))
+            pk.track_rows, pk.track_geom, pk.track_newton, pk.track_prof, pk.track_ser, p[0], p[1], p[2], row0,
+            s_guess)
         geo[k, 15] = row
+        geo[k, 16] = sk - s_prev if row0 >= 0 else 0.0
         b = pk.point_body[k]
         wx, wy, wz = cvel[b, 0], cvel[b, 1], cvel[b, 2]
         rx, ry, rz = p[0] - ox, p[1] - oy, p[2] - oz
@@ -415,13 +422,13 @@ class Plant:
             lev_gap_m=self.seg[SEG.lev_gap_m], lsm_gap_m=self.seg[SEG.lsm_gap_m], lateral_m=self.seg[SEG.lateral_m],
             speed_m_s=self.seg[SEG.speed_m_s], station_m=self.seg[SEG.station_m],
             wheel_force_n=np.zeros(len(self.wheel_names)), wrench=self.wrench[self.body_id])
-        rows, geom, newton, prof = self.alignment.tables
+        rows, geom, newton, prof, ser = self.alignment.tables
         lateral_limit_m, station_min_m, station_max_m = self.check_limits()
         self.irr_table, irr_spacing_m = plant_table(params, self.alignment.length_m)
         self.kernel = bundle(
             PlantKernel, proj_sites=self.proj_sites, lev_sites=self.lev_sites, lsm_sites=self.lsm_sites,
             wheel_sites=self.wheel_sites, guide_sites=self.guide_sites, track_rows=rows, track_geom=geom,
-            track_newton=newton, track_prof=prof, gap_sum_m=self.gap_sum_m, array_y_m=self.array_y,
+            track_newton=newton, track_prof=prof, track_ser=ser, gap_sum_m=self.gap_sum_m, array_y_m=self.array_y,
             laws_c=self.laws_c, wheel_c=self.wheel_c, geo=self.geo, seg=self.seg, tot=self.tot,
             wheel_force_n=self.state.wheel_force_n, wrench=self.wrench, point_body=self.point_body,
             bodies=self.bodies, root_body=int(model.body_rootid[self.body_id]), aero_n_s2_m2=self.aero_n_s2_m2,

@@ -75,8 +75,6 @@ _GL_NODES = 8
 _gl_x, _gl_w = np.polynomial.legendre.leggauss(_GL_NODES)
 _GL_T = 0.5 * (_gl_x + 1.0)             # nodes on [0, 1]
 _GL_W = 0.5 * _gl_w                     # weights on [0, 1], sum 1
-_GL_T_NB = np.ascontiguousarray(_GL_T)   # module-level arrays are compile-time constants in numba
-_GL_W_NB = np.ascontiguousarray(_GL_W)
 # Columns of the profile table (one row per alignment row, local station u from the row start):
 # z = z0 + u (g0 + q u / 2), grade g0 + q u, roll r0 + dr u; flat = 1.0 where g0 == q == 0
 # (the normal plane is vertical: the plan projection is the projection); plain = 1.0 on flat
@@ -87,6 +85,18 @@ PROF_Z0, PROF_G0, PROF_Q, PROF_R0, PROF_DR, PROF_FLAT, PROF_PLAIN, PROF_EXACT = 
 #: The approximate rows' station ranges are padded for points this close to the track, m; a
 #: warm-started projection trusts its guessed row only this close to it.
 _PAD_LAT_M = 10.0
+# Columns of the plan-series table (one row per alignment row): cos and sin of the row's start
+# heading psi0; for clothoid rows (c != 0) the power series of the plan curve about the row's
+# mid-station um, in the row's start frame (:func:`_series_table`): the number of terms n, um (m),
+# F(um) = x + iy (m), then n (even) complex coefficients (re, im) of exp(i theta(um + v)) in v and n
+# of its integral from um, F(um + v) - F(um), divided by v. Straight and arc rows: n = 0.
+SER_COS0, SER_SIN0, SER_N, SER_UM, SER_FX, SER_FY = range(6)
+SER_COEF = 6
+# The series keep terms until the rest is below 2**-56 of the row's half length (rounding) out to
+# _SERIES_REACH half lengths from the mid-station: past each row end by half its length, beyond
+# where Newton's final evaluation lies (in the row); at most _SERIES_MAX_TERMS terms.
+_SERIES_REACH = 1.5
+_SERIES_MAX_TERMS = 40
 # --------------------------------------------------------------------------- local curves
 
 
@@ -100,39 +110,97 @@ def _local_xy(u: np.ndarray, k0: np.ndarray, c: np.ndarray) -> np.ndarray:
     return (np.exp(1j * (t * (k0[:, None] + 0.5 * c[:, None] * t))) @ _GL_W) * u
 
 
-@numba.njit(cache=True)
-def _local_xy_scalar(u, k0, c):
-    """Compiled :func:`_local_xy` for one station: (x, y) in m."""
-    x = y = 0.0
-    for j in range(_GL_T_NB.shape[0]):
-        t = u * _GL_T_NB[j]
-        th = t * (k0 + 0.5 * c * t)
-        x += _GL_W_NB[j] * math.cos(th)
-        y += _GL_W_NB[j] * math.sin(th)
-    return x * u, y * u
+def _series_table(length: np.ndarray, k0: np.ndarray, c: np.ndarray, psi0: np.ndarray) -> np.ndarray:
+    """The plan-series table (rows, ``SER_COEF + 4 n_max``), columns :data:`SER_COS0` ...: per row
+    cos and sin of the start heading ``psi0`` (rad), and on clothoid rows (``c != 0``) the Taylor
+    series of the plan curve in the row's start frame about its mid-station ``um = length / 2``.
+
+    With ``theta(u) = k0 u + c u^2 / 2``, ``E(u) = exp(i theta(u))`` and ``F(u)`` its integral from
+    0 (:func:`_local_xy`): ``E(um + v) = sum_j e_j v^j`` with ``e_0 = E(um)``, ``e_1 = i km e_0``
+    (``km = k0 + c um``), ``(j + 1) e_{j+1} = i (km e_j + c e_{j-1})`` (from ``E' = i (k0 + c u) E``),
+    and ``F(um + v) = F(um) + v sum_j e_j v^j / (j + 1)``. An entire function: the terms fall
+    like ``(|km| r + |c| r^2 / 2)^j / j!`` at distance r; on a row (``|kappa| L <= _PIECE_RAD``)
+    about 17 terms reach rounding at 1.5 half lengths. ``F(um)`` is the 8-node Gauss-Legendre
+    integral, exact to rounding on a row."""
+    n_rows = length.size
+    cols = [[math.cos(p), math.sin(p)] for p in psi0]     # math: the same libm as the kernels
+    series: list[tuple[int, float, complex, np.ndarray, np.ndarray]] = []
+    for i in range(n_rows):
+        if c[i] == 0.0 or not np.isfinite(length[i]):
+            series.append((0, 0.0, 0j, np.zeros(0, complex), np.zeros(0, complex)))
+            continue
+        um = 0.5 * float(length[i])
+        km, ci = float(k0[i] + c[i] * um), float(c[i])
+        e = [complex(np.exp(1j * um * (k0[i] + 0.5 * ci * um))), 0j]
+        e[1] = 1j * km * e[0]
+        reach = _SERIES_REACH * um
+        tol = 2.0 ** -56 * um
+        while True:
+            j = len(e) - 1
+            e.append(1j * (km * e[j] + ci * e[j - 1]) / (j + 1))
+            # the rest after term n: bounded by the next few terms (they fall faster than geometrically)
+            n = len(e) - 3
+            rest = sum(abs(e[m]) * reach ** (m + 1) / (m + 1) for m in range(n, len(e)))
+            if rest < tol and n >= 2:
+                break
+            if len(e) > _SERIES_MAX_TERMS + 2:
+                raise ValueError(f"row {i}: the plan series needs more than {_SERIES_MAX_TERMS} terms")
+        n += n % 2                                         # even: the kernel sums even and odd terms apart
+        coef = np.array(e[:n])
+        fm = complex(_local_xy(np.array([um]), k0[i:i + 1], c[i:i + 1])[0])
+        series.append((n, um, fm, coef, coef / np.arange(1, n + 1)))
+    n_max = max(s[0] for s in series)
+    out = np.zeros((n_rows, SER_COEF + 4 * n_max))
+    for i, (n, um, fm, coef, integ) in enumerate(series):
+        out[i, :SER_COEF] = cols[i][0], cols[i][1], n, um, fm.real, fm.imag
+        out[i, SER_COEF:SER_COEF + 2 * n:2], out[i, SER_COEF + 1:SER_COEF + 2 * n:2] = coef.real, coef.imag
+        g0 = SER_COEF + 2 * n_max
+        out[i, g0:g0 + 2 * n:2], out[i, g0 + 1:g0 + 2 * n:2] = integ.real, integ.imag
+    return np.ascontiguousarray(out)
+
+
+@numba.njit(cache=True, inline="always")
+def _series_xy(ser, r, u):
+    """Plan position ``(x, y)`` (m) and heading ``(cos theta, sin theta)`` at local station ``u`` (m)
+    of clothoid row ``r`` in its start frame, from its series (:func:`_series_table`): Horner sums
+    in ``v^2`` of the even and the odd terms (eight independent chains of half the length), no
+    trigonometry."""
+    v = u - ser[r, SER_UM]
+    w = v * v
+    e0 = SER_COEF
+    f0 = SER_COEF + (ser.shape[1] - SER_COEF) // 2
+    er0 = ei0 = er1 = ei1 = fr0 = fi0 = fr1 = fi1 = 0.0
+    for m in range(int(ser[r, SER_N]) // 2 - 1, -1, -1):
+        j = 4 * m
+        er0, ei0 = er0 * w + ser[r, e0 + j], ei0 * w + ser[r, e0 + j + 1]
+        er1, ei1 = er1 * w + ser[r, e0 + j + 2], ei1 * w + ser[r, e0 + j + 3]
+        fr0, fi0 = fr0 * w + ser[r, f0 + j], fi0 * w + ser[r, f0 + j + 1]
+        fr1, fi1 = fr1 * w + ser[r, f0 + j + 2], fi1 * w + ser[r, f0 + j + 3]
+    return (ser[r, SER_FX] + (fr0 + v * fr1) * v, ser[r, SER_FY] + (fi0 + v * fi1) * v,
+            er0 + v * er1, ei0 + v * ei1)
 
 
 # --------------------------------------------------------------------------- compiled projection
 
 
 @numba.njit(cache=True)
-def project_point(rows, geom, newton, prof, x, y, z):
+def project_point(rows, geom, newton, prof, ser, x, y, z):
     """Compiled :meth:`Alignment.project` of one world point (m): ``(s, lat, vert)`` (m).
 
-    ``rows``, ``geom``, ``newton``, ``prof``: :attr:`Alignment.tables` (locating circles,
-    row geometry, rows Newton must finish, vertical profile and roll per row).
+    ``rows``, ``geom``, ``newton``, ``prof``, ``ser``: :attr:`Alignment.tables` (locating circles,
+    row geometry, rows Newton must finish, vertical profile and roll per row, plan series).
     """
-    s, lat, vert, _ = project_point_near(rows, geom, newton, prof, x, y, z, -1)
+    s, lat, vert, _ = project_point_near(rows, geom, newton, prof, ser, x, y, z, -1)
     return s, lat, vert
 
 
 @numba.njit(cache=True)
-def _project_many(rows, geom, newton, prof, pts, out):
+def _project_many(rows, geom, newton, prof, ser, pts, out):
     """:func:`project_point_near` of each point of ``pts`` (n, 3) into ``out`` (n, 3), each
     warm-started at the previous point's row."""
     r = -1
     for i in range(pts.shape[0]):
-        s, lat, vert, r = project_point_near(rows, geom, newton, prof, pts[i, 0], pts[i, 1], pts[i, 2], r)
+        s, lat, vert, r = project_point_near(rows, geom, newton, prof, ser, pts[i, 0], pts[i, 1], pts[i, 2], r)
         out[i, 0], out[i, 1], out[i, 2] = s, lat, vert
 
 
@@ -150,8 +218,15 @@ def _on_circle(row, x, y):
 
 
 @numba.njit(cache=True, inline="always")
-def _project_unrolled(rows, geom, newton, prof, x, y, z, r_guess):
+def _project_unrolled(rows, geom, newton, prof, ser, x, y, z, r_guess, s_guess):
     """``(s, lat0, vert0, row)``: station and offsets along n0, u0 (the frame before roll).
+
+    ``s_guess`` (m; NaN: none): a station near the answer, e.g. a moving point's station
+    extrapolated from its last two. Where Newton finishes (grades, clothoids and their
+    neighbours) and ``s_guess`` lies in row ``r_guess``, Newton starts there instead of at the
+    locating circle's estimate: a guess within ``_NEWTON_LAST_M`` takes one evaluation of the
+    row instead of two. The answer is the same to Newton's tolerance (a different start, not a
+    different solution: the row moves are the same).
 
     On a row of zero grade (``prof`` flat) a straight or circular row (``PROF_EXACT``, also
     beside a clothoid) is exact in closed form: if the point projects inside the guessed row's
@@ -164,11 +239,17 @@ def _project_unrolled(rows, geom, newton, prof, x, y, z, r_guess):
         if rows[r_guess, 6] <= uj <= rows[r_guess, 7]:
             return rows[r_guess, 5] + uj, lj, z - prof[r_guess, PROF_Z0], r_guess
     r = -1
-    if r_guess >= 0:
+    u = s = lat = 0.0
+    if r_guess >= 0 and (newton[r_guess] or prof[r_guess, PROF_FLAT] == 0.0):
+        ug = s_guess - geom[r_guess, 0]
+        if geom[r_guess, 1] <= ug <= geom[r_guess, 2]:  # False for NaN
+            r, u = r_guess, ug
+    if r < 0 and r_guess >= 0:
         uj, lj = _on_circle(rows[r_guess], x, y)
         # inside the guessed row's (padded) station range and its tube: Newton starts there, no scan
         if rows[r_guess, 6] <= uj <= rows[r_guess, 7] and abs(lj) <= _PAD_LAT_M:
             r, s, lat = r_guess, rows[r_guess, 5] + uj, lj
+            u = s - geom[r, 0]
     if r < 0:
         best, r, s, lat = math.inf, 0, 0.0, 0.0
         for j in range(rows.shape[0]):
@@ -177,22 +258,23 @@ def _project_unrolled(rows, geom, newton, prof, x, y, z, r_guess):
             score = math.hypot(lj, weight * (min(max(uj, loa), hia) - uj))
             if score < best:
                 best, r, s, lat = score, j, s_a + uj, lj
-    if prof[r, PROF_FLAT] != 0.0 and not newton[r]:
-        return s, lat, z - prof[r, PROF_Z0], r
+        if prof[r, PROF_FLAT] != 0.0 and not newton[r]:
+            return s, lat, z - prof[r, PROF_Z0], r
+        u = s - geom[r, 0]
     # Newton on f(u) = (p - c).t w = a + g dz (a along the plan tangent, dz above c), moving
     # to the next row when the station leaves a row; f' = -(1 + g^2 - kappa b - q dz)
-    u = s - geom[r, 0]
     n_rows = geom.shape[0]
     s0 = a = b = dz = g = 0.0
     last_move = 0
     for attempt in range(n_rows):
-        s0, lo, hi, x0, y0, psi0, k0, c = geom[r]
+        s0, lo, hi, x0, y0 = geom[r, 0], geom[r, 1], geom[r, 2], geom[r, 3], geom[r, 4]
+        k0, c = geom[r, 6], geom[r, 7]
         z0, g0, q = prof[r, PROF_Z0], prof[r, PROF_G0], prof[r, PROF_Q]
-        c0, sn0 = math.cos(psi0), math.sin(psi0)
+        c0, sn0 = ser[r, SER_COS0], ser[r, SER_SIN0]
         qx = (x - x0) * c0 + (y - y0) * sn0
         qy = (y - y0) * c0 - (x - x0) * sn0
         for _ in range(_NEWTON_MAX_IT):
-            a, b, g, dz = _row_offsets(qx, qy, z, u, k0, c, z0, g0, q)
+            a, b, g, dz = _row_offsets(ser, r, qx, qy, z, u, k0, c, z0, g0, q)
             kappa = k0 + c * u
             step = (a + g * dz) / (1.0 + g * g - kappa * b - q * dz)
             u += step
@@ -207,7 +289,7 @@ def _project_unrolled(rows, geom, newton, prof, x, y, z, r_guess):
             # sent back to the row it came from: the point lies in the sliver at the joint that
             # both rows' normals miss (a curvature change): its foot is the joint itself
             u = min(max(u, lo), hi)
-            a, b, g, dz = _row_offsets(qx, qy, z, u, k0, c, z0, g0, q)
+            a, b, g, dz = _row_offsets(ser, r, qx, qy, z, u, k0, c, z0, g0, q)
             break
         r += move
         u += s0 - geom[r, 0]
@@ -216,10 +298,11 @@ def _project_unrolled(rows, geom, newton, prof, x, y, z, r_guess):
 
 
 @numba.njit(cache=True, inline="always")
-def _row_offsets(qx, qy, z, u, k0, c, z0, g0, q):
-    """``(a, b, g, dz)`` of a point at ``(qx, qy)`` in a row's start frame and height ``z`` against the
-    row's point at local station ``u``: along and across its plan tangent, the grade there and the
-    height above it (plan curvature ``k0 + c u``, profile ``z0 + u (g0 + q u / 2)``)."""
+def _row_offsets(ser, r, qx, qy, z, u, k0, c, z0, g0, q):
+    """``(a, b, g, dz)`` of a point at ``(qx, qy)`` in row ``r``'s start frame and height ``z`` against
+    the row's point at local station ``u``: along and across its plan tangent, the grade there and
+    the height above it (plan curvature ``k0 + c u``, profile ``z0 + u (g0 + q u / 2)``; a
+    clothoid's plan curve from its series in ``ser``, :func:`_series_xy`)."""
     if c == 0.0:  # a straight or an arc in plan: closed form, no quadrature
         if k0 == 0.0:
             a, b = qx - u, qy
@@ -230,9 +313,7 @@ def _row_offsets(qx, qy, z, u, k0, c, z0, g0, q):
             a = (qx - lx) * ct + (qy - ly) * st
             b = (qy - ly) * ct - (qx - lx) * st
     else:
-        lx, ly = _local_xy_scalar(u, k0, c)
-        th = u * (k0 + 0.5 * c * u)
-        ct, st = math.cos(th), math.sin(th)
+        lx, ly, ct, st = _series_xy(ser, r, u)
         a = (qx - lx) * ct + (qy - ly) * st
         b = (qy - ly) * ct - (qx - lx) * st
     return a, b, g0 + q * u, z - (z0 + u * (g0 + 0.5 * q * u))
@@ -248,24 +329,25 @@ def _roll_cs(prof, r, u):
 
 
 @numba.njit(cache=True, inline="always")
-def project_point_near(rows, geom, newton, prof, x, y, z, r_guess):
+def project_point_near(rows, geom, newton, prof, ser, x, y, z, r_guess):
     """:func:`project_point` warm-started at row ``r_guess`` (-1: none); also returns the row:
     ``(s, lat, vert, row)`` (m, m, m, -)."""
-    s, lat0, vert0, r = _project_unrolled(rows, geom, newton, prof, x, y, z, r_guess)
+    s, lat0, vert0, r = _project_unrolled(rows, geom, newton, prof, ser, x, y, z, r_guess, math.nan)
     cr, sr = _roll_cs(prof, r, s - geom[r, 0])
     return s, cr * lat0 + sr * vert0, cr * vert0 - sr * lat0, r
 
 
 @numba.njit(cache=True, inline="always")
-def project_axes_near(rows, geom, newton, prof, x, y, z, r_guess):
+def project_axes_near(rows, geom, newton, prof, ser, x, y, z, r_guess, s_guess):
     """:func:`project_point_near` plus the guideway axes there (the columns of
-    :meth:`Alignment.frame`): ``(s, lat, vert, row, tx, ty, tz, nx, ny, nz, ux, uy, uz)``.
+    :meth:`Alignment.frame`): ``(s, lat, vert, row, tx, ty, tz, nx, ny, nz, ux, uy, uz)``;
+    ``s_guess`` (m; NaN: none) a station near the answer (:func:`_project_unrolled`).
 
     On the plain rows (straight or circular, zero grade, no roll) the heading comes from the
     projection itself (the centre-to-point direction), with no trigonometry and no row
     search; elsewhere from the row's heading, grade and roll polynomials (:func:`heading_axes`).
     """
-    s, lat0, vert0, r = _project_unrolled(rows, geom, newton, prof, x, y, z, r_guess)
+    s, lat0, vert0, r = _project_unrolled(rows, geom, newton, prof, ser, x, y, z, r_guess, s_guess)
     if prof[r, PROF_PLAIN] != 0.0:
         xa, ya, ca, sa, ka = rows[r, 0], rows[r, 1], rows[r, 2], rows[r, 3], rows[r, 4]
         if ka != 0.0:
@@ -277,9 +359,12 @@ def project_axes_near(rows, geom, newton, prof, x, y, z, r_guess):
         return s, lat0, vert0, r, ca, sa, 0.0, -sa, ca, 0.0, 0.0, 0.0, 1.0
     u = s - geom[r, 0]
     cr, sr = _roll_cs(prof, r, u)
-    psi = geom[r, 5] + u * (geom[r, 6] + 0.5 * geom[r, 7] * u)
-    tx, ty, tz, nx, ny, nz, ux, uy, uz = heading_axes(math.cos(psi), math.sin(psi),
-                                                      prof[r, PROF_G0] + prof[r, PROF_Q] * u, cr, sr)
+    if geom[r, 6] == 0.0 and geom[r, 7] == 0.0:  # a straight: the start heading's (the same bits)
+        cs, sn = ser[r, SER_COS0], ser[r, SER_SIN0]
+    else:
+        psi = geom[r, 5] + u * (geom[r, 6] + 0.5 * geom[r, 7] * u)
+        cs, sn = math.cos(psi), math.sin(psi)
+    tx, ty, tz, nx, ny, nz, ux, uy, uz = heading_axes(cs, sn, prof[r, PROF_G0] + prof[r, PROF_Q] * u, cr, sr)
     return s, cr * lat0 + sr * vert0, cr * vert0 - sr * lat0, r, tx, ty, tz, nx, ny, nz, ux, uy, uz
 
 
@@ -480,6 +565,7 @@ class Alignment:
         self._geom_nb = np.ascontiguousarray(np.column_stack(
             [s0, lo, hi, z0.real, z0.imag, psi0, k0, c]), dtype=float)
         self._newton_nb = np.ascontiguousarray(newton, dtype=np.bool_)
+        self._ser_nb = _series_table(length, k0, c, psi0)
         self._prof = self._profile_table(s0, profile, np.array(roll0), np.array(droll), newton, ~approx)
 
     @staticmethod
@@ -681,13 +767,16 @@ class Alignment:
         return float(s), float(lat), float(vert)
 
     @property
-    def tables(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def tables(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Row tables of the compiled kernels: locating circles (n, 9), geometry (n, 8)
-        ``(s0, lo, hi, x0, y0, psi0, k0, c)``, the rows Newton finishes (n,) bool, and the
-        profile (n, 7): ``z0`` (m), ``g0``, ``q`` (1/m), roll ``r0`` (rad), ``dr`` (rad/m),
+        ``(s0, lo, hi, x0, y0, psi0, k0, c)``, the rows Newton finishes (n,) bool, the
+        profile (n, 8): ``z0`` (m), ``g0``, ``q`` (1/m), roll ``r0`` (rad), ``dr`` (rad/m),
         ``flat`` (1.0: zero grade over the row), ``plain`` (1.0: flat, no roll, exact circle),
-        columns :data:`PROF_Z0` ... :data:`PROF_PLAIN`."""
-        return self._rows_nb, self._geom_nb, self._newton_nb, self._prof
+        ``exact`` (1.0: the locating circle is the row), columns :data:`PROF_Z0` ...
+        :data:`PROF_EXACT`, and the plan series (n, 6 + 4 terms): cos and sin of the start
+        heading and the clothoid rows' power series, columns :data:`SER_COS0` ...
+        (:func:`_series_table`)."""
+        return self._rows_nb, self._geom_nb, self._newton_nb, self._prof, self._ser_nb
 
 
 def check_alignment(params, source: str) -> None:

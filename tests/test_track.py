@@ -394,10 +394,71 @@ def test_projection_heading_is_the_frame_at_the_projected_station(track):
     s = rng.uniform(0.0, al.length_m, 300)
     origin, rot = al.frame(s)
     pts = origin + rng.uniform(-1.5, 1.5, (300, 1)) * rot[:, :, 1] + rng.uniform(-0.5, 0.5, (300, 1)) * rot[:, :, 2]
-    for p, guess in zip(pts, rng.integers(-1, len(tables[0]), 300)):
-        sk, lat, vert, _, *axes = project_axes_near(*tables, *p, int(guess))
+    guesses = np.where(rng.uniform(size=300) < 0.5, np.nan, s + rng.uniform(-0.05, 0.05, 300))
+    for p, guess, s_guess in zip(pts, rng.integers(-1, len(tables[0]), 300), guesses):
+        sk, lat, vert, _, *axes = project_axes_near(*tables, *p, int(guess), s_guess)
         axes = np.array(axes).reshape(3, 3).T  # columns t, n, u
         np.testing.assert_allclose((lat, vert), al.project(p)[1:], rtol=0, atol=1e-12)
         _, want = al.frame(np.array([sk]))
         np.testing.assert_allclose(axes, want[0], atol=1e-12)
         np.testing.assert_allclose(np.linalg.det(axes), 1.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("track", [dict(), dict(transition_m=10.0), dict(transition_m=10.0, grade=0.03), None],
+                         ids=["arcs", "clothoids", "graded", "canted_vertical"])
+def test_projection_from_a_station_guess_equals_the_full_scan(track):
+    """The plant's projection warm-started at a station guess (its last station extrapolated)
+    gives the full scan's answer: the guess's row, a neighbour's, or far off (Newton moves row
+    by row), and a guess outside the guessed row (ignored)."""
+    from maglev_mj.track import project_axes_near, project_point
+
+    al = Alignment.from_params(TrackParams(**track)) if track is not None else _canted_vertical()
+    tables = al.tables
+    rng = np.random.default_rng(13)
+    s = rng.uniform(-2.0, al.length_m + 2.0, 300)
+    origin, rot = al.frame(s)
+    pts = origin + rng.uniform(-1.5, 1.5, (300, 1)) * rot[:, :, 1] + rng.uniform(-0.5, 0.5, (300, 1)) * rot[:, :, 2]
+    bounds = tables[1][1:, 0]
+    for p, si in zip(pts, s):
+        full = project_point(*tables, *p)
+        row = int(np.searchsorted(bounds, si, side="right"))
+        others = [g for g in (row - 2, row - 1, row + 1, row + 2) if 0 <= g <= len(bounds)]
+        mid = [tables[1][g, 0] + (0.5 * tables[1][g, 2] if np.isfinite(tables[1][g, 2]) else 0.0) - (
+            1.0 if g == 0 else 0.0) for g in others]            # inside row g (the extensions: 1 m in)
+        for guess, s_guess in [(row, si + 1e-8), (row, si + 0.01), (row, si - 3.0), (row, si + 1e3),
+                               *((g, si) for g in others), *zip(others, mid)]:
+            near = project_axes_near(*tables, *p, guess, s_guess)
+            np.testing.assert_allclose(near[:3], full, rtol=0, atol=1e-12, err_msg=f"{p} {guess} {s_guess}")
+
+
+@pytest.mark.filterwarnings("ignore::scipy.integrate.IntegrationWarning")  # quad's own roundoff note at 1e-15
+@pytest.mark.parametrize("length, k0, k1", [(20.0, 0.0, 0.04), (40.0, 0.0, -1 / 150), (25.0, 1 / 30, -1 / 40),
+                                            (10.0, 0.1, 0.0), (60.0, 0.0, 0.04), (5.0, -0.2, 0.0),
+                                            (20.0, 0.05, 0.0500001)])
+def test_clothoid_plan_series_against_quadrature(length, k0, k1):
+    """The compiled projection's plan curve of a clothoid row (its power series about the row's
+    mid-station, no trigonometry) against adaptive quadrature of exp(i theta) at 1e-15: position
+    within 1e-14 m and heading (cos, sin) within 1e-15 over each row and a quarter row beyond its
+    ends (where Newton may look before moving on); the 8-node Gauss-Legendre rule the kernel used
+    before (still the tables' and Alignment.frame's) within 1e-13 m. Measured: series 3.6e-15 m
+    and 2e-16, Gauss-Legendre 1.8e-14 m (the S-curve)."""
+    from maglev_mj.track import _local_xy, _series_xy
+
+    al = Alignment([Clothoid(length, k0, k1)])
+    _, geom, _, _, ser = al.tables
+    c = (k1 - k0) / length
+    for r in range(1, len(geom) - 1):           # the clothoid's rows (row 0, -1: the extensions)
+        s0, lo, hi, k0r = geom[r, 0], geom[r, 1], geom[r, 2], geom[r, 6]
+        assert geom[r, 7] == c and ser[r, 2] > 0
+        for u in np.linspace(lo - 0.25 * hi, 1.25 * hi, 41):
+            def theta(t):
+                return k0r * t + 0.5 * c * t * t
+
+            x = quad(lambda t: math.cos(theta(t)), 0.0, u, epsabs=1e-15, epsrel=1e-15, limit=200)[0]
+            y = quad(lambda t: math.sin(theta(t)), 0.0, u, epsabs=1e-15, epsrel=1e-15, limit=200)[0]
+            sx, sy, ct, st = _series_xy(ser, r, u)
+            assert abs(complex(sx, sy) - complex(x, y)) < 1e-14, (r, u, sx - x, sy - y)
+            assert abs(complex(ct, st) - np.exp(1j * theta(u))) < 1e-15, (r, u)
+            if lo <= u <= hi:
+                gl = _local_xy(np.array([u]), np.array([k0r]), np.array([c]))[0]
+                assert abs(gl - complex(x, y)) < 1e-13
