@@ -133,3 +133,80 @@ def test_a_failed_gap_sensor_holds_or_reads_zero(mode):
     else:
         held = seen[late][:, 2]
         assert np.all(held == held[0]) and held[0] == pytest.approx(0.025 + 0.01 * (0.01 - 2e-4), abs=1e-9)  # its last output, one period late
+
+
+def test_noise_blocks_first_numpys_then_seeded_ziggurat():
+    """The first noise block is numpy's standard_normal from sim.seed, as every run so far drew it
+    (bit for bit); the later blocks (maglev_mj.sensing.ziggurat) are the same from the same seed,
+    differ for another, and have each sensor's rms."""
+    from maglev_mj.sensing.sensors import NOISE_BLOCK_PERIODS
+
+    over = {"sensors.gap_noise_m": 1e-4, "sensors.current_noise_a": 2.0, "sensors.dc_link_noise_v": 1.0,
+            "sim.seed": 9}
+    p = Params().replace(over)
+    n = NOISE_BLOCK_PERIODS
+
+    def sensors(seed=9):
+        return Sensors(p.replace({"sim.seed": seed}), n_segments=3, n_drives=2, n_periods=3 * n)
+
+    s = sensors()
+    rng = np.random.default_rng(9)
+    gap, cur_z, dc = rng.standard_normal((n, 6)), rng.standard_normal((n, 4)), rng.standard_normal(n)
+    np.testing.assert_array_equal(s.kernel.gap_noise_m, gap * 1e-4)
+    sig = 2.0 * math.sqrt(2.0 / 3.0)
+    np.testing.assert_array_equal(s.kernel.current_noise_a, cur_z[:, :2] * sig + 1j * (cur_z[:, 2:] * sig))
+    np.testing.assert_array_equal(s.kernel.dc_link_noise_v, dc * 1.0)
+    blocks = []
+    for _ in range(2):
+        s.next_noise_block()
+        k = s.kernel
+        blocks.append((k.gap_noise_m.copy(), k.current_noise_a.copy(), k.dc_link_noise_v.copy()))
+        assert s.noise_base == len(blocks) * n
+    again = sensors()
+    for b in blocks:
+        again.next_noise_block()
+        for mine, theirs in zip(b, (again.kernel.gap_noise_m, again.kernel.current_noise_a,
+                                    again.kernel.dc_link_noise_v)):
+            np.testing.assert_array_equal(mine, theirs)
+    other = sensors(10)
+    other.next_noise_block()
+    assert not np.any(other.kernel.gap_noise_m == blocks[0][0])
+    assert not np.any(blocks[1][0] == blocks[0][0])
+    for (g, c, d) in blocks:       # rms within 4 standard errors (sqrt(1 / (2 N)) relative)
+        for x, rms in ((g, 1e-4), (c.real, sig), (c.imag, sig), (d, 1.0)):
+            assert abs(x.std() / rms - 1.0) < 4.0 / math.sqrt(2 * x.size), (rms, x.std())
+            assert abs(x.mean()) < 4.0 * rms / math.sqrt(x.size)
+        assert abs(np.corrcoef(c.real[:, 0], c.imag[:, 0])[0, 1]) < 4.0 / math.sqrt(n)
+
+
+def test_ziggurat_is_the_standard_normal_distribution():
+    """4 million numbers of the compiled ziggurat against N(0, 1) (seeded, so the test is
+    deterministic): Kolmogorov-Smirnov against the normal CDF and, two-sample, against numpy's
+    standard_normal; mean, variance, skewness and kurtosis within 4 standard errors; the mass
+    beyond the base layer's edge r = 3.654 (the tail method) and beyond 2 and 4.5 within 4
+    binomial standard deviations; lag-1 correlation within 4 standard errors; the scale applied."""
+    from scipy import stats
+
+    from maglev_mj.sensing.ziggurat import _R, standard_normal_into
+
+    n = 4_000_000
+    z = np.empty(n)
+    standard_normal_into(np.random.PCG64(2024), z)
+    assert stats.kstest(z, "norm").pvalue > 1e-3
+    ref = np.random.default_rng(2025).standard_normal(n)
+    assert stats.ks_2samp(z, ref).pvalue > 1e-3
+    se = 1.0 / math.sqrt(n)
+    assert abs(z.mean()) < 4 * se
+    assert abs(z.var() - 1.0) < 4 * math.sqrt(2.0) * se
+    assert abs(stats.skew(z)) < 4 * math.sqrt(6.0) * se
+    assert abs(stats.kurtosis(z)) < 4 * math.sqrt(24.0) * se
+    for edge in (2.0, _R, 4.5):
+        p = 2.0 * stats.norm.sf(edge)
+        assert abs(np.mean(np.abs(z) > edge) - p) < 4 * math.sqrt(p * (1 - p) / n), edge
+    assert abs(np.mean(z > 0) - 0.5) < 4 * 0.5 * se
+    assert abs(np.corrcoef(z[:-1], z[1:])[0, 1]) < 4 * se
+    scaled = np.empty((1000, 3))
+    standard_normal_into(np.random.PCG64(2024), scaled, 0.5)
+    np.testing.assert_array_equal(scaled.reshape(-1), 0.5 * z[:3000])
+    with pytest.raises(ValueError, match="C-contiguous float64"):
+        standard_normal_into(np.random.PCG64(1), np.empty((4, 4))[:, 0])

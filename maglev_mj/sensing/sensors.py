@@ -23,7 +23,10 @@ each PWM period.
   delivered as the measured line-current space vector (complex, A).
 * DC-link voltage with white noise.
 
-Noise is drawn per run from one seeded generator, so a run is deterministic under its seed.
+Noise is drawn per run from one seeded generator, so a run is deterministic under its seed, in
+blocks of :data:`NOISE_BLOCK_PERIODS` periods: the first by numpy's ``standard_normal``, the later
+ones (runs longer than 26 s) from the same generator's raw words by the compiled ziggurat of
+:mod:`maglev_mj.sensing.ziggurat` (the same distribution, other numbers, a quarter of the time).
 """
 
 from __future__ import annotations
@@ -38,6 +41,7 @@ from numba.types import complex128, float64, int64  # noqa: F401  (the bundle's 
 from ..bundles import bundle
 from ..control.protocol import Readings
 from ..params import Params
+from .ziggurat import standard_normal_into
 
 _SQRT_2_3 = math.sqrt(2.0 / 3.0)
 
@@ -110,6 +114,8 @@ class Sensors:
         self._gap_held = np.zeros(2)
         self._reset_marks = max(int(round(self.p.position_reset_m / self.p.position_step_m)), 1)
         self._draw()
+        if n_periods > self._n_periods:  # later blocks to come: compile (or load) their ziggurat now, not mid-run
+            standard_normal_into(np.random.PCG64(0), np.empty(1))
 
     @property
     def latency_lines_m(self) -> tuple[np.ndarray, np.ndarray]:
@@ -139,21 +145,25 @@ class Sensors:
     def _draw(self) -> None:
         n = self._n_periods
         self.noise_base += n
-        if self.noise_base > 0:  # the next block, drawn into the same arrays (no new memory)
-            self.rng.standard_normal(out=self._gap_noise)
-            self.rng.standard_normal(out=self._cur_z)
-            self.rng.standard_normal(out=self._dc_noise)
-        else:
-            self._gap_noise = self.rng.standard_normal((n, 2 * self.n_seg))
-            self._cur_z = self.rng.standard_normal((n, 2 * self.n_drives))
-            self._dc_noise = self.rng.standard_normal(n)
-            self._cur_noise = np.empty((n, self.n_drives), complex)
-        self._gap_noise *= self.p.gap_noise_m
         # three independent phase noises -> amplitude-invariant space vector: sigma*sqrt(2/3) per axis
         sig = self.p.current_noise_a * _SQRT_2_3
-        np.multiply(self._cur_z[:, : self.n_drives], sig, out=self._cur_noise.real)
-        np.multiply(self._cur_z[:, self.n_drives:], sig, out=self._cur_noise.imag)
-        self._dc_noise *= self.p.dc_link_noise_v
+        if self.noise_base > 0:
+            # the next block, into the same arrays (no new memory), from the same generator's words by
+            # the compiled ziggurat (maglev_mj.sensing.ziggurat: the same distribution, scaled as drawn,
+            # a quarter of numpy's time); the real and imaginary parts of the current noise interleaved
+            bits = self.rng.bit_generator
+            standard_normal_into(bits, self._gap_noise, self.p.gap_noise_m)
+            standard_normal_into(bits, self._cur_noise.view(np.float64), sig)
+            standard_normal_into(bits, self._dc_noise, self.p.dc_link_noise_v)
+        else:  # the first block: numpy's standard_normal (the numbers every result so far was run with)
+            self._gap_noise = self.rng.standard_normal((n, 2 * self.n_seg))
+            cur_z = self.rng.standard_normal((n, 2 * self.n_drives))
+            self._dc_noise = self.rng.standard_normal(n)
+            self._cur_noise = np.empty((n, self.n_drives), complex)
+            self._gap_noise *= self.p.gap_noise_m
+            np.multiply(cur_z[:, : self.n_drives], sig, out=self._cur_noise.real)
+            np.multiply(cur_z[:, self.n_drives:], sig, out=self._cur_noise.imag)
+            self._dc_noise *= self.p.dc_link_noise_v
         self._i = 0
         f = self.f
         self.kernel = bundle(
