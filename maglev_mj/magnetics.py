@@ -118,6 +118,16 @@ def segment_forces(c, lev_gap_m, lsm_gap_m, lateral_m, speed_m_s, id_pu, iq_pu):
     thrust, lift_lsm_passive, lift_lsm_active, guidance_passive, guidance_active)`` in N.
     """
     d2 = lateral_m * lateral_m
+    return segment_forces_at(c, lev_gap_m, lsm_gap_m, lateral_m, speed_m_s, id_pu, iq_pu,
+                             (c[7] + c[8] * d2) * math.exp(c[9] * lsm_gap_m))
+
+
+@numba.njit(cache=True, inline="always")
+def segment_forces_at(c, lev_gap_m, lsm_gap_m, lateral_m, speed_m_s, id_pu, iq_pu, thrust_per_pu_n):
+    """:func:`segment_forces` with its EQ4 thrust per unit iq given, ``thrust_per_pu_n`` =
+    ``lsm_per_unit(c, lsm_gap_m, lateral_m)[0]`` (N): the plant has it from the sensing, the
+    same bits, one exponential fewer."""
+    d2 = lateral_m * lateral_m
     v2 = speed_m_s * speed_m_s
     e2 = math.exp(-c[0] * lev_gap_m)
     lift_amp = c[1] * e2 - c[2]
@@ -125,7 +135,7 @@ def segment_forces(c, lev_gap_m, lsm_gap_m, lateral_m, speed_m_s, id_pu, iq_pu):
     b3 = c[6]
     return ((lift_amp if lift_amp > 0.0 else 0.0) * v2 / (v2 + c[3]),
             (drag_amp if drag_amp > 0.0 else 0.0) * b3 * abs(speed_m_s) / (v2 + b3 * b3),
-            (c[7] + c[8] * d2) * math.exp(c[9] * lsm_gap_m) * iq_pu,
+            thrust_per_pu_n * iq_pu,
             (c[10] + c[11] * d2) * math.exp(c[12] * lsm_gap_m),
             (c[13] + c[14] * d2) * math.exp(c[15] * lsm_gap_m) * id_pu,
             (c[16] + c[17] * d2) * lateral_m * math.exp(c[18] * lsm_gap_m),

@@ -38,7 +38,7 @@ from numba.types import boolean, float64, int64  # noqa: F401  (the bundle's fie
 
 from .bundles import bundle, index_map
 from .irregularity import guideway_offset, plant_table
-from .magnetics import WAVENUMBER_PER_M, ForceLaws, segment_forces
+from .magnetics import WAVENUMBER_PER_M, ForceLaws, lsm_per_unit, segment_forces_at
 from .model import BEAM_HALF_WIDTH_M, ENDS, SIDES, Layout, module_body, module_prefix
 from .params import Params
 from .track import Alignment, project_axes_near
@@ -67,7 +67,10 @@ def wheel_names(n_modules: int) -> tuple[str, ...]:
 
 TOTALS = ("thrust_n", "drag_n", "lift_eds_n", "lift_lsm_passive_n", "lift_lsm_active_n", "guidance_n",
           "thrust_per_pu_n", "aero_drag_n", "centre_station_m", "centre_speed_m_s")
-SEGMENT_ROWS = ("lev_gap_m", "lsm_gap_m", "lateral_m", "speed_m_s", "station_m", "thrust_per_pu_n")
+# thrust_law_per_pu_n: EQ4's thrust per unit iq at the sensed gaps (lsm_per_unit), for the drives' back-EMF
+# constant and the forces; thrust_per_pu_n: the thrust applied over iq (recorded)
+SEGMENT_ROWS = ("lev_gap_m", "lsm_gap_m", "lateral_m", "speed_m_s", "station_m", "thrust_per_pu_n",
+                "thrust_law_per_pu_n")
 TOT = index_map("PlantTotals", TOTALS)  #: total name -> index in ``PlantKernel.tot``
 SEG = index_map("SegmentRows", SEGMENT_ROWS)  #: per-segment quantity -> row of ``PlantKernel.seg``
 WHEEL_CONSTANTS = ("k_start_n_m", "c_start_n_s_m", "k_guide_n_m", "c_guide_n_s_m", "running_face_m", "upstop_m",
@@ -175,6 +178,7 @@ def plant_sense(pk, site_xpos, cvel, subtree_com):
             seg[SEG.lateral_m, k] = lat - pk.array_y_m[k]
             seg[SEG.speed_m_s, k] = g[12]
             seg[SEG.station_m, k] = sk
+            seg[SEG.thrust_law_per_pu_n, k] = lsm_per_unit(pk.laws_c, seg[SEG.lsm_gap_m, k], seg[SEG.lateral_m, k])[0]
             s_sum += sk
             v_sum += g[12]
     tot[TOT.centre_station_m] = s_sum / n_seg
@@ -212,8 +216,9 @@ def plant_forces(pk, site_xpos, xipos, id_seg, iq_seg):
         b = pb[k]
         cx, cy, cz = xipos[b, 0], xipos[b, 1], xipos[b, 2]
         g1, g3, d, v = seg[SEG.lev_gap_m, k], seg[SEG.lsm_gap_m, k], seg[SEG.lateral_m, k], seg[SEG.speed_m_s, k]
-        fl, dr, th, lp, la, gp, ga = segment_forces(laws_c, g1, g3, d, v, id_seg[k], iq_seg[k])
-        thpu = th / iq_seg[k] if iq_seg[k] != 0.0 else segment_forces(laws_c, g1, g3, d, v, 0.0, 1.0)[2]
+        law = seg[SEG.thrust_law_per_pu_n, k]
+        fl, dr, th, lp, la, gp, ga = segment_forces_at(laws_c, g1, g3, d, v, id_seg[k], iq_seg[k], law)
+        thpu = th / iq_seg[k] if iq_seg[k] != 0.0 else law  # law * 1.0: segment_forces at iq = 1, as before
         seg[SEG.thrust_per_pu_n, k] = thpu
         sgn = 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)
         # levitation array: EDS lift along u, drag against the motion along t

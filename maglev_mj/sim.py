@@ -50,7 +50,7 @@ from .engine.loop_state import LS, loop_scratch
 from .engine.mujoco_api import mj_arrays, mj_step1, mj_step2, mujoco_timers_off
 from .engine.record import ControllerSignals, PeriodSample, Recorder, channel_names, record_row, secondary_accel
 from .engine.reference import ReferenceLoop
-from .magnetics import WAVENUMBER_PER_M, lsm_per_unit
+from .magnetics import WAVENUMBER_PER_M
 from .model import build_model
 from .params import Params, load_scenario
 from .plant import FAIL_NONE, SEG, TOT, Plant, wheel_names, plant_failure, plant_forces, plant_sense
@@ -308,7 +308,7 @@ def run_periods(mj, pk, sk, vk, db, rec, scratch, state, k0, k1, n_rec, noise_ba
         for j in range(nd):
             psi_d[j] = 0.0
         for i in range(n_seg):  # back-EMF constant of each drive from the thrust law at its segments' gaps
-            psi_d[dos[i]] += lsm_per_unit(pk.laws_c, pk.seg[SEG.lsm_gap_m, i], pk.seg[SEG.lateral_m, i])[0]
+            psi_d[dos[i]] += pk.seg[SEG.thrust_law_per_pu_n, i]  # lsm_per_unit at the sensed gaps (plant_sense)
         for j in range(nd):
             psi = psi_d[j] / (1.5 * WAVENUMBER_PER_M * i_ref)
             if drive_is_off(df, j, t):
