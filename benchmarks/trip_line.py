@@ -8,6 +8,9 @@ the compiled loop is compiled or loaded before the clock starts -- and prints JS
   * ``real_time_factor`` (sim / wall) and ``real_time_factor_cpu`` (sim / CPU time: one core's
     rate, what the run costs on a machine whose other core is busy), against ``target`` (20x)
     and ``meets_target`` (on the CPU-time factor);
+  * ``period_cpu_us`` (CPU time per PWM period), ``bare_mj_step_us`` (a bare ``mj_step`` of the same
+    model, best of three, measured after the run: the host's speed) and ``period_per_bare_step``
+    (their ratio, which a busy host moves much less than the real-time factor);
   * ``record_every_periods``, ``rows``, ``sample_rate_hz``: the recording the row cap chose
     (``sim.max_record_rows``), ``recording_mb`` (its buffer in memory), ``peak_rss_mb`` (the
     process's peak resident memory), ``channels_parquet_mb`` and ``summary_kb`` (the results
@@ -24,7 +27,9 @@ into the line (``--set profile.v_max_m_s=10`` keeps the test vehicle within its 
 from __future__ import annotations
 
 import argparse
+import copy
 import json
+import math
 import resource
 import sys
 import tempfile
@@ -54,6 +59,20 @@ def parse_sets(items) -> dict:
     return out
 
 
+def bare_step_us(model, data, *, steps: int = 20000, repeats: int = 3) -> float:
+    """CPU time (us) of one ``mj_step`` of ``model`` from a copy of ``data`` (the best of
+    ``repeats`` runs of ``steps`` steps: the floor, least disturbed by the host)."""
+    import mujoco
+    d = copy.copy(data)
+    best = math.inf
+    for _ in range(repeats):
+        t0 = time.process_time()
+        for _ in range(steps):
+            mujoco.mj_step(model, d)
+        best = min(best, (time.process_time() - t0) / steps)
+    return best * 1e6
+
+
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default=str(ROOT / "scenarios" / "urban_line.toml"))
@@ -75,6 +94,11 @@ def main(argv=None) -> dict:
            "record_every_periods": params.record_every_periods, "rows": summary["samples"],
            "sample_rate_hz": summary["sample_rate_hz"], "recording_mb": rows.nbytes / 1e6}
     out["meets_target"] = bool(out["real_time_factor_cpu"] and out["real_time_factor_cpu"] >= TARGET)
+    # the host's speed in the same run: a bare mj_step of the same model, so a slow run can be told
+    # from a slow host (the loop's period against the floor MuJoCo sets)
+    out["period_cpu_us"] = cpu / max(sim.periods_run, 1) * 1e6
+    out["bare_mj_step_us"] = bare_step_us(sim.model, sim.data)
+    out["period_per_bare_step"] = out["period_cpu_us"] / out["bare_mj_step_us"]
     del sim, rows
     with tempfile.TemporaryDirectory() as tmp:
         Result(params=params, channels=channels, summary=summary).save(Path(tmp) / "run")
