@@ -284,7 +284,7 @@ def run_periods(mj, pk, sk, vk, db, rec, scratch, state, k0, k1, n_rec, noise_ba
     rd, gap_r, lat_r, cur_r, lines = sc.readings, sc.gap_reading_m, sc.lateral_reading_m, \
         sc.line_current_reading_a, sc.line_current_a
     i_mean, v_mean, id_seg, iq_seg, psi_d = sc.i_mean_a, sc.v_mean_v, sc.id_seg_pu, sc.iq_seg_pu, sc.psi_wb
-    dts, vs, poles = sc.interval_s, sc.interval_v, sc.interval_levels
+    dts, vs, poles, memo = sc.interval_s, sc.interval_v, sc.interval_levels, sc.interval_memo
     signals = ControllerSignals(status=vk.status, out=out, out_vdq_v=vk.out_vdq_v)
     t = state[LS.time_s]
     for k in range(k0, k1):
@@ -314,13 +314,13 @@ def run_periods(mj, pk, sk, vk, db, rec, scratch, state, k0, k1, n_rec, noise_ba
             if drive_is_off(df, j, t):
                 i_end, i_avg, e_in, e_loss, e_gap, n_iv = freewheel_period(
                     db.resistance_ohm[j], db.inductance_h[j], db.voltage_factor, db.current_factor, i_dq[j], theta,
-                    omega, psi, vdc * share[j], T, dts, vs)
+                    omega, psi, vdc * share[j], T, dts, vs, memo)
             else:
                 n_iv, _, _ = inverter_period(db.switched, db.levels, applied[APPLIED.v_mag_v, j],
                                              applied[APPLIED.angle_rad, j], vdc * share[j], T, dts, vs, poles, failed)
                 i_end, i_avg, e_in, e_loss, e_gap, _ = lsm_step(db.resistance_ohm[j], db.inductance_h[j],
                                                                 db.voltage_factor, i_dq[j], theta, omega, psi, dts,
-                                                                vs, n_iv)
+                                                                vs, n_iv, memo)
             i_dq[j] = i_end
             i_mean[j] = i_avg
             acc = 0j

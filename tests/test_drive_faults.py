@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from maglev_mj.drive.faults import drive_faults, drive_is_off, dc_link_now_v, failed_level_now, freewheel_period
-from maglev_mj.drive.lsm import WAVENUMBER_PER_M
+from maglev_mj.drive.lsm import WAVENUMBER_PER_M, interval_memo
 from maglev_mj.params import FaultParams, Params
 
 R, L, VDC, T = 0.05, 1.5e-3, 1200.0, 2e-4
@@ -20,7 +20,7 @@ def _fall(speed_m_s: float, i0: complex, psi_wb: float, n: int = 200):
     energy = loss = 0.0
     currents = [i]
     for _ in range(n):
-        i, _, e_in, e_loss, _, _ = freewheel_period(R, L, 1.0 + 0j, 1.0 + 0j, i, theta, omega, psi_wb, VDC, T, dts, vs)
+        i, _, e_in, e_loss, _, _ = freewheel_period(R, L, 1.0 + 0j, 1.0 + 0j, i, theta, omega, psi_wb, VDC, T, dts, vs, interval_memo())
         theta += omega * T
         energy += e_in
         loss += e_loss

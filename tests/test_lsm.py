@@ -322,3 +322,23 @@ def test_flux_linkage_and_thrust_consistent_with_thrust_law():
     assert PSI == pytest.approx(35.3e3 / (1.5 * K * 600.0), rel=1e-15)
     assert PSI == pytest.approx(2.70, abs=0.01)
     assert thrust_n(PSI, PARAMS.i_ref_a) == pytest.approx(35.3e3, rel=1e-14)
+
+
+def test_the_interval_memo_gives_the_same_bits_and_misses_on_another_interval():
+    """Drives of one design in one period share their interval terms through the memo: a step
+    read from it equals a step computed afresh, bit for bit, and a different R T / L or w T
+    (another design, another speed) is computed, not read."""
+    from maglev_mj.drive.lsm import MEMO_LEN, interval_memo, lsm_step
+
+    r, l, vfac, i0, theta, omega, psi = 0.05, 1.5e-3, 1.0 + 0j, 120.0 - 40.0j, 0.3, 180.0, 0.4
+    dts, vs = np.array([2e-4]), np.array([300.0 + 50.0j])
+    fresh = lsm_step(r, l, vfac, i0, theta, omega, psi, dts, vs, 1, interval_memo())
+    memo = interval_memo()
+    assert memo.shape == (MEMO_LEN,) and np.isnan(memo[0])
+    lsm_step(r, l, vfac, 10.0 + 0j, 1.1, omega, 0.2, dts, 2.0 * vs, 1, memo)   # another drive, same design
+    key = memo[:2].copy()
+    assert lsm_step(r, l, vfac, i0, theta, omega, psi, dts, vs, 1, memo) == fresh   # read: the same bits
+    assert np.array_equal(memo[:2], key)
+    other = lsm_step(r, 2.0 * l, vfac, i0, theta, omega, psi, dts, vs, 1, memo)       # another design
+    assert other == lsm_step(r, 2.0 * l, vfac, i0, theta, omega, psi, dts, vs, 1, interval_memo())
+    assert other != fresh and not np.array_equal(memo[:2], key)

@@ -97,7 +97,7 @@ def _sign(x):
 
 
 @numba.njit(cache=True, inline="always")
-def freewheel_period(r, l, vfac, ifac, i0, theta_e, omega_e, psi_wb, dc_link_v, period_s, dts, vs):
+def freewheel_period(r, l, vfac, ifac, i0, theta_e, omega_e, psi_wb, dc_link_v, period_s, dts, vs, memo):
     """One period of a drive with its gates off (model: module docstring).
 
     ``r``, ``l``: winding R (ohm), L (H); ``vfac``, ``ifac``: winding/pole voltage and
@@ -105,7 +105,7 @@ def freewheel_period(r, l, vfac, ifac, i0, theta_e, omega_e, psi_wb, dc_link_v, 
     at the start; ``psi_wb``: flux linkage; ``dc_link_v``: this drive's link. Writes the
     pole-voltage interval into ``dts[0]``, ``vs[0]`` (the back-EMF's pole equivalent while
     the diodes block) and returns ``(i_end, i_mean, energy_in_j, copper_loss_j, airgap_j, n)``
-    like :func:`~maglev_mj.drive.lsm.lsm_step`.
+    like :func:`~maglev_mj.drive.lsm.lsm_step` (``memo``: its interval memo).
     """
     rot = complex(math.cos(theta_e), math.sin(theta_e))
     dts[0] = period_s
@@ -121,7 +121,7 @@ def freewheel_period(r, l, vfac, ifac, i0, theta_e, omega_e, psi_wb, dc_link_v, 
     # pole vector (2/3) sum p_k a^k = sum p_k _LEG_WEIGHT[k], p_k = -sign(i_k) Vdc/2 (0: the leg floats)
     v = -half * (_sign(i_a) * _LEG_WEIGHT[0] + _sign(i_b) * _LEG_WEIGHT[1] + _sign(i_c) * _LEG_WEIGHT[2])
     vs[0] = v
-    i_end, i_mean, e_in, e_loss, e_gap, _ = lsm_step(r, l, vfac, i0, theta_e, omega_e, psi_wb, dts, vs, 1)
+    i_end, i_mean, e_in, e_loss, e_gap, _ = lsm_step(r, l, vfac, i0, theta_e, omega_e, psi_wb, dts, vs, 1, memo)
     if (i_end * i0.conjugate()).real <= 0.0 and emf_ll < dc_link_v:
         i_end = 0j  # the current reached zero within the period: the diodes block
     return i_end, i_mean, e_in, e_loss, e_gap, 1

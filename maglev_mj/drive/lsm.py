@@ -73,8 +73,10 @@ from ..params import LSMParams
 
 __all__ = [
     "LSM",
+    "MEMO_LEN",
     "StepResult",
     "WAVENUMBER_PER_M",
+    "interval_memo",
     "clarke",
     "inverse_clarke",
     "flux_linkage_wb",
@@ -231,6 +233,33 @@ def _interval_terms(x, y):
     return ex * ez, ez * p1x, p1a, dd, p1z, p1x, p2x, p1_2x, kx, hx, ez
 
 
+#: length of an :func:`interval_memo`: the key (x, y), then the terms of ``_interval_terms``
+#: (six complex as real/imaginary pairs, five real)
+MEMO_LEN = 19
+
+
+def interval_memo() -> np.ndarray:
+    """A fresh memo for :func:`lsm_step` (its key NaN: nothing remembered)."""
+    return np.full(MEMO_LEN, np.nan)
+
+
+@numba.njit(cache=True, inline="always")
+def _interval_terms_memo(x, y, memo):
+    """``_interval_terms(x, y)``, from ``memo`` when its key is exactly (x, y), else computed and
+    remembered there: the same bits either way."""
+    if memo[0] == x and memo[1] == y:
+        return (complex(memo[2], memo[3]), complex(memo[4], memo[5]), complex(memo[6], memo[7]),
+                complex(memo[8], memo[9]), complex(memo[10], memo[11]), memo[12], memo[13], memo[14],
+                memo[15], memo[16], complex(memo[17], memo[18]))
+    e_at, ez_p1x, p1a, dd, p1z, p1x, p2x, p1_2x, kx, hx, ez = _interval_terms(x, y)
+    memo[0], memo[1] = x, y
+    memo[2], memo[3], memo[4], memo[5] = e_at.real, e_at.imag, ez_p1x.real, ez_p1x.imag
+    memo[6], memo[7], memo[8], memo[9] = p1a.real, p1a.imag, dd.real, dd.imag
+    memo[10], memo[11], memo[12], memo[13], memo[14] = p1z.real, p1z.imag, p1x, p2x, p1_2x
+    memo[15], memo[16], memo[17], memo[18] = kx, hx, ez.real, ez.imag
+    return e_at, ez_p1x, p1a, dd, p1z, p1x, p2x, p1_2x, kx, hx, ez
+
+
 # --------------------------------------------------------------------------- model
 
 
@@ -254,7 +283,7 @@ class LSM:
     ``i_dq`` (complex, A) is the winding current in the rotor frame; assign it to reset.
     """
 
-    __slots__ = ("params", "i_dq", "_r", "_l", "_s", "_inv_l", "_vfac", "_connection", "_dts", "_vs")
+    __slots__ = ("params", "i_dq", "_r", "_l", "_s", "_inv_l", "_vfac", "_connection", "_dts", "_vs", "_memo")
 
     def __init__(self, params: LSMParams, *, i_dq: complex = 0j):
         if params.connection not in ("y", "delta"):
@@ -269,6 +298,7 @@ class LSM:
         self._vfac = 1.0 + 0j if params.connection == "y" else DELTA_VOLTAGE_FACTOR
         self._dts = np.zeros(8)  # interval buffers for the compiled step
         self._vs = np.zeros(8, complex)
+        self._memo = interval_memo()
 
     # ------------------------------------------------------------------ helpers
 
@@ -307,19 +337,22 @@ class LSM:
             dts[n], vs[n] = t, v
             n += 1
         i, i_mean, e_in, loss, airgap, t_tot = lsm_step(self._r, self._l, self._vfac, self.i_dq, theta_e_start,
-                                                        omega_e, psi_wb, dts, vs, n)
+                                                        omega_e, psi_wb, dts, vs, n, self._memo)
         self.i_dq = i
         return _new_result(StepResult, (i, i_mean, e_in, loss, airgap, t_tot))
 
 
 
 @numba.njit(cache=True, inline="always")
-def lsm_step(r, l, vfac, i, theta_e_start, omega_e, psi_wb, dts, vs, n):
+def lsm_step(r, l, vfac, i, theta_e_start, omega_e, psi_wb, dts, vs, n, memo):
     """Compiled core of :meth:`LSM.step` over the first ``n`` intervals ``(dts[k], vs[k])``.
 
     ``r``, ``l``: winding R (ohm), L (H); ``vfac``: winding/pole voltage factor of the
-    connection; ``i``: current at the start (complex, A). Returns ``(i_end, i_mean,
-    energy_in_j, copper_loss_j, airgap_j, duration_s)``.
+    connection; ``i``: current at the start (complex, A); ``memo``: an
+    :func:`interval_memo` (float64 (MEMO_LEN,)), the last interval's terms, reused when the next
+    interval has the same ``R T / L`` and ``w T`` (drives of one design in one period: the
+    same numbers, computed once). Returns ``(i_end, i_mean, energy_in_j, copper_loss_j,
+    airgap_j, duration_s)``.
     """
     w = omega_e
     psi = psi_wb
@@ -341,7 +374,7 @@ def lsm_step(r, l, vfac, i, theta_e_start, omega_e, psi_wb, dts, vs, n):
         v = vs[k]
         if not t > 0.0:
             continue
-        e_at, ez_p1x, p1a, dd, p1z, p1x, p2x, p1_2x, kx, hx, ez = _interval_terms(s * t, w * t)
+        e_at, ez_p1x, p1a, dd, p1z, p1x, p2x, p1_2x, kx, hx, ez = _interval_terms_memo(s * t, w * t, memo)
         v1 = v * rot  # V1 = winding voltage in the rotor frame at the interval start
         wv = v1 * (t * inv_l)  # W = V1 T / L
         u0 = i - c

@@ -9,6 +9,7 @@ from numba.types import complex128, float64, int64  # noqa: F401  (the bundle's 
 
 from ..bundles import bundle, index_map
 from ..control.controller import RD
+from ..drive.lsm import interval_memo
 
 __all__ = ["LS", "LoopScratch", "loop_scratch"]
 
@@ -23,7 +24,9 @@ class LoopScratch(NamedTuple):
     :data:`~maglev_mj.control.controller.RD` order; gaps, lateral offsets (n_seg,), line
     currents (n_drives,) complex), the true line currents, the period-mean winding current
     and voltage per drive, the per-unit currents per segment, the inverter's voltage
-    intervals (up to 7: durations, vectors, leg levels) and each drive's flux linkage.
+    intervals (up to 7: durations, vectors, leg levels), the LSM step's interval memo
+    (:func:`~maglev_mj.drive.lsm.interval_memo`: the drives of one design share a period's
+    terms) and each drive's flux linkage.
     """
 
     readings: float64[:]
@@ -38,6 +41,7 @@ class LoopScratch(NamedTuple):
     interval_s: float64[:]
     interval_v: complex128[:]
     interval_levels: int64[:, :]
+    interval_memo: float64[:]
     psi_wb: float64[:]
 
 
@@ -49,4 +53,5 @@ def loop_scratch(n_seg: int, n_drives: int) -> LoopScratch:
                   line_current_a=np.zeros(nd, complex), i_mean_a=np.zeros(nd, complex),
                   v_mean_v=np.zeros(nd, complex), id_seg_pu=np.zeros(n_seg), iq_seg_pu=np.zeros(n_seg),
                   interval_s=np.zeros(7), interval_v=np.zeros(7, complex),
-                  interval_levels=np.zeros((7, 3), np.int64), psi_wb=np.zeros(nd))
+                  interval_levels=np.zeros((7, 3), np.int64), interval_memo=interval_memo(),
+                  psi_wb=np.zeros(nd))

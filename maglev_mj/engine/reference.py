@@ -23,6 +23,7 @@ from ..control.profile import Profile
 from ..control.protocol import CommandError, Readings, check_command
 from ..drive.bank import APPLIED
 from ..drive.faults import dc_link_now_v, drive_is_off, failed_level_now, freewheel_period
+from ..drive.lsm import interval_memo
 from ..magnetics import WAVENUMBER_PER_M, lsm_per_unit
 from ..plant import FAIL_NONE, SEG
 from .failure import FAIL_POWER, failure_reason
@@ -61,6 +62,7 @@ class ReferenceLoop:
         self._vdc = self._vdc_nominal  # this period's DC link (a sag lowers it)
         self._fw_dts = np.zeros(1)  # the freewheel kernel's interval
         self._fw_vs = np.zeros(1, complex)
+        self._fw_memo = interval_memo()
 
     def periods(self, sim, k0: int, k1: int) -> tuple[int, str | None]:
         """Periods ``k0 .. k1 - 1`` of ``sim``; returns ``(k_next, failure_reason_or_None)``."""
@@ -152,7 +154,8 @@ class ReferenceLoop:
             if drive_is_off(db.faults, j, self._t):  # gates off: the diodes (drive.faults)
                 i_end, i_avg, e_in, e_loss, e_gap, _ = freewheel_period(
                     lsm.params.resistance_ohm, lsm.params.inductance_h, db.voltage_factor, db.current_factor,
-                    lsm.i_dq, theta, omega, psi, self._vdc * sim.share[j], T, self._fw_dts, self._fw_vs)
+                    lsm.i_dq, theta, omega, psi, self._vdc * sim.share[j], T, self._fw_dts, self._fw_vs,
+                    self._fw_memo)
                 lsm.i_dq = complex(i_end)
                 intervals = [(float(self._fw_dts[0]), complex(self._fw_vs[0]))]
             else:
