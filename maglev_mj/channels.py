@@ -37,7 +37,8 @@ SCALAR: dict[str, Channel] = {
     "lev_gap_mean_m": Channel("m", "mechanics", "mean levitation gap g1 over the segments"),
     "lsm_gap_mean_m": Channel("m", "mechanics", "mean LSM gap g3 over the segments"),
     "secondary_gap_m": Channel("m", "mechanics",
-                               "secondary body's height change plus the primary's rest gap (Figure 5's second line)"),
+                               "secondary body's change of height above the guideway (along its normal at the body's station) "
+                               "plus the primary's rest gap (Figure 5's second line)"),
     "lateral_mean_m": Channel("m", "mechanics", "mean lateral displacement d of the arrays, positive left"),
     "pitch_rad": Channel("rad", "mechanics", "primary pitch relative to the guideway, nose up positive"),
     "roll_rad": Channel("rad", "mechanics", "primary roll relative to the guideway, left side up positive"),

@@ -48,7 +48,8 @@ from .drive.lsm import LSM, lsm_step
 from .engine.failure import FAIL_POWER, failure_reason
 from .engine.loop_state import LS, loop_scratch
 from .engine.mujoco_api import mj_arrays, mj_step1, mj_step2, mujoco_timers_off
-from .engine.record import ControllerSignals, PeriodSample, Recorder, channel_names, record_row, secondary_accel
+from .engine.record import (ControllerSignals, PeriodSample, Recorder, channel_names, record_row, secondary_accel,
+                            secondary_height_m)
 from .engine.reference import ReferenceLoop
 from .magnetics import WAVENUMBER_PER_M
 from .model import build_model
@@ -138,7 +139,8 @@ class Simulation:
         self._rows[:] = np.nan
         self._recorder = bundle(Recorder, rows=self._rows, every_periods=p.record_every_periods,
                                 plane_fit=self._plane_fit, rest_lev_gap_m=float(plant.state.lev_gap_m.mean()),
-                                secondary_z0_m=float(d.xpos[plant.secondary_id][2]), secondary_history_m=history)
+                                secondary_h0_m=secondary_height_m(plant.kernel, d.xpos[plant.secondary_id]),
+                                secondary_history_m=history)
         self._drives = drive_bank(self.lsm, p.inverter, drive_of_segment=self.drive_of_segment,
                                   drive_share=self.share, i_ref_a=lsm_p.i_ref_a, faults=p.faults)
         self.k = 0  # periods done

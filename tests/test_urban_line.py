@@ -89,3 +89,18 @@ def test_the_recording_stays_within_its_row_cap(line):
     s = line.summary
     assert s["samples"] <= line.params.sim.max_record_rows
     assert s["samples"] > 0.8 * line.params.sim.max_record_rows        # and the cap chose the rate
+
+
+def test_the_secondary_gap_is_a_height_above_the_guideway_not_a_world_height(line):
+    """``secondary_gap_m`` (Figure 5's second line) measures the car body's height along the
+    guideway's normal at its own station: on the 7 % climb (35 m up) it stays at the rest gap (it
+    read 14-35 m as a world height), and over the whole trip within the vertical curves' spring
+    travel (at 44 m/s on 4000 m, v^2/R = 0.49 m/s^2 on the 171 mm static deflection: 8 mm, then the
+    1.2 Hz bounce where the curve ends) and the canted curve's chord geometry (the car body's middle
+    sits 0.29 m inward, where the 6 degree surface is 30 mm lower)."""
+    ch = line.channels
+    x, g = ch["station_m"], ch["secondary_gap_m"]
+    on_grade = (x > 2040.0) & (x < 2140.0)          # on the constant 7 % grade, the bounce rung out
+    assert on_grade.sum() > 100
+    assert np.max(np.abs(g[on_grade] - 0.025)) < 0.001
+    assert np.nanmax(np.abs(g - 0.025)) < 0.03

@@ -23,6 +23,7 @@ from ..bundles import index_map
 from ..channels import DRIVE_FAMILIES, MODULE_POSE_FAMILY, SCALAR, SEGMENT_FAMILIES, WHEEL_FAMILY, module_pose_names
 from ..control.controller import CS, OUT
 from ..plant import SEG, TOT
+from ..track import project_point_near
 
 __all__ = ["COL", "N_SCALAR", "ControllerSignals", "PeriodSample", "Recorder", "channel_names", "record_row",
            "secondary_accel"]
@@ -43,15 +44,26 @@ assert [getattr(COL, n) for n in _POSE] == list(range(COL.primary_x_m, COL.prima
 class Recorder(NamedTuple):
     """The recording of a run: ``rows`` (n_rows, n_channels) in :func:`channel_names` order,
     one every ``every_periods``; ``plane_fit`` (3, n_seg) per-segment quantity -> (mean,
-    d/dx, d/dy); the rest gap and the secondary's rest height (m) the secondary gap is
-    measured from; ``secondary_history_m`` (2, 3) its site one and two periods back."""
+    d/dx, d/dy); the rest gap and the secondary's rest height above the guideway (m,
+    :func:`secondary_height_m`) the secondary gap is measured from; ``secondary_history_m`` (2, 3) its site one and two periods back."""
 
     rows: float64[:, :]
     every_periods: int64
     plane_fit: float64[:, :]
     rest_lev_gap_m: float64
-    secondary_z0_m: float64
+    secondary_h0_m: float64
     secondary_history_m: float64[:, :]
+
+
+@numba.njit(cache=True)
+def secondary_height_m(pk, p):
+    """Height (m) of the world point ``p`` (3,) -- the car body's centre of mass -- above the
+    guideway, along its normal at the point's own station (``pk``:
+    :class:`~maglev_mj.plant.PlantKernel`, its track tables): on a level, uncanted track the
+    point's z, on a grade or in a canted curve its height over the running surface there."""
+    _, _, vert, _ = project_point_near(pk.track_rows, pk.track_geom, pk.track_newton, pk.track_prof,
+                                       pk.track_ser, p[0], p[1], p[2], -1)
+    return vert
 
 
 class ControllerSignals(NamedTuple):
@@ -147,7 +159,7 @@ def record_row(rec, i_row, mj, pk, db, signals, sample):
     r[COL.lsm_gap_mean_m] = g3_sum / n_seg
     r[COL.lateral_mean_m] = lat_sum / n_seg
     r[COL.lev_gap_est_m] = gs_sum / n_seg
-    r[COL.secondary_gap_m] = rec.rest_lev_gap_m + (xpos[sec, 2] - rec.secondary_z0_m)
+    r[COL.secondary_gap_m] = rec.rest_lev_gap_m + (secondary_height_m(pk, xpos[sec]) - rec.secondary_h0_m)
     pitch = roll = yaw = 0.0
     for i in range(n_seg):
         pitch += plane_fit[1, i] * seg[SEG.lev_gap_m, i]
