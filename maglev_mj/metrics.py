@@ -751,7 +751,7 @@ def curve_lateral(params: Params, channels: Mapping[str, np.ndarray], curve, sam
     side = 1.0 if centripetal > 0.0 else -1.0       # the centre's side in left-positive terms (+1: a left-hand curve)
     unc = float(np.mean(v[sel] ** 2)) * math.cos(cant) / radius - g * math.sin(cant)
     modules = [side * mean(p[0]) for p in poses]
-    felt_b, roll_b, speed_b = body_pose
+    _, roll_b, speed_b = body_pose
     phi_b = -side * mean(roll_b)                    # the car body's roll toward the inside (> 0 with cant)
     circle = float(np.nanmean(running_mean(speed_b * np.abs(v) / radius, n)[sel])) * math.cos(phi_b) \
         - g * math.sin(phi_b)

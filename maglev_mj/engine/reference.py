@@ -24,7 +24,7 @@ from ..control.protocol import CommandError, Readings, check_command
 from ..drive.bank import APPLIED
 from ..drive.faults import dc_link_now_v, drive_is_off, failed_level_now, freewheel_period
 from ..drive.lsm import interval_memo
-from ..magnetics import WAVENUMBER_PER_M, lsm_per_unit
+from ..magnetics import WAVENUMBER_PER_M
 from ..plant import FAIL_NONE, SEG
 from .failure import FAIL_POWER, failure_reason
 from .loop_state import LS
@@ -145,7 +145,7 @@ class ReferenceLoop:
         psi_d = [0.0] * sim.n_drives
         seg = plant.seg
         for i in range(sim.n_seg):  # back-EMF constant of each drive from the thrust law at its segments' gaps
-            psi_d[dos[i]] += lsm_per_unit(plant.laws_c, seg[SEG.lsm_gap_m, i], seg[SEG.lateral_m, i])[0]
+            psi_d[dos[i]] += seg[SEG.thrust_law_per_pu_n, i]  # lsm_per_unit at the sensed gaps (plant_sense)
         power = loss = 0.0
         db = sim._drives
         applied = db.applied
