@@ -339,7 +339,7 @@ def cmd_faults(args) -> int:
         if bad or not asked:
             raise ScenarioError(f"--cases {args.cases}: unknown case {', '.join(bad) or '(none)'}; "
                                 f"cases: {', '.join(names)}")
-        cases = tuple(c for c in CASES if c.name in asked or c.time_key is None)  # the nominal run gives the places
+        cases = tuple(c for c in CASES if c.name in asked or c.nominal)  # the nominal run gives the places
     if args.settle is not None and not args.settle > 0:
         raise ScenarioError(f"--settle {args.settle}: must be > 0 (s)")
     if args.workers is not None and args.workers < 0:

@@ -93,7 +93,7 @@ __all__ = [
     "acceleration_end_index",
     "boundary_thrust_ripple",
     "energy_closure",
-    "section_energy_kwh",
+    "section_energy_kwh", "substation_power_peak_w",
     "cruise_mask",
     "curve_guidance",
     "GIRDER_SPAN_TO_DEFLECTION_LIMIT",
@@ -653,6 +653,12 @@ def trip_energy_j(channels: Mapping[str, np.ndarray]) -> dict[str, float] | None
     return out
 
 
+def substation_power_peak_w(channels: Mapping[str, np.ndarray]) -> float | None:
+    """The largest power the wayside supply delivered (W; ``substation_power_w``), None without the channel."""
+    sub = channels.get("substation_power_w")
+    return finite_max(np.asarray(sub, float)) if sub is not None and len(sub) else None
+
+
 def section_energy_kwh(energy_j: Mapping[str, float]) -> dict[str, float] | None:
     """The exact wayside energy totals of a run with stator sections, kWh, from the loop's running
     totals (:attr:`maglev_mj.sim.Simulation.energy`; None without them): ``supply`` (drawn from the
@@ -976,8 +982,7 @@ def trip_report(params: Params, channels: Mapping[str, np.ndarray], *, sample_ra
                       ("braking_resistor", "energy_braking_resistor_kwh"), ("regenerated", "energy_regenerated_kwh"),
                       ("supply_net", "energy_supply_kwh")):
         out[name] = e[key] / J_PER_KWH if e is not None else None
-    sub = channels.get("substation_power_w")
-    out["substation_power_peak_w"] = finite_max(np.asarray(sub, float)) if sub is not None and len(sub) else None
+    out["substation_power_peak_w"] = substation_power_peak_w(channels)
     closure = energy_closure(params, channels)
     out["energy_closure_relative"] = closure["relative"] if closure is not None else None
     km = (xs[-1] - xs[0]) / 1e3

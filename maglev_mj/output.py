@@ -23,6 +23,10 @@ def _plots(result: Result, directory: Path) -> None:
         from .trip_plots import trip
 
         trip(result, directory / "trip.png")
+    if result.n_samples and result.params.lsm.stator == "sections":
+        from .trip_plots import wayside
+
+        wayside(result, directory / "wayside.png")
 
 
 def _recording(result: Result, directory: Path) -> None:
@@ -36,7 +40,8 @@ def save_run(result: Result, directory: str | Path, *, force: bool = False, plot
     """Write ``result``'s results directory atomically and return its path.
 
     ``plots``: add the PNG plots (``figure5.png``, ``drive.png``, ``lateral.png``, ``table.png``; and
-    ``trip.png``, :func:`maglev_mj.trip_plots.trip`, for a scenario with a route).
+    ``trip.png``, :func:`maglev_mj.trip_plots.trip`, for a scenario with a route; ``wayside.png``,
+    :func:`maglev_mj.trip_plots.wayside`, for a run over stator sections).
     ``recording``: add the rerun recording ``recording.rrd``.
     ``force``: replace an existing results directory (:meth:`Result.save`: never anything else).
     """

@@ -41,10 +41,10 @@ SECONDARY_COLOR = "darkviolet"  # the paper's violet line
 LEVITATED_SHADE = dict(color="tab:green", alpha=0.08, linewidth=0)
 
 
-def _figure(rows: int, *, height_in: float = 2.7, width_in: float = 11.5):
+def _figure(rows: int, *, height_in: float = 2.7, width_in: float = 11.5, sharex: bool = True):
     fig = Figure(figsize=(width_in, height_in * rows), layout="constrained")
     FigureCanvasAgg(fig)
-    axes = fig.subplots(rows, 1, sharex=True, squeeze=False)[:, 0]
+    axes = fig.subplots(rows, 1, sharex=sharex, squeeze=False)[:, 0]
     for ax in axes:
         ax.grid(True, alpha=0.3)
     return fig, axes

@@ -8,10 +8,17 @@ rear, and the pitch the vertical loop held with id runs away), the boundary thru
 inverter, from the supply), and the inverter rating the run needed (peak current and voltage of any
 inverter, and their three-phase product).
 
-Stability is judged from the closed-loop run itself, the time-varying map a section boundary
-makes included: ``stable`` is a completed run whose largest pitch and roll stay below
-:data:`STABLE_ATTITUDE_RAD`. (The linearised ``maglev modes`` assumes the vehicle-following drives;
-its least damping is not computed here.)
+The least damping is measured by ringdowns (:func:`maglev_mj.modes.ringdown.ringdown`): at the
+line's cruise speed (``profile.v_max_m_s``, or ``speed_m_s``) on a perfect straight, the vehicle over
+the sections is kicked in heave, pitch and roll, and the decay of each magnet module's response,
+over the many section boundaries it crosses, is fitted (the logarithmic decrement). The period map
+over sections varies with the station (the overlaps change with every millimetre, an inverter is
+moved at every boundary), so its eigenvalues at one station prove nothing; the decay over many
+sections is the closed loop's real damping. Columns ``least_damping_ratio`` (over the kicks and
+the modules), ``least_damped_hz``, ``least_damped_kick`` and per kick ``heave_damping_ratio``,
+``pitch_damping_ratio``, ``roll_damping_ratio`` (the least over the modules). ``stable``: a
+completed run whose largest pitch and roll stay below :data:`STABLE_ATTITUDE_RAD`, and a positive
+least damping.
 
 Output directory: ``sections.parquet`` and ``sections.csv`` (a row per length), ``sections.png``.
 """
@@ -49,13 +56,25 @@ def parse_lengths(text: str) -> list[float]:
     return [round(a + i * step, 9) for i in range(n)]
 
 
-def length_row(params: Params, length_m: float) -> dict:
-    """Run ``params`` over sections of ``length_m`` and summarise it (module docstring)."""
+def length_row(params: Params, length_m: float, *, speed_m_s: float | None = None,
+               ringdown_s: tuple[float, float] = (2.0, 3.0)) -> dict:
+    """Run ``params`` over sections of ``length_m`` and summarise it (module docstring); the ringdowns at
+    ``speed_m_s`` (default the profile's v max), ``ringdown_s`` = (settle, ring) seconds."""
     from .guideway.stator import inverters_per_side
+    from .modes.ringdown import ringdown
     from .sim import run_scenario
 
     p = params.replace({"lsm.stator": "sections", "lsm.section_length_m": float(length_m)})
     res = run_scenario(p)
+    v = float(speed_m_s if speed_m_s is not None else p.profile.v_max_m_s)
+    try:
+        rd = ringdown(p, speed_m_s=v, settle_s=ringdown_s[0], ring_s=ringdown_s[1])
+        rd_error = ""
+    except RuntimeError as exc:  # the ringdown's run stopped (diverged, off the guideway): no damping
+        rd, rd_error = {"kicks": {}, "least": (math.nan, math.nan, "", -1)}, str(exc)
+    zeta, f_hz, kick, _ = rd["least"]
+    per_kick = {k: min((f.damping_ratio for f in fits if f.damping_ratio == f.damping_ratio), default=math.nan)
+                for k, fits in rd["kicks"].items()}
     s, ch = res.summary, res.channels
     sec = s.get("sections") or {}
     rip, e = sec.get("ripple") or {}, sec.get("energy_kwh") or {}
@@ -67,8 +86,11 @@ def length_row(params: Params, length_m: float) -> dict:
     done = bool(s.get("completed"))
     return {"section_length_m": float(length_m), "inverters_per_side": inverters_per_side(p),
             "completed": done, "trip_completed": bool(s.get("trip_completed")), "reason": s.get("reason") or "",
-            "stable": done and max_pitch < STABLE_ATTITUDE_RAD and max_roll < STABLE_ATTITUDE_RAD,
+            "stable": done and max_pitch < STABLE_ATTITUDE_RAD and max_roll < STABLE_ATTITUDE_RAD and zeta > 0,
             "max_abs_pitch_rad": max_pitch, "max_abs_roll_rad": max_roll,
+            "ringdown_speed_m_s": v, "least_damping_ratio": zeta, "least_damped_hz": f_hz,
+            "least_damped_kick": kick, "ringdown_error": rd_error,
+            **{f"{k}_damping_ratio": per_kick.get(k, math.nan) for k in ("heave", "pitch", "roll")},
             "crossings": int(rip.get("crossings", 0)), "boundary_ripple_rms_n": rip.get("boundary_rms_n", math.nan),
             "boundary_ripple_peak_n": rip.get("boundary_peak_n", math.nan),
             "background_ripple_rms_n": rip.get("background_rms_n", math.nan),
@@ -80,12 +102,12 @@ def length_row(params: Params, length_m: float) -> dict:
             "inverter_rating_kva": 1.5 * i_pk * v_pk / 1e3, "dc_link_v": sec.get("dc_link_v", math.nan)}
 
 
-def run_study(params: Params, lengths: Sequence[float], *, progress: Callable[[dict], None] | None = None
-              ) -> list[dict]:
+def run_study(params: Params, lengths: Sequence[float], *, progress: Callable[[dict], None] | None = None,
+              speed_m_s: float | None = None, ringdown_s: tuple[float, float] = (2.0, 3.0)) -> list[dict]:
     """:func:`length_row` for each of ``lengths`` in turn (``progress`` called with each row)."""
     rows = []
     for length in lengths:
-        row = length_row(params, length)
+        row = length_row(params, length, speed_m_s=speed_m_s, ringdown_s=ringdown_s)
         rows.append(row)
         if progress is not None:
             progress(row)
@@ -100,7 +122,7 @@ def _figure(rows: Sequence[dict], path: Path) -> None:
 
     x = np.array([r["section_length_m"] for r in rows])
     col = lambda k: np.array([r[k] for r in rows], float)  # noqa: E731
-    fig, ax = plt.subplots(2, 2, figsize=(10, 7), sharex=True)
+    fig, ax = plt.subplots(2, 3, figsize=(14, 7), sharex=True)
     a = ax[0, 0]
     a.plot(x, col("boundary_ripple_rms_n"), "o-", label="at boundaries, r.m.s.")
     a.plot(x, col("boundary_ripple_peak_n"), "s--", label="at boundaries, peak")
@@ -113,18 +135,31 @@ def _figure(rows: Sequence[dict], path: Path) -> None:
         a.plot(x, col(k), "o-", label=lab)
     a.set_ylabel("energy (kWh)")
     a.legend(fontsize=8)
+    a = ax[0, 2]
+    a.plot(x, col("inverter_rating_kva"), "o-")
+    a.set_ylabel("inverter rating needed (kVA)")
     a = ax[1, 0]
     stable = np.array([r["stable"] for r in rows])
-    a.semilogy(x, col("max_abs_pitch_rad"), "k-", lw=0.8)
-    a.semilogy(x[stable], col("max_abs_pitch_rad")[stable], "go", label="stable")
-    a.semilogy(x[~stable], col("max_abs_pitch_rad")[~stable], "rx", label="lost attitude or stopped")
+    for k, mk in (("max_abs_pitch_rad", "o"), ("max_abs_roll_rad", "s")):
+        a.semilogy(x, col(k), "k-", lw=0.8)
+        a.semilogy(x[stable], col(k)[stable], "g" + mk, label=f"{k[8:12]}, stable")
+        a.semilogy(x[~stable], col(k)[~stable], "r" + mk, mfc="none", label=f"{k[8:12]}, not stable")
     a.axhline(STABLE_ATTITUDE_RAD, color="r", lw=0.6, ls="--")
-    a.set_ylabel("largest |pitch| (rad)")
+    a.set_ylabel("largest |pitch|, |roll| over the trip (rad)")
     a.set_xlabel("section length (m)")
     a.legend(fontsize=8)
     a = ax[1, 1]
-    a.plot(x, col("inverter_rating_kva"), "o-")
-    a.set_ylabel("inverter rating needed (kVA)")
+    a.plot(x, col("least_damping_ratio"), "ko-", lw=1.5, label="least (ringdowns)")
+    for k, mk in (("heave", "^"), ("pitch", "s"), ("roll", "v")):
+        a.plot(x, col(f"{k}_damping_ratio"), mk + ":", label=f"{k} kick")
+    a.axhline(0.0, color="r", lw=0.8)
+    speed = rows[0]["ringdown_speed_m_s"] if rows else math.nan
+    a.set_ylabel(f"damping ratio at {speed:g} m/s")
+    a.set_xlabel("section length (m)")
+    a.legend(fontsize=8)
+    a = ax[1, 2]
+    a.plot(x, col("least_damped_hz"), "ko-")
+    a.set_ylabel("least damped motion's frequency (Hz)")
     a.set_xlabel("section length (m)")
     fig.suptitle("Stator section length study")
     fig.tight_layout()

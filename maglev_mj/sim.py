@@ -333,8 +333,8 @@ def run_periods(mj, pk, sk, vk, db, rec, scratch, state, k0, k1, n_rec, noise_ba
         feeder_w = inverter_w = 0.0
         if db.stator.enabled:  # guideway-fixed sections: the wayside inverters (drive.sections)
             e_in, e_sec, e_gap, e_feed, e_inv, e_sw, e_sup, e_reg, e_res, sub_w = section_drives_period(
-                db, pk.seg[SEG.station_m], pk.seg[SEG.thrust_law_per_pu_n], reading, theta, omega, vdc, failed, t, T,
-                out[OUT.v_mag_v], out[OUT.angle_rad], dts, vs, poles, memo, i_mean, v_mean, id_seg, iq_seg)
+                db, sc, pk.seg[SEG.station_m], pk.seg[SEG.thrust_law_per_pu_n], reading, theta, omega, vdc, failed,
+                t, T, out[OUT.v_mag_v], out[OUT.angle_rad])
             _add_section_energy(state, e_in, e_sec, e_gap, e_feed, e_inv, e_sw, e_sup, e_reg, e_res)
             power, loss, feeder_w, inverter_w, res_w = e_in / T, e_sec / T, e_feed / T, e_inv / T, e_res / T
             nd_vehicle = 0  # the vehicle-following drives below: none

@@ -8,6 +8,11 @@ feels (:func:`maglev_mj.metrics.quasi_static_lateral`: its 1 s mean, with the ro
 uncompensated limit). Stations are vertical lines, curves shaded. Units on the axes: km,
 km/h and m/s, kW, mm, m/s^2; the channels are SI. :func:`maglev_mj.output.save_run` writes it
 as ``trip.png`` for every scenario with a route.
+
+:func:`wayside` draws the power the wayside supply delivers (``substation_power_w``; negative:
+regenerated into a receptive supply) and the braking resistor's, against station and against time,
+with the substations and the stretches they feed and the peak marked; :func:`maglev_mj.output.save_run`
+writes it as ``wayside.png`` for every run over guideway-fixed stator sections (``lsm.stator = "sections"``).
 """
 
 from __future__ import annotations
@@ -23,7 +28,7 @@ from .plots import _figure, _legend, _save, _title
 if TYPE_CHECKING:
     from .results import Result
 
-__all__ = ["trip"]
+__all__ = ["trip", "wayside"]
 
 
 def trip(result: Result, path: str | Path) -> Path:
@@ -83,5 +88,54 @@ def trip(result: Result, path: str | Path) -> Path:
         what += f": {s['trip_time_s']:.1f} s"
     if s.get("energy_kwh") is not None:
         what += f", {s['energy_kwh']:.2f} kWh net ({s.get('energy_kwh_per_km') or float('nan'):.2f} kWh/km)"
+    _title(fig, result, what)
+    return _save(fig, path)
+
+
+def wayside(result: Result, path: str | Path) -> Path:
+    """Write the wayside power profile of ``result`` (a run over stator sections) to the PNG ``path``:
+    the supply's and the braking resistor's power against station (the substations marked, each at the
+    middle of the stretch it feeds) and against time, the peak annotated; return it."""
+    from .guideway.stator import substation_spacing_m
+
+    p, ch = result.params, result.channels
+    n = result.n_samples
+    t = np.asarray(ch.get("time_s", np.arange(n)), float)
+    x = np.asarray(ch.get("station_m", np.zeros(n)), float)
+    sub = np.asarray(ch.get("substation_power_w", np.full(n, np.nan)), float)
+    res = np.asarray(ch.get("braking_resistor_w", np.zeros(n)), float)
+    long_line = p.track.length_m >= 2e3
+    xs, x_unit = (x / 1e3, "km") if long_line else (x, "m")
+    w, w_unit = (1e-6, "MW") if np.nanmax(np.abs(sub), initial=0.0) >= 2e6 else (1e-3, "kW")
+    fig, axes = _figure(2, height_in=2.8, width_in=11.0, sharex=False)  # station above, time below
+    ax_x, ax_t = axes
+    peak = mx.substation_power_peak_w(ch)
+    k = int(np.nanargmax(sub)) if peak is not None else None
+    for ax, xx, lab in ((ax_x, xs, f"station [{x_unit}]"), (ax_t, t, "time [s]")):
+        ax.plot(xx, sub * w, color="tab:blue", lw=0.8, label="from the supply (negative: regenerated)")
+        if np.any(res > 0):
+            ax.plot(xx, -res * w, color="tab:red", lw=0.8, label="into the braking resistor (drawn negative)")
+        ax.axhline(0.0, color="0.3", lw=0.6)
+        if k is not None:
+            ax.plot([xx[k]], [peak * w], "v", color="k", ms=6, label=f"peak {peak * w:.3g} {w_unit}")
+        ax.set_ylabel(f"power [{w_unit}]")
+        ax.set_xlabel(lab)
+    d = substation_spacing_m(p)
+    scale = 1e-3 if long_line else 1.0
+    for i in range(max(1, round(p.track.length_m / d))):
+        ax_x.axvline((i + 0.5) * d * scale, color="tab:green", lw=1.0, ls="--",
+                     label="substation" if i == 0 else None)
+        if i:
+            ax_x.axvline(i * d * scale, color="0.5", lw=0.6, ls=":", label="feeding stretches' border" if i == 1 else None)
+    ax_x.set_xlim(np.nanmin(xs), np.nanmax(xs))
+    for ax in axes:
+        _legend(ax)
+    s = result.summary
+    what = "Wayside power"
+    if s.get("energy_supply_kwh") is not None:
+        what += f": {s['energy_supply_kwh']:.3g} kWh net from the supply"
+        if s.get("energy_supply_kwh_per_km") is not None:
+            what += f" ({s['energy_supply_kwh_per_km']:.3g} kWh/km)"
+    what += ", receptive supply" if p.wayside.receptive else ", braking resistor"
     _title(fig, result, what)
     return _save(fig, path)

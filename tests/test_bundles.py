@@ -100,11 +100,7 @@ def test_index_maps_are_compile_time_constants_and_follow_the_registry():
 
 
 # VerticalLoop's keyword-only constructor (16 design parameters) is a public class API kept as it is
-_EXEMPT = {("maglev_mj/control/loops.py", "__init__", 16),
-           # issue 23's section kernels take the loop's arrays one by one; to be bundled (a follow-up: a
-           # change of their signatures recompiles the loop and must re-prove both engines bit for bit)
-           ("maglev_mj/control/sections.py", "section_currents", 22),
-           ("maglev_mj/drive/sections.py", "section_drives_period", 20)}
+_EXEMPT = {("maglev_mj/control/loops.py", "__init__", 16)}
 
 
 def test_no_function_in_the_package_takes_more_than_15_parameters():

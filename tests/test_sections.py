@@ -188,3 +188,69 @@ def test_sections_study_lengths_and_bad_input():
     r = subprocess.run([sys.executable, "-m", "maglev_mj", "sections", BASELINE, "--lengths", "x", "--out", "/tmp/no"],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "--lengths x" in r.stderr and "Traceback" not in r.stderr
+
+
+# --------------------------------------------------------------------------- the study's damping and its output
+
+
+def test_decay_fit_recovers_a_damped_cosine():
+    """The logarithmic decrement over every half-cycle above the floor gives back the damping ratio and
+    frequency of a damped cosine to 1e-3 (sampled at 1 kHz, as the ringdowns are: the extrema's sample
+    times are within 0.5 ms, 0.1 % of a 2 Hz half-period), a growing one's negative, an aperiodic one 1."""
+    from maglev_mj.modes.ringdown import decay_fit
+
+    t = np.arange(0.0, 4.0, 1e-3)
+    for zeta, f_hz in ((0.05, 2.0), (0.2, 4.3), (-0.02, 1.1)):
+        w = 2 * math.pi * f_hz / math.sqrt(1 - zeta ** 2)
+        y = 1e-3 * np.exp(-zeta * w * t) * np.cos(w * math.sqrt(1 - zeta ** 2) * t + 0.3)
+        fit = decay_fit(t, y)
+        assert fit.damping_ratio == pytest.approx(zeta, abs=2e-3)
+        assert fit.frequency_hz == pytest.approx(f_hz, rel=2e-3)
+    assert decay_fit(t, np.exp(-3.0 * t)).damping_ratio == 1.0
+
+
+@pytest.fixture(scope="module")
+def tiny_study():
+    """Two section lengths of the baseline, each a 0.3 s trip run and 0.6 s ringdowns (0.25 s settled, 0.35 s
+    ringing): the study's whole path, cheap (the numbers are not the study's; docs/guide/sections.md has those)."""
+    from maglev_mj.sections_study import run_study
+
+    p = load_scenario(BASELINE).replace({"sim.duration_s": 0.3})
+    seen = []
+    rows = run_study(p, [2.0, 3.0], progress=seen.append, ringdown_s=(0.25, 0.35))
+    return rows, seen
+
+
+def test_sections_study_writes_its_table_plot_and_marker_atomically(tiny_study, tmp_path, monkeypatch):
+    import pandas as pd
+
+    from maglev_mj import sections_study as st
+    from maglev_mj.atomic import MARKER_FILE, OutputRefused, results_kind
+
+    rows, seen = tiny_study
+    assert seen == rows and [r["section_length_m"] for r in rows] == [2.0, 3.0]
+    assert [r["inverters_per_side"] for r in rows] == [4, 3]  # ceil(4.288 / Ls) + 1
+    for r in rows:  # every row a real run: it moved, and the ringdowns fitted the 0.35 s they rang
+        assert r["completed"] and r["ringdown_error"] == "" and r["supply_kwh"] > 0
+        assert r["least_damped_kick"] in ("heave", "pitch", "roll") and r["least_damping_ratio"] == r["least_damping_ratio"]
+    out = tmp_path / "study"
+    st.write_study(rows, out)
+    assert results_kind(out) == "sections" and (out / MARKER_FILE).is_file()
+    table, csv = pd.read_parquet(out / st.TABLE_FILE), pd.read_csv(out / st.CSV_FILE)
+    assert len(table) == len(csv) == 2
+    for col in ("least_damping_ratio", "pitch_damping_ratio", "boundary_ripple_rms_n", "inverter_rating_kva"):
+        assert col in table.columns and col in csv.columns
+    np.testing.assert_allclose(csv["section_length_m"], table["section_length_m"])
+    assert (out / st.PLOT_FILE).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with pytest.raises(OutputRefused):  # our own study: replaced only with force
+        st.write_study(rows, out)
+    before = sorted(p.name for p in tmp_path.iterdir())
+
+    def broken(rows_, path):
+        raise RuntimeError("figure failed")
+
+    monkeypatch.setattr(st, "_figure", broken)
+    with pytest.raises(RuntimeError, match="figure failed"):
+        st.write_study(rows[:1], out, force=True)
+    assert sorted(p.name for p in tmp_path.iterdir()) == before  # no temporary directory left behind
+    assert len(pd.read_csv(out / st.CSV_FILE)) == 2  # the old study untouched

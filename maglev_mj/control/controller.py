@@ -43,7 +43,7 @@ from .protocol import Command, Readings
 from .loops import VS_INT, CurrentLoop, VelocityLoop, VerticalKernel, VerticalLoop, current_update, \
     limit_currents, vertical_update, velocity_command
 from .motion_table import sample_profile
-from .sections import SectionControl, section_control, section_currents
+from .sections import SectionControl, SectionInputs, SectionOutputs, section_control, section_currents
 from .profile import Profile
 
 _SQRT3 = math.sqrt(3.0)
@@ -192,9 +192,10 @@ def controller_step(vk, rd, lev_gap_m, lateral_m, line_current_a):
     v_fac_abs = abs(v_fac)
     if sx.stator.enabled:
         iq_applied, lift_total = section_currents(
-            vk, sx, lev_gap_m, position_m, x_hat, v_hat, iq_pu, yaw_moment, omega, line_current_a, dc_link_v,
-            to_rotor, to_pole, gap_sum, i_ref, T, cc[CC.current_limit_pu], out_vmag, out_angle, out_id, out_iq,
-            out_lift)
+            vk, sx, lev_gap_m, line_current_a,
+            SectionInputs(position_m, x_hat, v_hat, iq_pu, yaw_moment, omega, dc_link_v, to_rotor, to_pole, gap_sum,
+                          i_ref, T, cc[CC.current_limit_pu]),
+            SectionOutputs(out_vmag, out_angle, out_id, out_iq, out_lift))
         n_drives = 0  # the vehicle-following drives' loop below: none
     for k in range(n_drives):
         g = 0.0

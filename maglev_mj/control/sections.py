@@ -38,7 +38,7 @@ from ..guideway.stator import StatorMap, initial_sections, overlap_weights, sect
 from ..magnetics import lsm_per_unit
 from .loops import current_update, limit_currents
 
-__all__ = ["ALLOC_LAMBDA", "SectionControl", "section_control", "section_currents"]
+__all__ = ["ALLOC_LAMBDA", "SectionControl", "SectionInputs", "SectionOutputs", "section_control", "section_currents"]
 
 #: weight of the prior in the allocation (pu^2): a section over a tenth of a segment (w^2 = 0.01) is
 #: set halfway between the fit and the prior, one over half a segment (0.25) by the fit
@@ -63,6 +63,42 @@ class SectionControl(NamedTuple):
     segment_station_m: float64[:]
     normal_matrix: float64[:, :]
     rhs: complex128[:]
+
+
+class SectionInputs(NamedTuple):
+    """What the controller's loops hand the allocation in one period (built positionally in the compiled
+    :func:`~maglev_mj.control.controller.controller_step`): the position reading ``position_m`` and the
+    motion observer's ``x_hat_m``, ``v_hat_m_s``; the velocity loop's ``iq_pu`` and the yaw damper's
+    ``yaw_moment_n_m``; the angle observer's electrical speed ``omega_rad_s``; the ``dc_link_v`` reading;
+    ``to_rotor`` (line current -> winding, rotor frame) and ``to_pole`` (winding voltage -> pole voltage,
+    at the period's mean rotor angle ahead); the design constants ``gap_sum_m``, ``i_ref_a``, ``period_s``
+    and the current limit ``limit_pu``."""
+
+    position_m: float64
+    x_hat_m: float64
+    v_hat_m_s: float64
+    iq_pu: float64
+    yaw_moment_n_m: float64
+    omega_rad_s: float64
+    dc_link_v: float64
+    to_rotor: complex128
+    to_pole: complex128
+    gap_sum_m: float64
+    i_ref_a: float64
+    period_s: float64
+    limit_pu: float64
+
+
+class SectionOutputs(NamedTuple):
+    """The controller's output rows the allocation writes, per inverter (2N,): pole-voltage magnitude
+    ``v_mag_v`` and angle ``angle_rad``, the id and iq commands ``id_cmd_a``, ``iq_cmd_a`` (A), the
+    active-force share ``lift_cmd_n`` (N) (views of :attr:`VectorKernel.out`'s rows)."""
+
+    v_mag_v: float64[:]
+    angle_rad: float64[:]
+    id_cmd_a: float64[:]
+    iq_cmd_a: float64[:]
+    lift_cmd_n: float64[:]
 
 
 def section_control(stator: StatorMap, *, position_m: float) -> SectionControl:
@@ -97,19 +133,24 @@ def _solve_spd(a, b, n):
 
 
 @numba.njit(cache=True)
-def section_currents(vk, sx, lev_gap_m, position_m, x_hat_m, v_hat_m_s, iq_pu, yaw_moment, omega, line_current_a,
-                     dc_link_v, to_rotor, to_pole, gap_sum, i_ref, period_s, limit_pu, out_vmag, out_angle, out_id,
-                     out_iq, out_lift):
+def section_currents(vk, sx, lev_gap_m, line_current_a, inp, outs):
     """Allocate the per-segment wishes to the energised sections and run every inverter's current loop.
 
     ``vk``: :class:`~maglev_mj.control.controller.VectorKernel`; ``sx``: its
-    :class:`~maglev_mj.control.controller.SectionControl`. Writes the output rows ``out_*`` (per
-    inverter: pole-voltage magnitude and angle, id and iq commands (A), active-force share (N)),
-    ``vk.out_vdq_v``, ``vk.out_saturated``. Returns ``(iq_applied_pu, lift_total_n)``: the mean q
-    current the segments see (for the observer's model) and the commanded active force.
+    :class:`SectionControl`; ``lev_gap_m`` (n_seg,) the gaps the loops use, ``line_current_a`` (2N,)
+    complex the inverters' line currents; ``inp``: :class:`SectionInputs`. Writes ``outs``
+    (:class:`SectionOutputs`), ``vk.out_vdq_v``, ``vk.out_saturated``. Returns ``(iq_applied_pu,
+    lift_total_n)``: the mean q current the segments see (for the observer's model) and the commanded
+    active force.
     """
+    position_m, x_hat_m, v_hat_m_s, iq_pu = inp.position_m, inp.x_hat_m, inp.v_hat_m_s, inp.iq_pu
+    yaw_moment, omega, dc_link_v, to_rotor, to_pole = (inp.yaw_moment_n_m, inp.omega_rad_s, inp.dc_link_v,
+                                                       inp.to_rotor, inp.to_pole)
+    gap_sum, i_ref, limit_pu = inp.gap_sum_m, inp.i_ref_a, inp.limit_pu
+    out_vmag, out_angle, out_id, out_iq, out_lift = outs.v_mag_v, outs.angle_rad, outs.id_cmd_a, outs.iq_cmd_a, \
+        outs.lift_cmd_n
     sm, w, cur, cur_int = sx.stator, sx.weights, vk.current_gains, vk.current_integral_v
-    T = period_s
+    T = inp.period_s
     lift = sx.segment_lift_n
     d, th, station = sx.segment_wish_pu, sx.segment_thrust_pu_n, sx.segment_station_m
     a, b = sx.normal_matrix, sx.rhs

@@ -49,20 +49,24 @@ def supply_split(receptive, dc_net_j, period_s):
 
 
 @numba.njit(cache=True)
-def section_drives_period(db, seg_station_m, seg_thrust_law_per_pu_n, position_m, theta, omega, vdc, failed, t, T,
-                          out_vmag, out_angle, dts, vs, poles, memo, i_mean, v_mean, id_seg, iq_seg):
+def section_drives_period(db, sc, seg_station_m, seg_thrust_law_per_pu_n, position_m, theta, omega, vdc, failed, t,
+                          T, out_vmag, out_angle):
     """One period of every wayside inverter (module docstring), compiled.
 
     ``db``: :class:`~maglev_mj.drive.bank.DriveBank` (its ``stator``, ``section``, ``changed``,
-    ``weights``; currents and applied commands advanced in place); the segments' stations and thrust
-    laws per unit (n_seg,: the plant's sensed rows); ``position_m`` the position reading; ``theta``, ``omega`` the true electrical angle and speed;
-    ``vdc`` each inverter's DC link now; ``failed`` an unavailable inverter level (-1: none); the
-    controller's next commands ``out_vmag``, ``out_angle`` (taken over for the next period); work
-    arrays ``dts``, ``vs``, ``poles``, ``memo``; outputs ``i_mean``, ``v_mean`` (per inverter), ``id_seg``,
-    ``iq_seg`` (per segment, pu). Returns the period's energies (J) ``(into the windings, section copper,
-    air gap, feeder, inverter loss, switching loss, from the supply, regenerated, braking resistor)`` and
-    the substation's mean power (W).
+    ``weights``; currents and applied commands advanced in place); ``sc``: the loop's
+    :class:`~maglev_mj.engine.loop_state.LoopScratch` (read by field name: the work arrays
+    ``interval_s``, ``interval_v``, ``interval_levels``, ``interval_memo``; written, the outputs
+    ``i_mean_a``, ``v_mean_v`` per inverter and ``id_seg_pu``, ``iq_seg_pu`` per segment, pu); the
+    segments' stations and thrust laws per unit (n_seg,: the plant's sensed rows); ``position_m`` the
+    position reading; ``theta``, ``omega`` the true electrical angle and speed; ``vdc`` each inverter's DC
+    link now; ``failed`` an unavailable inverter level (-1: none); the controller's next commands
+    ``out_vmag``, ``out_angle`` (taken over for the next period). Returns the period's energies (J)
+    ``(into the windings, section copper, air gap, feeder, inverter loss, switching loss, from the supply,
+    regenerated, braking resistor)`` and the substation's mean power (W).
     """
+    dts, vs, poles, memo = sc.interval_s, sc.interval_v, sc.interval_levels, sc.interval_memo
+    i_mean, v_mean, id_seg, iq_seg = sc.i_mean_a, sc.v_mean_v, sc.id_seg_pu, sc.iq_seg_pu
     sm = db.stator
     i_dq, applied, w, section, changed = db.i_dq_a, db.applied, db.weights, db.section, db.changed
     i_ref, df = db.i_ref_a, db.faults

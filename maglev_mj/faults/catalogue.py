@@ -10,7 +10,12 @@ The places come from the scenario's own fault-free run (the ``nominal`` case, ru
   lateral and roll demand is greatest).
 
 Each case is the scenario with one fault from that time (or from its start, for a window).
-Its row (:func:`maglev_mj.metrics.fault_outcome`) says what happened, and its :class:`Limit`
+The wayside cases (the long stator's: one wayside inverter trips, a section switched on late, a
+feeder open) run the scenario over guideway-fixed stator sections (``lsm.stator = "sections"``, at the
+scenario's section length); their fault hits the left-side section just ahead of the vehicle at the
+place (:func:`section_ahead_m`: the first whose switch-on is still due), which the vehicle then runs
+across at the place's speed. The nominal run gives their places too: over sections the trip runs the
+same to within millimetres (docs/guide/sections.md). Its row (:func:`maglev_mj.metrics.fault_outcome`) says what happened, and its :class:`Limit`
 rows state what the catalogue accepts: :func:`check_limits` names every one broken.
 """
 
@@ -27,7 +32,7 @@ from ..params import Params
 from ..track import Alignment
 
 __all__ = ["CASES", "FaultCase", "Limit", "PLACES", "broken_limits", "check_limits", "fault_places", "plan", "run_case",
-           "PLOT_CHANNELS"]
+           "PLOT_CHANNELS", "section_ahead_m"]
 
 PLACES = ("drag_peak", "top_speed", "cruise", "curve")
 
@@ -66,6 +71,16 @@ class FaultCase:
     overrides: tuple[tuple[str, Any], ...] = ()
     limits: tuple[Limit, ...] = field(default=())
     known_broken: tuple[tuple[str, str], ...] = ()  #: (limit key, why): what the catalogue finds broken
+    #: a wayside case: the ``[faults]`` key that takes the station of the left section it hits
+    #: (:func:`section_ahead_m` at the place); None: not a wayside case
+    station_key: str | None = None
+    #: a late switch: how late (s of travel at the place's speed, the profile's v max at ``top_speed``)
+    late_s: float = 0.0
+
+    @property
+    def nominal(self) -> bool:
+        """The fault-free run (no fault time, no faulty section)."""
+        return self.time_key is None and self.station_key is None
 
 
 #: a single wheel never carries more than the whole vehicle's weight (the nominal trip: 0.54 in
@@ -100,6 +115,16 @@ _HOLDS = Limit("landing_speed_m_s", "<=", 5.5,
 _LANDING_BRAKES = ("the vehicle lands at 10 m/s with the normal force lost or swinging: the landing on the "
                    "wheels brakes the secondary beyond the drag's 0.35 g")
 
+_SECTIONS = (("lsm.stator", "sections"),)
+#: a wayside fault must be ridden through: the other sections under the vehicle keep its thrust and its
+#: attitude, so it must not land at speed (the nominal touch-down, at the end of the trip, is at 4.86 m/s)
+_RIDES_THROUGH = Limit("landing_speed_m_s", "<=", 5.5,
+                       "the sections left under the vehicle carry it across the dead one: it flies on, landing (if "
+                       "at all) where the trip brings it down (nominal touch-down 4.86 m/s)", none_holds=True)
+#: a changeover 100 ms late: a vacuum contactor's closing time is 30-100 ms (so "late" is a second one's
+#: worth, or a relay of the switchgear's logic a cycle behind)
+_LATE_S = 0.1
+
 #: the catalogue (the nominal run first: it gives the places)
 CASES: tuple[FaultCase, ...] = (
     FaultCase("nominal", "none", "", None, (), _common() + (Limit("trip_completed", "==", True, "the trip is done"),)),
@@ -124,7 +149,30 @@ CASES: tuple[FaultCase, ...] = (
     FaultCase("inverter_level_top_speed", "inverter top level failed", "top_speed", "faults.inverter_level_fault_s",
               (("faults.inverter_failed_level", -1),), _common(),
               known_broken=(("peak_decel_along_g", _LANDING_BRAKES),)),
+    # the long stator's wayside (issue 23): where each hurts most is said in docs/guide/faults.md
+    FaultCase("wayside_inverter_trip_top_speed", "wayside inverter 0 trips (every N-th left section dead)",
+              "top_speed", "faults.drive_off_s", _SECTIONS + (("faults.drive_off_index", 0),),
+              _common() + (_RIDES_THROUGH,)),
+    FaultCase("switch_late_top_speed", "a left section switched on 100 ms late", "top_speed", None,
+              _SECTIONS, _common() + (_RIDES_THROUGH,), station_key="faults.wayside_fault_station_m",
+              late_s=_LATE_S),
+    FaultCase("feeder_fault_top_speed", "a left section's feeder open (the section dead)", "top_speed",
+              "faults.feeder_fault_s", _SECTIONS, _common() + (_RIDES_THROUGH,),
+              station_key="faults.wayside_fault_station_m"),
 )
+
+
+def section_ahead_m(params: Params, station_m: float) -> float:
+    """The middle of the first left-side section ahead of a vehicle centred at ``station_m`` whose switch-on
+    is still due (it starts beyond the switched-on stretch), on ``params``' section map with stator sections."""
+    import math as _m
+
+    from ..guideway.stator import stator_map
+
+    sm = stator_map(params, enabled=True)
+    ls, off = float(sm.section_length_m), float(sm.offset_m[0])
+    n = _m.floor((station_m + float(sm.span_hi_m) - off) / ls) + 1
+    return (n + 0.5) * ls + off
 
 
 def broken_limits(case: FaultCase, row: dict) -> list[Limit]:
@@ -167,13 +215,18 @@ def plan(params: Params, places: dict[str, tuple[float, float]], *, settle_s: fl
     the fault (default: the whole trip)."""
     jobs = []
     for case in cases:
-        if case.time_key is None or case.where not in places:
+        if case.nominal or case.where not in places:
             continue
         t_f, x_f = places[case.where]
         over = dict(case.overrides)
         if over.get("faults.inverter_failed_level") == -1:  # the top level of this inverter
             over["faults.inverter_failed_level"] = params.inverter.levels - 1
-        over[case.time_key] = t_f
+        if case.time_key is not None:
+            over[case.time_key] = t_f
+        if case.station_key is not None:
+            over[case.station_key] = section_ahead_m(params.replace(dict(case.overrides)), x_f)
+        if case.late_s:
+            over["faults.switch_late_m"] = case.late_s * params.profile.v_max_m_s
         if settle_s is not None:
             over["sim.duration_s"] = min(params.sim.duration_s, t_f + settle_s)
         jobs.append((case, params.replace(over, source=f"fault case {case.name}"), t_f, x_f))

@@ -35,7 +35,7 @@ def run_catalogue(params: Params, *, settle_s: float | None = None, workers: int
     from ..sim import Simulation
     from ..validate.runs import forks
 
-    nominal = next((c for c in cases if c.time_key is None), CASES[0])
+    nominal = next((c for c in cases if c.nominal), CASES[0])
     sim = Simulation(params)  # in this process: it compiles (or loads) the loop the forked workers inherit
     ch, completed, reason = sim.run()
     places = fault_places(params, ch)

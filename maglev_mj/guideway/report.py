@@ -19,7 +19,8 @@ def section_summary(params: Params, channels: Mapping[str, np.ndarray], energy_j
 
     ``section_length_m``, ``inverters_per_side``, ``switching``, ``dc_link_v`` (each inverter's);
     ``ripple``: :func:`~maglev_mj.metrics.boundary_thrust_ripple` at the crossings the record
-    spans; ``energy_kwh``: :func:`~maglev_mj.metrics.section_energy_kwh` (the loop's exact totals).
+    spans; ``energy_kwh``: :func:`~maglev_mj.metrics.section_energy_kwh` (the loop's exact totals);
+    ``substation_power_peak_w``: :func:`~maglev_mj.metrics.substation_power_peak_w`.
     """
     sm = stator_map(params)
     x = np.asarray(channels.get("station_m", np.zeros(0)), float)
@@ -30,4 +31,5 @@ def section_summary(params: Params, channels: Mapping[str, np.ndarray], energy_j
             "switching": params.lsm.switching, "switch_lead_m": params.lsm.switch_lead_m,
             "dc_link_v": float(sm.dc_link_v), "receptive": bool(params.wayside.receptive),
             "ripple": ripple if ripple is not None else {"crossings": 0, "boundary_rms_n": math.nan},
-            "energy_kwh": mx.section_energy_kwh(energy_j)}
+            "energy_kwh": mx.section_energy_kwh(energy_j),
+            "substation_power_peak_w": mx.substation_power_peak_w(channels)}

@@ -35,7 +35,7 @@ from ..plant import WHEEL_NAMES
 from ..sim import Simulation
 from .state import Snapshot, snapshot
 
-__all__ = ["Trim", "TrimError", "trim", "trim_params"]
+__all__ = ["Trim", "TrimError", "trim", "trim_params", "trim_overrides"]
 
 SETTLED_M_S = 1e-4  #: trimmed when no velocity varies by more than this over the last 0.5 s (m/s or rad/s)
 _CHUNK_S = 0.25
@@ -78,16 +78,22 @@ def trim_params(scenario: str | Path, *, speed_m_s: float, radius_m: float | Non
     """The scenario on a straight (or a left arc of ``radius_m``) with noise-free sensors, no faults, and a
     perfect guideway (``track.irregularity`` off: steady motion needs one)."""
     o = dict(overrides or {})
-    probe = load_scenario(scenario, o)
+    o.update(trim_overrides(load_scenario(scenario, o), speed_m_s=speed_m_s, radius_m=radius_m,
+                            max_settle_s=max_settle_s))
+    return load_scenario(scenario, o)
+
+
+def trim_overrides(probe: Params, *, speed_m_s: float, radius_m: float | None = None,
+                   max_settle_s: float = 15.0) -> dict:
+    """The overrides :func:`trim_params` lays over the scenario ``probe`` (the straight or arc, the noise off)."""
     length = probe.profile.start_station_m + speed_m_s * (max_settle_s + 2.0) + probe.profile.stop_margin_m + 20.0
     element = {"type": "straight", "length_m": length} if radius_m is None else \
         {"type": "arc", "length_m": length, "radius_m": float(radius_m), "turn": "left"}
-    o.update({"track.elements": [element], "track.allow_curvature_step": True, "track.vertical": [],
-              "track.grade": 0.0, "sensors.gap_noise_m": 0.0, "sensors.current_noise_a": 0.0,
-              "sensors.dc_link_noise_v": 0.0, "faults.missing_pulse_period_s": 0.0,
-              "track.irregularity.enabled": False,
-              "sim.duration_s": max_settle_s + 1.0})
-    return load_scenario(scenario, o)
+    return {"track.elements": [element], "track.allow_curvature_step": True, "track.vertical": [],
+            "track.grade": 0.0, "sensors.gap_noise_m": 0.0, "sensors.current_noise_a": 0.0,
+            "sensors.dc_link_noise_v": 0.0, "faults.missing_pulse_period_s": 0.0,
+            "track.irregularity.enabled": False,
+            "sim.duration_s": max_settle_s + 1.0}
 
 
 def module_stations_m(params: Params, centre_station_m: float, kappa_1_m: float) -> np.ndarray:

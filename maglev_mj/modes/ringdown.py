@@ -1,0 +1,173 @@
+"""Ringdowns: the least damping of the closed loop measured in the nonlinear time domain, sections included.
+
+Why not the eigenvalues. :func:`~maglev_mj.modes.linearise.linearise` differentiates one PWM
+period at a trim; with guideway-fixed stator sections (``lsm.stator = "sections"``) the period map
+is not the same from one period to the next: the overlaps of the segments with the sections change
+with every millimetre of travel, the switchgear moves an inverter to a new section at every
+boundary. A Jacobian at one station (a frozen-time linearisation) is no proof of stability for such
+a map. What is is the decay of a disturbance over many sections: its asymptotic rate is the largest
+Floquet exponent of the (space-periodic) loop. So the sections study measures it.
+
+The experiment (:func:`ringdown`). The scenario on a perfect straight with noise-free sensors and no
+faults (:func:`~maglev_mj.modes.trim.trim_params`), a constant-speed reference from t = 0 and the
+vehicle started at that speed (:func:`~maglev_mj.modes.trim._start_at_speed`), the compiled loop as
+it runs (the 18 mm position marks included: only the noise is off). It runs ``settle_s``; then the
+primary's free joint is kicked -- its vertical velocity by :data:`KICKS` ``heave`` (m/s), or its roll
+or pitch rate (rad/s) -- and it runs ``ring_s`` more. The same run without the kick is the datum:
+both are deterministic and identical to the last bit up to the kick, so the difference of their
+levitation gaps is the response to the kick alone (the boundaries' own periodic forcing cancels).
+Per magnet module the gap differences of its segments are fitted by a plane (heave, and the slopes
+along and across: pitch and roll, rad), and each kick's own coordinate of each module is fitted by
+:func:`decay_fit`: the logarithmic decrement over all the half-cycles of the response that stand
+above the numerical floor (from the largest extremum down to :data:`FLOOR` of it; a growing
+response from its first), ``ln|peak|`` fitted linearly against time. That is the envelope of the least-damped mode the kick excites (the
+better-damped ones are gone after the first cycles); its damping ratio is ``zeta = -sigma / |s|``,
+``|s| = sqrt(sigma^2 + omega^2)`` with ``omega`` from the extrema's spacing (half a period each).
+A response with fewer than three extrema above the floor is aperiodic: ``omega = 0``,
+``zeta = 1`` if it decays, -1 if it grows.
+
+Trust: on the vehicle-following drives the ringdown is checked against ``maglev modes``' eigenvalue
+of the same mode (tests/test_sections.py; docs/guide/sections.md gives the numbers).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..params import Params
+from ..sim import Simulation
+from .trim import _start_at_speed, trim_overrides, trim_params
+
+__all__ = ["KICKS", "FLOOR", "DecayFit", "decay_fit", "ringdown", "module_planes"]
+
+#: the kicks: (the primary free joint's velocity index, its increment): 20 mm/s of heave, 10 mrad/s of roll
+#: and pitch -- about 0.5 mm and 0.4 mrad at the magnet modules' 4-5 Hz, linear (the force laws' decay length
+#: is ~5 mm) and far above the deterministic floor of the difference (1e-9 m)
+KICKS = {"heave": (2, 0.02), "roll": (3, 0.01), "pitch": (4, 0.01)}
+#: extrema below this fraction of the largest are not fitted (the response has reached the loop's floor:
+#: the 18 mm marks' discrete updates, which the kick shifts by a period here and there)
+FLOOR = 0.02
+_COORD = {"heave": 0, "pitch": 1, "roll": 2}
+
+
+@dataclass(frozen=True)
+class DecayFit:
+    """A ringdown's fit: ``sigma_1_s`` (the envelope's rate, < 0 decaying), ``omega_rad_s`` (0: aperiodic),
+    ``damping_ratio``, ``cycles`` (half-cycles fitted / 2), ``peak`` (the largest extremum, the signal's unit)."""
+
+    sigma_1_s: float
+    omega_rad_s: float
+    damping_ratio: float
+    cycles: float
+    peak: float
+
+    @property
+    def frequency_hz(self) -> float:
+        return self.omega_rad_s / (2.0 * math.pi)
+
+
+def decay_fit(t_s: np.ndarray, y: np.ndarray, *, floor: float = FLOOR) -> DecayFit:
+    """The logarithmic decrement of ``y`` (n,) against ``t_s`` (n,) (module docstring)."""
+    t_s, y = np.asarray(t_s, float), np.asarray(y, float)
+    dy = np.diff(y)
+    ext = np.flatnonzero(np.sign(dy[:-1]) * np.sign(dy[1:]) < 0) + 1  # the samples where y turns
+    ext = ext[np.abs(y[ext]) > 0]
+    peak = float(np.abs(y).max()) if y.size else 0.0
+    if peak == 0.0:
+        return DecayFit(math.nan, math.nan, math.nan, 0.0, 0.0)
+    if ext.size:
+        a = np.abs(y[ext])
+        first = int(np.argmax(a))
+        if ext.size - first < 3:  # the largest comes last: a growing response, fitted from its first extremum
+            first = 0
+        ext = ext[first:]
+        a = a[first:]
+        keep = a >= floor * a[0]
+        last = int(np.flatnonzero(~keep)[0]) if (~keep).any() else len(a)
+        ext, a = ext[:last], a[:last]
+    if ext.size >= 3:
+        sigma = float(np.polyfit(t_s[ext], np.log(a), 1)[0])
+        omega = math.pi / float(np.mean(np.diff(t_s[ext])))
+        zeta = -sigma / math.hypot(sigma, omega)
+        return DecayFit(sigma, omega, zeta, 0.5 * (ext.size - 1), peak)
+    i0 = int(np.argmax(np.abs(y)))  # aperiodic: ln|y| from its largest down to the floor
+    sel = np.arange(i0, len(y))
+    sel = sel[np.abs(y[sel]) >= floor * peak]
+    if sel.size < 3:
+        return DecayFit(math.nan, 0.0, math.nan, 0.0, peak)
+    sigma = float(np.polyfit(t_s[sel], np.log(np.abs(y[sel])), 1)[0])
+    return DecayFit(sigma, 0.0, 1.0 if sigma < 0 else -1.0, 0.0, peak)
+
+
+def module_planes(sim: Simulation, gaps_m: np.ndarray) -> np.ndarray:
+    """(n, n_modules, 3): per magnet module the plane through its segments' gaps (n, n_seg): mean gap (m),
+    the slope along (pitch, rad) and across (roll, rad)."""
+    lay = sim.layout
+    mos = lay.module_of_segment if lay.module_of_segment is not None else np.zeros(lay.n_segments, int)
+    xy = lay.segment_module_xy_m if lay.segment_module_xy_m is not None else lay.segment_xy_m
+    out = np.empty((gaps_m.shape[0], int(mos.max()) + 1, 3))
+    for m in range(out.shape[1]):
+        sel = np.flatnonzero(mos == m)
+        fit = np.linalg.pinv(np.column_stack([np.ones(sel.size), xy[sel]]))
+        out[:, m, :] = gaps_m[:, sel] @ fit.T
+    return out
+
+
+def _gaps(sim: Simulation) -> tuple[np.ndarray, np.ndarray]:
+    ch = sim.channels()
+    names = [f"lev_gap_m/{s}" for s in sim.layout.segment_names]
+    return ch["time_s"], np.column_stack([ch[n] for n in names])
+
+
+def _run(params: Params, model, speed_m_s: float, n_settle: int, n_ring: int, kick: str | None) -> Simulation:
+    sim = Simulation(params, model=model)
+    _start_at_speed(sim, speed_m_s, 0.0, sim.controller.profile.start_station_m)
+    for n, k in ((n_settle, kick), (n_ring, None)):
+        done, reason = sim.advance(n)
+        if reason is not None:
+            raise RuntimeError(f"ringdown at {speed_m_s:g} m/s: {reason}")
+        if k is not None:
+            idx, dv = KICKS[k]
+            sim.data.qvel[idx] += dv
+    return sim
+
+
+def ringdown(scenario: str | Path | Params, *, speed_m_s: float, overrides: dict | None = None, settle_s: float = 2.0,
+             ring_s: float = 3.0, kicks=tuple(KICKS)) -> dict:
+    """The ringdowns of ``scenario`` at ``speed_m_s`` (module docstring).
+
+    Returns ``{"kicks": {kick: [DecayFit per module]}, "least": (damping ratio, frequency Hz, kick, module)}``:
+    ``least`` the least damping over the kicks and the modules (nan if nothing could be fitted).
+    """
+    if isinstance(scenario, Params):
+        probe = scenario.replace(dict(overrides or {}))
+        params = probe.replace(trim_overrides(probe, speed_m_s=speed_m_s, max_settle_s=settle_s + ring_s))
+    else:
+        params = trim_params(scenario, speed_m_s=speed_m_s, max_settle_s=settle_s + ring_s, overrides=overrides)
+    from ..model import build_model
+    from ..track import Alignment
+
+    model = build_model(params, alignment=Alignment.from_params(params.track))
+    period = params.pwm_period_s
+    n_settle, n_ring = int(round(settle_s / period)), int(round(ring_s / period))
+    ref = _run(params, model, speed_m_s, n_settle, n_ring, None)
+    t, g_ref = _gaps(ref)
+    after = t > t[0] + (n_settle - 0.5) * period  # the samples after the kick
+    planes_ref = module_planes(ref, g_ref)
+    out, least = {}, (math.nan, math.nan, "", -1)
+    for k in kicks:
+        sim = _run(params, model, speed_m_s, n_settle, n_ring, k)
+        tk, g = _gaps(sim)
+        dev = module_planes(sim, g) - planes_ref
+        if np.abs(dev[~after]).max() != 0.0:  # the datum: identical up to the kick
+            raise RuntimeError(f"ringdown: the run differs from its datum before the {k} kick")
+        fits = [decay_fit(tk[after] - tk[after][0], dev[after, m, _COORD[k]]) for m in range(dev.shape[1])]
+        out[k] = fits
+        for m, f in enumerate(fits):
+            if f.damping_ratio == f.damping_ratio and not (f.damping_ratio >= least[0]):
+                least = (f.damping_ratio, f.frequency_hz, k, m)
+    return {"kicks": out, "least": least}
