@@ -402,8 +402,11 @@ def cmd_sections(args) -> int:
     announce_compile()
     def report(r):
         ripple = r.get("boundary_ripple_rms_n")  # None: no boundary crossed in the run
+        zeta = r.get("least_damping_ratio")
+        damping = (f"least damping {zeta:.3f} ({r['least_damped_kick']}, {r['least_damped_hz']:.2f} Hz)"
+                   if zeta == zeta else f"no damping measured ({r.get('ringdown_error') or 'no decay fitted'})")
         print(f"{r['section_length_m']:g} m, {r['inverters_per_side']} inverters per side: "
-              f"{'stable' if r['stable'] else 'NOT stable'}, boundary ripple "
+              f"{'stable' if r['stable'] else 'NOT stable'}, {damping}, boundary ripple "
               f"{'none crossed' if ripple is None else f'{ripple:.0f} N r.m.s.'}", flush=True)
 
     rows = run_study(params, lengths, progress=report)
@@ -547,7 +550,8 @@ def build_parser() -> argparse.ArgumentParser:
         "sections", help="how long may a stator section be: one run per section length; table and figure",
         description="Run SCENARIO over guideway-fixed stator sections (lsm.stator = sections) once per section "
                     "length of --lengths A:B:STEP (m). Writes DIR/sections.parquet and DIR/sections.csv (a row per "
-                    "length: inverters per side, stable, largest pitch and roll, boundary thrust ripple r.m.s. and "
+                    "length: inverters per side, stable, least damping (ringdowns at the line's top speed), largest "
+                    "pitch and roll, boundary thrust ripple r.m.s. and "
                     "peak, section copper, feeder and inverter energy, the inverter rating needed) and "
                     "DIR/sections.png (docs/guide/sections.md). Exit code 0: written; 2: bad input.")
     p_sec.add_argument("scenario", help=SCENARIO_HELP)

@@ -57,9 +57,9 @@ def parse_lengths(text: str) -> list[float]:
 
 
 def length_row(params: Params, length_m: float, *, speed_m_s: float | None = None,
-               ringdown_s: tuple[float, float] = (2.0, 3.0)) -> dict:
+               ringdown_s: tuple[float, float] = (3.0, 3.0), kicks: Sequence[str] = ("heave", "pitch", "roll")) -> dict:
     """Run ``params`` over sections of ``length_m`` and summarise it (module docstring); the ringdowns at
-    ``speed_m_s`` (default the profile's v max), ``ringdown_s`` = (settle, ring) seconds."""
+    ``speed_m_s`` (default the profile's v max), ``ringdown_s`` = (settle, ring) seconds, of ``kicks``."""
     from .guideway.stator import inverters_per_side
     from .modes.ringdown import ringdown
     from .sim import run_scenario
@@ -68,7 +68,7 @@ def length_row(params: Params, length_m: float, *, speed_m_s: float | None = Non
     res = run_scenario(p)
     v = float(speed_m_s if speed_m_s is not None else p.profile.v_max_m_s)
     try:
-        rd = ringdown(p, speed_m_s=v, settle_s=ringdown_s[0], ring_s=ringdown_s[1])
+        rd = ringdown(p, speed_m_s=v, settle_s=ringdown_s[0], ring_s=ringdown_s[1], kicks=tuple(kicks))
         rd_error = ""
     except RuntimeError as exc:  # the ringdown's run stopped (diverged, off the guideway): no damping
         rd, rd_error = {"kicks": {}, "least": (math.nan, math.nan, "", -1)}, str(exc)
@@ -103,11 +103,12 @@ def length_row(params: Params, length_m: float, *, speed_m_s: float | None = Non
 
 
 def run_study(params: Params, lengths: Sequence[float], *, progress: Callable[[dict], None] | None = None,
-              speed_m_s: float | None = None, ringdown_s: tuple[float, float] = (2.0, 3.0)) -> list[dict]:
+              speed_m_s: float | None = None, ringdown_s: tuple[float, float] = (3.0, 3.0),
+              kicks: Sequence[str] = ("heave", "pitch", "roll")) -> list[dict]:
     """:func:`length_row` for each of ``lengths`` in turn (``progress`` called with each row)."""
     rows = []
     for length in lengths:
-        row = length_row(params, length, speed_m_s=speed_m_s, ringdown_s=ringdown_s)
+        row = length_row(params, length, speed_m_s=speed_m_s, ringdown_s=ringdown_s, kicks=kicks)
         rows.append(row)
         if progress is not None:
             progress(row)

@@ -137,5 +137,5 @@ def wayside(result: Result, path: str | Path) -> Path:
         if s.get("energy_supply_kwh_per_km") is not None:
             what += f" ({s['energy_supply_kwh_per_km']:.3g} kWh/km)"
     what += ", receptive supply" if p.wayside.receptive else ", braking resistor"
-    _title(fig, result, what)
+    _title(fig, result, what + "\n")  # the scenario's description on a line of its own
     return _save(fig, path)

@@ -211,13 +211,14 @@ def test_decay_fit_recovers_a_damped_cosine():
 
 @pytest.fixture(scope="module")
 def tiny_study():
-    """Two section lengths of the baseline, each a 0.3 s trip run and 0.6 s ringdowns (0.25 s settled, 0.35 s
-    ringing): the study's whole path, cheap (the numbers are not the study's; docs/guide/sections.md has those)."""
+    """Two section lengths of the baseline, each a 0.3 s trip run and a pitch ringdown of 0.6 s (0.25 s settled,
+    0.35 s ringing): the study's whole path, cheap (the numbers are not the study's; docs/guide/sections.md has
+    those)."""
     from maglev_mj.sections_study import run_study
 
     p = load_scenario(BASELINE).replace({"sim.duration_s": 0.3})
     seen = []
-    rows = run_study(p, [2.0, 3.0], progress=seen.append, ringdown_s=(0.25, 0.35))
+    rows = run_study(p, [2.0, 3.0], progress=seen.append, ringdown_s=(0.25, 0.35), kicks=("pitch",))
     return rows, seen
 
 
@@ -232,7 +233,7 @@ def test_sections_study_writes_its_table_plot_and_marker_atomically(tiny_study, 
     assert [r["inverters_per_side"] for r in rows] == [4, 3]  # ceil(4.288 / Ls) + 1
     for r in rows:  # every row a real run: it moved, and the ringdowns fitted the 0.35 s they rang
         assert r["completed"] and r["ringdown_error"] == "" and r["supply_kwh"] > 0
-        assert r["least_damped_kick"] in ("heave", "pitch", "roll") and r["least_damping_ratio"] == r["least_damping_ratio"]
+        assert r["least_damped_kick"] == "pitch" and r["least_damping_ratio"] == r["least_damping_ratio"]
     out = tmp_path / "study"
     st.write_study(rows, out)
     assert results_kind(out) == "sections" and (out / MARKER_FILE).is_file()
@@ -254,3 +255,39 @@ def test_sections_study_writes_its_table_plot_and_marker_atomically(tiny_study, 
         st.write_study(rows[:1], out, force=True)
     assert sorted(p.name for p in tmp_path.iterdir()) == before  # no temporary directory left behind
     assert len(pd.read_csv(out / st.CSV_FILE)) == 2  # the old study untouched
+
+
+def test_wayside_power_plot_and_its_peak(tmp_path):
+    """A run over sections draws its wayside power profile (station and time) and reports the supply's peak:
+    the largest ``substation_power_w`` sample, positive once the vehicle draws power."""
+    from maglev_mj.sim import run_scenario
+    from maglev_mj.trip_plots import wayside
+
+    res = run_scenario(_params(**{"sim.duration_s": 0.6, "profile.start_delay_s": 0.0}))
+    peak = res.summary["sections"]["substation_power_peak_w"]
+    assert peak == pytest.approx(float(np.nanmax(res.channels["substation_power_w"]))) and peak > 0
+    path = wayside(res, tmp_path / "wayside.png")
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_wayside_fault_cases_hit_the_section_the_vehicle_reaches_next():
+    """The catalogue's wayside cases run over sections and put their faulty left section just ahead of the
+    switched-on stretch at the place (its switch-on still due), within a section length of it."""
+    from maglev_mj.faults.catalogue import CASES, plan, section_ahead_m
+
+    p = load_scenario(BASELINE)
+    places = {"top_speed": (7.75, 39.27)}
+    wayside = [c for c in CASES if "lsm.stator" in dict(c.overrides)]
+    assert {c.name for c in wayside} == {"wayside_inverter_trip_top_speed", "switch_late_top_speed",
+                                          "feeder_fault_top_speed"}
+    jobs = {case.name: q for case, q, _, _ in plan(p, places, settle_s=2.0, cases=wayside)}
+    sm = stator_map(jobs["feeder_fault_top_speed"])
+    front = 39.27 + sm.span_hi_m
+    for name in ("switch_late_top_speed", "feeder_fault_top_speed"):
+        q = jobs[name]
+        assert q.lsm.stator == "sections" and q.faults.wayside_fault_station_m == section_ahead_m(q, 39.27)
+        start = math.floor(q.faults.wayside_fault_station_m / sm.section_length_m) * sm.section_length_m
+        assert front < start <= front + sm.section_length_m
+    assert jobs["switch_late_top_speed"].faults.switch_late_m == pytest.approx(0.1 * p.profile.v_max_m_s)
+    assert jobs["feeder_fault_top_speed"].faults.feeder_fault_s == 7.75
+    assert jobs["wayside_inverter_trip_top_speed"].faults.drive_off_s == 7.75

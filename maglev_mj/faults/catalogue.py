@@ -121,6 +121,9 @@ _SECTIONS = (("lsm.stator", "sections"),)
 _RIDES_THROUGH = Limit("landing_speed_m_s", "<=", 5.5,
                        "the sections left under the vehicle carry it across the dead one: it flies on, landing (if "
                        "at all) where the trip brings it down (nominal touch-down 4.86 m/s)", none_holds=True)
+_DEAD_SECTION_LANDS = ("a whole dead section (0.6 of an array) leaves the left segments over it without id, and the "
+                       "sections are sized for pitch authority, not redundancy: the left side touches its wheels "
+                       "at speed (9.93 m/s on the baseline; least LSM gap 11.8 mm, 0.11 g along)")
 #: a changeover 100 ms late: a vacuum contactor's closing time is 30-100 ms (so "late" is a second one's
 #: worth, or a relay of the switchgear's logic a cycle behind)
 _LATE_S = 0.1
@@ -152,13 +155,14 @@ CASES: tuple[FaultCase, ...] = (
     # the long stator's wayside (issue 23): where each hurts most is said in docs/guide/faults.md
     FaultCase("wayside_inverter_trip_top_speed", "wayside inverter 0 trips (every N-th left section dead)",
               "top_speed", "faults.drive_off_s", _SECTIONS + (("faults.drive_off_index", 0),),
-              _common() + (_RIDES_THROUGH,)),
+              _common() + (_RIDES_THROUGH,), known_broken=(("landing_speed_m_s", _DEAD_SECTION_LANDS),)),
     FaultCase("switch_late_top_speed", "a left section switched on 100 ms late", "top_speed", None,
               _SECTIONS, _common() + (_RIDES_THROUGH,), station_key="faults.wayside_fault_station_m",
               late_s=_LATE_S),
     FaultCase("feeder_fault_top_speed", "a left section's feeder open (the section dead)", "top_speed",
               "faults.feeder_fault_s", _SECTIONS, _common() + (_RIDES_THROUGH,),
-              station_key="faults.wayside_fault_station_m"),
+              station_key="faults.wayside_fault_station_m",
+              known_broken=(("landing_speed_m_s", _DEAD_SECTION_LANDS),)),
 )
 
 

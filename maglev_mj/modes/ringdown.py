@@ -11,14 +11,15 @@ Floquet exponent of the (space-periodic) loop. So the sections study measures it
 The experiment (:func:`ringdown`). The scenario on a perfect straight with noise-free sensors and no
 faults (:func:`~maglev_mj.modes.trim.trim_params`), a constant-speed reference from t = 0 and the
 vehicle started at that speed (:func:`~maglev_mj.modes.trim._start_at_speed`), the compiled loop as
-it runs (the 18 mm position marks included: only the noise is off). It runs ``settle_s``; then the
-primary's free joint is kicked -- its vertical velocity by :data:`KICKS` ``heave`` (m/s), or its roll
-or pitch rate (rad/s) -- and it runs ``ring_s`` more. The same run without the kick is the datum:
+it runs (the 18 mm position marks included: only the noise is off). It runs ``settle_s`` (3 s: the
+start's transients are gone by 2.75 s on the baseline); then the primary's free joint is kicked -- its
+vertical velocity by :data:`KICKS` ``heave`` (m/s), or its roll or pitch rate (rad/s), about the
+vehicle's centre of mass (:func:`_kick`) -- and it runs ``ring_s`` more. The same run without the kick is the datum:
 both are deterministic and identical to the last bit up to the kick, so the difference of their
 levitation gaps is the response to the kick alone (the boundaries' own periodic forcing cancels).
 Per magnet module the gap differences of its segments are fitted by a plane (heave, and the slopes
 along and across: pitch and roll, rad), and each kick's own coordinate of each module is fitted by
-:func:`decay_fit`: the logarithmic decrement over all the half-cycles of the response that stand
+:func:`decay_fit` from :data:`SKIP_S` after the kick on: the logarithmic decrement over all the half-cycles of the response that stand
 above the numerical floor (from the largest extremum down to :data:`FLOOR` of it; a growing
 response from its first), ``ln|peak|`` fitted linearly against time. That is the envelope of the least-damped mode the kick excites (the
 better-damped ones are gone after the first cycles); its damping ratio is ``zeta = -sigma / |s|``,
@@ -42,7 +43,7 @@ from ..params import Params
 from ..sim import Simulation
 from .trim import _start_at_speed, trim_overrides, trim_params
 
-__all__ = ["KICKS", "FLOOR", "DecayFit", "decay_fit", "ringdown", "module_planes"]
+__all__ = ["KICKS", "FLOOR", "SKIP_S", "DecayFit", "decay_fit", "ringdown", "module_planes"]
 
 #: the kicks: (the primary free joint's velocity index, its increment): 20 mm/s of heave, 10 mrad/s of roll
 #: and pitch -- about 0.5 mm and 0.4 mrad at the magnet modules' 4-5 Hz, linear (the force laws' decay length
@@ -51,6 +52,11 @@ KICKS = {"heave": (2, 0.02), "roll": (3, 0.01), "pitch": (4, 0.01)}
 #: extrema below this fraction of the largest are not fitted (the response has reached the loop's floor:
 #: the 18 mm marks' discrete updates, which the kick shifts by a period here and there)
 FLOOR = 0.02
+#: the ringdown's first 0.25 s are not fitted: the kick's impact on the magnet modules' own heave, pitch and
+#: roll (4-5 Hz at damping 0.7-0.8 over the vehicle-following drives: e^-4.7 by then) would mix with the slow
+#: motions; what rings on after it is the least damped motion the kick excites (a module's own, if sections
+#: leave it lightly damped, included)
+SKIP_S = 0.25
 _COORD = {"heave": 0, "pitch": 1, "roll": 2}
 
 
@@ -70,9 +76,12 @@ class DecayFit:
         return self.omega_rad_s / (2.0 * math.pi)
 
 
-def decay_fit(t_s: np.ndarray, y: np.ndarray, *, floor: float = FLOOR) -> DecayFit:
-    """The logarithmic decrement of ``y`` (n,) against ``t_s`` (n,) (module docstring)."""
+def decay_fit(t_s: np.ndarray, y: np.ndarray, *, floor: float = FLOOR, skip_s: float = 0.0) -> DecayFit:
+    """The logarithmic decrement of ``y`` (n,) against ``t_s`` (n,) (module docstring), from ``skip_s`` after
+    ``t_s[0]`` on."""
     t_s, y = np.asarray(t_s, float), np.asarray(y, float)
+    late = t_s >= t_s[0] + skip_s if t_s.size else np.zeros(0, bool)
+    t_s, y = t_s[late], y[late]
     dy = np.diff(y)
     ext = np.flatnonzero(np.sign(dy[:-1]) * np.sign(dy[1:]) < 0) + 1  # the samples where y turns
     ext = ext[np.abs(y[ext]) > 0]
@@ -131,12 +140,26 @@ def _run(params: Params, model, speed_m_s: float, n_settle: int, n_ring: int, ki
         if reason is not None:
             raise RuntimeError(f"ringdown at {speed_m_s:g} m/s: {reason}")
         if k is not None:
-            idx, dv = KICKS[k]
-            sim.data.qvel[idx] += dv
+            _kick(sim, k)
     return sim
 
 
-def ringdown(scenario: str | Path | Params, *, speed_m_s: float, overrides: dict | None = None, settle_s: float = 2.0,
+def _kick(sim: Simulation, kick: str) -> None:
+    """Add :data:`KICKS` ``kick`` to the primary's free-joint velocity. A roll or pitch rate turns the vehicle
+    about its centre of mass, not the primary's frame origin (the linear velocity corrected by ``-w x r``): a
+    pitch rate about the primary's origin would push the car body above it forward (10 mm/s per metre of height
+    at 10 mrad/s), and the speed loop's limit cycle on the 18 mm marks, shifted in phase, never returns to the
+    datum's (a limit cycle's phase is neutral)."""
+    idx, dv = KICKS[kick]
+    d = sim.data
+    d.qvel[idx] += dv
+    if idx >= 3:
+        body = sim.plant.body_id
+        w_world = d.xmat[body].reshape(3, 3) @ (dv * np.eye(3)[idx - 3])
+        d.qvel[0:3] -= np.cross(w_world, d.subtree_com[body] - d.xpos[body])
+
+
+def ringdown(scenario: str | Path | Params, *, speed_m_s: float, overrides: dict | None = None, settle_s: float = 3.0,
              ring_s: float = 3.0, kicks=tuple(KICKS)) -> dict:
     """The ringdowns of ``scenario`` at ``speed_m_s`` (module docstring).
 
@@ -165,7 +188,8 @@ def ringdown(scenario: str | Path | Params, *, speed_m_s: float, overrides: dict
         dev = module_planes(sim, g) - planes_ref
         if np.abs(dev[~after]).max() != 0.0:  # the datum: identical up to the kick
             raise RuntimeError(f"ringdown: the run differs from its datum before the {k} kick")
-        fits = [decay_fit(tk[after] - tk[after][0], dev[after, m, _COORD[k]]) for m in range(dev.shape[1])]
+        fits = [decay_fit(tk[after] - tk[after][0], dev[after, m, _COORD[k]], skip_s=SKIP_S)
+                for m in range(dev.shape[1])]
         out[k] = fits
         for m, f in enumerate(fits):
             if f.damping_ratio == f.damping_ratio and not (f.damping_ratio >= least[0]):
