@@ -194,9 +194,10 @@ def test_sections_study_lengths_and_bad_input():
 
 
 def test_decay_fit_recovers_a_damped_cosine():
-    """The logarithmic decrement over every half-cycle above the floor gives back the damping ratio and
-    frequency of a damped cosine to 1e-3 (sampled at 1 kHz, as the ringdowns are: the extrema's sample
-    times are within 0.5 ms, 0.1 % of a 2 Hz half-period), a growing one's negative, an aperiodic one 1."""
+    """The matrix pencil gives back the damping ratio and frequency of a damped (or growing) cosine sampled at
+    1 kHz, as the ringdowns are, to 2e-3 (exact data, resampled at 200 Hz by linear interpolation: 1e-4 of a
+    1-4 Hz cycle), also with a faster, better damped mode laid over it whose first 0.25 s are skipped (as the
+    ringdowns do; what is left of it, 3 % of the slow mode, is no dominant motion)."""
     from maglev_mj.modes.ringdown import decay_fit
 
     t = np.arange(0.0, 4.0, 1e-3)
@@ -206,7 +207,10 @@ def test_decay_fit_recovers_a_damped_cosine():
         fit = decay_fit(t, y)
         assert fit.damping_ratio == pytest.approx(zeta, abs=2e-3)
         assert fit.frequency_hz == pytest.approx(f_hz, rel=2e-3)
-    assert decay_fit(t, np.exp(-3.0 * t)).damping_ratio == 1.0
+        fast = 3e-3 * np.exp(-0.7 * 2 * math.pi * 4.3 * t) * np.cos(2 * math.pi * 3.1 * t)  # e^-4.7 by 0.25 s
+        fit = decay_fit(t, y + fast, skip_s=0.25)
+        assert fit.damping_ratio == pytest.approx(zeta, abs=0.01)  # the rest of the fast mode: 1 % of the slow one
+        assert fit.frequency_hz == pytest.approx(f_hz, rel=0.01)
 
 
 @pytest.fixture(scope="module")

@@ -19,13 +19,15 @@ both are deterministic and identical to the last bit up to the kick, so the diff
 levitation gaps is the response to the kick alone (the boundaries' own periodic forcing cancels).
 Per magnet module the gap differences of its segments are fitted by a plane (heave, and the slopes
 along and across: pitch and roll, rad), and each kick's own coordinate of each module is fitted by
-:func:`decay_fit` from :data:`SKIP_S` after the kick on: the logarithmic decrement over all the half-cycles of the response that stand
-above the numerical floor (from the largest extremum down to :data:`FLOOR` of it; a growing
-response from its first), ``ln|peak|`` fitted linearly against time. That is the envelope of the least-damped mode the kick excites (the
-better-damped ones are gone after the first cycles); its damping ratio is ``zeta = -sigma / |s|``,
-``|s| = sqrt(sigma^2 + omega^2)`` with ``omega`` from the extrema's spacing (half a period each).
-A response with fewer than three extrema above the floor is aperiodic: ``omega = 0``,
-``zeta = 1`` if it decays, -1 if it grows.
+:func:`decay_fit` from :data:`SKIP_S` after the kick on: the matrix pencil method
+(:func:`pencil_poles`) decomposes the response into damped oscillations, and of those with at least
+:data:`DOMINANT` of the largest one's amplitude the least damped is the kick's. Below that the
+difference holds quasi-periodic pieces of near-zero damping that are no mode: now and then the kicked
+run and its datum count a mark, and so switch a section, a PWM period apart (the kick moves the vehicle
+along by up to a millimetre; at 10 m/s a period is 2 mm of travel), each a short burst; and the speed
+loop's limit cycle on the marks, whose phase the kick shifts and which never returns to the datum's
+(a limit cycle's phase is neutral). The method cannot tell a lightly damped mode of small amplitude
+from those: its verdict is on the motions that dominate the response.
 
 Trust: on the vehicle-following drives the ringdown is checked against ``maglev modes``' eigenvalue
 of the same mode (tests/test_sections.py; docs/guide/sections.md gives the numbers).
@@ -43,27 +45,29 @@ from ..params import Params
 from ..sim import Simulation
 from .trim import _start_at_speed, trim_overrides, trim_params
 
-__all__ = ["KICKS", "FLOOR", "SKIP_S", "DecayFit", "decay_fit", "ringdown", "module_planes"]
+__all__ = ["KICKS", "SKIP_S", "DOMINANT", "DecayFit", "decay_fit", "pencil_poles", "ringdown", "module_planes"]
 
 #: the kicks: (the primary free joint's velocity index, its increment): 20 mm/s of heave, 10 mrad/s of roll
 #: and pitch -- about 0.5 mm and 0.4 mrad at the magnet modules' 4-5 Hz, linear (the force laws' decay length
 #: is ~5 mm) and far above the deterministic floor of the difference (1e-9 m)
 KICKS = {"heave": (2, 0.02), "roll": (3, 0.01), "pitch": (4, 0.01)}
-#: extrema below this fraction of the largest are not fitted (the response has reached the loop's floor:
-#: the 18 mm marks' discrete updates, which the kick shifts by a period here and there)
-FLOOR = 0.02
 #: the ringdown's first 0.25 s are not fitted: the kick's impact on the magnet modules' own heave, pitch and
 #: roll (4-5 Hz at damping 0.7-0.8 over the vehicle-following drives: e^-4.7 by then) would mix with the slow
 #: motions; what rings on after it is the least damped motion the kick excites (a module's own, if sections
 #: leave it lightly damped, included)
 SKIP_S = 0.25
+#: the pencil's model order (damped exponentials; complex pairs count two) and its resampling rate: 10 holds the
+#: car body's and the modules' motions, the speed loop's and the bursts; 200 Hz is 20x the modules' 4-5 Hz
+PENCIL_ORDER, PENCIL_RATE_HZ = 10, 200.0
+#: a motion is judged when its amplitude is at least this fraction of the largest one's (module docstring)
+DOMINANT = 0.25
 _COORD = {"heave": 0, "pitch": 1, "roll": 2}
 
 
 @dataclass(frozen=True)
 class DecayFit:
-    """A ringdown's fit: ``sigma_1_s`` (the envelope's rate, < 0 decaying), ``omega_rad_s`` (0: aperiodic),
-    ``damping_ratio``, ``cycles`` (half-cycles fitted / 2), ``peak`` (the largest extremum, the signal's unit)."""
+    """A ringdown's least-damped dominant motion: ``sigma_1_s`` (its rate, < 0 decaying), ``omega_rad_s``,
+    ``damping_ratio``, ``cycles`` (of it in the window fitted), ``peak`` (the largest |y| fitted, the signal's unit)."""
 
     sigma_1_s: float
     omega_rad_s: float
@@ -76,40 +80,42 @@ class DecayFit:
         return self.omega_rad_s / (2.0 * math.pi)
 
 
-def decay_fit(t_s: np.ndarray, y: np.ndarray, *, floor: float = FLOOR, skip_s: float = 0.0) -> DecayFit:
-    """The logarithmic decrement of ``y`` (n,) against ``t_s`` (n,) (module docstring), from ``skip_s`` after
-    ``t_s[0]`` on."""
+def pencil_poles(t_s: np.ndarray, y: np.ndarray, *, order: int = PENCIL_ORDER, rate_hz: float = PENCIL_RATE_HZ
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """The matrix pencil of ``y`` (n,) against ``t_s`` (n,): ``(s, amplitude)``, ``order`` continuous poles
+    (1/s, complex) and each one's amplitude (``y``'s unit) of the sum of damped exponentials that fits ``y``
+    resampled at ``rate_hz`` (Hua & Sarkar, IEEE Trans. ASSP 38(5), 1990: the Hankel matrix of the samples,
+    its ``order`` leading right singular vectors, the eigenvalues of their shifted pencil)."""
+    t0 = float(t_s[0])
+    n = int((float(t_s[-1]) - t0) * rate_hz)
+    yy = np.interp(t0 + np.arange(n) / rate_hz, t_s, y)
+    rows = np.lib.stride_tricks.sliding_window_view(yy, n // 3 + 1)
+    vt = np.linalg.svd(rows, full_matrices=False)[2][:order].T
+    z = np.linalg.eigvals(np.linalg.pinv(vt[:-1]) @ vt[1:])
+    amp = np.linalg.lstsq(z[None, :] ** np.arange(n)[:, None], yy.astype(complex), rcond=None)[0]
+    return np.log(z.astype(complex)) * rate_hz, np.abs(amp)
+
+
+def decay_fit(t_s: np.ndarray, y: np.ndarray, *, skip_s: float = 0.0, dominant: float = DOMINANT) -> DecayFit:
+    """The least-damped dominant motion of ``y`` (n,) against ``t_s`` (n,) from ``skip_s`` after ``t_s[0]`` on:
+    of the oscillating poles of :func:`pencil_poles` (above 0.3 Hz) whose amplitude is at least ``dominant`` of
+    the largest, the one of least damping ratio (nan if there is none)."""
     t_s, y = np.asarray(t_s, float), np.asarray(y, float)
     late = t_s >= t_s[0] + skip_s if t_s.size else np.zeros(0, bool)
-    t_s, y = t_s[late], y[late]
-    dy = np.diff(y)
-    ext = np.flatnonzero(np.sign(dy[:-1]) * np.sign(dy[1:]) < 0) + 1  # the samples where y turns
-    ext = ext[np.abs(y[ext]) > 0]
+    t, y = t_s[late], y[late]
     peak = float(np.abs(y).max()) if y.size else 0.0
-    if peak == 0.0:
-        return DecayFit(math.nan, math.nan, math.nan, 0.0, 0.0)
-    if ext.size:
-        a = np.abs(y[ext])
-        first = int(np.argmax(a))
-        if ext.size - first < 3:  # the largest comes last: a growing response, fitted from its first extremum
-            first = 0
-        ext = ext[first:]
-        a = a[first:]
-        keep = a >= floor * a[0]
-        last = int(np.flatnonzero(~keep)[0]) if (~keep).any() else len(a)
-        ext, a = ext[:last], a[:last]
-    if ext.size >= 3:
-        sigma = float(np.polyfit(t_s[ext], np.log(a), 1)[0])
-        omega = math.pi / float(np.mean(np.diff(t_s[ext])))
-        zeta = -sigma / math.hypot(sigma, omega)
-        return DecayFit(sigma, omega, zeta, 0.5 * (ext.size - 1), peak)
-    i0 = int(np.argmax(np.abs(y)))  # aperiodic: ln|y| from its largest down to the floor
-    sel = np.arange(i0, len(y))
-    sel = sel[np.abs(y[sel]) >= floor * peak]
-    if sel.size < 3:
-        return DecayFit(math.nan, 0.0, math.nan, 0.0, peak)
-    sigma = float(np.polyfit(t_s[sel], np.log(np.abs(y[sel])), 1)[0])
-    return DecayFit(sigma, 0.0, 1.0 if sigma < 0 else -1.0, 0.0, peak)
+    if peak == 0.0 or t.size < 2 or (t[-1] - t[0]) * PENCIL_RATE_HZ < 3 * PENCIL_ORDER:
+        return DecayFit(math.nan, math.nan, math.nan, 0.0, peak)
+    s, amp = pencil_poles(t, y)
+    osc = s.imag > 2 * math.pi * 0.3
+    if not osc.any():
+        return DecayFit(math.nan, math.nan, math.nan, 0.0, peak)
+    s, amp = s[osc], amp[osc]
+    big = amp >= dominant * amp.max()
+    zeta = -s.real / np.abs(s)
+    k = int(np.flatnonzero(big)[np.argmin(zeta[big])])
+    return DecayFit(float(s[k].real), float(s[k].imag), float(zeta[k]), float(s[k].imag * (t[-1] - t[0]) / (2 * math.pi)),
+                    peak)
 
 
 def module_planes(sim: Simulation, gaps_m: np.ndarray) -> np.ndarray:
