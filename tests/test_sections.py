@@ -215,14 +215,14 @@ def test_decay_fit_recovers_a_damped_cosine():
 
 @pytest.fixture(scope="module")
 def tiny_study():
-    """Two section lengths of the baseline, each a 0.3 s trip run and a pitch ringdown of 0.6 s (0.25 s settled,
-    0.35 s ringing): the study's whole path, cheap (the numbers are not the study's; docs/guide/sections.md has
+    """Two section lengths of the baseline, each a 0.3 s trip run and a pitch ringdown of 0.8 s (0.2 s settled,
+    0.6 s ringing): the study's whole path, cheap (the numbers are not the study's; docs/guide/sections.md has
     those)."""
     from maglev_mj.sections_study import run_study
 
     p = load_scenario(BASELINE).replace({"sim.duration_s": 0.3})
     seen = []
-    rows = run_study(p, [2.0, 3.0], progress=seen.append, ringdown_s=(0.25, 0.35), kicks=("pitch",))
+    rows = run_study(p, [2.0, 3.0], progress=seen.append, ringdown_s=(0.2, 0.6), kicks=("pitch",))
     return rows, seen
 
 
@@ -235,7 +235,7 @@ def test_sections_study_writes_its_table_plot_and_marker_atomically(tiny_study, 
     rows, seen = tiny_study
     assert seen == rows and [r["section_length_m"] for r in rows] == [2.0, 3.0]
     assert [r["inverters_per_side"] for r in rows] == [4, 3]  # ceil(4.288 / Ls) + 1
-    for r in rows:  # every row a real run: it moved, and the ringdowns fitted the 0.35 s they rang
+    for r in rows:  # every row a real run: it moved, and the ringdowns fitted the 0.35 s they rang after the skip
         assert r["completed"] and r["ringdown_error"] == "" and r["supply_kwh"] > 0
         assert r["least_damped_kick"] == "pitch" and r["least_damping_ratio"] == r["least_damping_ratio"]
     out = tmp_path / "study"
@@ -295,3 +295,17 @@ def test_wayside_fault_cases_hit_the_section_the_vehicle_reaches_next():
     assert jobs["switch_late_top_speed"].faults.switch_late_m == pytest.approx(0.1 * p.profile.v_max_m_s)
     assert jobs["feeder_fault_top_speed"].faults.feeder_fault_s == 7.75
     assert jobs["wayside_inverter_trip_top_speed"].faults.drive_off_s == 7.75
+
+
+def test_ringdown_gives_the_eigenvalue_of_the_least_damped_mode():
+    """On the vehicle-following drives, where ``maglev modes`` has eigenvalues, the roll kick's ringdown at
+    10 m/s finds the least damped mode, the secondary's sway (docs/guide/modes.md: 0.9127 Hz, damping ratio
+    0.1875; measured 0.923 Hz, 0.186): within 2 % in frequency and 0.01 in damping ratio (the ringdown runs
+    the quantised 18 mm position marks the linearisation replaces by the continuous station)."""
+    from maglev_mj.modes.ringdown import ringdown
+
+    r = ringdown(load_scenario(BASELINE), speed_m_s=10.0, kicks=("roll",), settle_s=3.0, ring_s=3.0)
+    zeta, f_hz, kick, module = r["least"]
+    assert kick == "roll" and module == 0
+    assert f_hz == pytest.approx(0.9127, rel=0.02)
+    assert zeta == pytest.approx(0.1875, abs=0.01)

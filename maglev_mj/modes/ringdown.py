@@ -47,10 +47,13 @@ from .trim import _start_at_speed, trim_overrides, trim_params
 
 __all__ = ["KICKS", "SKIP_S", "DOMINANT", "DecayFit", "decay_fit", "pencil_poles", "ringdown", "module_planes"]
 
-#: the kicks: (the primary free joint's velocity index, its increment): 20 mm/s of heave, 10 mrad/s of roll
-#: and pitch -- about 0.5 mm and 0.4 mrad at the magnet modules' 4-5 Hz, linear (the force laws' decay length
-#: is ~5 mm) and far above the deterministic floor of the difference (1e-9 m)
-KICKS = {"heave": (2, 0.02), "roll": (3, 0.01), "pitch": (4, 0.01)}
+#: the kicks: (the primary free joint's velocity index, its increment): 80 mm/s of heave, 40 mrad/s of roll and
+#: pitch -- about 0.25 mm and 0.2-0.3 mrad at the gaps, linear (the force laws' decay length is ~5 mm). Not
+#: smaller: the bursts where the kicked run switches a section a period from its datum (module docstring) are
+#: of a fixed size, the response grows with the kick; at a quarter of these, 1.5 m sections showed a burst-fed
+#: 5.5 Hz pitch piece of "damping" 0.05 above :data:`DOMINANT`, at these the secondary's sway (0.19) as the
+#: vehicle-following drives do
+KICKS = {"heave": (2, 0.08), "roll": (3, 0.04), "pitch": (4, 0.04)}
 #: the ringdown's first 0.25 s are not fitted: the kick's impact on the magnet modules' own heave, pitch and
 #: roll (4-5 Hz at damping 0.7-0.8 over the vehicle-following drives: e^-4.7 by then) would mix with the slow
 #: motions; what rings on after it is the least damped motion the kick excites (a module's own, if sections
