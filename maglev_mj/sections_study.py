@@ -141,10 +141,10 @@ def _figure(rows: Sequence[dict], path: Path) -> None:
     a.set_ylabel("inverter rating needed (kVA)")
     a = ax[1, 0]
     stable = np.array([r["stable"] for r in rows])
-    for k, mk in (("max_abs_pitch_rad", "o"), ("max_abs_roll_rad", "s")):
+    for k, mk, name in (("max_abs_pitch_rad", "o", "pitch"), ("max_abs_roll_rad", "s", "roll")):
         a.semilogy(x, col(k), "k-", lw=0.8)
-        a.semilogy(x[stable], col(k)[stable], "g" + mk, label=f"{k[8:12]}, stable")
-        a.semilogy(x[~stable], col(k)[~stable], "r" + mk, mfc="none", label=f"{k[8:12]}, not stable")
+        a.semilogy(x[stable], col(k)[stable], "g" + mk, label=f"{name}, stable")
+        a.semilogy(x[~stable], col(k)[~stable], "r" + mk, mfc="none", label=f"{name}, not stable")
     a.axhline(STABLE_ATTITUDE_RAD, color="r", lw=0.6, ls="--")
     a.set_ylabel("largest |pitch|, |roll| over the trip (rad)")
     a.set_xlabel("section length (m)")
