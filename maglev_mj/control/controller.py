@@ -77,7 +77,8 @@ class VectorKernel(NamedTuple):
     (ohm/s), L (H), R (ohm), predict (1: the delay compensated, :class:`~maglev_mj.control.loops.CurrentLoop`),
     ``current_integral_v`` (n_drives,) complex, ``current_last_v`` (n_drives,) complex the winding
     voltage commanded last period (applied over this one: the predictor's input), ``current_command_a``
-    (n_drives,) complex id + j iq commands that replace the loops' (NaN: none), ``connection``
+    (n_drives,) complex id + j iq commands that replace the loops' (NaN: none), ``current_offset_a``
+    (n_drives,) complex id + j iq added to the commands before the limit (NaN: none), ``connection``
     (winding/pole voltage, line/winding current) factors, ``yaw_fit`` (n_seg,) the weights that
     fit the yaw (rad) to the lateral readings, ``yaw_alloc`` (n_drives,) the thrust (N) per drive
     per N m of yaw moment (least squares over the drives' mean lateral positions); outputs ``out``
@@ -103,6 +104,7 @@ class VectorKernel(NamedTuple):
     current_integral_v: complex128[:]
     current_last_v: complex128[:]
     current_command_a: complex128[:]
+    current_offset_a: complex128[:]
     connection: complex128[:]
     yaw_fit: float64[:]
     yaw_alloc: float64[:]
@@ -212,6 +214,9 @@ def controller_step(vk, rd, lev_gap_m, lateral_m, line_current_a):
         given = vk.current_command_a[k]
         if given.real == given.real:  # not NaN: the caller's current command replaces the loops'
             id_pu, iq_k = given.real / i_ref, given.imag / i_ref
+        extra = vk.current_offset_a[k]
+        if extra.real == extra.real:  # not NaN: the caller's current is added to the command (a residual)
+            id_pu, iq_k = id_pu + extra.real / i_ref, iq_k + extra.imag / i_ref
         id_pu, iq_k = limit_currents(id_pu, iq_k, cc[CC.current_limit_pu])
         iq_applied += iq_k * share
         lift_total += out_lift[k]
@@ -356,6 +361,10 @@ class VectorController:
         #: velocity and vertical loops' commands from the next step on; NaN (the default): the loops'.
         #: The current limit and the current loops still apply. Set in place; reset() clears it.
         self.current_command_a = np.full(n_out, complex(math.nan, math.nan))
+        #: (n_drives,) id + j iq (A) added to the commands (the loops' or current_command_a) before the current
+        #: limit from the next step on: a residual policy's path; NaN (the default): nothing added. Vehicle-
+        #: following drives only (with lsm.stator = "sections" it is not applied). Set in place; reset() clears it.
+        self.current_offset_a = np.full(n_out, complex(math.nan, math.nan))
         # delta: winding voltage = DELTA_VOLTAGE_FACTOR * pole voltage, line current = DELTA_CURRENT_FACTOR * winding
         self.v_fac = 1.0 + 0j if lsm.connection == "y" else DELTA_VOLTAGE_FACTOR
         self.i_fac = 1.0 + 0j if lsm.connection == "y" else DELTA_CURRENT_FACTOR
@@ -384,14 +393,14 @@ class VectorController:
         self.lift_cmd_n = self.out[OUT.lift_cmd_n]
         self.v_dq = np.zeros(n_out, complex)
         self.saturated = np.zeros(n_out, np.bool_)
-        self._cmd = Command(self.out[OUT.v_mag_v], self.out[OUT.angle_rad])
         a, m = self.angle_estimator, self.motion_estimator
         self.kernel = bundle(
             VectorKernel, config=self.config, status=self.status, angle_observer_config=a.config,
             angle_observer_state=a.state, motion_observer_config=m.config, motion_observer_state=m.state,
             profile_table=self.profile_table, laws_c=self.laws_c, vertical=self.vertical.kernel,
             drive_segments=self.drive_segments, current_gains=self.cur_gains, current_integral_v=self.cur_int,
-            current_last_v=self.cur_last, current_command_a=self.current_command_a, connection=self.fac,
+            current_last_v=self.cur_last, current_command_a=self.current_command_a,
+            current_offset_a=self.current_offset_a, connection=self.fac,
             yaw_fit=self.yaw_fit, yaw_alloc=self.yaw_alloc, out=self.out, out_vdq_v=self.v_dq,
             out_saturated=self.saturated, segment_xy_m=np.ascontiguousarray(segment_xy_m, float),
             gap_used_m=np.zeros(self.n_seg),
@@ -409,10 +418,15 @@ class VectorController:
             lev_gap_ref_m=self.vertical.g_ref_m if self.vertical.engaged else float("nan"))
 
     def step(self, r: Readings) -> Command:
-        """One PWM period: readings at ``t_k`` -> inverter command for the next period."""
+        """One PWM period: readings at ``t_k`` -> inverter command for the next period.
+
+        The :class:`Command` is a fresh object with its own arrays every period (copies of the
+        kernel's output rows), so a caller may change or keep it without touching the controller
+        (:meth:`Command.fresh <maglev_mj.control.protocol.Command.fresh>`).
+        """
         rd = self._rd
         rd[RD.time_s], rd[RD.position_m], rd[RD.position_mark_m], rd[RD.dc_link_v] = (
             r.time_s, r.position_m, r.position_mark_m, r.dc_link_v)
         controller_step(self.kernel, rd, np.asarray(r.lev_gap_m, float), np.asarray(r.lateral_m, float),
                         np.asarray(r.line_current_a, complex))
-        return self._cmd
+        return Command.fresh(self.out[OUT.v_mag_v], self.out[OUT.angle_rad])

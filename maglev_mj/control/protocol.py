@@ -88,6 +88,14 @@ class Command:
 
     ``v_mag_v`` (n_drives,): magnitude, phase peak (V); ``angle_rad`` (n_drives,): its angle
     in the stationary frame (rad). Convention: see the module docstring.
+
+    Ownership: every controller the package ships returns a fresh ``Command`` with its own
+    arrays each period (:meth:`fresh`), never a view of its buffers, so the caller owns it:
+    ``cmd = super().step(r); cmd.v_mag_v = cmd.v_mag_v * 0.95; return cmd`` scales this period's
+    command and nothing else, and a command kept from an earlier period keeps its values. (Copying
+    two (n_drives,) arrays costs about 1.5 us a period, ~1 % of the Python loop's period.) The
+    simulation copies what ``step`` returns before the next call, so a controller of one's own may
+    reuse its ``Command``.
     """
 
     v_mag_v: np.ndarray
@@ -96,6 +104,11 @@ class Command:
     @staticmethod
     def zeros(n_drives: int) -> "Command":
         return Command(np.zeros(n_drives), np.zeros(n_drives))
+
+    @staticmethod
+    def fresh(v_mag_v: np.ndarray, angle_rad: np.ndarray) -> "Command":
+        """A new ``Command`` holding copies of the two (n_drives,) arrays (a controller's buffers stay its own)."""
+        return Command(v_mag_v.copy(), angle_rad.copy())
 
 
 @runtime_checkable
