@@ -1,4 +1,4 @@
-"""Environment steps per second of ``maglev_mj/UrbanMaglev-v0`` under a random policy, on one core.
+"""Environment steps per second of a maglev_mj task under a random policy, on one core.
 
 Prints JSON: env steps per second (best of ``--repeat`` timings of ``--steps`` steps each,
 resetting whenever an episode ends), the microseconds per PWM period that makes (Python
@@ -8,6 +8,12 @@ thread's CPU time (what a loaded machine's wall clock hides). The process is pin
 core (the loop is single-threaded either way).
 
     python benchmarks/env_steps.py [--steps 3000] [--repeat 3] [--periods-per-step 10] [--engine compiled]
+    python benchmarks/env_steps.py --env maglev_mj/LevitationHold-v0 --num-envs 4
+
+``--env`` another registered task (default the trip, ``maglev_mj/UrbanMaglev-v0``); ``--num-envs N``
+> 1 steps N of them in one process through gymnasium's ``SyncVectorEnv`` (``gym.make_vec``,
+autoreset: the hold tasks' resets, 0.5 s of the built-in controller's flight each, are counted) and
+reports the total env steps per second over the N envs.
 """
 
 from __future__ import annotations
@@ -23,6 +29,8 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+
+import gymnasium as gym  # noqa: E402
 
 import maglev_mj.env as menv  # noqa: E402
 
@@ -57,6 +65,23 @@ def timed_steps(env, actions: np.ndarray) -> tuple[float, float, float, int]:
     return wall, cpu, in_sim, ended
 
 
+def vector_steps_per_s(env_id: str, num_envs: int, steps: int, seed: int, **kwargs) -> dict:
+    """Total env steps per second (wall and CPU) of ``num_envs`` envs in one SyncVectorEnv, random actions."""
+    envs = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="sync", **kwargs)
+    envs.action_space.seed(seed)
+    envs.reset(seed=seed)
+    for _ in range(20):  # warm up
+        envs.step(envs.action_space.sample())
+    actions = [envs.action_space.sample() for _ in range(steps)]
+    t0, c0 = time.perf_counter(), time.thread_time()
+    for a in actions:
+        envs.step(a)
+    wall, cpu = time.perf_counter() - t0, time.thread_time() - c0
+    envs.close()
+    return {"env": env_id, "num_envs": num_envs, "vector": "SyncVectorEnv", "steps_per_env": steps,
+            "env_steps_per_s": round(num_envs * steps / wall, 1), "env_steps_per_cpu_s": round(num_envs * steps / cpu, 1)}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default=str(menv.DEFAULT_SCENARIO))
@@ -65,10 +90,18 @@ def main(argv=None) -> int:
     ap.add_argument("--periods-per-step", type=int, default=10)
     ap.add_argument("--engine", default="compiled", choices=menv.config.ENV_ENGINES)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--env", default=menv.ENV_ID, choices=sorted(menv.TASKS))
+    ap.add_argument("--num-envs", type=int, default=1)
     args = ap.parse_args(argv)
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[-1]})
-    env = menv.MaglevEnv(args.scenario, periods_per_step=args.periods_per_step, engine=args.engine)
+    if args.num_envs > 1:
+        print(json.dumps(vector_steps_per_s(args.env, args.num_envs, args.steps, args.seed,
+                                            periods_per_step=args.periods_per_step, engine=args.engine), indent=2))
+        return 0
+    task = dict(menv.TASKS[args.env], periods_per_step=args.periods_per_step, engine=args.engine)
+    task.setdefault("scenario", args.scenario)
+    env = menv.MaglevEnv(**task)
     env.action_space.seed(args.seed)
     env.reset(seed=args.seed)
     timed_steps(env, np.array([env.action_space.sample() for _ in range(20)]))  # warm up (compiled once)
@@ -81,7 +114,8 @@ def main(argv=None) -> int:
     wall, cpu, in_sim, ended = best
     steps_per_s = args.steps / wall
     out = {
-        "scenario": args.scenario,
+        "env": args.env,
+        "scenario": str(task["scenario"]),
         "engine": env.sim.engine,
         "periods_per_step": args.periods_per_step,
         "steps": args.steps,

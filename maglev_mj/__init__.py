@@ -20,7 +20,8 @@ __version__ = "0.1.0"
 _NOT_ENGINE = {"__init__.py", "__main__.py", "cli.py", "sweep", "pool.py", "plots.py", "viewer.py", "validate",
                "results.py", "render.py", "comfort.py", "metrics.py", "resources.py", "atomic.py",
                "output.py", "first_run.py", "guards.py", "terminal.py", "errors.py", "lift_bound.py",
-               "trip_plots.py", "modes", "faults"}
+               "trip_plots.py", "modes", "faults", "gym_registry.py",
+               "env"}  # the env's two kernels (observation, reward) call nothing of another file: numba's own check
 
 
 def _engine_digest() -> str:
@@ -80,6 +81,10 @@ def __getattr__(name: str):
         return importlib.import_module(".sweep", __name__)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
+
+from . import gym_registry as _gym_registry  # noqa: E402
+
+_gym_registry.install_hook()  # the Gymnasium tasks, if gymnasium is installed: on its import, never importing it
 
 #: what results depend on: the release and the engine sources (sweep case keys use it)
 ENGINE_VERSION = f"{__version__}+{ENGINE_DIGEST}"

@@ -66,14 +66,31 @@ def test_a_routed_trip_by_name():
     assert e.offset + e.scale == env.params.track.length_m - env.params.profile.stop_margin_m
 
 
-def test_passes_the_env_checker():
+def test_passes_the_env_checker_with_finite_bounds():
     env = gym.make(menv.ENV_ID, engine=ENGINE, overrides=SHORT)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(env.unwrapped)
-    # sensor readings have no physical bound once a run diverges, so the Box is unbounded (documented)
-    other = [str(w.message) for w in caught if "infinity" not in str(w.message)]
-    assert not other, other
+    assert not [str(w.message) for w in caught], "no warning at all (an infinite bound was one)"
+    space = env.observation_space
+    assert np.all(np.isfinite(space.low)) and np.all(np.isfinite(space.high))
+    names = env.unwrapped.observation_names
+    gap = names.index(next(n for n in names if n.startswith("lev_gap_m/")))
+    assert space.high[gap] == 5.0 and space.high[names.index("time_s")] == 2.0
+
+
+def test_observations_are_clipped_to_the_bounds():
+    """A vehicle pushed hard forward and lifted for 0.3 s stays in the space, and a reading beyond a
+    bound (here: the DC link faked at 3x nominal) is clipped to it, not passed through."""
+    env = _env()
+    env.reset(seed=0)
+    for _ in range(20):
+        obs, *_ = env.step(_const_action(env, id_=-1.0, iq=1.0))
+        assert env.observation_space.contains(obs)
+    r = env.sim.readings
+    r.dc_link_v = 3.0 * env.params.inverter.dc_link_v
+    obs = env.unwrapped._observer(r, env.controller.status)
+    assert obs[env.observation_names.index("dc_link_v")] == 2.0
 
 
 def test_reset_is_deterministic_under_its_seed():
@@ -167,7 +184,8 @@ def test_reward_terms_at_rest():
     env.reset(seed=0)
     _, reward, *_, info = env.step(_const_action(env))
     t = info["reward_terms"]
-    assert reward == pytest.approx(sum(t.values()))
+    assert reward == pytest.approx(sum(t.values()))  # a penalty under the cap (1): the terms' sum
+    assert 0.0 < reward < 1.0
     gaps = env.sim.plant.state.lev_gap_m
     err_sq = np.mean((gaps - env.params.lev_gap_ref_m) ** 2)
     assert t["gap"] == pytest.approx(-env.config.gap_weight_per_m2 * err_sq, rel=0.02)
@@ -186,6 +204,7 @@ def test_terminates_off_the_guideway_with_the_reason():
     assert terminated and not truncated
     assert "beyond the guideway" in info["reason"] and "t = " in info["reason"]
     assert info["reward_terms"]["alive"] == 0.0
+    assert -env.config.penalty_cap <= reward <= 0.0, "the step that ends the episode earns nothing"
     with pytest.raises(RuntimeError, match="reset"):
         env.step(_const_action(env))
 

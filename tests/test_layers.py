@@ -24,7 +24,7 @@ LAYERS: dict[str, tuple[str, ...]] = {
     "run": ("sim", "engine", "test_stand", "reduced2d", "first_run"),
     "presentation": ("plots", "trip_plots", "viewer", "render", "output", "terminal"),
     "studies": ("sweep", "validate", "modes", "faults", "pool", "guideway_study", "sections_study"),
-    "interface": ("cli", "env", "__main__"),
+    "interface": ("cli", "env", "gym_registry", "__main__"),
 }
 RANK = {layer: i for i, layer in enumerate(LAYERS)}
 #: the package facade (maglev_mj/__init__.py) re-exports from every layer; what the modules read from

@@ -1,14 +1,18 @@
-"""A Gymnasium environment of the Urban Maglev trip (extra ``[rl]``: ``pip install -e ".[rl]"``).
+"""Gymnasium environments of the Urban Maglev (extra ``[rl]``: ``pip install "maglev_mj[rl]"``).
 
-``import maglev_mj.env`` registers ``maglev_mj/UrbanMaglev-v0``::
+``import maglev_mj`` (gymnasium installed) and ``import maglev_mj.env`` register the tasks of
+:mod:`maglev_mj.gym_registry`: ``maglev_mj/UrbanMaglev-v0``, ``maglev_mj/LevitationHold-v0``,
+``maglev_mj/LevitationHoldResidual-v0``::
 
-    import gymnasium as gym, maglev_mj.env
-    env = gym.make("maglev_mj/UrbanMaglev-v0", scenario="scenarios/baseline.toml", periods_per_step=10)
+    import gymnasium as gym, maglev_mj
+    env = gym.make("maglev_mj/LevitationHold-v0")
+    envs = gym.make_vec("maglev_mj/LevitationHold-v0", num_envs=4, vectorization_mode="sync")
 
 * :class:`MaglevEnv` -- the environment (:mod:`.maglev_env`: spaces, episode, info);
 * :class:`EnvConfig` -- step length, engine and the reward's weights (:mod:`.config`);
 * :mod:`.observation` -- every observation element, its unit and normalisation;
-* :class:`CurrentCommandController` -- the current loops under an outside (id, iq) command (:mod:`.current_control`).
+* :class:`CurrentCommandController` -- the current loops under an outside (id, iq) command:
+  :class:`maglev_mj.control.CurrentController` (:mod:`.current_control`).
 """
 
 from __future__ import annotations
@@ -16,17 +20,21 @@ from __future__ import annotations
 try:
     import gymnasium
 except ImportError as exc:  # pragma: no cover - depends on the installation
-    raise ImportError('maglev_mj.env needs gymnasium >= 1.0: pip install -e ".[rl]"') from exc
+    raise ImportError('maglev_mj.env needs gymnasium >= 1.0: pip install "maglev_mj[rl]" '
+                      '(from a source checkout: pip install -e ".[rl]")') from exc
 
 from .config import EnvConfig
 from .current_control import CurrentCommandController
 from .maglev_env import DEFAULT_SCENARIO, MaglevEnv
 from .observation import ObservationElement, observation_elements
 
-__all__ = ["ENV_ID", "EnvConfig", "CurrentCommandController", "MaglevEnv", "DEFAULT_SCENARIO",
+from ..gym_registry import TASKS, register_envs
+
+__all__ = ["ENV_ID", "HOLD_ID", "RESIDUAL_ID", "TASKS", "EnvConfig", "CurrentCommandController", "MaglevEnv", "DEFAULT_SCENARIO",
            "ObservationElement", "observation_elements"]
 
 ENV_ID = "maglev_mj/UrbanMaglev-v0"
+HOLD_ID = "maglev_mj/LevitationHold-v0"
+RESIDUAL_ID = "maglev_mj/LevitationHoldResidual-v0"
 
-if ENV_ID not in gymnasium.registry:
-    gymnasium.register(id=ENV_ID, entry_point="maglev_mj.env.maglev_env:MaglevEnv")
+register_envs()

@@ -4,8 +4,11 @@ One env step is ``periods_per_step`` PWM periods of the closed loop
 (:class:`~maglev_mj.sim.Simulation`). The agent's action sets, per drive, the d and q
 winding-current commands the built-in current loops then hold for those periods (the
 angle observer and the current loops with back-EMF feed-forward stay; the velocity and
-vertical loops are the agent's job). The observation is the sensor readings and the
-reference (:mod:`maglev_mj.env.observation`); the reward is in :class:`~maglev_mj.env.config.EnvConfig`.
+vertical loops are the agent's job), or (``action="residual"``) adds to the built-in
+controller's commands. The observation is the sensor readings and the reference
+(:mod:`maglev_mj.env.observation`); the reward is in :class:`~maglev_mj.env.config.EnvConfig`.
+With ``handover_s > 0`` the built-in controller flies the first ``handover_s`` of every episode
+(the hold tasks of :mod:`maglev_mj.env.tasks` start levitated at cruise).
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ from ..resources import resolve_scenario, scenario_path
 from ..sim import Simulation
 from ..vehicle_design import DriveLayout
 from .config import EnvConfig
-from .current_control import CurrentCommandController
+from ..control.current import CurrentController
 from .observation import Observer
 
 __all__ = ["MaglevEnv", "DEFAULT_SCENARIO"]
@@ -45,21 +48,25 @@ class MaglevEnv(gym.Env):
         render_mode: only ``None`` (see ``maglev run --rerun`` for pictures).
 
     Spaces:
-        observation: ``Box(-inf, inf, (8 + 2 n_segments + 2 n_drives,), float32)``, each
-            element ``(raw - offset) / scale`` (:attr:`observation_names`, the table in
-            :mod:`maglev_mj.env.observation`).
+        observation: ``Box(-bound, bound, (8 + 2 n_segments + 2 n_drives,), float32)``, each
+            element ``(raw - offset) / scale`` clipped to its bound (:attr:`observation_names`,
+            the table in :mod:`maglev_mj.env.observation`).
         action: ``Box(-1, 1, (2 n_drives,), float32)``: the id commands of every drive, then
             the iq commands, each times ``i_max = controller.current_limit_pu * lsm.i_ref_a``
-            (A, winding current, estimated rotor frame). The current vector of a drive is then
-            limited to magnitude ``i_max`` with d-axis priority, as the built-in controller does.
-            An action outside [-1, 1] is clipped; a non-finite one is refused (ValueError).
+            (A, winding current, estimated rotor frame); with ``action="residual"`` times
+            ``residual_scale * i_max`` and added to the built-in controller's commands. The current
+            vector of a drive is then limited to magnitude ``i_max`` with d-axis priority, as the
+            built-in controller does. An action outside [-1, 1] is clipped; a non-finite one is
+            refused (ValueError).
 
     Episode: ``reset`` puts the vehicle at rest at the profile's start (t = 0, no model
-    rebuild) and runs the first PWM period with zero voltage to take the first readings;
+    rebuild) and runs the first PWM period with zero voltage to take the first readings
+    (with ``handover_s > 0``: the built-in controller flies to ``handover_s``, compiled);
     each step then runs ``periods_per_step`` periods. Terminated when the simulation stops
     on a guideway limit or divergence (``info["reason"]`` names what, where, when);
-    truncated when the next step would run past ``sim.duration_s``. ``reset(seed=s)``
-    draws the sensor noise from ``s``: the same seed gives identical observations.
+    truncated after ``episode_steps`` steps, or when the next step would run past
+    ``sim.duration_s``. ``reset(seed=s)`` draws the sensor noise from ``s``: the same seed
+    gives identical observations and, under the same actions, identical rewards.
 
     ``info``: ``time_s`` (simulated time reached), ``reason`` (None or the failure), and
     from ``step`` ``reward_terms`` (the reward's parts, see :class:`EnvConfig`), from
@@ -81,24 +88,46 @@ class MaglevEnv(gym.Env):
         if params.scenario.mode != "run":
             raise ValueError(f"{params.source}: scenario.mode = {params.scenario.mode!r}: the env runs trips ('run')")
         N = cfg.periods_per_step
-        # one recorded row per step, at its last period (reset runs period 0, step s periods 1 + sN .. (s + 1)N)
-        self.params = params.replace({"sim.record_every": N, "sim.max_record_rows": 0})
+        T = params.pwm_period_s
+        # reset runs periods 0 .. k0 - 1 (the first readings; the built-in controller's hand-over flight), k0 - 1
+        # a whole number of steps so that each step's last period is a recorded one (every N-th)
+        self._k0 = 1 + N * int(round(cfg.handover_s / (N * T)))
+        fit = {"sim.duration_s": (self._k0 + cfg.episode_steps * N) * T} if cfg.episode_steps else {}
+        # one recorded row per step, at its last period (step s runs periods k0 + sN .. k0 + (s + 1)N - 1)
+        self.params = params.replace({"sim.record_every": N, "sim.max_record_rows": 0, **fit})
         self.layout = DriveLayout.from_params(self.params)
-        if cfg.engine == "compiled":  # the built-in controller, compiled, its loops' commands replaced
+        self._builtin = cfg.engine == "compiled" or cfg.handover_s > 0 or cfg.action == "residual"
+        if self._builtin:  # the built-in controller (compiled; in the reference loop with engine "python")
+            if self.params.lsm.stator == "sections":
+                raise ValueError(f"{params.source}: lsm.stator = 'sections': the env's action drives vehicle-"
+                                 f"following drives only")
             self.controller = VectorController(self.params)
         else:  # the building blocks in Python, through the reference loop
-            self.controller = CurrentCommandController(self.params)
+            self.controller = CurrentController(self.params)
+        if self._k0 + N > round(self.params.sim.duration_s / T):
+            raise ValueError(f"{params.source}: sim.duration_s = {self.params.sim.duration_s:g} s leaves no step after "
+                             f"the hand-over at {cfg.handover_s:g} s")
         self.sim = Simulation(self.params, controller=self.controller, engine=cfg.engine)
         self._observer = Observer(self.params, self.layout, i_fac=self.controller.i_fac)
         nd = self.layout.n_drives
         self.i_max_a = self.params.controller.current_limit_pu * self.params.lsm.i_ref_a
-        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (self._observer.size,), np.float32)
+        bound = self._observer.bound
+        self.observation_space = gym.spaces.Box(-bound, bound, (self._observer.size,), np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (2 * nd,), np.float32)
         self.step_period_s = N * self.params.pwm_period_s
+        #: A per unit of action: i_max, or residual_scale * i_max (the residual task)
+        self.action_scale_a = self.i_max_a * (cfg.residual_scale if cfg.action == "residual" else 1.0)
         self._action = np.zeros(2 * nd)  # the clipped action times i_max (A)
         self._gap_cols = N_SCALAR + SEG_FAMILY.lev_gap_m * self.layout.n_segments + np.arange(self.layout.n_segments)
         self._gap_ref_m = self.params.lev_gap_ref_m
         self._ended = True
+
+    @property
+    def _target(self) -> np.ndarray:
+        """Where the action goes (the controller's reset makes new arrays): the commands that replace
+        the built-in loops' (``current_command_a``), or with ``action="residual"`` the offset added to them."""
+        c = self.controller
+        return c.current_offset_a if self.config.action == "residual" else c.current_command_a
 
     @property
     def observation_names(self) -> tuple[str, ...]:
@@ -111,8 +140,13 @@ class MaglevEnv(gym.Env):
         p = self.params
         self.sim.params = dataclasses.replace(p, sim=dataclasses.replace(p.sim, seed=sensor_seed))
         self.sim.reset()
-        self.controller.current_command_a[:] = 0.0  # not NaN: the built-in loops stay out
-        _, reason = self.sim.advance(1)  # period 0: zero volts, the first readings
+        if self._k0 > 1:  # the built-in controller flies to the hand-over
+            _, reason = self.sim.advance(self._k0)
+        else:
+            self._target[:] = 0.0  # not NaN: from the first step on (the current mode: the built-in loops out)
+            _, reason = self.sim.advance(1)  # period 0: zero volts, the first readings
+        self._target[:] = 0.0
+        self._steps = 0
         self._ended = reason is not None
         return self._observe(), {"time_s": self.sim.time_s, "reason": reason, "sensor_seed": sensor_seed}
 
@@ -123,8 +157,8 @@ class MaglevEnv(gym.Env):
         if a.shape != self.action_space.shape or not np.isfinite(a).all():
             raise ValueError(f"action must be {self.action_space.shape} finite values in [-1, 1], got {action!r}")
         np.clip(a, -1.0, 1.0, out=self._action)
-        self._action *= self.i_max_a
-        cmd = self.controller.current_command_a  # id + j iq per drive
+        self._action *= self.action_scale_a
+        cmd = self._target  # id + j iq per drive
         nd = cmd.shape[0]
         cmd.real = self._action[:nd]
         cmd.imag = self._action[nd:]
@@ -134,7 +168,9 @@ class MaglevEnv(gym.Env):
         power_w = (sim.energy["energy_in_j"] - e0) / (n * sim.period_s) if n else 0.0
         reward, terms = self._reward(power_w)
         terminated = reason is not None
-        truncated = not terminated and sim.k + self.config.periods_per_step > sim.n_periods
+        self._steps += 1
+        truncated = not terminated and (sim.k + self.config.periods_per_step > sim.n_periods
+                                        or self._steps == self.config.episode_steps)
         self._ended = terminated or truncated
         info = {"time_s": sim.time_s, "reason": reason, "reward_terms": terms}
         return self._observe(), reward, terminated, truncated, info
@@ -150,7 +186,9 @@ class MaglevEnv(gym.Env):
         terms = {"speed": -c.speed_weight_s2_m2 * speed_sq, "gap": -c.gap_weight_per_m2 * gap_sq,
                  "accel": -c.accel_weight_s4_m2 * accel_sq, "power": -c.power_weight_per_w * power_w,
                  "alive": c.alive_bonus if sim.failure is None else 0.0}
-        return terms["speed"] + terms["gap"] + terms["accel"] + terms["power"] + terms["alive"], terms
+        cs, cg, ca, cp = c.term_caps
+        penalty = min(-terms["speed"], cs) + min(-terms["gap"], cg) + min(-terms["accel"], ca) + min(-terms["power"], cp)
+        return terms["alive"] - min(max(penalty, 0.0), c.penalty_cap), terms
 
 
 @numba.njit(cache=True)

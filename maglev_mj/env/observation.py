@@ -1,31 +1,37 @@
 """What the agent observes: the sensor readings and the reference, element by element, normalised.
 
-Each element is ``(raw - offset) / scale`` of a raw quantity in SI units, as
-:func:`observation_elements` lists them (name, unit, offset, scale, meaning). Only what the
-sensors give and the controller derives from them -- never MuJoCo's state:
+Each element is ``(raw - offset) / scale`` of a raw quantity in SI units, clipped to
+``[-bound, bound]``, as :func:`observation_elements` lists them (name, unit, offset, scale,
+meaning, bound). Only what the sensors give and the controller derives from them -- never
+MuJoCo's state:
 
-=========================  =====  ================================  ======================================
-element                    unit   normalisation                     meaning
-=========================  =====  ================================  ======================================
-time_s                     s      / sim.duration_s                  sampling instant of the readings
-position_reading_m         m      (x - start) / trip distance       pulse counter: last 18 mm mark passed
-position_est_m             m      (x - start) / trip distance       gated motion observer's position
-speed_est_m_s              m/s    / profile.v_max_m_s               gated motion observer's speed
-pos_ref_m                  m      (x - start) / trip distance       profile position
-speed_ref_m_s              m/s    / profile.v_max_m_s               profile speed
-accel_ref_m_s2             m/s^2  / profile.a_max_m_s2              profile acceleration
-dc_link_v                  V      / inverter.dc_link_v              measured DC-link voltage (full drive)
-lev_gap_m/<segment>        m      (g - lev_gap_ref) / 10 mm         gap sensor per segment (noisy, delayed)
-lateral_m/<segment>        m      / 10 mm                           lateral sensor per segment (left +)
-id_meas_a/<drive>          A      / (current_limit_pu i_ref_a)      measured winding current, d axis
-iq_meas_a/<drive>          A      / (current_limit_pu i_ref_a)      measured winding current, q axis
-=========================  =====  ================================  ======================================
+=========================  =====  ================================  =====  ======================================
+element                    unit   normalisation                     bound  meaning
+=========================  =====  ================================  =====  ======================================
+time_s                     s      / sim.duration_s                  2      sampling instant of the readings
+position_reading_m         m      (x - start) / trip distance       2      pulse counter: last 18 mm mark passed
+position_est_m             m      (x - start) / trip distance       2      gated motion observer's position
+speed_est_m_s              m/s    / profile.v_max_m_s               2      gated motion observer's speed
+pos_ref_m                  m      (x - start) / trip distance       2      profile position
+speed_ref_m_s              m/s    / profile.v_max_m_s               2      profile speed
+accel_ref_m_s2             m/s^2  / profile.a_max_m_s2              2      profile acceleration
+dc_link_v                  V      / inverter.dc_link_v              2      measured DC-link voltage (full drive)
+lev_gap_m/<segment>        m      (g - lev_gap_ref) / 10 mm         5      gap sensor per segment (noisy, delayed)
+lateral_m/<segment>        m      / 10 mm                           5      lateral sensor per segment (left +)
+id_meas_a/<drive>          A      / (current_limit_pu i_ref_a)      2      measured winding current, d axis
+iq_meas_a/<drive>          A      / (current_limit_pu i_ref_a)      2      measured winding current, q axis
+=========================  =====  ================================  =====  ======================================
 
 ``start`` is ``profile.start_station_m`` and the trip distance the motion's, start to final
 stop (:meth:`~maglev_mj.control.profile.Profile.from_params`: the S-curve or the routed trip); the measured
 currents are the current sensors' line-current vectors turned into the ESTIMATED rotor
 frame (the angle observer's theta_hat, as the current loop sees them) and into winding
-quantities. With the vehicle on its trip the elements stay within a few units.
+quantities. With the vehicle on its trip the elements stay within a few units; the bounds
+(the observation space's ``Box``) hold twice the physical range: positions and times within the
+trip (0 to 1), speeds and accelerations up to their profile maxima, the DC link at its nominal
+value and the currents at the limit (1); the gaps within the gap sum (-2.6 to +2.8 on the baseline:
+0 to 54 mm) and the lateral sensors within the guidance wheels' few tens of mm. A reading beyond
+its bound (a run about to diverge) is clipped, so the observation is always inside the space.
 """
 
 from __future__ import annotations
@@ -45,6 +51,8 @@ from ..vehicle_design import DriveLayout
 __all__ = ["ObservationElement", "observation_elements", "Observer", "fill_observation"]
 
 GAP_SCALE_M = 0.01  #: gap and lateral sensors: 10 mm per unit
+BOUND = 2.0  #: the clip of the elements whose physical range is [-1, 1] at most (twice it)
+GAP_BOUND = 5.0  #: the clip of the gap and lateral sensors (50 mm either side)
 
 
 class ObservationElement(NamedTuple):
@@ -53,6 +61,7 @@ class ObservationElement(NamedTuple):
     offset: float
     scale: float
     doc: str
+    bound: float = BOUND  #: the normalised element is clipped to [-bound, bound]
 
 
 def observation_elements(params: Params, layout: DriveLayout) -> tuple[ObservationElement, ...]:
@@ -70,9 +79,10 @@ def observation_elements(params: Params, layout: DriveLayout) -> tuple[Observati
            E("speed_ref_m_s", "m/s", 0.0, v_max, "profile speed"),
            E("accel_ref_m_s2", "m/s^2", 0.0, a_max, "profile acceleration"),
            E("dc_link_v", "V", 0.0, params.inverter.dc_link_v, "measured DC-link voltage of the full drive")]
-    out += [E(f"lev_gap_m/{s}", "m", params.lev_gap_ref_m, GAP_SCALE_M, "gap sensor reading") for s in
+    out += [E(f"lev_gap_m/{s}", "m", params.lev_gap_ref_m, GAP_SCALE_M, "gap sensor reading", GAP_BOUND) for s in
             layout.segment_names]
-    out += [E(f"lateral_m/{s}", "m", 0.0, GAP_SCALE_M, "lateral sensor reading, left +") for s in layout.segment_names]
+    out += [E(f"lateral_m/{s}", "m", 0.0, GAP_SCALE_M, "lateral sensor reading, left +", GAP_BOUND)
+            for s in layout.segment_names]
     out += [E(f"id_meas_a/{d}", "A", 0.0, i_max, "measured d-axis winding current, estimated frame") for d in
             layout.drive_names]
     out += [E(f"iq_meas_a/{d}", "A", 0.0, i_max, "measured q-axis winding current, estimated frame") for d in
@@ -92,6 +102,7 @@ class Observer:
         self.names = tuple(e.name for e in el)
         self._offset = np.array([e.offset for e in el])
         self._inv_scale = 1.0 / np.array([e.scale for e in el])
+        self.bound = np.array([e.bound for e in el], np.float32)  #: (size,) the clip of each element
         self._n_seg, self._n_drives = layout.n_segments, layout.n_drives
         self._i_fac = complex(i_fac)
 
@@ -100,13 +111,14 @@ class Observer:
         return len(self.names)
 
     def __call__(self, r: Readings, status: np.ndarray) -> np.ndarray:
-        """(size,) float32 observation (a new array)."""
+        """(size,) float32 observation (a new array), each element within its bound."""
         theta = float(status[CS.theta_hat_rad])
         to_rotor = complex(math.cos(theta), -math.sin(theta)) / self._i_fac  # line -> winding, estimated frame
         out = np.empty(self.size, np.float32)
         fill_observation(r.time_s, r.position_m, float(status[CS.x_hat_m]), float(status[CS.v_hat_m_s]), r.pos_ref_m,
                          r.speed_ref_m_s, r.accel_ref_m_s2, r.dc_link_v, r.lev_gap_m, r.lateral_m, r.line_current_a,
                          to_rotor, self._offset, self._inv_scale, out)
+        np.clip(out, -self.bound, self.bound, out=out)
         return out
 
 
