@@ -103,6 +103,7 @@ class Observer:
         self._offset = np.array([e.offset for e in el])
         self._inv_scale = 1.0 / np.array([e.scale for e in el])
         self.bound = np.array([e.bound for e in el], np.float32)  #: (size,) the clip of each element
+        self._bound = self.bound.astype(float)
         self._n_seg, self._n_drives = layout.n_segments, layout.n_drives
         self._i_fac = complex(i_fac)
 
@@ -117,15 +118,15 @@ class Observer:
         out = np.empty(self.size, np.float32)
         fill_observation(r.time_s, r.position_m, float(status[CS.x_hat_m]), float(status[CS.v_hat_m_s]), r.pos_ref_m,
                          r.speed_ref_m_s, r.accel_ref_m_s2, r.dc_link_v, r.lev_gap_m, r.lateral_m, r.line_current_a,
-                         to_rotor, self._offset, self._inv_scale, out)
-        np.clip(out, -self.bound, self.bound, out=out)
+                         to_rotor, self._offset, self._inv_scale, self._bound, out)
         return out
 
 
 @numba.njit(cache=True)
 def fill_observation(time_s, position_m, x_hat_m, v_hat_m_s, x_ref_m, v_ref_m_s, a_ref_m_s2, dc_link_v, lev_gap_m,
-                     lateral_m, line_current_a, to_rotor, offset, inv_scale, out):
-    """``out[i] = (raw_i - offset[i]) * inv_scale[i]`` in :func:`observation_elements` order (compiled).
+                     lateral_m, line_current_a, to_rotor, offset, inv_scale, bound, out):
+    """``out[i] = (raw_i - offset[i]) * inv_scale[i]``, clipped to ``[-bound[i], bound[i]]``, in
+    :func:`observation_elements` order (compiled).
 
     ``lev_gap_m``, ``lateral_m`` (n_seg,) sensor readings; ``line_current_a`` (n_drives,)
     complex measured line currents, turned by ``to_rotor`` into winding currents in the
@@ -146,3 +147,5 @@ def fill_observation(time_s, position_m, x_hat_m, v_hat_m_s, x_ref_m, v_ref_m_s,
         i_w = line_current_a[j] * to_rotor
         out[k + j] = (i_w.real - offset[k + j]) * inv_scale[k + j]
         out[k + nd + j] = (i_w.imag - offset[k + nd + j]) * inv_scale[k + nd + j]
+    for i in range(out.shape[0]):  # the bounds of the observation space
+        out[i] = min(max(out[i], -bound[i]), bound[i])

@@ -1,0 +1,76 @@
+"""A trained Stable-Baselines3 policy as a maglev_mj controller (``--controller`` spec).
+
+    maglev run baseline --controller examples/rl/policy_controller.py:LevitationHoldPPO
+
+:class:`PolicyController` is the built-in :class:`~maglev_mj.control.VectorController` with the
+policy's action written into it exactly as the environment of its task does
+(:mod:`maglev_mj.gym_registry`): every ``periods_per_step`` PWM periods within the task's window
+(``handover_s`` to ``handover_s + episode_steps`` steps) the observation of the env
+(:mod:`maglev_mj.env.observation`, from the previous period's readings and the controller's
+status) goes through the policy, its action into ``current_command_a`` (current task) or
+``current_offset_a`` (residual task); outside the window the built-in controller flies alone (the
+policy never learnt the start, the braking or the stop). Needs ``maglev_mj[rl-train]``
+(stable-baselines3, torch).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+from stable_baselines3 import PPO
+
+from maglev_mj.control import Readings, VectorController
+from maglev_mj.env.observation import Observer
+from maglev_mj.gym_registry import TASKS
+from maglev_mj.params import Params
+from maglev_mj.vehicle_design import DriveLayout
+
+HERE = Path(__file__).resolve().parent
+
+
+class PolicyController(VectorController):
+    """The built-in controller, commanded by a saved policy over its task's window (subclass: set the two)."""
+
+    POLICY: Path = HERE / "levitation_hold_ppo.zip"
+    TASK: dict = TASKS["maglev_mj/LevitationHold-v0"]  #: the env settings the policy was trained with
+
+    def __init__(self, params: Params):
+        self.policy = PPO.load(self.POLICY, device="cpu")
+        super().__init__(params)
+
+    def reset(self, params: Params) -> None:
+        super().reset(params)
+        task = self.TASK
+        self.n_per_step = N = task.get("periods_per_step", 10)
+        T = params.pwm_period_s
+        self.k0 = 1 + N * int(round(task.get("handover_s", 0.0) / (N * T)))  # the env's first agent period
+        steps = task.get("episode_steps", 0)
+        self.k_end = self.k0 + steps * N if steps else math.inf
+        self.residual = task.get("action") == "residual"
+        self.scale_a = params.controller.current_limit_pu * params.lsm.i_ref_a * (
+            task.get("residual_scale", 0.1) if self.residual else 1.0)
+        # the observation as the task's env normalises it: its duration (the hand-over and the episode)
+        env_params = params.replace({"sim.duration_s": self.k_end * T}) if steps else params
+        self.observer = Observer(env_params, DriveLayout.from_params(params), i_fac=self.i_fac)
+        self.k, self.last = 0, None
+
+    def step(self, r: Readings):
+        k = self.k
+        if self.k0 <= k < self.k_end and (k - self.k0) % self.n_per_step == 0:
+            obs = self.observer(self.last, self.status)  # what the env observed after its last step
+            action, _ = self.policy.predict(obs, deterministic=True)
+            a = np.clip(np.asarray(action, float), -1.0, 1.0) * self.scale_a
+            nd = self.n_drives
+            target = self.current_offset_a if self.residual else self.current_command_a
+            target.real, target.imag = a[:nd], a[nd:]
+        elif k == self.k_end:  # the window is over: the built-in controller alone
+            self.current_command_a[:] = np.nan
+            self.current_offset_a[:] = np.nan
+        self.k, self.last = k + 1, r
+        return super().step(r)
+
+
+class LevitationHoldPPO(PolicyController):
+    """PPO on ``maglev_mj/LevitationHold-v0`` (examples/rl/train_ppo.py), flying 8 s to 11 s of the baseline."""
