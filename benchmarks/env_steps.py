@@ -11,7 +11,8 @@ core (the loop is single-threaded either way).
     python benchmarks/env_steps.py --env maglev_mj/LevitationHold-v0 --num-envs 4
 
 ``--env`` another registered task (default the trip, ``maglev_mj/UrbanMaglev-v0``); ``--num-envs N``
-> 1 steps N of them in one process through gymnasium's ``SyncVectorEnv`` (``gym.make_vec``,
+> 1 steps N of them in one process through ``gym.make_vec`` (``--vector vector_entry_point``: the
+native :class:`~maglev_mj.env.vector.MaglevVectorEnv`, default; ``sync``: gymnasium's ``SyncVectorEnv``;
 autoreset: the hold tasks' resets, 0.5 s of the built-in controller's flight each, are counted) and
 reports the total env steps per second over the N envs.
 """
@@ -65,9 +66,9 @@ def timed_steps(env, actions: np.ndarray) -> tuple[float, float, float, int]:
     return wall, cpu, in_sim, ended
 
 
-def vector_steps_per_s(env_id: str, num_envs: int, steps: int, seed: int, **kwargs) -> dict:
-    """Total env steps per second (wall and CPU) of ``num_envs`` envs in one SyncVectorEnv, random actions."""
-    envs = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="sync", **kwargs)
+def vector_steps_per_s(env_id: str, num_envs: int, steps: int, seed: int, mode: str, **kwargs) -> dict:
+    """Total env steps per second (wall and CPU) of ``num_envs`` envs in one vector env, random actions."""
+    envs = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode=mode, **kwargs)
     envs.action_space.seed(seed)
     envs.reset(seed=seed)
     for _ in range(20):  # warm up
@@ -78,7 +79,7 @@ def vector_steps_per_s(env_id: str, num_envs: int, steps: int, seed: int, **kwar
         envs.step(a)
     wall, cpu = time.perf_counter() - t0, time.thread_time() - c0
     envs.close()
-    return {"env": env_id, "num_envs": num_envs, "vector": "SyncVectorEnv", "steps_per_env": steps,
+    return {"env": env_id, "num_envs": num_envs, "vector": type(envs).__name__, "steps_per_env": steps,
             "env_steps_per_s": round(num_envs * steps / wall, 1), "env_steps_per_cpu_s": round(num_envs * steps / cpu, 1)}
 
 
@@ -92,11 +93,13 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--env", default=menv.ENV_ID, choices=sorted(menv.TASKS))
     ap.add_argument("--num-envs", type=int, default=1)
+    ap.add_argument("--vector", default="vector_entry_point", choices=("vector_entry_point", "sync"),
+                    help="with --num-envs > 1: the native MaglevVectorEnv, or gymnasium's SyncVectorEnv")
     args = ap.parse_args(argv)
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[-1]})
     if args.num_envs > 1:
-        print(json.dumps(vector_steps_per_s(args.env, args.num_envs, args.steps, args.seed,
+        print(json.dumps(vector_steps_per_s(args.env, args.num_envs, args.steps, args.seed, args.vector,
                                             periods_per_step=args.periods_per_step, engine=args.engine), indent=2))
         return 0
     task = dict(menv.TASKS[args.env], periods_per_step=args.periods_per_step, engine=args.engine)

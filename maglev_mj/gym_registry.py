@@ -31,9 +31,10 @@ import importlib.abc
 import importlib.util
 import sys
 
-__all__ = ["TASKS", "ENTRY_POINT", "register_envs", "install_hook"]
+__all__ = ["TASKS", "ENTRY_POINT", "VECTOR_ENTRY_POINT", "register_envs", "install_hook"]
 
 ENTRY_POINT = "maglev_mj.env.maglev_env:MaglevEnv"
+VECTOR_ENTRY_POINT = "maglev_mj.env.vector:MaglevVectorEnv"  #: gym.make_vec(..., vectorization_mode="vector_entry_point")
 
 #: the hold tasks: cruise of the baseline (7.75 s to 11.95 s at 10 m/s), the agent from 8 s for 3 s; the
 #: reward's terms capped at 0.7 (gap), 0.2 (speed), 0.05 (cabin acceleration), 0.05 (power), together 1
@@ -55,7 +56,8 @@ def register_envs() -> None:
 
     for env_id, kwargs in TASKS.items():
         if env_id not in gymnasium.registry:
-            gymnasium.register(id=env_id, entry_point=ENTRY_POINT, kwargs=dict(kwargs),
+            gymnasium.register(id=env_id, entry_point=ENTRY_POINT, vector_entry_point=VECTOR_ENTRY_POINT,
+                               kwargs=dict(kwargs),
                                max_episode_steps=kwargs.get("episode_steps") or None)
 
 

@@ -160,22 +160,29 @@ def test_seeds_make_runs_reproducible():
     assert not np.array_equal(o1, o3)
 
 
-def test_the_vector_form_steps_several_envs_reproducibly():
-    """gym.make_vec (SyncVectorEnv): two envs in one process, seeded 5 and 6; the same again gives the
-    same batch, and env 1 of the batch is a single env seeded 6."""
-    def batch():
-        envs = gym.make_vec(menv.ENV_ID, num_envs=2, vectorization_mode="sync", overrides={"sim.duration_s": 0.05})
-        obs0, _ = envs.reset(seed=5)
-        acts = np.tile(np.linspace(-0.5, 0.5, envs.single_action_space.shape[0], dtype=np.float32), (2, 1))
-        obs, rew, term, trunc, _ = envs.step(acts)
-        envs.close()
-        return obs0, obs, rew, acts[0]
+def test_the_vector_forms_step_several_envs_reproducibly():
+    """gym.make_vec: the native MaglevVectorEnv and gymnasium's SyncVectorEnv, two envs in one process
+    seeded 5 and 6, through an autoreset (episodes of 3 steps, 5 steps run): the same batches, and env 1
+    is a single env seeded 6."""
+    kw = dict(handover_s=0.0, episode_steps=3)
 
-    (o0, o, r, act), (p0, p, q, _) = batch(), batch()
-    single = menv.MaglevEnv(overrides={"sim.duration_s": 0.05})
-    assert o.shape == (2,) + single.observation_space.shape
-    np.testing.assert_array_equal(o, p)
-    np.testing.assert_array_equal(r, q)
-    s0, _ = single.reset(seed=6)
-    np.testing.assert_array_equal(o0[1], s0)
-    np.testing.assert_array_equal(o[1], single.step(act)[0])
+    def batches(mode):
+        envs = gym.make_vec(menv.HOLD_ID, num_envs=2, vectorization_mode=mode, **kw)
+        out = [envs.reset(seed=5)[0]]
+        acts = np.tile(np.linspace(-0.5, 0.5, envs.single_action_space.shape[0], dtype=np.float32), (2, 1))
+        for _ in range(5):
+            obs, rew, term, trunc, _ = envs.step(acts)
+            out += [obs, rew[:, None], trunc[:, None]]
+        envs.close()
+        return envs, out, acts[0]
+
+    native, a, act = batches("vector_entry_point")
+    sync, b, _ = batches("sync")
+    assert type(native).__name__ == "MaglevVectorEnv" and type(sync).__name__ == "SyncVectorEnv"
+    assert a[0].shape == (2,) + native.single_observation_space.shape
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_array_equal(x, y)
+    assert a[9].all() and not a[12].any(), "truncated at step 3, step 4 the autoreset"
+    single = menv.MaglevEnv(**kw)
+    np.testing.assert_array_equal(a[0][1], single.reset(seed=6)[0])
+    np.testing.assert_array_equal(a[1][1], single.step(act)[0])

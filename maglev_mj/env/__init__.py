@@ -6,11 +6,12 @@
 
     import gymnasium as gym, maglev_mj
     env = gym.make("maglev_mj/LevitationHold-v0")
-    envs = gym.make_vec("maglev_mj/LevitationHold-v0", num_envs=4, vectorization_mode="sync")
+    envs = gym.make_vec("maglev_mj/LevitationHold-v0", num_envs=4, vectorization_mode="vector_entry_point")
 
 * :class:`MaglevEnv` -- the environment (:mod:`.maglev_env`: spaces, episode, info);
 * :class:`EnvConfig` -- step length, engine and the reward's weights (:mod:`.config`);
 * :mod:`.observation` -- every observation element, its unit and normalisation;
+* :class:`MaglevVectorEnv` -- several envs in one process, batched (:mod:`.vector`);
 * :class:`CurrentCommandController` -- the current loops under an outside (id, iq) command:
   :class:`maglev_mj.control.CurrentController` (:mod:`.current_control`).
 """
@@ -27,11 +28,13 @@ from .config import EnvConfig
 from .current_control import CurrentCommandController
 from .maglev_env import DEFAULT_SCENARIO, MaglevEnv
 from .observation import ObservationElement, observation_elements
+from .vector import MaglevVectorEnv
 
 from ..gym_registry import TASKS, register_envs
 
 __all__ = ["ENV_ID", "HOLD_ID", "RESIDUAL_ID", "TASKS", "EnvConfig", "CurrentCommandController", "MaglevEnv", "DEFAULT_SCENARIO",
-           "ObservationElement", "observation_elements"]
+           "ObservationElement", "observation_elements",
+           "MaglevVectorEnv"]
 
 ENV_ID = "maglev_mj/UrbanMaglev-v0"
 HOLD_ID = "maglev_mj/LevitationHold-v0"
