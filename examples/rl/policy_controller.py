@@ -9,7 +9,9 @@ policy's action written into it exactly as the environment of its task does
 (:mod:`maglev_mj.env.observation`, from the previous period's readings and the controller's
 status) goes through the policy, its action into ``current_command_a`` (current task) or
 ``current_offset_a`` (residual task); outside the window the built-in controller flies alone (the
-policy never learnt the start, the braking or the stop). Needs ``maglev_mj[rl-train]``
+policy never learnt the start, the braking or the stop), its vertical loop's integrators cleared
+at the hand-back (they ran on while replaced). The built-in's velocity loop then recovers whatever
+position lag the policy left (position form: no bumpless transfer). Needs ``maglev_mj[rl-train]``
 (stable-baselines3, torch).
 """
 
@@ -22,6 +24,7 @@ import numpy as np
 from stable_baselines3 import PPO
 
 from maglev_mj.control import Readings, VectorController
+from maglev_mj.control.loops import vertical_slots
 from maglev_mj.env.observation import Observer
 from maglev_mj.gym_registry import TASKS
 from maglev_mj.params import Params
@@ -55,6 +58,8 @@ class PolicyController(VectorController):
         env_params = params.replace({"sim.duration_s": self.k_end * T}) if steps else params
         self.observer = Observer(env_params, DriveLayout.from_params(params), i_fac=self.i_fac)
         self.k, self.last = 0, None
+        first = vertical_slots(params.vehicle.modules)["int"]
+        self.int_slots = slice(first, first + 3 * params.vehicle.modules)  # the vertical loop's integrators
 
     def step(self, r: Readings):
         k = self.k
@@ -65,9 +70,11 @@ class PolicyController(VectorController):
             nd = self.n_drives
             target = self.current_offset_a if self.residual else self.current_command_a
             target.real, target.imag = a[:nd], a[nd:]
-        elif k == self.k_end:  # the window is over: the built-in controller alone
-            self.current_command_a[:] = np.nan
-            self.current_offset_a[:] = np.nan
+        elif k == self.k_end:  # the window is over: the built-in controller alone, its gap integrators
+            self.current_command_a[:] = np.nan  # cleared (they integrated the policy's gap errors while
+            self.current_offset_a[:] = np.nan  # replaced: wound up, they held id at the limit)
+            if not self.residual:
+                self.vertical.state[self.int_slots] = 0.0
         self.k, self.last = k + 1, r
         return super().step(r)
 

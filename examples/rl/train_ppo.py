@@ -6,8 +6,8 @@
 
 Every ``--eval-every`` environment steps the deterministic policy is scored on ``--eval-episodes``
 fixed seeds (1000, 1001, ...), beside the zero action on the same seeds (measured once, at the
-start): ``<out>.curve.json`` lists (steps, wall s, mean return) and the zero-action return, and the
-policy is saved to ``--out`` after each evaluation. One process, ``--n-envs`` environments stepped in
+start): ``<out>.curve.json`` lists (steps, wall s, mean return) and the zero-action return; the
+policy scoring best so far is saved to ``--out``, the latest to ``<out>.latest.zip``. One process, ``--n-envs`` environments stepped in
 turn (SB3's DummyVecEnv) and torch on one thread: the machine's other core stays free.
 """
 
@@ -61,7 +61,10 @@ class Curve(BaseCallback):
         point = dict(steps=int(self.num_timesteps), wall_s=round(time.perf_counter() - self.t0, 1),
                      mean_return=round(float(np.mean(returns)), 2), returns=[round(r, 2) for r in returns])
         self.points.append(point)
-        self.model.save(self.out)
+        self.model.save(self.out.with_suffix(".latest.zip"))
+        if point["mean_return"] >= max(p["mean_return"] for p in self.points):  # the best so far is --out
+            self.model.save(self.out)
+            point["saved"] = True
         self.out.with_suffix(".curve.json").write_text(json.dumps(
             dict(env=self.env.spec.id, zero_action_return=round(self.zero, 2), seeds=self.seeds,
                  points=self.points), indent=1))
