@@ -1,7 +1,7 @@
 """The controller seam without traps: a returned Command is the caller's, and the current-level base class.
 
 Core install only (no gymnasium). Short runs in the Python reference loop (the loop any user
-controller runs in): 0.1 s per test, the example's 1.2 s.
+controller runs in): 0.7 s and 0.25 s, the example's 1.2 s.
 """
 
 from __future__ import annotations
@@ -82,29 +82,30 @@ def test_the_builtin_step_returns_a_fresh_command_of_its_outputs(params):
 
 
 class Thrust(CurrentController):
-    """A constant iq of 0.3 pu per drive from 0.55 s, nothing before; a test double of a user's subclass."""
+    """A constant iq of 0.3 pu per drive from 0.05 s, nothing before; a test double of a user's subclass."""
 
     def currents(self, r):
-        iq = 0.3 * self.i_ref_a if r.time_s >= 0.55 else 0.0
+        iq = 0.3 * self.i_ref_a if r.time_s >= 0.05 else 0.0
         return np.full(self.n_drives, 1j * iq)
 
 
 def test_a_current_level_subclass_gets_its_currents(params):
     """The measured q current follows the subclass's 0.3 pu (the built-in 400 Hz loops settle in ~3 ms),
-    d stays at 0, and the observers' speed follows the thrust it gives."""
-    sim = Simulation(params, controller=Thrust(params), engine="python")
+    d stays at 0, and the observers' speed follows the thrust it gives (0.25 s)."""
+    p = params.replace({"sim.duration_s": 0.25})
+    sim = Simulation(p, controller=Thrust(p), engine="python")
     _, completed, reason = sim.run()
     assert completed, reason
     ch = sim.channels()
     t = ch["time_s"]
-    late = t > 0.6
+    late = t > 0.1
     i_ref = params.lsm.i_ref_a
     for d in sim.drive_names:  # the period-mean winding current of every drive, true frame (the estimate's
         # angle error and the current noise of 2 A r.m.s.: within 3 % of the 288 A commanded)
         np.testing.assert_allclose(ch[f"drive_iq_a/{d}"][late], 0.3 * i_ref, rtol=0.03)
         np.testing.assert_allclose(ch[f"drive_id_a/{d}"][late], 0.0, atol=0.03 * 0.3 * i_ref)
-    assert np.all(np.abs(ch["iq_a"][t < 0.55]) < 0.01 * i_ref)
-    assert ch["speed_m_s"][-1] > 0.02
+    assert np.all(np.abs(ch["iq_a"][t < 0.05]) < 0.01 * i_ref)
+    assert ch["speed_m_s"][-1] > 0.02  # 0.3 pu: about 10 kN on 9000 kg for 0.2 s, less the wheels' drag
     assert sim.controller.v_hat_m_s == pytest.approx(ch["speed_m_s"][-1], abs=0.05)
 
 
