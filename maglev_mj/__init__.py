@@ -20,7 +20,7 @@ __version__ = "0.1.0"
 _NOT_ENGINE = {"__init__.py", "__main__.py", "cli.py", "sweep", "pool.py", "plots.py", "viewer.py", "validate",
                "results.py", "render.py", "comfort.py", "metrics.py", "resources.py", "atomic.py",
                "output.py", "first_run.py", "guards.py", "terminal.py", "errors.py", "lift_bound.py",
-               "trip_plots.py", "modes", "faults"}
+               "trip_plots.py", "modes", "faults", "bench"}
 
 
 def _engine_digest() -> str:

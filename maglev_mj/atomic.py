@@ -41,6 +41,7 @@ KINDS = {
     "faults": "fault catalogue directory",
     "guideway": "guideway study directory",
     "sections": "sections study directory",
+    "bench": "bench directory",
 }
 
 #: What each kind of directory held before the marker file existed (maglev_mj 0.1.0 wrote none):

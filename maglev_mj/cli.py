@@ -412,6 +412,38 @@ def cmd_sections(args) -> int:
     return 0
 
 
+def cmd_bench(args) -> int:
+    from .atomic import OutputRefused
+    from .bench import parse_controllers, run_bench, select_tasks, write_bench
+    from .first_run import announce_compile
+
+    controllers = parse_controllers(args.controller)
+    tasks = select_tasks(args.tasks)
+    if args.workers is not None and args.workers < 0:
+        raise ScenarioError(f"--workers {args.workers}: must be at least 0")
+    _claim_out(Path(args.out), kind="bench", force=args.force)
+    announce_compile()
+
+    def report(r) -> None:
+        print(f"{r['controller']} {r['task']}: {r['score']:.1f}"
+              f"{'' if r['trip_completed'] else ' (trip not completed: ' + ' '.join(str(r['reason']).split()) + ')'}"
+              f", {r['wall_time_s'] or 0:.0f} s", flush=True)
+
+    res = run_bench(controllers, tasks, overrides=_overrides(args.set),
+                    workers=2 if args.workers is None else args.workers, progress=report)
+    try:
+        write_bench(res, args.out, force=args.force)
+    except OutputRefused as exc:  # what is at --out changed while the runs ran
+        raise ScenarioError(f"--out {exc}") from None
+    for label, score in res.record["overall"].items():
+        print(f"overall {label}: {'incomplete' if score is None else f'{score:.1f}'}")
+    print(f"wrote: {args.out} ({len(res.rows)} cases)")
+    if res.interrupted:
+        print(f"maglev: bench interrupted: {len(res.rows)} cases done, kept in {args.out}", file=sys.stderr)
+        return EXIT_STOPPED
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="maglev", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"maglev_mj {__version__}")
@@ -556,6 +588,27 @@ def build_parser() -> argparse.ArgumentParser:
     p_sec.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE", help="override a parameter")
     p_sec.add_argument("--force", action="store_true", help="replace an existing output directory")
     p_sec.set_defaults(func=cmd_sections)
+
+    p_bench = sub.add_parser(
+        "bench", help="score controllers on the fixed, versioned task suite; table and a comparison plot",
+        description="Run every --controller on every task of the bench suite (the baseline trip, heavy and light "
+                    "vehicles, the irregular guideway, a curve at its speed limit, the urban line, three faults; "
+                    "docs/guide/bench.md) on a local process pool and score each run from its summary. Writes "
+                    "DIR/bench.parquet and DIR/bench.csv (a row per controller and task), DIR/bench.json (suite "
+                    "version, task digests, seeds, package versions, weights, overall scores), DIR/bench.png and "
+                    "DIR/cases/<controller>/<task>.json. Exit code 0: written; 1: interrupted (finished cases "
+                    "written); 2: bad input.")
+    p_bench.add_argument("--controller", action="append", metavar="[LABEL=]SPEC",
+                         help="a controller to score: builtin (the built-in vector controller, compiled), "
+                              "FILE.py:ClassName or package.module:ClassName; repeatable (default: builtin)")
+    p_bench.add_argument("--tasks", metavar="NAMES", help="a comma list of task names (default: the whole suite)")
+    p_bench.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    p_bench.add_argument("--workers", type=int, metavar="N", help="worker processes (default 2; 0: in this one)")
+    p_bench.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE",
+                         help="override a parameter of every task (the bench is then not the official suite)")
+    p_bench.add_argument("--force", action="store_true",
+                         help="replace a bench directory that maglev_mj wrote (never anything else)")
+    p_bench.set_defaults(func=cmd_bench)
 
     p_check = sub.add_parser("check", help="validate a scenario file and print the resolved parameters")
     p_check.add_argument("scenario", help=SCENARIO_HELP)

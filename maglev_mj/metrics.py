@@ -115,6 +115,7 @@ __all__ = [
     "leg_times_s",
     "Levitation",
     "levitation",
+    "lev_gap_rms_error_m",
     "max_lateral_after_m",
     "mechanical_energy_change_j",
     "peak_current",
@@ -323,6 +324,26 @@ def time_above_s(channels: Mapping[str, np.ndarray], threshold_pu: float = RATED
         return None
     dur = sample_durations_s(t)[window]
     return float(np.sum(dur[np.asarray(cur, dtype=float)[window] > threshold_pu]))
+
+
+def lev_gap_rms_error_m(channels: Mapping[str, np.ndarray], lev_gap_ref_m: float,
+                        lev: Levitation | None = None) -> float | None:
+    """R.m.s., m, of ``lev_gap_m/* - lev_gap_ref_m`` over every segment and the sustained-flight
+    samples (:func:`levitation`), samples weighted by their durations; None without a flight.
+
+    The flying-gap reference (``Params.lev_gap_ref_m``) is what every controller is asked to hold,
+    so the ramp from the rest gap after lift-off counts as error for all alike (about 1.5 m/s of
+    the speed range, :class:`maglev_mj.params.ControllerParams` ``gap_ramp_m_s``)."""
+    gaps, t = family(channels, "lev_gap_m"), channels.get("time_s")
+    lev = lev if lev is not None else levitation(channels)
+    if gaps is None or t is None or lev is None or not lev.mask.any():
+        return None
+    dur = sample_durations_s(t)[lev.mask]
+    err = gaps[:, lev.mask] - lev_gap_ref_m
+    ok = np.all(np.isfinite(err), axis=0)
+    if not ok.any() or float(np.sum(dur[ok])) <= 0.0:
+        return None
+    return float(np.sqrt(np.sum(dur[ok] * np.mean(err[:, ok] ** 2, axis=0)) / np.sum(dur[ok])))
 
 
 def wheel_contact_time_s(channels: Mapping[str, np.ndarray], kind: str) -> float | None:

@@ -294,7 +294,8 @@ def summarize(params: Params, channels: Mapping[str, np.ndarray], *, completed: 
     ``liftoff_speed_m_s`` and ``liftoff_time_s`` (start of the first sustained flight; ``None``
     if there is none), ``touchdown_speed_m_s`` and ``touchdown_time_s`` (end of the last one),
     ``levitated_time_s`` (time levitated within sustained flights), ``min_lev_gap_m`` and
-    ``max_lev_gap_m`` (over every ``lev_gap_m/*`` segment in those samples), ``peak_current_pu``
+    ``max_lev_gap_m`` (over every ``lev_gap_m/*`` segment in those samples), ``lev_gap_rms_error_m``
+    (their r.m.s. deviation from the flying-gap reference, :func:`maglev_mj.metrics.lev_gap_rms_error_m`), ``peak_current_pu``
     and ``peak_current_speed_m_s`` (the speed there), ``time_above_rated_current_s``
     (``current_pu > 1``), ``peak_thrust_n`` and ``peak_power_w`` (largest magnitudes: braking
     thrust and regenerated power count), ``max_lateral_displacement_m`` (largest
@@ -365,6 +366,7 @@ def summarize(params: Params, channels: Mapping[str, np.ndarray], *, completed: 
     gaps = mx.family(ch, "lev_gap_m")
     flying = gaps[:, lev.mask] if gaps is not None and lev is not None else None
     out["min_lev_gap_m"], out["max_lev_gap_m"] = mx.finite_min(flying), mx.finite_max(flying)
+    out["lev_gap_rms_error_m"] = mx.lev_gap_rms_error_m(ch, params.lev_gap_ref_m, lev) if n else None
 
     peak_i = mx.peak_current(ch)
     out["peak_current_pu"] = at("current_pu", peak_i)

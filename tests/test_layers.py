@@ -23,7 +23,7 @@ LAYERS: dict[str, tuple[str, ...]] = {
                "control", "vehicle_design", "guards", "lift_bound"),
     "run": ("sim", "engine", "test_stand", "reduced2d", "first_run"),
     "presentation": ("plots", "trip_plots", "viewer", "render", "output", "terminal"),
-    "studies": ("sweep", "validate", "modes", "faults", "pool", "guideway_study", "sections_study"),
+    "studies": ("sweep", "validate", "modes", "faults", "pool", "guideway_study", "sections_study", "bench"),
     "interface": ("cli", "env", "__main__"),
 }
 RANK = {layer: i for i, layer in enumerate(LAYERS)}
