@@ -136,7 +136,7 @@ def test_bench_writes_table_plot_marker_and_record(bench_dir):
     rows = pq.read_table(out / "bench.parquet").to_pylist()
     assert [(r["controller"], r["task"]) for r in rows] == [
         (c, t) for c in ("builtin", "pd") for t in TASK_SUBSET.split(",")]
-    assert (out / "bench.csv").read_text().splitlines()[0].startswith("controller,task,suite_version,score")
+    assert (out / "bench.csv").read_text().splitlines()[0].replace('"', "").startswith("controller,task,suite_version,score")
     assert (out / "bench.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     record = json.loads((out / "bench.json").read_text())
     assert record["suite_version"] == SUITE_VERSION and record["official"] is False and not record["interrupted"]

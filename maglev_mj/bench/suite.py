@@ -48,9 +48,11 @@ TASKS: tuple[BenchTask, ...] = (
     BenchTask("light", "mass_6000", "the lightest vehicle, 6000 kg: the LSM pulls down to hold the gap"),
     BenchTask("irregular", "irregular", "the baseline over an irregular guideway (German low PSD, seed 0)"),
     BenchTask("curve_limit", "elements", "the test track built from elements (50 m arc, 3 deg cant, 10 m "
-              "clothoids) with route.curve_limits: the curve taken at its derived speed limit",
-              # the planned trip ends at 20.99 s: 3 s more to come to rest at the end station
-              (("route.curve_limits", True), ("sim.duration_s", 24.0))),
+              "clothoids), level, with route.curve_limits: the curve taken at its derived speed limit (7.64 m/s)",
+              # level: on the scenario's 2 % grade the built-in controller itself runs into its current limit
+              # holding the curve limit uphill (and fails the trip): the task is the curve, not the grade;
+              # the planned trip ends at 21.2 s: 3 s more to come to rest at the end station
+              (("route.curve_limits", True), ("track.vertical", []), ("sim.duration_s", 24.0))),
     BenchTask("urban_line", "urban_line", "4.5 km, 4 stations, 25 m curve, 7 % grade, 160 km/h section"),
     BenchTask("fault_drive_off_curve", "baseline", "drive 0 (left front) off where the curve's full curvature "
               "starts", fault_case="drive_off_curve"),
