@@ -21,7 +21,7 @@ _NOT_ENGINE = {"__init__.py", "__main__.py", "cli.py", "sweep", "pool.py", "plot
                "results.py", "render.py", "comfort.py", "metrics.py", "resources.py", "atomic.py",
                "output.py", "first_run.py", "guards.py", "terminal.py", "errors.py", "lift_bound.py",
                "trip_plots.py", "modes", "faults", "sections_study.py", "guideway_study.py", "gym_registry.py",
-               "env"}  # the env's two kernels (observation, reward) call nothing of another file: numba's own check
+               "bench", "env"}  # the env's two kernels (observation, reward) call nothing of another file: numba's own check
 
 
 def _engine_digest() -> str:
