@@ -81,3 +81,10 @@ class PolicyController(VectorController):
 
 class LevitationHoldPPO(PolicyController):
     """PPO on ``maglev_mj/LevitationHold-v0`` (examples/rl/train_ppo.py), flying 8 s to 11 s of the baseline."""
+
+
+class LevitationHoldResidualPPO(PolicyController):
+    """PPO on ``maglev_mj/LevitationHoldResidual-v0``: added to the built-in controller's currents, 8 s to 11 s."""
+
+    POLICY = HERE / "levitation_hold_residual_ppo.zip"
+    TASK = TASKS["maglev_mj/LevitationHoldResidual-v0"]
