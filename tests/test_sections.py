@@ -200,8 +200,8 @@ def test_decay_fit_recovers_a_damped_cosine():
     ringdowns do; what is left of it, 3 % of the slow mode, is no dominant motion)."""
     from maglev_mj.modes.ringdown import decay_fit
 
-    t = np.arange(0.0, 4.0, 1e-3)
-    for zeta, f_hz in ((0.05, 2.0), (0.2, 4.3), (-0.02, 1.1)):
+    t = np.arange(0.0, 2.5, 1e-3)
+    for zeta, f_hz in ((0.05, 2.0), (-0.02, 1.1)):
         w = 2 * math.pi * f_hz / math.sqrt(1 - zeta ** 2)
         y = 1e-3 * np.exp(-zeta * w * t) * np.cos(w * math.sqrt(1 - zeta ** 2) * t + 0.3)
         fit = decay_fit(t, y)

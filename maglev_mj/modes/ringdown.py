@@ -60,7 +60,9 @@ KICKS = {"heave": (2, 0.08), "roll": (3, 0.04), "pitch": (4, 0.04)}
 #: leave it lightly damped, included)
 SKIP_S = 0.25
 #: the pencil's model order (damped exponentials; complex pairs count two) and its resampling rate: 10 holds the
-#: car body's and the modules' motions, the speed loop's and the bursts; 200 Hz is 20x the modules' 4-5 Hz
+#: car body's and the modules' motions, the speed loop's and the bursts; 200 Hz is 40x the modules' 4-5 Hz
+#: (50 Hz gives the same least damping to 3 digits on 4.5 m sections, 0.0185 at 5.57 Hz, and a matrix a
+#: sixteenth the size: LAPACK's threads wait for each other on a loaded two-core host, a second per fit)
 PENCIL_ORDER, PENCIL_RATE_HZ = 10, 200.0
 #: a motion is judged when its amplitude is at least this fraction of the largest one's (module docstring)
 DOMINANT = 0.25
@@ -93,7 +95,9 @@ def pencil_poles(t_s: np.ndarray, y: np.ndarray, *, order: int = PENCIL_ORDER, r
     n = int((float(t_s[-1]) - t0) * rate_hz)
     yy = np.interp(t0 + np.arange(n) / rate_hz, t_s, y)
     rows = np.lib.stride_tricks.sliding_window_view(yy, n // 3 + 1)
-    vt = np.linalg.svd(rows, full_matrices=False)[2][:order].T
+    # the leading right singular vectors, as eigenvectors of the Gram matrix (the same subspace, at a tenth of
+    # LAPACK's SVD time)
+    vt = np.linalg.eigh(rows.T @ rows)[1][:, ::-1][:, :order]
     z = np.linalg.eigvals(np.linalg.pinv(vt[:-1]) @ vt[1:])
     amp = np.linalg.lstsq(z[None, :] ** np.arange(n)[:, None], yy.astype(complex), rcond=None)[0]
     return np.log(z.astype(complex)) * rate_hz, np.abs(amp)
