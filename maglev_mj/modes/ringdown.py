@@ -160,8 +160,8 @@ def _run(params: Params, model, speed_m_s: float, n_settle: int, n_ring: int, ki
 def _kick(sim: Simulation, kick: str) -> None:
     """Add :data:`KICKS` ``kick`` to the primary's free-joint velocity. A roll or pitch rate turns the vehicle
     about its centre of mass, not the primary's frame origin (the linear velocity corrected by ``-w x r``): a
-    pitch rate about the primary's origin would push the car body above it forward (10 mm/s per metre of height
-    at 10 mrad/s), and the speed loop's limit cycle on the 18 mm marks, shifted in phase, never returns to the
+    pitch rate about the primary's origin would push the car body above it forward (40 mm/s per metre of height
+    at 40 mrad/s), and the speed loop's limit cycle on the 18 mm marks, shifted in phase, never returns to the
     datum's (a limit cycle's phase is neutral)."""
     idx, dv = KICKS[kick]
     d = sim.data
