@@ -156,6 +156,31 @@ GIRDER_MODULE_FAMILY: dict[str, Channel] = {
 }
 
 
+#: A train's couplers (``train.cars > 1``, :mod:`maglev_mj.train.coupler`): ``<family>/<i>``, coupler i
+#: joining car i (ahead) to car i + 1.
+COUPLER_FAMILIES: dict[str, Channel] = {
+    "coupler_force_n": Channel("N", "mechanics", "draft gear force of the coupler, tension positive (pulling the "
+                               "cars together), compression negative"),
+    "coupler_swing_rad": Channel("rad", "mechanics", "the coupler bar's horizontal swing against the car body it "
+                                 "swings most against (>= 0)"),
+}
+#: A train's cars beyond the lead: ``car<i>/<channel>`` is car i's ``<channel>`` (the lead's are unprefixed)
+_CAR = re.compile(r"car([1-9][0-9]*)/(.+)")
+
+
+def car_channel(car: int, name: str) -> str:
+    """The train's column of car ``car``'s channel ``name``: ``name`` for the lead (car 0), else ``car<i>/<name>``."""
+    return name if car == 0 else f"car{car}/{name}"
+
+
+def car_channels(channels, car: int) -> dict:
+    """Car ``car``'s channels (under their one-car names) out of a train's ``channels``; the couplers' are not a car's."""
+    if car == 0:
+        return {k: v for k, v in channels.items() if not _CAR.fullmatch(k) and k.split("/", 1)[0] not in COUPLER_FAMILIES}
+    pre = f"car{car}/"
+    return {k[len(pre):]: v for k, v in channels.items() if k.startswith(pre)}
+
+
 def girder_names(n_modules: int) -> list[str]:
     """The flexible guideway's channels in record order: :data:`GIRDER_SCALAR`, then one per module."""
     return list(GIRDER_SCALAR) + [f"{fam}/m{i}" for fam in GIRDER_MODULE_FAMILY for i in range(n_modules)]
@@ -168,6 +193,9 @@ def module_pose_names(n_modules: int) -> list[str]:
 
 def channel_info(name: str) -> Channel:
     """Unit, group and doc of a channel name (scalar, ``family/member`` or ``module_<i>_<key>``)."""
+    car = _CAR.fullmatch(name)
+    if car:
+        return channel_info(car.group(2))
     if name in SCALAR:
         return SCALAR[name]
     if name in GIRDER_SCALAR:
@@ -176,7 +204,7 @@ def channel_info(name: str) -> Channel:
     if pose and pose.group(2) in MODULE_POSE_FAMILY:
         return MODULE_POSE_FAMILY[pose.group(2)]
     family = name.split("/", 1)[0]
-    for table in (SEGMENT_FAMILIES, DRIVE_FAMILIES, WHEEL_FAMILY, GIRDER_MODULE_FAMILY):
+    for table in (SEGMENT_FAMILIES, DRIVE_FAMILIES, WHEEL_FAMILY, GIRDER_MODULE_FAMILY, COUPLER_FAMILIES):
         if family in table:
             return table[family]
     raise KeyError(name)

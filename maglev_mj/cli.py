@@ -168,7 +168,7 @@ def cmd_run(args) -> int:
     from .sim import run_scenario
     from .control.loading import load_controller
 
-    controller = load_controller(args.controller, params) if args.controller else None
+    controller = load_controller(args.controller, params) if args.controller and params.train.cars == 1 else None
     if params.scenario.mode == "run":
         announce_compile()
     trip = None
@@ -178,7 +178,13 @@ def cmd_run(args) -> int:
         trip = Trip.from_params(params)
     progress = Progress(trip=trip) if sys.stderr.isatty() else None
     try:
-        result = run_scenario(params, progress=progress, controller=controller, engine=args.engine)
+        if params.train.cars > 1:  # a consist: one simulation per car, coupled (maglev_mj.train)
+            from .train import run_train
+
+            result = run_train(params, progress=progress, engine=args.engine,
+                               controller=(lambda cp: load_controller(args.controller, cp)) if args.controller else None)
+        else:
+            result = run_scenario(params, progress=progress, controller=controller, engine=args.engine)
     finally:
         if progress is not None:
             progress.finish()

@@ -118,6 +118,10 @@ __all__ = [
     "max_lateral_after_m",
     "mechanical_energy_change_j",
     "peak_current",
+    "coupler_forces_n",
+    "coupler_extremes_n",
+    "coupler_metrics",
+    "train_energy",
     "pose_lateral_m_s2",
     "pose_prefixes",
     "quasi_static_lateral",
@@ -1085,3 +1089,54 @@ def girder_limited_ride(wz_flexible: float | None, wz_rigid: float | None) -> bo
         return None
     share = max(wz_flexible ** 10 - wz_rigid ** 10, 0.0) ** 0.1
     return bool(share > wz_rigid)
+
+
+# --------------------------------------------------------------------------- trains (issue 24)
+
+
+def coupler_forces_n(channels: Mapping[str, np.ndarray]) -> np.ndarray | None:
+    """Every coupler's draft-gear force ``coupler_force_n/<i>`` stacked -> (n_couplers, n) (N, tension
+    positive), or None for a single car."""
+    return family(channels, "coupler_force_n")
+
+
+def coupler_extremes_n(channels: Mapping[str, np.ndarray], mask: np.ndarray | None = None) -> dict:
+    """``coupler_max_tension_n`` (largest tension, >= 0) and ``coupler_max_compression_n`` (largest compression,
+    as a magnitude >= 0) over every coupler, in the samples of ``mask`` (all: None); both None without couplers
+    or samples."""
+    f = coupler_forces_n(channels)
+    if f is not None and mask is not None:
+        f = f[:, np.asarray(mask, bool)]
+    if f is None or f.size == 0 or not np.isfinite(f).any():
+        return {"coupler_max_tension_n": None, "coupler_max_compression_n": None}
+    top, bottom = finite_max(f), finite_min(f)
+    return {"coupler_max_tension_n": max(top, 0.0), "coupler_max_compression_n": max(-bottom, 0.0)}
+
+
+def coupler_metrics(params: Params, channels: Mapping[str, np.ndarray]) -> dict:
+    """A train's coupler keys: :func:`coupler_extremes_n` over the run, ``coupler_max_swing_rad`` (largest
+    ``coupler_swing_rad/*``), ``coupler_within_rating`` (both extremes within ``coupler.tension_rating_n``
+    and ``compression_rating_n``, the swing within ``coupler.yaw_limit_rad``). ``{}`` for a single car."""
+    if coupler_forces_n(channels) is None:
+        return {}
+    out = coupler_extremes_n(channels)
+    out["coupler_max_swing_rad"] = finite_max(family(channels, "coupler_swing_rad"))
+    c = params.coupler
+    t, p, sw = out["coupler_max_tension_n"], out["coupler_max_compression_n"], out["coupler_max_swing_rad"]
+    out["coupler_within_rating"] = (None if t is None else bool(
+        t <= c.tension_rating_n and p <= c.compression_rating_n and (sw is None or sw <= c.yaw_limit_rad)))
+    return out
+
+
+def train_energy(params: Params, car_reports: list[Mapping]) -> dict:
+    """The train's energy from its cars' trip reports (:func:`trip_report`, lead first): ``energy_kwh`` (net,
+    the cars' sum), ``energy_kwh_per_train_km`` (over the lead's trip distance), ``energy_kwh_per_pax_km``
+    (over ``route.passengers`` per car times the cars); None where a car's is."""
+    nets = [r.get("energy_kwh") for r in car_reports]
+    total = sum(nets) if nets and all(x is not None for x in nets) else None
+    dist = car_reports[0].get("trip_distance_m") if car_reports else None
+    arrived = all(r.get("trip_time_s") is not None for r in car_reports)
+    per_km = total / (dist / 1e3) if total is not None and dist and arrived else None
+    pax = params.route.passengers * len(car_reports)
+    return {"energy_kwh": total, "energy_kwh_per_train_km": per_km,
+            "energy_kwh_per_pax_km": per_km / pax if per_km is not None and pax else None}

@@ -288,6 +288,8 @@ def build_spec(params: Params, *, alignment: Alignment | None = None) -> mujoco.
     spec.joint("susp_vertical").springref = v.secondary_mass_kg / v.modules * STANDARD_GRAVITY_M_S2 / k_vert
     if v.modules > 1:
         _add_modules(spec, params, lay, secondary, dz)
+    if params.train.cars > 1:
+        _add_coupler_mounts(spec, params, secondary)
 
     for i in range(v.modules):
         _add_vehicle_geometry(spec, params, lay, module=i)
@@ -337,6 +339,31 @@ def _add_modules(spec: mujoco.MjSpec, params: Params, lay: Layout, secondary, dz
                                 ("chassis_right", [half, 0.18, 0.30], [0, -1.12, 0]),
                                 ("chassis_deck", [half, 1.30, 0.06], [0, 0, 0.30])):
             body.add_geom(name=f"m{i}_{name}", default=chassis, size=size, pos=pos)
+
+
+#: the massless bodies fixed in a car body at its coupler pivots (``train.cars > 1``), front first
+COUPLER_MOUNTS = ("coupler_front", "coupler_rear")
+
+
+def coupler_pivot_m(params: Params) -> tuple[float, float]:
+    """(x, z) of the front coupler pivot in the car body's frame (m; the rear one at -x): ``coupler.pivot_inset_m``
+    inside the body's end, ``coupler.height_m`` above the ladder track at rest."""
+    v, c = params.vehicle, params.coupler
+    return v.length_m / 2 - c.pivot_inset_m, c.height_m - v.secondary_cg_height_m
+
+
+def _add_coupler_mounts(spec: mujoco.MjSpec, params: Params, secondary) -> None:
+    """A car of a train: two massless bodies without joints, fixed in the car body at its coupler pivots
+    (:data:`COUPLER_MOUNTS`), on which :mod:`maglev_mj.train.coupler` puts the coupler forces
+    (``xfrc_applied``, which the plant does not write for them), each with half the bar as its visual."""
+    x, z = coupler_pivot_m(params)
+    half = params.coupler.length_m / 2
+    chassis = spec.find_default("chassis")
+    for name, sign in zip(COUPLER_MOUNTS, (1.0, -1.0)):
+        body = secondary.add_body(name=name, pos=[sign * x, 0, z], mass=0.0, inertia=[0, 0, 0], ipos=[0, 0, 0],
+                                  explicitinertial=True)
+        body.add_geom(name=f"{name}_bar", default=chassis, size=[half / 2, 0.06, 0.06], pos=[sign * half / 2, 0, 0],
+                      mass=0.0)
 
 
 def build_model(params: Params, *, alignment: Alignment | None = None) -> mujoco.MjModel:

@@ -591,6 +591,52 @@ class FaultParams:
 
 
 @dataclass
+class TrainParams:
+    """A consist of several coupled cars (issue 24): each car the scenario's vehicle, with its own magnet
+    modules, suspension, sensors, drives and built-in controller, joined to the next by a ``[coupler]``
+    (:mod:`maglev_mj.train`). The trip (``[profile]``, ``[route]``) is the lead car's; every car follows it
+    a fixed distance behind, and the curve limits hold from the lead's front entering to the last car's
+    rear leaving."""
+
+    cars: int = p(1, "cars in the consist; 1 = the single vehicle, bit for bit as before; Linimo and Changsha run "
+                  "3-car trains", ge=1, le=8)
+    fault_car: int = p(
+        0, "the car the [faults] section acts on (0 = the lead); -1 = every car (a whole-train power loss)", ge=-1)
+
+
+@dataclass
+class CouplerParams:
+    """The bar coupler between neighbouring cars (``train.cars > 1``): a rigid bar pinned at a pivot in
+    each car body's end, with a rubber draft gear (longitudinal spring-damper with free slack) and a
+    centring device for its horizontal swing. Values: light-metro semi-permanent bar couplers (Scharfenberg
+    type 10-class, the kind Linimo-size cars use), where the paper is silent."""
+
+    stiffness_n_m: float = p(
+        5.0e6, "draft gear stiffness; a rubber draft gear taking ~250 kN over ~50 mm of stroke", gt=0)
+    damping_n_s_m: float = p(
+        8.5e4, "draft gear damping; a damping ratio ~0.2 of two 18 t cars on 5 MN/m (rubber hysteresis)", ge=0)
+    slack_m: float = p(
+        0.002, "free longitudinal play of the coupling, total; automatic couplers 1-3 mm (freight knuckles: 25)", ge=0)
+    length_m: float = p(
+        1.2, "pivot-to-pivot bar length at the middle of the slack; 0.6 m between car ends, pivots 0.3 m inside", gt=0)
+    pivot_inset_m: float = p(0.3, "each pivot's distance inside its car body's end (the draft gear pocket)", ge=0)
+    height_m: float = p(
+        1.0, "coupler axis above the ladder track surface at rest; rail couplers ride 0.7-1.0 m above the rail", gt=0)
+    yaw_stiffness_n_m_rad: float = p(
+        2.0e4, "centring stiffness of the bar's horizontal swing against each car body (spring centring device)", ge=0)
+    yaw_limit_rad: float = p(
+        0.44, "horizontal swing the bar allows against each car body before its stop: +-25 deg, as light-rail "
+        "couplers (+-25-30 deg); the 25 m curve needs about 15 deg with 12 m cars", gt=0, le=1.2)
+    pitch_limit_rad: float = p(0.10, "vertical swing (free up to its stop): +-6 deg, as rail couplers", gt=0, le=0.8)
+    stop_stiffness_n_m_rad: float = p(
+        5.0e6, "stiffness of the swing stops beyond the limits (steel on rubber: 0.1 deg at 10 kN m)", gt=0)
+    tension_rating_n: float = p(
+        300e3, "tensile load the coupler is rated for (elastic); light-metro couplers 300-400 kN", gt=0)
+    compression_rating_n: float = p(
+        400e3, "compressive load the coupler is rated for (elastic); EN 12663-1 P-IV's 400 kN end load", gt=0)
+
+
+@dataclass
 class Params:
     """The full parameter set of one scenario."""
 
@@ -611,6 +657,8 @@ class Params:
     sim: SimParams = field(default_factory=SimParams)
     faults: FaultParams = field(default_factory=FaultParams)
     stand: StandParams = field(default_factory=StandParams)
+    train: TrainParams = field(default_factory=TrainParams)
+    coupler: CouplerParams = field(default_factory=CouplerParams)
     name: str = "default"
     source: str = "<defaults>"
 

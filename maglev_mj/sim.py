@@ -223,6 +223,11 @@ class Simulation:
                 k, reason = self._compiled_periods(k0, k1)
             else:
                 k, reason = self._loop.periods(self, k0, k1)
+        return self.settle(k0, k, reason)
+
+    def settle(self, k0: int, k: int, reason: str | None) -> tuple[int, str | None]:
+        """After periods ``k0 .. k - 1`` ran (by :meth:`advance`, or a train's loop): the stop reason (MuJoCo's
+        reset of a diverged state included), the periods done and the energy totals; ``(k - k0, reason)``."""
         bad = bad_state_warnings(self.mujoco_warnings)
         if reason is None and bad:
             reason = (f"MuJoCo reset the simulation to its initial state by t = {self.time_s:.4f} s after: "
@@ -273,9 +278,14 @@ class Simulation:
                                                     self.controller.kernel, self._drives, self._recorder,
                                                     self._scratch, self._state, k, end, self._n_rec,
                                                     sensors.noise_base)
+        return k, self.compiled_done(k, code, idx)
+
+    def compiled_done(self, k: int, code: int, idx: int) -> str | None:
+        """After compiled periods up to ``k``: the drives' currents back into the LSM objects, the reason of a
+        failure ``code`` at segment ``idx`` (None for none)."""
         for j, lsm in enumerate(self.lsm):
             lsm.i_dq = complex(self._drives.i_dq_a[j])
-        return k, failure_reason(self.plant, code, idx, self.data.time)
+        return failure_reason(self.plant, code, idx, self.data.time)
 
 
 # _nrt=False: no reference counting in the loop. Every array it touches is owned by the caller
@@ -441,6 +451,11 @@ def run_scenario(path_or_params: str | Path | Params, overrides: Mapping | None 
     else:
         params = load_scenario(path_or_params, overrides)
     check_run_resources(params)  # a run that cannot fit in memory is refused before it allocates
+    if params.train.cars > 1:
+        from .errors import ScenarioError
+
+        raise ScenarioError(f"{params.source}: train.cars = {params.train.cars}: a train runs with "
+                            "maglev_mj.train.run_train (as maglev run does), not as one vehicle")
     mode = params.scenario.mode
     if mode != "run":
         from .test_stand import run_test_stand

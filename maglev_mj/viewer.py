@@ -138,6 +138,18 @@ def followed_body(n_modules: int) -> str:
     return "primary" if n_modules == 1 else "secondary"
 
 
+def car_entity(car: int) -> str:
+    """The entity under which car ``car`` of a train is drawn: ``/world`` for the lead (car 0, and a single
+    vehicle), ``/world/car<i>`` for the others (their pose channels ``car<i>/<body>_*``)."""
+    return "/world" if car == 0 else f"/world/car{car}"
+
+
+def followed_car(n_cars: int) -> int:
+    """The car the follow view and the marker follow: the middle one of a train (the lead of two), so the
+    view frames the whole consist; the vehicle itself when it is alone."""
+    return (n_cars - 1) // 2
+
+
 def entity_path(name: str) -> str:
     """Entity path of channel ``name``: ``/<group>/<name>`` (unknown channels under ``/other``)."""
     try:
@@ -249,7 +261,7 @@ def record(result: Result, *, rrd_path: str | Path | None = None, spawn: bool = 
         # modules without pose channels (a recording from before they were recorded) are not drawn
         bodies = tuple(b for b in vehicle_bodies(result.params.vehicle.modules)
                        if b in BODIES or f"{b}_x_m" in result.channels)
-        _log_geometry(rec, model, meshes, result.params, bodies)
+        _log_geometry(rec, model, meshes, result.params, bodies, cars=result.params.train.cars)
         _log_poses(rec, result)
         _log_channels(rec, result)
         _log_summary(rec, result)
@@ -316,8 +328,9 @@ def _bounds(meshes) -> np.ndarray | None:
     return np.stack([allv.min(axis=0), allv.max(axis=0)])
 
 
-def _log_geometry(rec, model: mujoco.MjModel, meshes, params, bodies: tuple[str, ...]) -> None:
-    """Static scene: full and decimated guideway, station posts, the geoms of ``bodies`` and the marker."""
+def _log_geometry(rec, model: mujoco.MjModel, meshes, params, bodies: tuple[str, ...], *, cars: int = 1) -> None:
+    """Static scene: full and decimated guideway, station posts, the geoms of ``bodies`` (of every car of a
+    train) and the marker."""
     import rerun as rr
 
     rec.log("/world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
@@ -328,11 +341,12 @@ def _log_geometry(rec, model: mujoco.MjModel, meshes, params, bodies: tuple[str,
         rec.log(f"{OVERVIEW}/guideway/{name}", _flat_mesh(small_v, small_f, rgba), static=True)
     _log_stations(rec, params)
     # the marker's label shows on hover only: a moving text would run over the station labels
-    rec.log(f"/world/{followed_body(params.vehicle.modules)}/{MARKER}",
+    rec.log(f"{car_entity(followed_car(cars))}/{followed_body(params.vehicle.modules)}/{MARKER}",
             rr.Points3D([[0.0, 0.0, 0.0]], radii=rr.components.Radius.ui_points(MARKER_RADIUS_UI),
                         colors=[MARKER_RGB], labels=["vehicle"], show_labels=False),
             static=True)
-    _log_vehicle(rec, model, bodies)
+    for car in range(cars):
+        _log_vehicle(rec, model, bodies, root=car_entity(car))
 
 
 def station_spacing_m(length_m: float, *, at_most: int = MAX_STATION_POSTS) -> float:
@@ -478,16 +492,23 @@ def decimate_sweep(verts: np.ndarray, faces: np.ndarray, *, tolerance_m: float,
     return verts.reshape(k, sides, 3)[keep].reshape(-1, 3), _sweep_faces(len(keep), sides)
 
 
-def _log_vehicle(rec, model: mujoco.MjModel, bodies: tuple[str, ...]) -> None:
-    """The box and cylinder geoms of ``bodies`` (names), static in their body frames."""
+def _log_vehicle(rec, model: mujoco.MjModel, bodies: tuple[str, ...], *, root: str = "/world") -> None:
+    """The box and cylinder geoms of ``bodies`` (names), static in their body frames under ``root``; a train
+    car's coupler mounts (fixed in its car body, without joints) are drawn with the car body."""
     import mujoco
     import rerun as rr
 
+    from .model import COUPLER_MOUNTS
+
     for body in bodies:
         b = model.body(body).id
+        members = {b}
+        if body == "secondary":
+            members |= {model.body(m).id for m in COUPLER_MOUNTS
+                        if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, m) >= 0}
         boxes, cylinders = [], []
         for g in range(model.ngeom):
-            if model.geom_bodyid[g] != b:
+            if model.geom_bodyid[g] not in members:
                 continue
             kind = model.geom_type[g]
             if kind == mujoco.mjtGeom.mjGEOM_BOX:
@@ -498,15 +519,18 @@ def _log_vehicle(rec, model: mujoco.MjModel, bodies: tuple[str, ...]) -> None:
             sel = [g for g in boxes if (_rgba_u8(model, g)[3] < 255) == transparent]
             if not sel:
                 continue
-            rec.log(f"/world/{body}/{'shell' if transparent else 'boxes'}",
-                    rr.Boxes3D(half_sizes=model.geom_size[sel], centers=model.geom_pos[sel],
+            # a mount's geoms sit at its offset in the car body (its frame is the car body's, shifted)
+            centers = model.geom_pos[sel] + np.array([model.body_pos[model.geom_bodyid[g]] if model.geom_bodyid[g] != b
+                                                      else np.zeros(3) for g in sel]).reshape(-1, 3)
+            rec.log(f"{root}/{body}/{'shell' if transparent else 'boxes'}",
+                    rr.Boxes3D(half_sizes=model.geom_size[sel], centers=centers,
                                quaternions=_xyzw(model.geom_quat[sel]),
                                colors=np.stack([_rgba_u8(model, g) for g in sel]),
                                labels=[model.geom(g).name for g in sel], show_labels=False,
                                fill_mode="transparentfillmajorwireframe" if transparent else "solid"),
                     static=True)
         if cylinders:
-            rec.log(f"/world/{body}/wheels",
+            rec.log(f"{root}/{body}/wheels",
                     rr.Cylinders3D(lengths=2 * model.geom_size[cylinders, 1], radii=model.geom_size[cylinders, 0],
                                    centers=model.geom_pos[cylinders], quaternions=_xyzw(model.geom_quat[cylinders]),
                                    colors=np.stack([_rgba_u8(model, g) for g in cylinders]),
@@ -516,8 +540,6 @@ def _log_vehicle(rec, model: mujoco.MjModel, bodies: tuple[str, ...]) -> None:
 
 
 def _log_poses(rec, result: Result) -> None:
-    import rerun as rr
-
     ch = result.channels
     t = ch.get("time_s")
     if t is None or len(t) == 0:
@@ -526,9 +548,20 @@ def _log_poses(rec, result: Result) -> None:
     idx = np.arange(0, len(t), pose_stride(t))
     if idx[-1] != len(t) - 1:
         idx = np.append(idx, len(t) - 1)
-    followed = followed_body(result.params.vehicle.modules)
-    for body in vehicle_bodies(result.params.vehicle.modules):
-        names = [f"{body}_{a}" for a in ("x_m", "y_m", "z_m", "qw", "qx", "qy", "qz")]
+    n_cars = result.params.train.cars
+    for car in range(n_cars):
+        _log_car_poses(rec, ch, t, idx, result.params.vehicle.modules, car, follow=car == followed_car(n_cars))
+
+
+def _log_car_poses(rec, ch, t, idx, n_modules: int, car: int, *, follow: bool) -> None:
+    """Car ``car``'s body poses (its ``[car<i>/]<body>_*`` channels) at rows ``idx``, and the follow frame if ``follow``."""
+    import rerun as rr
+
+    from .channels import car_channel
+
+    followed = followed_body(n_modules)
+    for body in vehicle_bodies(n_modules):
+        names = [car_channel(car, f"{body}_{a}") for a in ("x_m", "y_m", "z_m", "qw", "qx", "qy", "qz")]
         if not all(n in ch for n in names):
             continue
         pos = np.stack([np.asarray(ch[n], dtype=float)[idx] for n in names[:3]], axis=1)
@@ -539,9 +572,9 @@ def _log_poses(rec, result: Result) -> None:
             continue
         quat = quat[ok] / norm[ok, None]
         index = [rr.TimeColumn(TIMELINE, duration=t[idx][ok])]
-        rec.send_columns(f"/world/{body}", indexes=index,
+        rec.send_columns(f"{car_entity(car)}/{body}", indexes=index,
                          columns=rr.Transform3D.columns(translation=pos[ok], quaternion=_xyzw(quat)))
-        if body == followed:
+        if follow and body == followed:
             translation, heading = follow_pose(pos[ok], quat)
             rec.send_columns(FOLLOW_FRAME, indexes=index,
                              columns=rr.Transform3D.columns(translation=translation, quaternion=heading))
@@ -710,7 +743,7 @@ def blueprint(result: Result, *, guideway_points_m: np.ndarray | None = None):
         ts("Commands", "/control/thrust_cmd_n", "/control/lift_active_cmd_n"),
         name="Control")
     length_m = result.params.vehicle.length_m
-    marker = f"/world/{followed_body(result.params.vehicle.modules)}/{MARKER}"
+    marker = f"{car_entity(followed_car(result.params.train.cars))}/{followed_body(result.params.vehicle.modules)}/{MARKER}"
     follow = rrb.Spatial3DView(
         name="Following the vehicle", origin=FOLLOW_FRAME,
         contents=["+ /world/**", f"- {OVERVIEW}/**", f"- {marker}"],

@@ -115,9 +115,16 @@ SHORT = {"run": {"sim.duration_s": 0.3},
 
 @pytest.mark.parametrize("path", SCENARIOS, ids=[p.stem for p in SCENARIOS])
 def test_every_shipped_scenario_runs_finite_and_deterministic(path):
-    mode = load_scenario(path).scenario.mode
-    a = run_scenario(path, SHORT[mode])
-    b = run_scenario(path, SHORT[mode])
+    params = load_scenario(path)
+    mode = params.scenario.mode
+    run = run_scenario
+    if params.train.cars > 1:  # a train: maglev run's runner for it
+        from maglev_mj.train import run_train
+
+        def run(path, overrides):
+            return run_train(load_scenario(path, overrides))
+    a = run(path, SHORT[mode])
+    b = run(path, SHORT[mode])
     assert a.summary["completed"], a.summary["reason"]
     assert a.channels, "no channels"
     for name, values in a.channels.items():

@@ -21,7 +21,7 @@ LAYERS: dict[str, tuple[str, ...]] = {
     "data": ("errors", "params", "bundles", "channels", "metrics", "results", "atomic", "resources", "comfort"),
     "models": ("track", "track_elements", "irregularity", "model", "plant", "magnetics", "guideway", "drive", "sensing",
                "control", "vehicle_design", "guards", "lift_bound"),
-    "run": ("sim", "engine", "test_stand", "reduced2d", "first_run"),
+    "run": ("sim", "engine", "test_stand", "reduced2d", "first_run", "train"),
     "presentation": ("plots", "trip_plots", "viewer", "render", "output", "terminal"),
     "studies": ("sweep", "validate", "modes", "faults", "pool", "guideway_study", "sections_study"),
     "interface": ("cli", "env", "__main__"),
