@@ -412,3 +412,38 @@ def test_a_module_without_pose_channels_is_not_drawn(modules_rrd, tmp_path):
     path = record(dataclasses.replace(multi, channels=ch), rrd_path=tmp_path / "old.rrd")
     paths = set(RrdReader(path).store().schema().entity_paths())
     assert "/world/module_1/boxes" in paths and not [p for p in paths if p.startswith("/world/module_2")]
+
+
+def test_every_car_of_a_train_is_drawn_and_the_view_follows_the_train(result, tmp_path):
+    """A 3-car train of test vehicles (the synthetic channels for each car, car i 4.6 i m behind): each car's
+    bodies at its own ``car<i>/`` poses under ``/world/car<i>``, the lead's as a single vehicle's, the coupler
+    bars drawn with each car body, and the follow view and the marker on the middle car."""
+    import dataclasses
+
+    from maglev_mj.channels import car_channel
+    from maglev_mj.viewer import car_entity, followed_car
+
+    params = result.params.replace({"train.cars": 3, "profile.start_station_m": 14.0})
+    ch = dict(result.channels)
+    for car in (1, 2):
+        for body in ("primary", "secondary"):
+            for key in ("x_m", "y_m", "z_m", "qw", "qx", "qy", "qz"):
+                x = result.channels[f"{body}_{key}"]
+                ch[car_channel(car, f"{body}_{key}")] = x - 4.6 * car if key == "x_m" else x
+    train = dataclasses.replace(result, params=params, channels=ch)
+    path = record(train, rrd_path=tmp_path / "train.rrd")
+    paths = set(RrdReader(path).store().schema().entity_paths())
+    assert followed_car(3) == 1 and followed_car(1) == 0 and car_entity(0) == "/world"
+    for root in ("/world", "/world/car1", "/world/car2"):
+        assert {f"{root}/primary", f"{root}/primary/boxes", f"{root}/secondary"} <= paths, root
+    for car in (1, 2):
+        times_s, xyz, _ = _pose_rows(path, f"/world/car{car}/primary")
+        k = np.searchsorted(ch["time_s"], times_s - 1e-9)
+        np.testing.assert_allclose(xyz[:, 0], ch[f"car{car}/primary_x_m"][k], rtol=1e-6)
+    times_s, xyz, _ = _pose_rows(path, FOLLOW_FRAME)
+    k = np.searchsorted(ch["time_s"], times_s - 1e-9)
+    np.testing.assert_allclose(xyz[:, 0], ch["car1/primary_x_m"][k], rtol=1e-6)
+    assert f"/world/car1/primary/{MARKER}" in paths and f"/world/primary/{MARKER}" not in paths
+    (boxes,) = [c for c in chunks_of(path, "/world/car2/secondary/boxes")]
+    labels = boxes.to_record_batch().column("Boxes3D:labels").to_pylist()[0]
+    assert {"coupler_front_bar", "coupler_rear_bar"} <= set(labels)
