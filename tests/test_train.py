@@ -164,3 +164,27 @@ def test_the_engines_agree_for_a_train():
     for name in a:
         assert np.array_equal(a[name], b[name], equal_nan=True), name
     assert np.any(a["coupler_force_n/0"] != 0.0)
+
+
+@pytest.fixture(scope="module")
+def urban_train_start():
+    """The shipped 3-car train of full-size cars, its first 34 s: off station A and through the 25 m curve."""
+    from maglev_mj.train import run_train
+
+    return run_train(load_scenario(ROOT / "scenarios" / "urban_line_train.toml", {"sim.duration_s": 34.0}))
+
+
+def test_the_train_takes_the_25_m_curve_within_its_couplers_rating(urban_train_start):
+    """Every car of the shipped train runs through the 25 m curve (its limit held until the last car's rear
+    is out); the couplers stay within their rating and their swing within its stops there, and the cars keep
+    their gaps (no car on its wheels in the curve)."""
+    res = urban_train_start
+    s = res.summary
+    assert s["completed"], s["reason"]
+    (curve,) = [row for row in s["coupler_per_place"] if row["place"].startswith("curve 25 m")]
+    assert curve["samples"] > 1000 and curve["within_rating"] is True
+    assert s["coupler_max_swing_rad"] < res.params.coupler.yaw_limit_rad
+    assert s["coupler_max_swing_rad"] > 0.15  # the bar does swing: about half the 0.5 rad between cars 12.6 m apart
+    last = car_channels(res.channels, 2)
+    assert last["station_m"][-1] > 199.27 + 6.0  # the last car's rear has left the curve
+    assert len(s["train"]["per_car"]) == 3 and all(c["min_lev_gap_m"] for c in s["train"]["per_car"])

@@ -11,7 +11,12 @@ from .. import metrics as mx
 from ..channels import car_channels
 from ..results import json_ready, summarize
 
-__all__ = ["train_summary", "CAR_KEYS"]
+__all__ = ["train_summary", "coupler_places", "CAR_KEYS", "GRADE_FRACTION", "BRAKING_FRACTION"]
+
+#: the train is "on the grade" while any car's centre is where the grade is at least this fraction of the steepest
+GRADE_FRACTION = 0.9
+#: "braking": the reference decelerates at least this fraction of ``profile.a_max_m_s2``
+BRAKING_FRACTION = 0.5
 
 #: the keys of each car's summary the train's ``cars`` list keeps (comfort and energy per car)
 CAR_KEYS = ("trip_completed", "trip_reason", "final_station_m", "max_speed_m_s", "rms_speed_error_m_s",
@@ -41,6 +46,7 @@ def train_summary(sim, channels, *, completed: bool, reason: str | None) -> dict
     out["trip_completed"] = not late
     out["trip_reason"] = f"car {late[0][0]}: {late[0][1]}" if late else None
     out.update(mx.coupler_metrics(params, channels))
+    out["coupler_per_place"] = coupler_places(params, sim.cars[0].alignment, channels)
     energy = mx.train_energy(params, cars)
     out["train"] = {
         "cars": params.train.cars, "length_m": train_length_m(params), "engine": sim.engine,
@@ -50,3 +56,38 @@ def train_summary(sim, channels, *, completed: bool, reason: str | None) -> dict
     out["engine"] = sim.engine
     out["params"] = params.to_dict()
     return json_ready(out)
+
+
+def coupler_places(params, al, channels) -> list[dict]:
+    """The couplers' extremes (:func:`~maglev_mj.metrics.coupler_extremes_n`) where a train's couplers work hardest:
+    each curve (while any part of the train is in it: the lead's front in to the last car's rear out), the
+    steepest grade (while any car's centre is where the grade is at least :data:`GRADE_FRACTION` of the steepest)
+    and braking (the reference decelerating at :data:`BRAKING_FRACTION` of ``profile.a_max_m_s2`` or more).
+    ``params``: the train's; ``al``: its :class:`~maglev_mj.track.Alignment`. Each row: ``place``, ``samples``,
+    the two extremes and ``within_rating``."""
+    import numpy as np
+
+    from ..channels import car_channels
+    from .consist import car_offsets_m
+
+    st = np.asarray(channels["station_m"], float)
+    half, tail = 0.5 * params.vehicle.length_m, car_offsets_m(params)[-1]
+    masks = [(f"curve {c.radius_m:g} m ({c.from_m:g}-{c.to_m:g} m)", (st + half >= c.from_m) & (st - tail - half <= c.to_m))
+             for c in al.curves()]
+    cars = [np.asarray(car_channels(channels, i)["station_m"], float) for i in range(params.train.cars)]
+    grades = np.abs(np.array([al.grade_at(np.clip(x, 0.0, al.length_m)) for x in cars]))
+    steepest = float(np.nanmax(grades)) if grades.size else 0.0
+    if steepest > 0.0:
+        masks.append((f"grade {steepest:.3g}", np.any(grades >= GRADE_FRACTION * steepest, axis=0)))
+    ref = channels.get("accel_ref_m_s2")
+    if ref is not None:
+        masks.append(("braking", np.asarray(ref, float) <= -BRAKING_FRACTION * params.profile.a_max_m_s2))
+    c = params.coupler
+    rows = []
+    for place, mask in masks:
+        ext = mx.coupler_extremes_n(channels, mask)
+        t, p = ext["coupler_max_tension_n"], ext["coupler_max_compression_n"]
+        rows.append({"place": place, "samples": int(np.count_nonzero(mask)), **ext,
+                     "within_rating": None if t is None else bool(t <= c.tension_rating_n
+                                                                   and p <= c.compression_rating_n)})
+    return rows
