@@ -1110,7 +1110,7 @@ def coupler_extremes_n(channels: Mapping[str, np.ndarray], mask: np.ndarray | No
     if f is None or f.size == 0 or not np.isfinite(f).any():
         return {"coupler_max_tension_n": None, "coupler_max_compression_n": None}
     top, bottom = finite_max(f), finite_min(f)
-    return {"coupler_max_tension_n": max(top, 0.0), "coupler_max_compression_n": max(-bottom, 0.0)}
+    return {"coupler_max_tension_n": max(0.0, top), "coupler_max_compression_n": max(0.0, -bottom)}
 
 
 def coupler_metrics(params: Params, channels: Mapping[str, np.ndarray]) -> dict:

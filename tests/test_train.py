@@ -157,13 +157,13 @@ def test_each_coupler_accelerates_the_cars_behind_it(trailer_train):
 def test_the_engines_agree_for_a_train():
     """The compiled train loop and the Python reference loop (each car's ReferenceLoop, the same coupler kernel):
     the same channels bit for bit, as the one-car engines."""
-    p = load_scenario(BASELINE, {**TRAIN, "sim.duration_s": 0.1})
+    p = load_scenario(BASELINE, {**TRAIN, "train.fault_car": 2, "faults.power_off_s": 0.001, "profile.start_delay_s": 0.0, "sim.duration_s": 0.4})
     a = TrainSimulation(p).run()[0]
     b = TrainSimulation(p, engine="python").run()[0]
     assert set(a) == set(b)
     for name in a:
         assert np.array_equal(a[name], b[name], equal_nan=True), name
-    assert np.any(a["coupler_force_n/0"] != 0.0)
+    assert np.max(a["coupler_force_n/1"]) > 1e3  # the trailer pulled: the couplers at work
 
 
 @pytest.fixture(scope="module")
