@@ -99,11 +99,11 @@ def test_the_couplers_conserve_momentum_and_angular_momentum():
         scale = np.abs(np.concatenate([lk.xfrc_applied for lk in links])).max()
         assert np.abs(force).max() <= 1e-9 * scale and np.abs(moment).max() <= 1e-8 * scale
     # the gear: no force within the slack, k (x - slack/2) beyond it (at rest: no damping)
-    links = _links(2, np.random.default_rng(1))
+    links = _links(3, np.random.default_rng(1))  # three cars: the kernel compiled for the suite's trains
     for lk in links:
         lk.xmat[1:] = np.eye(3).ravel()
         lk.cvel[:] = 0.0
-    kernel = Couplers(p, n_cars=2, n_rows=1).kernel
+    kernel = Couplers(p, n_cars=3, n_rows=1).kernel
     gap0 = links[0].xpos[2, 0] - links[1].xpos[1, 0]
     for stretch, want in ((0.0005, 0.0), (0.01, p.coupler.stiffness_n_m * (0.01 - 0.001)),
                           (-0.01, -p.coupler.stiffness_n_m * (0.01 - 0.001))):
