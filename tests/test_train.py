@@ -168,10 +168,11 @@ def test_the_engines_agree_for_a_train():
 
 @pytest.fixture(scope="module")
 def urban_train_start():
-    """The shipped 3-car train of full-size cars, its first 34 s: off station A and through the 25 m curve."""
+    """The shipped 3-car train of full-size cars, its first 29 s: off station A and through the 25 m curve (the last
+    car's rear leaves it at 28.4 s)."""
     from maglev_mj.train import run_train
 
-    return run_train(load_scenario(ROOT / "scenarios" / "urban_line_train.toml", {"sim.duration_s": 34.0}))
+    return run_train(load_scenario(ROOT / "scenarios" / "urban_line_train.toml", {"sim.duration_s": 29.0}))
 
 
 def test_the_train_takes_the_25_m_curve_within_its_couplers_rating(urban_train_start):
