@@ -8,9 +8,12 @@ Prints JSON: microseconds per PWM period of
   * ``bare_c``       -- ``mj_step`` called from a compiled loop (MuJoCo's own cost),
   * ``closed_loop``  -- the full loop (force laws, sensors, estimators, controller, inverter,
                         LSM, failure checks, recording) of ``maglev_mj.sim.Simulation``,
-  * ``python_loop``  -- the same period in the Python reference loop (``engine="python"``, the
-                        built-in controller through its ``step``; the engine any user controller
-                        runs in), on the first ``--python-s`` seconds of the scenario,
+  * ``python_loop``  -- the same period in the Python engine (``engine="python"``: the plant
+                        compiled, the built-in controller through its ``step`` from Python; the
+                        engine any Python user controller runs in), on the first ``--python-s``
+                        seconds of the scenario (target: 3x real time, issue #25),
+  * ``reference_loop`` -- the component-by-component Python loop (``engine="reference"``, the
+                        oracle) on the same seconds,
   * ``closed_loop_static`` -- the same full loop with ``magnets.eds_model = "static"`` (EQ1/EQ2 at every
                         instant) against the scenario's own EDS model (default ``"circuit"``, the ladder
                         track's currents integrated per physics step): ``eds_circuit_over_static``,
@@ -87,8 +90,10 @@ def main(argv=None) -> int:
     Simulation(load_scenario(args.scenario, {"sim.duration_s": 0.01})).run()  # compile outside the timing
     # interleaved, best of N: on a shared machine the minimum of each is the least disturbed
     py_params = params.replace({"sim.duration_s": min(args.python_s, params.sim.duration_s)})
-    Simulation(py_params.replace({"sim.duration_s": 0.01}), engine="python").run()  # its kernels, compiled
+    for engine in ("python", "reference"):  # their kernels, compiled
+        Simulation(py_params.replace({"sim.duration_s": 0.01}), engine=engine).run()
     loops, walls, bare_py, bare_on, bare_c_, py_loops, loops_cpu, bare_cpu = [], [], [], [], [], [], [], []
+    ref_loops = []
     eds = {m: params.replace({"magnets.eds_model": m}) for m in ("circuit", "static")}
     eds_wall, eds_cpu = {m: [] for m in eds}, {m: [] for m in eds}
     n = 20000
@@ -120,6 +125,11 @@ def main(argv=None) -> int:
         if not completed:
             raise SystemExit(f"Python loop did not complete: {reason}")
         py_loops.append(py_sim.wall_time_s / py_sim.periods_run * 1e6)
+        ref_sim = Simulation(py_params, model=sim.model, engine="reference")
+        _, completed, reason = ref_sim.run()
+        if not completed:
+            raise SystemExit(f"reference loop did not complete: {reason}")
+        ref_loops.append(ref_sim.wall_time_s / ref_sim.periods_run * 1e6)
     bare_py, bare_c, bare_on = min(bare_py), min(bare_c_), min(bare_on)
     closed = min(loops)
     nsub = params.sim.physics_substeps
@@ -142,7 +152,9 @@ def main(argv=None) -> int:
         "python_loop_us_per_period": round(min(py_loops), 1),
         "python_loop_sim_time_s": py_params.sim.duration_s,
         "python_loop_real_time_factor": round(params.pwm_period_s * 1e6 / min(py_loops), 2),
-        "python_loop_ratio_vs_closed_loop": round(min(py_loops) / closed, 1),
+        "python_loop_ratio_vs_closed_loop": round(min(py_loops) / closed, 2),
+        "reference_loop_us_per_period": round(min(ref_loops), 1),
+        "reference_loop_real_time_factor": round(params.pwm_period_s * 1e6 / min(ref_loops), 2),
         "eds_model": params.magnets.eds_model,
         "closed_loop_circuit_us_per_period": round(min(eds_wall["circuit"]), 3),
         "closed_loop_static_us_per_period": round(min(eds_wall["static"]), 3),
@@ -153,10 +165,11 @@ def main(argv=None) -> int:
         "peak_rss_mb_this_process": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
         "peak_rss_mb_one_run_1khz": round(_child_peak_rss_mb(args.scenario, {}), 1),
         "peak_rss_mb_one_run_5khz": round(_child_peak_rss_mb(args.scenario, {"sim.record_every": 1}), 1),
-        "targets": {"ratio_vs_bare_python": 2.0, "real_time_factor": 5.0, "python_loop_real_time_factor": 1.0,
-                    "eds_circuit_over_static": 1.10},
+        "targets": {"ratio_vs_bare_python": 2.0, "ratio_vs_bare_c": 1.5, "real_time_factor": 5.0,
+                    "python_loop_real_time_factor": 3.0, "eds_circuit_over_static": 1.10},
     }
     out["meets_targets"] = (out["ratio_vs_bare_python"] <= out["targets"]["ratio_vs_bare_python"]
+                            and out["ratio_vs_bare_c"] <= out["targets"]["ratio_vs_bare_c"]
                             and out["real_time_factor"] >= out["targets"]["real_time_factor"]
                             and out["python_loop_real_time_factor"]
                             >= out["targets"]["python_loop_real_time_factor"]

@@ -436,9 +436,11 @@ def build_parser() -> argparse.ArgumentParser:
     p_run.add_argument("--controller", metavar="FILE.py:CLASS",
                        help="run your own controller, FILE.py:ClassName or package.module:ClassName, constructed as "
                             "ClassName(params) (the protocol: maglev_mj.control.Controller); default: the built-in")
-    p_run.add_argument("--engine", choices=("compiled", "python"), default="compiled",
-                       help="compiled: the built-in controller runs compiled (default); python: the Python reference "
-                            "loop (any --controller always runs there)")
+    p_run.add_argument("--engine", choices=("compiled", "python", "reference"), default="compiled",
+                       help="compiled: the built-in controller and a compiled --controller "
+                            "(maglev_mj.control.compiled) run compiled (default); python: the plant compiled, the "
+                            "controller's step in Python (any other --controller runs there); reference: the "
+                            "component-by-component Python loop, the oracle")
     p_run.set_defaults(func=cmd_run)
 
     p_sweep = sub.add_parser(

@@ -30,7 +30,6 @@ are identical.
 from __future__ import annotations
 
 import dataclasses
-import math
 import time
 from collections import Counter
 from pathlib import Path
@@ -41,34 +40,33 @@ import numba
 import numpy as np
 
 from .bundles import bundle, named_vector
+from .control.compiled import UR, USER_READINGS, is_compiled
 from .control.controller import CS, OUT, RD, VectorController, controller_step
-from .control.protocol import Readings
-from .drive.bank import APPLIED, drive_bank
-from .drive.faults import dc_link_now_v, drive_is_off, failed_level_now, freewheel_period
-from .drive.inverter import Inverter, inverter_period
-from .drive.lsm import LSM, lsm_step
-from .drive.sections import section_drives_period
+from .control.profile import Profile
+from .control.protocol import Command, CommandError, Readings, check_command
+from .drive.bank import drive_bank
+from .drive.inverter import Inverter
+from .drive.lsm import LSM
 from .guideway.stator import stator_map
-from .engine.failure import FAIL_POWER, failure_reason
+from .engine.failure import FAIL_COMMAND, failure_reason
 from .engine.loop_state import ENERGY_KEYS, LS, SECTION_ENERGY_KEYS, loop_scratch
 from .engine.mujoco_api import mj_arrays, mj_step1, mj_step2, mujoco_timers_off
 from .engine.mujoco_warnings import bad_state_warnings, mujoco_warnings_counted
-from .engine.record import (ControllerSignals, PeriodSample, Recorder, channel_names, record_row, secondary_accel,
-                            secondary_height_m)
+from .engine.period import period_act, period_sense, run_user_periods
+from .engine.python_loop import PythonLoop, foreign_signals, loop_readings
+from .engine.record import ControllerSignals, Recorder, channel_names, secondary_height_m
 from .engine.reference import ReferenceLoop
-from .magnetics import WAVENUMBER_PER_M
 from .model import build_model
 from .params import Params, load_scenario
-from .plant import (FAIL_NONE, SEG, TOT, Plant, wheel_names, plant_failure, plant_forces, plant_guideway_step,
-                    plant_sense)
-from .sensing.sensors import Sensors, position_reading, sample_sensors
+from .plant import FAIL_NONE, Plant, wheel_names
+from .sensing.sensors import Sensors
 from .track import Alignment
 from .vehicle_design import DriveLayout, drive_assignment, initial_station_m  # noqa: F401  (drive_assignment re-exported)
 
 __all__ = ["Simulation", "run_scenario", "drive_assignment", "ENGINES"]
 
 ProgressFn = Callable[[float, float], None]
-ENGINES = ("compiled", "python")
+ENGINES = ("compiled", "python", "reference")
 _mj_step1, _mj_step2 = mj_step1, mj_step2  # the names benchmarks/closed_loop.py imports
 
 
@@ -80,8 +78,12 @@ class Simulation:
         model: a compiled model of it (default: :func:`maglev_mj.model.build_model`).
         controller: any :class:`~maglev_mj.control.protocol.Controller` (default: the built-in
             :class:`~maglev_mj.control.VectorController` of ``params``).
-        engine: ``"compiled"`` (the built-in controller runs compiled; any other controller
-            runs in the Python reference loop) or ``"python"`` (the reference loop always).
+        engine: ``"compiled"`` (the built-in controller, and a user controller with a compiled step,
+            :mod:`maglev_mj.control.compiled`, run compiled; any other controller runs in the Python
+            engine), ``"python"`` (the plant compiled, the controller's ``step`` called from Python:
+            :mod:`maglev_mj.engine.python_loop`) or ``"reference"`` (the component-by-component
+            Python loop, :mod:`maglev_mj.engine.reference`: the oracle, and what :mod:`maglev_mj.modes`
+            perturbs period by period).
 
     Stepping: :meth:`reset` (back to t = 0, same noise), :meth:`advance` (n periods),
     :attr:`readings` (what the controller saw last), :meth:`channels` (recorded so far).
@@ -104,7 +106,9 @@ class Simulation:
         self.data = mujoco.MjData(self.model)
         self.controller = controller if controller is not None else VectorController(params)
         builtin = type(self.controller) is VectorController
-        self.engine = "compiled" if (engine == "compiled" and builtin) else "python"
+        self._user_compiled = engine == "compiled" and not builtin and is_compiled(self.controller)
+        self.engine = "compiled" if (engine == "compiled" and (builtin or self._user_compiled)) else \
+            ("reference" if engine == "reference" else "python")
         self.layout = DriveLayout.from_params(params)
         self.n_seg = self.layout.n_segments
         self.drive_of_segment = self.layout.drive_of_segment
@@ -167,9 +171,15 @@ class Simulation:
         self.failure = None
         self.energy = dict(energy_in_j=0.0, copper_loss_j=0.0, airgap_j=0.0)
         self.wall_time_s = 0.0
-        if self.engine == "compiled":
-            self._scratch = loop_scratch(self.n_seg, self.n_drives)
+        self._scratch = loop_scratch(self.n_seg, self.n_drives)
+        self._profile = Profile.from_params(p)
+        if self._user_compiled:
+            self._user = _UserCompiled(self)
+            self._user.periods(self, 0, 0)  # zero periods: the loop compiled (once per machine) or loaded
+        elif self.engine == "compiled":
             self._compiled_periods(0, 0)  # zero periods: compiles (once per process) outside any timing
+        elif self.engine == "python":
+            self._loop = PythonLoop(self)
         else:
             self._loop = ReferenceLoop(self)
 
@@ -192,8 +202,10 @@ class Simulation:
         """The last :class:`~maglev_mj.control.protocol.Readings` the controller saw (None before the first)."""
         if self.k == 0:
             return None
-        if self.engine == "python":
+        if self.engine != "compiled":
             return self._loop.readings
+        if self._user_compiled:
+            return self._user.readings(self)
         sc, cs = self._scratch, self.controller.status
         rd = sc.readings
         return Readings(time_s=float(rd[RD.time_s]), position_m=float(rd[RD.position_m]),
@@ -219,7 +231,9 @@ class Simulation:
         if k1 <= k0:
             return 0, None
         with mujoco_timers_off(), mujoco_warnings_counted(self.mujoco_warnings):  # timers: a quarter of a step
-            if self.engine == "compiled":
+            if self._user_compiled:
+                k, reason = self._user.periods(self, k0, k1)
+            elif self.engine == "compiled":
                 k, reason = self._compiled_periods(k0, k1)
             else:
                 k, reason = self._loop.periods(self, k0, k1)
@@ -227,6 +241,9 @@ class Simulation:
         if reason is None and bad:
             reason = (f"MuJoCo reset the simulation to its initial state by t = {self.time_s:.4f} s after: "
                       f"{'; '.join(bad)} (the state diverged)")
+        if self.engine != "reference":  # the drives' currents, advanced in the compiled kernels, into the LSMs
+            for j, lsm in enumerate(self.lsm):
+                lsm.i_dq = complex(self._drives.i_dq_a[j])
         self.k = k
         self.failure = reason
         keys = ENERGY_KEYS + (SECTION_ENERGY_KEYS if self.stator.enabled else ())
@@ -273,9 +290,45 @@ class Simulation:
                                                     self.controller.kernel, self._drives, self._recorder,
                                                     self._scratch, self._state, k, end, self._n_rec,
                                                     sensors.noise_base)
-        for j, lsm in enumerate(self.lsm):
-            lsm.i_dq = complex(self._drives.i_dq_a[j])
         return k, failure_reason(self.plant, code, idx, self.data.time)
+
+
+class _UserCompiled:
+    """A user controller's compiled step closing the compiled loop (:func:`~maglev_mj.engine.period.run_user_periods`)."""
+
+    def __init__(self, sim: Simulation):
+        self.signals = foreign_signals(sim.n_drives)
+        self.user_readings = np.zeros(len(USER_READINGS))
+        self.command = np.zeros((2, sim.n_drives))
+
+    def readings(self, sim: Simulation) -> Readings:
+        return loop_readings(sim, self.user_readings)
+
+    def periods(self, sim: Simulation, k0: int, k1: int) -> tuple[int, str | None]:
+        """Periods ``k0 .. k1 - 1`` (none: only loads the loop); ``(k_next, failure_reason_or_None)``."""
+        ctrl, sens = sim.controller, sim.sensors
+        state = ctrl.compiled_state
+        if state.dtype != np.float64 or state.ndim != 1 or not state.flags.c_contiguous:
+            raise TypeError(f"controller {type(ctrl).__name__}: compiled_state must be a C-contiguous float64 vector, "
+                            f"not {state.dtype} of shape {state.shape}")
+        k, code, idx = k0, FAIL_NONE, -1
+        while True:  # block by block of the sensors' pre-drawn noise (once with k0 == k1: the loop loaded)
+            if k >= sens.noise_base + sens.noise_block_periods:
+                sens.next_noise_block()
+            end = min(k1, sens.noise_base + sens.noise_block_periods)
+            k, sim._n_rec, code, idx = run_user_periods(
+                ctrl.compiled_step, state, sim._mj, sim.plant.kernel, sens.kernel, sim._drives, sim._recorder,
+                sim._scratch, sim._state, self.signals, sim._profile.table, sim._profile.start_station_m,
+                self.user_readings, self.command, k, end, sim._n_rec, sens.noise_base)
+            if k >= k1 or code != FAIL_NONE:
+                break
+        if code == FAIL_COMMAND:
+            try:
+                check_command(Command(self.command[0], self.command[1]), sim.n_drives)
+            except CommandError as exc:
+                t = float(self.user_readings[UR.time_s])
+                return k, f"controller {type(ctrl).__name__}: {exc} at period {k} (t = {t:.4f} s)"
+        return k, failure_reason(sim.plant, code, idx, sim.data.time)
 
 
 # _nrt=False: no reference counting in the loop. Every array it touches is owned by the caller
@@ -298,131 +351,18 @@ def run_periods(mj, pk, sk, vk, db, rec, scratch, state, k0, k1, n_rec, noise_ba
     failure code. Compiled without reference counting, so nothing it calls may return a new
     array (all return scalars or tuples).
     """
-    n_seg = pk.seg.shape[1]
-    i_dq, applied, dos, share = db.i_dq_a, db.applied, db.drive_of_segment, db.drive_share
-    nd = i_dq.shape[0]
-    nsub = mj.substeps
-    T = mj.timestep_s * nsub
-    i_ref, vdc_nominal, df = db.i_ref_a, db.dc_link_v, db.faults
     out = vk.out
     sc = scratch
-    rd, gap_r, lat_r, cur_r, lines = sc.readings, sc.gap_reading_m, sc.lateral_reading_m, \
-        sc.line_current_reading_a, sc.line_current_a
-    i_mean, v_mean, id_seg, iq_seg, psi_d = sc.i_mean_a, sc.v_mean_v, sc.id_seg_pu, sc.iq_seg_pu, sc.psi_wb
-    dts, vs, poles, memo = sc.interval_s, sc.interval_v, sc.interval_levels, sc.interval_memo
     signals = ControllerSignals(status=vk.status, out=out, out_vdq_v=vk.out_vdq_v)
     t = state[LS.time_s]
     for k in range(k0, k1):
-        mj_step1(mj.model_ptr, mj.data_ptr)
-        plant_sense(pk, mj.site_xpos, mj.cvel, mj.subtree_com)
-        x_c, v_c = pk.tot[TOT.centre_station_m], pk.tot[TOT.centre_speed_m_s]
-        theta = WAVENUMBER_PER_M * x_c
-        omega = WAVENUMBER_PER_M * v_c
-        rot = complex(math.cos(theta), math.sin(theta))
-        vdc = dc_link_now_v(df, vdc_nominal, t)
-        failed = failed_level_now(df, t)
-        for j in range(nd):
-            lines[j] = i_dq[j] * rot * db.current_factor
-        reading = position_reading(sk, x_c, t)
-        dc = sample_sensors(sk, k - noise_base, k, t, pk.seg[SEG.lev_gap_m], pk.seg[SEG.lateral_m], lines, vdc, gap_r, lat_r, cur_r)
-        rd[RD.time_s], rd[RD.position_m], rd[RD.position_mark_m], rd[RD.dc_link_v] = t, reading, sk.position_mark_m, dc
-        controller_step(vk, rd, gap_r, lat_r, cur_r)
-        # the previous command is what the inverters apply over this period
-        power = 0.0
-        loss = 0.0
-        feeder_w = inverter_w = 0.0
-        if db.stator.enabled:  # guideway-fixed sections: the wayside inverters (drive.sections)
-            e_in, e_sec, e_gap, e_feed, e_inv, e_sw, e_sup, e_reg, e_res, sub_w = section_drives_period(
-                db, pk.seg[SEG.station_m], pk.seg[SEG.thrust_law_per_pu_n], reading, theta, omega, vdc, failed, t, T,
-                out[OUT.v_mag_v], out[OUT.angle_rad], dts, vs, poles, memo, i_mean, v_mean, id_seg, iq_seg)
-            _add_section_energy(state, e_in, e_sec, e_gap, e_feed, e_inv, e_sw, e_sup, e_reg, e_res)
-            power, loss, feeder_w, inverter_w, res_w = e_in / T, e_sec / T, e_feed / T, e_inv / T, e_res / T
-            nd_vehicle = 0  # the vehicle-following drives below: none
-        else:
-            nd_vehicle = nd
-        for j in range(nd_vehicle):
-            psi_d[j] = 0.0
-        for i in range(n_seg if nd_vehicle else 0):  # back-EMF constant of each drive from the thrust law at its gaps
-            psi_d[dos[i]] += pk.seg[SEG.thrust_law_per_pu_n, i]  # lsm_per_unit at the sensed gaps (plant_sense)
-        for j in range(nd_vehicle):
-            psi = psi_d[j] / (1.5 * WAVENUMBER_PER_M * i_ref)
-            if drive_is_off(df, j, t):
-                i_end, i_avg, e_in, e_loss, e_gap, n_iv = freewheel_period(
-                    db.resistance_ohm[j], db.inductance_h[j], db.voltage_factor, db.current_factor, i_dq[j], theta,
-                    omega, psi, vdc * share[j], T, dts, vs, memo)
-            else:
-                n_iv, _, _ = inverter_period(db.switched, db.levels, applied[APPLIED.v_mag_v, j],
-                                             applied[APPLIED.angle_rad, j], vdc * share[j], T, dts, vs, poles, failed)
-                i_end, i_avg, e_in, e_loss, e_gap, _ = lsm_step(db.resistance_ohm[j], db.inductance_h[j],
-                                                                db.voltage_factor, i_dq[j], theta, omega, psi, dts,
-                                                                vs, n_iv, memo)
-            i_dq[j] = i_end
-            i_mean[j] = i_avg
-            acc = 0j
-            for q in range(n_iv):
-                acc += dts[q] * vs[q]
-            v_mean[j] = acc / T
-            power += e_in
-            loss += e_loss
-            state[LS.energy_in_j] += e_in
-            state[LS.copper_loss_j] += e_loss
-            state[LS.airgap_j] += e_gap
-            applied[APPLIED.v_mag_v, j] = out[OUT.v_mag_v, j]
-            applied[APPLIED.angle_rad, j] = out[OUT.angle_rad, j]
-        if nd_vehicle:
-            power /= T
-            loss /= T
-            sub_w, res_w = power, 0.0
-            for i in range(n_seg):
-                id_seg[i] = i_mean[dos[i]].real / i_ref
-                iq_seg[i] = i_mean[dos[i]].imag / i_ref
-        _forces_and_step(mj, pk, id_seg, iq_seg)
-        for _ in range(nsub - 1):
-            mj_step1(mj.model_ptr, mj.data_ptr)
-            plant_sense(pk, mj.site_xpos, mj.cvel, mj.subtree_com)
-            _forces_and_step(mj, pk, id_seg, iq_seg)
-        code, idx = plant_failure(pk, mj.qpos, mj.qvel)
-        if code == FAIL_NONE and not math.isfinite(power):
-            code, idx = FAIL_POWER, -1
-        ax, ay, az = secondary_accel(mj.site_xpos[mj.secondary_site], rec.secondary_history_m, T)
-        if k % rec.every_periods == 0 or code != FAIL_NONE:
-            record_row(rec, n_rec, mj, pk, db, signals, PeriodSample(
-                time_s=t, station_m=x_c, speed_m_s=v_c, theta_e_rad=theta, position_reading_m=reading,
-                gap_reading_m=gap_r, i_mean_a=i_mean, v_mean_v=v_mean, power_w=power, copper_loss_w=loss,
-                feeder_loss_w=feeder_w, inverter_loss_w=inverter_w, substation_power_w=sub_w, braking_resistor_w=res_w,
-                accel_x_m_s2=ax, accel_y_m_s2=ay, accel_z_m_s2=az))
-            n_rec += 1
-        for _ in range(nsub):
-            t += mj.timestep_s  # as MuJoCo advances data.time
-        state[LS.time_s] = t
+        x_c, v_c, theta, omega, vdc, failed, reading = period_sense(mj, pk, sk, db, sc, k, noise_base, t)
+        controller_step(vk, sc.readings, sc.gap_reading_m, sc.lateral_reading_m, sc.line_current_reading_a)
+        n_rec, code, idx, t = period_act(mj, pk, db, rec, sc, state, signals, out[OUT.v_mag_v], out[OUT.angle_rad],
+                                         k, t, x_c, v_c, theta, omega, vdc, failed, reading, n_rec)
         if code != FAIL_NONE:
             return k + 1, n_rec, code, idx
     return k1, n_rec, FAIL_NONE, -1
-
-
-@numba.njit(cache=True, inline="always")
-def _add_section_energy(state, e_in, e_sec, e_gap, e_feed, e_inv, e_sw, e_sup, e_reg, e_res):
-    """A period's wayside energies (J, :func:`~maglev_mj.drive.sections.section_drives_period`) into the totals."""
-    state[LS.energy_in_j] += e_in
-    state[LS.copper_loss_j] += e_sec
-    state[LS.airgap_j] += e_gap
-    state[LS.feeder_loss_j] += e_feed
-    state[LS.inverter_loss_j] += e_inv
-    state[LS.switching_loss_j] += e_sw
-    state[LS.supply_j] += e_sup
-    state[LS.regenerated_j] += e_reg
-    state[LS.braking_resistor_j] += e_res
-
-
-@numba.njit(cache=True, inline="always")
-def _forces_and_step(mj, pk, id_seg, iq_seg):
-    """The plant's forces at the sensed geometry into ``xfrc_applied``, then ``mj_step2`` (and the girders' step)."""
-    plant_forces(pk, mj.site_xpos, mj.xipos, id_seg, iq_seg)
-    plant_guideway_step(pk)
-    for b in pk.bodies:
-        for q in range(6):
-            mj.xfrc_applied[b, q] = pk.wrench[b, q]
-    mj_step2(mj.model_ptr, mj.data_ptr)
 
 
 def run_scenario(path_or_params: str | Path | Params, overrides: Mapping | None = None, *, controller=None,

@@ -1,7 +1,9 @@
-"""Two engines, one result: the compiled loop against the Python reference loop, and the controller seam.
+"""Three engines, one result: the compiled loop, the Python engine and the reference loop, and the controller seam.
 
-The reference loop (component classes glued in Python, any controller) is the oracle of the
-compiled path: on the baseline through lift-off they must agree to rounding on every channel.
+The reference loop (component classes glued in Python, any controller; ``engine="reference"``) is the
+oracle of the compiled path: on the baseline through lift-off they must agree to rounding on every
+channel. The Python engine (``engine="python"``: the plant compiled in halves around the controller's
+``step``) runs the compiled loop's kernels, so with the built-in controller it must give its bits exactly.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ def _params(duration_s: float, **more):
 def both_engines():
     p = _params(THROUGH_LIFTOFF_S)
     out = {}
-    for engine in ("compiled", "python"):
+    for engine in ("compiled", "python", "reference"):
         sim = Simulation(p, engine=engine)
         ch, completed, reason = sim.run()
         assert completed, reason
@@ -39,7 +41,7 @@ def both_engines():
 
 
 def test_engines_agree_through_liftoff(both_engines):
-    (sim_c, a), (sim_p, b) = both_engines["compiled"], both_engines["python"]
+    (sim_c, a), (sim_p, b) = both_engines["compiled"], both_engines["reference"]
     lev = a["levitated"][10:] > 0.5
     assert lev.any(), "the window must include the lift-off"
     assert a.keys() == b.keys() and len(a["time_s"]) == len(b["time_s"])
@@ -61,8 +63,26 @@ def test_engines_agree_through_liftoff(both_engines):
         np.testing.assert_array_equal(a[name], b[name], err_msg=name)
 
 
+def test_the_python_engine_gives_the_compiled_loops_bits_through_liftoff(both_engines):
+    """The same kernels in halves around a Python call of the same controller kernel: every channel, the
+    energies, the ladder track's states and the last readings identical (no tolerance: any reordering of
+    the arithmetic, or a command applied a period early or late, shows)."""
+    (sim_c, a), (sim_p, b) = both_engines["compiled"], both_engines["python"]
+    assert a.keys() == b.keys()
+    for name in a:
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+    assert sim_p.energy == sim_c.energy
+    np.testing.assert_array_equal(sim_c.plant.ladder_track.state, sim_p.plant.ladder_track.state)
+    np.testing.assert_array_equal(sim_c._drives.i_dq_a, sim_p._drives.i_dq_a)
+    ra, rb = sim_c.readings, sim_p.readings
+    assert (ra.time_s, ra.position_m, ra.dc_link_v, ra.pos_ref_m, ra.speed_ref_m_s, ra.accel_ref_m_s2) == (
+        rb.time_s, rb.position_m, rb.dc_link_v, rb.pos_ref_m, rb.speed_ref_m_s, rb.accel_ref_m_s2)
+    for name in ("lev_gap_m", "lateral_m", "line_current_a"):
+        np.testing.assert_array_equal(getattr(ra, name), getattr(rb, name), err_msg=name)
+
+
 def test_last_readings_agree(both_engines):
-    ra, rb = both_engines["compiled"][0].readings, both_engines["python"][0].readings
+    ra, rb = both_engines["compiled"][0].readings, both_engines["reference"][0].readings
     assert ra.time_s == rb.time_s and ra.position_m == rb.position_m and ra.dc_link_v == rb.dc_link_v
     np.testing.assert_array_equal(ra.lev_gap_m, rb.lev_gap_m)
     np.testing.assert_array_equal(ra.lateral_m, rb.lateral_m)
@@ -80,7 +100,7 @@ def test_vector_controller_implements_the_protocol():
     assert not isinstance(object(), Controller)
 
 
-@pytest.mark.parametrize("engine", ["compiled", "python"])
+@pytest.mark.parametrize("engine", ["compiled", "python", "reference"])
 def test_advance_in_pieces_and_reset_repeat_the_run(engine):
     p = _params(0.3)
     sim = Simulation(p, engine=engine)
@@ -111,7 +131,7 @@ class ZeroVoltage:
         return Command.zeros(readings.n_drives)
 
 
-def test_toy_controller_runs_in_the_reference_loop():
+def test_toy_controller_runs_in_the_python_engine():
     p = _params(0.2)
     ctrl = ZeroVoltage(p)
     sim = Simulation(p, controller=ctrl)  # engine "compiled" asked, but a foreign controller runs in Python
@@ -188,15 +208,17 @@ class NoCommand(ZeroVoltage):
         return 1.0
 
 
+@pytest.mark.parametrize("engine", ["python", "reference"])
 @pytest.mark.parametrize("cls, period, words", [
     (Raises, 50, "step raised RuntimeError: boom"),
     (WrongShape, 0, "command v_mag_v has shape (3,), expected (4,)"),
     (NotFinite, 10, "command angle_rad is not finite"),
     (NoCommand, 0, "returned float, not a Command"),
 ])
-def test_bad_controller_stops_the_run_with_a_named_reason(cls, period, words):
+def test_bad_controller_stops_the_run_with_a_named_reason(cls, period, words, engine):
     p = _params(0.1, **{"sim.record_every": 1})
-    res = run_scenario(p, controller=cls(p))
+    res = run_scenario(p, controller=cls(p), engine=engine)
+    assert res.summary["engine"] == engine
     s = res.summary
     assert s["completed"] is False
     reason = s["reason"]
@@ -269,15 +291,17 @@ FAULT_SETS = {
 def test_engines_agree_bit_for_bit_under_faults(name):
     p = _params(0.6, **{"sim.record_every": 1, **FAULT_SETS[name]})
     runs = {}
-    for engine in ("compiled", "python"):
+    for engine in ("compiled", "python", "reference"):
         sim = Simulation(p, engine=engine)
         ch, completed, reason = sim.run()
         assert completed, reason
         runs[engine] = (sim, ch)
-    (sim_c, a), (sim_p, b) = runs["compiled"], runs["python"]
-    for key in a:
-        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
-    assert sim_c.energy == sim_p.energy
+    (sim_c, a) = runs["compiled"]
+    for other in ("python", "reference"):
+        sim_p, b = runs[other]
+        for key in a:
+            np.testing.assert_array_equal(a[key], b[key], err_msg=f"{other}: {key}")
+        assert sim_c.energy == sim_p.energy, other
     if "faults.power_off_s" in FAULT_SETS[name]:  # the faults acted: the currents fell to zero after the gates went off
         after = a["time_s"] > 0.45
         assert np.max(np.abs(a["drive_iq_a/left_0"][after])) == 0.0

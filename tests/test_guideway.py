@@ -216,12 +216,12 @@ def test_vehicle_at_rest_sags_the_girder_statically(coupled):
 def test_engines_agree_on_the_flexible_guideway():
     p = _elevated(0.5)  # the car settling onto its wheels on a girder: every coupling term moves
     out = {}
-    for engine in ("compiled", "python"):
+    for engine in ("compiled", "reference"):  # the component loop: the oracle
         sim = Simulation(p, engine=engine)
         ch, ok, why = sim.run()
         assert ok, why
         out[engine] = ch
-    a, b = out["compiled"], out["python"]
+    a, b = out["compiled"], out["reference"]
     assert a.keys() == b.keys() and "girder_deflection_m/m1" in a
     for name in a:
         x, y = a[name], b[name]

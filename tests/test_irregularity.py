@@ -234,11 +234,11 @@ def test_engines_agree_on_an_irregular_guideway():
 
     p = load_scenario(IRREGULAR, {"sim.duration_s": 1.5})
     out = {}
-    for engine in ("compiled", "python"):
+    for engine in ("compiled", "reference"):  # the component loop: the oracle
         ch, completed, reason = Simulation(p, engine=engine).run()
         assert completed, reason
         out[engine] = ch
-    a, b = out["compiled"], out["python"]
+    a, b = out["compiled"], out["reference"]
     assert a.keys() == b.keys()
     for name in a:
         assert np.array_equal(a[name], b[name], equal_nan=True), name

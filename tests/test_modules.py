@@ -204,7 +204,7 @@ def test_module_poses_are_recorded_from_mujoco():
 def test_full_size_engines_agree():
     p = load_scenario(FULL, {"sim.duration_s": 0.1})
     out = []
-    for engine in ("compiled", "python"):
+    for engine in ("compiled", "reference"):  # the component loop: the oracle
         sim = Simulation(p, engine=engine)
         ch, completed, reason = sim.run()
         assert completed, reason

@@ -122,7 +122,7 @@ def compiled_run(switching_params):
 def test_engines_agree_bit_for_bit_across_a_switchover(switching_params, compiled_run):
     sim_c, ch_c, ok, reason = compiled_run
     assert ok, reason
-    sim_p = Simulation(switching_params, engine="python")
+    sim_p = Simulation(switching_params, engine="reference")  # the component loop: the oracle
     ch_p, ok_p, _ = sim_p.run()
     assert ok_p
     assert sim_p._drives.section.tolist() == sim_c._drives.section.tolist()

@@ -238,6 +238,16 @@ def controller_step(vk, rd, lev_gap_m, lateral_m, line_current_a):
     cs[CS.thrust_cmd_n], cs[CS.lift_active_cmd_n], cs[CS.iq_applied_pu] = f_cmd, lift_total, iq_applied
 
 
+@numba.njit(cache=True)
+def controller_steps(vk, rd, lev_gap_m, lateral_m, line_current_a):
+    """:func:`controller_step` on these arrays once per ``next()`` (after a first ``next()`` that only starts it):
+    a compiled generator, so a step from Python unboxes nothing."""
+    yield 0
+    while True:
+        controller_step(vk, rd, lev_gap_m, lateral_m, line_current_a)
+        yield 0
+
+
 @numba.njit(cache=True, inline="always")
 def _plausible_gaps(vk, lev_gap_m, gap_sum_m):
     """The gap readings with any out of ``(0, gap_sum_m)`` (a dead sensor reads 0) replaced by the
@@ -378,6 +388,9 @@ class VectorController:
                                    yaw_rate_filter_gain=1.0 - math.exp(-w_yaw * T), yaw_rate_filter_rad_s=w_yaw)
         self.status = np.zeros(len(STATUS))
         self._rd = np.zeros(len(SCALAR_READINGS))  # the scalar readings, as the kernel takes them
+        self._gap_in, self._lat_in = np.zeros(self.n_seg), np.zeros(self.n_seg)  # the array readings, ditto
+        self._cur_in = np.zeros(n_out, complex)
+        self._stepper = None  # controller_steps over these arrays, made on the first step
         self.out = np.zeros((len(OUTPUTS), n_out))
         self.id_cmd_a = self.out[OUT.id_cmd_a]  # views of the output rows
         self.iq_cmd_a = self.out[OUT.iq_cmd_a]
@@ -409,10 +422,24 @@ class VectorController:
             lev_gap_ref_m=self.vertical.g_ref_m if self.vertical.engaged else float("nan"))
 
     def step(self, r: Readings) -> Command:
-        """One PWM period: readings at ``t_k`` -> inverter command for the next period."""
+        """One PWM period: readings at ``t_k`` -> inverter command for the next period.
+
+        The kernel runs in a compiled generator (:func:`controller_steps`) made on the first step after
+        a reset: its bundle is unboxed once, not once a period (that unboxing had cost more than the step).
+        """
         rd = self._rd
         rd[RD.time_s], rd[RD.position_m], rd[RD.position_mark_m], rd[RD.dc_link_v] = (
             r.time_s, r.position_m, r.position_mark_m, r.dc_link_v)
-        controller_step(self.kernel, rd, np.asarray(r.lev_gap_m, float), np.asarray(r.lateral_m, float),
-                        np.asarray(r.line_current_a, complex))
+        self._gap_in[:] = r.lev_gap_m
+        self._lat_in[:] = r.lateral_m
+        self._cur_in[:] = r.line_current_a
+        if self._stepper is None:
+            self._stepper = controller_steps(self.kernel, rd, self._gap_in, self._lat_in, self._cur_in)
+            next(self._stepper)
+        next(self._stepper)
         return self._cmd
+
+    def __getstate__(self):  # the compiled generator is this process's: a copy or a pickle makes its own
+        state = dict(self.__dict__)
+        state["_stepper"] = None
+        return state

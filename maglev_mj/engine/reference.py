@@ -4,8 +4,9 @@ The same period as the compiled :func:`maglev_mj.sim.run_periods`, in plain Pyth
 :class:`~maglev_mj.plant.Plant`, :class:`~maglev_mj.sensing.sensors.Sensors`,
 :class:`~maglev_mj.drive.inverter.Inverter`, :class:`~maglev_mj.drive.lsm.LSM` and the
 controller's ``step`` (:mod:`maglev_mj.control.protocol`), writing its rows with the same
-record kernel. It is the oracle the compiled path is tested against, and the engine any
-user controller runs in (about 80 us per period).
+record kernel. It is the oracle the compiled path and the Python engine are tested against
+(``engine="reference"``; the Python engine, :mod:`maglev_mj.engine.python_loop`, runs the plant
+compiled and only the controller in Python).
 
 A controller that raises, or returns a command of the wrong shape or not finite, stops the
 run: the reason names the controller's class, the period and the time.
@@ -32,11 +33,25 @@ from .failure import FAIL_POWER, failure_reason
 from .loop_state import LS
 from .record import ControllerSignals, PeriodSample, record_row, secondary_accel
 
-__all__ = ["ReferenceLoop"]
+__all__ = ["ReferenceLoop", "ControllerFailed", "controller_command"]
 
 
-class _ControllerFailed(Exception):
+class ControllerFailed(Exception):
     """The controller's step raised or returned a bad command; the message is the run's reason."""
+
+
+def controller_command(ctrl, readings: Readings, n_drives: int, k: int, t: float) -> tuple[np.ndarray, np.ndarray]:
+    """``ctrl.step(readings)`` of period ``k`` at ``t`` as ``(v_mag_v, angle_rad)`` (n_drives,) arrays;
+    :class:`ControllerFailed` naming the controller, the period and the time if it raises or its command is bad."""
+    name = type(ctrl).__name__
+    try:
+        return check_command(ctrl.step(readings), n_drives)
+    except CommandError as exc:
+        raise ControllerFailed(f"controller {name}: {exc} at period {k} (t = {t:.4f} s)") from None
+    except Exception as exc:  # noqa: BLE001 -- any error of a user's controller stops the run, named
+        first = (str(exc).strip().splitlines() or [""])[0]  # the reason is one line
+        raise ControllerFailed(f"controller {name}: step raised {type(exc).__name__}: {first} "
+                               f"at period {k} (t = {t:.4f} s)") from None
 
 
 class ReferenceLoop:
@@ -72,7 +87,7 @@ class ReferenceLoop:
         for k in range(k0, k1):
             try:
                 reason = self.period(sim, k)
-            except _ControllerFailed as exc:  # period k not done
+            except ControllerFailed as exc:  # period k not done
                 return k, str(exc)
             if reason is not None:
                 return k + 1, reason
@@ -101,15 +116,7 @@ class ReferenceLoop:
                       line_current_a=lines, dc_link_v=self._vdc, reference=(x_ref, v_ref, a_ref),
                       layout=sim.layout)
         self.readings = r
-        name = type(ctrl).__name__
-        try:
-            v_mag, angle = check_command(ctrl.step(r), sim.n_drives)
-        except CommandError as exc:
-            raise _ControllerFailed(f"controller {name}: {exc} at period {k} (t = {t:.4f} s)") from None
-        except Exception as exc:  # noqa: BLE001 -- any error of a user's controller stops the run, named
-            first = (str(exc).strip().splitlines() or [""])[0]  # the reason is one line
-            raise _ControllerFailed(f"controller {name}: step raised {type(exc).__name__}: {first} "
-                                    f"at period {k} (t = {t:.4f} s)") from None
+        v_mag, angle = controller_command(ctrl, r, sim.n_drives, k, t)
         if sim.stator.enabled:
             power, loss = self._section_drives(sim, r.position_m, theta, omega, T)
         else:

@@ -202,7 +202,7 @@ def trim(scenario: str | Path, *, speed_m_s: float, radius_m: float | None = Non
     """
     params = trim_params(scenario, speed_m_s=speed_m_s, radius_m=radius_m, max_settle_s=max_settle_s,
                          overrides=overrides)
-    sim = Simulation(params, engine="python")
+    sim = Simulation(params, engine="reference")  # the component loop: linearise perturbs it period by period
     kappa = 0.0 if radius_m is None else 1.0 / float(radius_m)
     _start_at_speed(sim, speed_m_s, kappa, _place_on_arc(sim, kappa))
     sub = int(round(_CHUNK_S / _SAMPLES / sim.period_s))

@@ -1,0 +1,43 @@
+"""One drive over one PWM period: its inverter (or, gates off, its diodes) and the exact dq step of its winding.
+
+The one drive period both the vehicle-following drives (:func:`maglev_mj.engine.period.period_act`) and
+the wayside inverters (:func:`~maglev_mj.drive.sections.section_drives_period`) go through: the same
+arithmetic in one place.
+"""
+
+from __future__ import annotations
+
+import numba
+
+from .bank import APPLIED
+from .faults import drive_is_off, freewheel_period
+from .inverter import inverter_period
+from .lsm import lsm_step
+
+__all__ = ["drive_period"]
+
+
+@numba.njit(cache=True, inline="always")
+def drive_period(db, j, r_ohm, l_h, psi, theta, omega, vdc, failed, t, T, dts, vs, poles, memo, i_mean, v_mean):
+    """Drive ``j`` over one period: its inverter (the applied command; gates off: the diodes) and the exact
+    dq step of its winding (``r_ohm``, ``l_h``, back-EMF constant ``psi`` Wb, DC link ``vdc`` V).
+
+    Advances ``db.i_dq_a[j]``; writes the period-mean winding current ``i_mean[j]`` and pole voltage
+    ``v_mean[j]``; returns the energies (J) ``(into the winding, copper loss, air gap)``.
+    """
+    i_dq, applied = db.i_dq_a, db.applied
+    if drive_is_off(db.faults, j, t):
+        i_end, i_avg, e_in, e_loss, e_gap, n_iv = freewheel_period(
+            r_ohm, l_h, db.voltage_factor, db.current_factor, i_dq[j], theta, omega, psi, vdc, T, dts, vs, memo)
+    else:
+        n_iv, _, _ = inverter_period(db.switched, db.levels, applied[APPLIED.v_mag_v, j],
+                                     applied[APPLIED.angle_rad, j], vdc, T, dts, vs, poles, failed)
+        i_end, i_avg, e_in, e_loss, e_gap, _ = lsm_step(r_ohm, l_h, db.voltage_factor, i_dq[j], theta, omega, psi,
+                                                        dts, vs, n_iv, memo)
+    i_dq[j] = i_end
+    i_mean[j] = i_avg
+    acc = 0j
+    for q in range(n_iv):
+        acc += dts[q] * vs[q]
+    v_mean[j] = acc / T
+    return e_in, e_loss, e_gap

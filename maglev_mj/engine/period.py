@@ -1,0 +1,246 @@
+"""One PWM period of the compiled loop in two halves around the controller, and the loops built on them.
+
+A period ``k`` at ``t_k`` reads (:mod:`maglev_mj.sim`)::
+
+    period_sense     mj_step1 -> plant_sense -> sensors       the readings at t_k   (before the controller)
+    <controller>     readings -> the command for the next period
+    period_act       inverters and LSMs (the previous command) -> forces -> mj_step2 (x substeps)
+                     -> failure check -> record                                      (after the controller)
+
+Both halves are inlined kernels, so the loops built on them compile to the same code:
+
+* :func:`maglev_mj.sim.run_periods` -- the built-in controller's kernel between them (the speed path);
+* :func:`plant_periods` -- a compiled generator that stops at every controller: the Python engine
+  (``engine="python"``) runs ``period_act`` of period k and ``period_sense`` of period k + 1 in
+  one ``next()`` and only the controller's ``step`` in Python; its arguments are unboxed once, when
+  the generator is made, not once a period;
+* :func:`run_user_periods` -- a user's compiled step (:mod:`maglev_mj.control.compiled`, a
+  ``numba.cfunc`` of :data:`~maglev_mj.control.compiled.STEP_SIGNATURE`) called through its address
+  between them: one cached compilation serves every user controller.
+
+The readings a controller gets are :data:`UR` (scalars) with the gap, lateral and line-current
+readings of :class:`~maglev_mj.engine.loop_state.LoopScratch`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+
+from ..control.compiled import UR, USER_READINGS
+from ..control.controller import CS, RD
+from ..control.motion_table import sample_profile
+from ..drive.bank import APPLIED
+from ..drive.faults import dc_link_now_v, failed_level_now
+from ..drive.period import drive_period
+from ..drive.sections import section_drives_period
+from ..magnetics import WAVENUMBER_PER_M
+from ..plant import FAIL_NONE, SEG, TOT, plant_failure, plant_forces, plant_guideway_step, plant_sense
+from ..sensing.sensors import position_reading, sample_sensors
+from .failure import FAIL_COMMAND, FAIL_POWER
+from .loop_state import LS
+from .mujoco_api import mj_step1, mj_step2
+from .record import PeriodSample, record_row, secondary_accel
+
+__all__ = ["period_sense", "period_act", "plant_periods", "run_user_periods"]
+
+assert tuple(USER_READINGS[:len(RD)]) == tuple(RD._fields)  # the sensors' scalars first, in RD's order
+
+
+@numba.njit(cache=True, inline="always")
+def period_sense(mj, pk, sk, db, sc, k, noise_base, t):
+    """The first half of period ``k`` at ``t``: ``mj_step1``, the plant's sensed geometry, the sensors.
+
+    Writes the readings into ``sc`` (:class:`~maglev_mj.engine.loop_state.LoopScratch`: ``readings``
+    in :data:`~maglev_mj.control.controller.RD` order, the gap, lateral and line-current readings) and
+    returns what the second half needs: ``(x_c, v_c, theta, omega, vdc, failed, reading)`` -- the true
+    centre station (m) and speed (m/s), electrical angle (rad) and speed (rad/s), the DC link now (V),
+    the failed inverter level (-1: none), the position reading (m).
+    """
+    mj_step1(mj.model_ptr, mj.data_ptr)
+    plant_sense(pk, mj.site_xpos, mj.cvel, mj.subtree_com)
+    x_c, v_c = pk.tot[TOT.centre_station_m], pk.tot[TOT.centre_speed_m_s]
+    theta = WAVENUMBER_PER_M * x_c
+    omega = WAVENUMBER_PER_M * v_c
+    rot = complex(math.cos(theta), math.sin(theta))
+    df = db.faults
+    vdc = dc_link_now_v(df, db.dc_link_v, t)
+    failed = failed_level_now(df, t)
+    lines, i_dq = sc.line_current_a, db.i_dq_a
+    for j in range(i_dq.shape[0]):
+        lines[j] = i_dq[j] * rot * db.current_factor
+    reading = position_reading(sk, x_c, t)
+    rd = sc.readings
+    dc = sample_sensors(sk, k - noise_base, k, t, pk.seg[SEG.lev_gap_m], pk.seg[SEG.lateral_m], lines, vdc,
+                        sc.gap_reading_m, sc.lateral_reading_m, sc.line_current_reading_a)
+    rd[RD.time_s], rd[RD.position_m], rd[RD.position_mark_m], rd[RD.dc_link_v] = t, reading, sk.position_mark_m, dc
+    return x_c, v_c, theta, omega, vdc, failed, reading
+
+
+@numba.njit(cache=True, inline="always")
+def period_act(mj, pk, db, rec, sc, state, signals, cmd_v_mag, cmd_angle, k, t, x_c, v_c, theta, omega, vdc, failed,
+               reading, n_rec):
+    """The second half of period ``k`` (after the controller): the drives apply the previous command and take
+    over ``cmd_v_mag``, ``cmd_angle`` (n_drives,) for the next period; the forces; ``mj_step2`` and the
+    extra physics substeps; the failure check; the record row (``signals``:
+    :class:`~maglev_mj.engine.record.ControllerSignals`). The scalars are :func:`period_sense`'s.
+
+    Returns ``(n_rec, code, segment, t_next)``: rows recorded so far, the failure code
+    (:data:`~maglev_mj.plant.FAIL_NONE`: none) and its segment, the time reached.
+    """
+    n_seg = pk.seg.shape[1]
+    applied, dos = db.applied, db.drive_of_segment
+    nd = applied.shape[1]
+    nsub = mj.substeps
+    T = mj.timestep_s * nsub
+    i_ref = db.i_ref_a
+    i_mean, v_mean, id_seg, iq_seg, psi_d = sc.i_mean_a, sc.v_mean_v, sc.id_seg_pu, sc.iq_seg_pu, sc.psi_wb
+    dts, vs, poles, memo = sc.interval_s, sc.interval_v, sc.interval_levels, sc.interval_memo
+    power = 0.0
+    loss = 0.0
+    feeder_w = inverter_w = 0.0
+    if db.stator.enabled:  # guideway-fixed sections: the wayside inverters (drive.sections)
+        e_in, e_sec, e_gap, e_feed, e_inv, e_sw, e_sup, e_reg, e_res, sub_w = section_drives_period(
+            db, pk.seg[SEG.station_m], pk.seg[SEG.thrust_law_per_pu_n], reading, theta, omega, vdc, failed, t, T,
+            cmd_v_mag, cmd_angle, dts, vs, poles, memo, i_mean, v_mean, id_seg, iq_seg)
+        _add_section_energy(state, e_in, e_sec, e_gap, e_feed, e_inv, e_sw, e_sup, e_reg, e_res)
+        power, loss, feeder_w, inverter_w, res_w = e_in / T, e_sec / T, e_feed / T, e_inv / T, e_res / T
+        nd_vehicle = 0  # the vehicle-following drives below: none
+    else:
+        nd_vehicle = nd
+    for j in range(nd_vehicle):
+        psi_d[j] = 0.0
+    for i in range(n_seg if nd_vehicle else 0):  # back-EMF constant of each drive from the thrust law at its gaps
+        psi_d[dos[i]] += pk.seg[SEG.thrust_law_per_pu_n, i]  # lsm_per_unit at the sensed gaps (plant_sense)
+    for j in range(nd_vehicle):
+        psi = psi_d[j] / (1.5 * WAVENUMBER_PER_M * i_ref)
+        e_in, e_loss, e_gap = drive_period(db, j, db.resistance_ohm[j], db.inductance_h[j], psi, theta, omega,
+                                           vdc * db.drive_share[j], failed, t, T, dts, vs, poles, memo, i_mean,
+                                           v_mean)
+        power += e_in
+        loss += e_loss
+        state[LS.energy_in_j] += e_in
+        state[LS.copper_loss_j] += e_loss
+        state[LS.airgap_j] += e_gap
+        applied[APPLIED.v_mag_v, j] = cmd_v_mag[j]
+        applied[APPLIED.angle_rad, j] = cmd_angle[j]
+    if nd_vehicle:
+        power /= T
+        loss /= T
+        sub_w, res_w = power, 0.0
+        for i in range(n_seg):
+            id_seg[i] = i_mean[dos[i]].real / i_ref
+            iq_seg[i] = i_mean[dos[i]].imag / i_ref
+    _forces_and_step(mj, pk, id_seg, iq_seg)
+    for _ in range(nsub - 1):
+        mj_step1(mj.model_ptr, mj.data_ptr)
+        plant_sense(pk, mj.site_xpos, mj.cvel, mj.subtree_com)
+        _forces_and_step(mj, pk, id_seg, iq_seg)
+    code, idx = plant_failure(pk, mj.qpos, mj.qvel)
+    if code == FAIL_NONE and not math.isfinite(power):
+        code, idx = FAIL_POWER, -1
+    ax, ay, az = secondary_accel(mj.site_xpos[mj.secondary_site], rec.secondary_history_m, T)
+    if k % rec.every_periods == 0 or code != FAIL_NONE:
+        record_row(rec, n_rec, mj, pk, db, signals, PeriodSample(
+            time_s=t, station_m=x_c, speed_m_s=v_c, theta_e_rad=theta, position_reading_m=reading,
+            gap_reading_m=sc.gap_reading_m, i_mean_a=i_mean, v_mean_v=v_mean, power_w=power, copper_loss_w=loss,
+            feeder_loss_w=feeder_w, inverter_loss_w=inverter_w, substation_power_w=sub_w, braking_resistor_w=res_w,
+            accel_x_m_s2=ax, accel_y_m_s2=ay, accel_z_m_s2=az))
+        n_rec += 1
+    for _ in range(nsub):
+        t += mj.timestep_s  # as MuJoCo advances data.time
+    state[LS.time_s] = t
+    return n_rec, code, idx, t
+
+
+@numba.njit(cache=True, inline="always")
+def _add_section_energy(state, e_in, e_sec, e_gap, e_feed, e_inv, e_sw, e_sup, e_reg, e_res):
+    """A period's wayside energies (J, :func:`~maglev_mj.drive.sections.section_drives_period`) into the totals."""
+    state[LS.energy_in_j] += e_in
+    state[LS.copper_loss_j] += e_sec
+    state[LS.airgap_j] += e_gap
+    state[LS.feeder_loss_j] += e_feed
+    state[LS.inverter_loss_j] += e_inv
+    state[LS.switching_loss_j] += e_sw
+    state[LS.supply_j] += e_sup
+    state[LS.regenerated_j] += e_reg
+    state[LS.braking_resistor_j] += e_res
+
+
+@numba.njit(cache=True, inline="always")
+def _forces_and_step(mj, pk, id_seg, iq_seg):
+    """The plant's forces at the sensed geometry into ``xfrc_applied``, then ``mj_step2`` (and the girders' step)."""
+    plant_forces(pk, mj.site_xpos, mj.xipos, id_seg, iq_seg)
+    plant_guideway_step(pk)
+    for b in pk.bodies:
+        for q in range(6):
+            mj.xfrc_applied[b, q] = pk.wrench[b, q]
+    mj_step2(mj.model_ptr, mj.data_ptr)
+
+
+@numba.njit(cache=True, inline="always")
+def _user_readings(ur, rd, profile_table, start_station_m, signals, foreign):
+    """The controller's scalar readings :data:`UR`: the sensors' (``rd``) and the profile's reference at
+    their time; a foreign controller's recorded reference (``foreign``) is the profile's too."""
+    x_ref, v_ref, a_ref, _ = sample_profile(profile_table, start_station_m, rd[RD.time_s])
+    for q in range(rd.shape[0]):
+        ur[q] = rd[q]
+    ur[UR.pos_ref_m], ur[UR.speed_ref_m_s], ur[UR.accel_ref_m_s2] = x_ref, v_ref, a_ref
+    if foreign:
+        cs = signals.status
+        cs[CS.x_ref_m], cs[CS.v_ref_m_s], cs[CS.a_ref_m_s2] = x_ref, v_ref, a_ref
+
+
+@numba.njit(cache=True)
+def plant_periods(mj, pk, sk, db, rec, sc, state, signals, profile_table, start_station_m, foreign, ur, cmd, k0, k1,
+                  n_rec, noise_base):
+    """Periods ``k0 .. k1 - 1`` with the controller outside: a generator that stops once a period for it.
+
+    Yields ``(k, n_rec, code, segment)`` each time the readings of period ``k`` are ready (``ur``:
+    :data:`UR`; the array readings in ``sc``); the caller then writes its command into ``cmd`` (2,
+    n_drives: |V| and angle, :mod:`maglev_mj.control.protocol`) and resumes it: the rest of period
+    ``k``, then the readings of ``k + 1``. After the last period, or a failure (``code`` not
+    :data:`~maglev_mj.plant.FAIL_NONE`), it yields ``(k + 1, n_rec, code, segment)`` and ends.
+    ``foreign``: the controller is not the built-in one (its reference recorded from the profile).
+    Arguments as :func:`maglev_mj.sim.run_periods`; ``k0 .. k1`` inside one noise block.
+    """
+    t = state[LS.time_s]
+    x_c, v_c, theta, omega, vdc, failed, reading = period_sense(mj, pk, sk, db, sc, k0, noise_base, t)
+    _user_readings(ur, sc.readings, profile_table, start_station_m, signals, foreign)
+    yield k0, n_rec, FAIL_NONE, -1
+    for k in range(k0, k1):
+        n_rec, code, idx, t = period_act(mj, pk, db, rec, sc, state, signals, cmd[0], cmd[1], k, t, x_c, v_c, theta,
+                                         omega, vdc, failed, reading, n_rec)
+        if code != FAIL_NONE or k + 1 == k1:
+            yield k + 1, n_rec, code, idx
+            return
+        x_c, v_c, theta, omega, vdc, failed, reading = period_sense(mj, pk, sk, db, sc, k + 1, noise_base, t)
+        _user_readings(ur, sc.readings, profile_table, start_station_m, signals, foreign)
+        yield k + 1, n_rec, FAIL_NONE, -1
+
+
+@numba.njit(cache=True)
+def run_user_periods(step, user_state, mj, pk, sk, db, rec, sc, state, signals, profile_table, start_station_m, ur,
+                     cmd, k0, k1, n_rec, noise_base):
+    """Periods ``k0 .. k1 - 1`` closed by a user's compiled step, all compiled.
+
+    ``step``: a first-class function of :data:`~maglev_mj.control.compiled.STEP_SIGNATURE` (a
+    ``numba.cfunc``: called through its address, so this loop is compiled once and cached for every
+    user controller), called once a period as ``step(ur, gaps, lateral, line_currents, user_state,
+    cmd)`` between the stops of :func:`plant_periods` (whose compiled code this loop shares); a command
+    not finite stops the run before period ``k`` is done (code
+    :data:`~maglev_mj.engine.failure.FAIL_COMMAND`). Other arguments and the return value as
+    :func:`maglev_mj.sim.run_periods`.
+    """
+    if k1 <= k0:
+        return k0, n_rec, FAIL_NONE, -1
+    for k, n_rec, code, idx in plant_periods(mj, pk, sk, db, rec, sc, state, signals, profile_table, start_station_m,
+                                             True, ur, cmd, k0, k1, n_rec, noise_base):
+        if code != FAIL_NONE or k == k1:
+            return k, n_rec, code, idx
+        step(ur, sc.gap_reading_m, sc.lateral_reading_m, sc.line_current_reading_a, user_state, cmd)
+        for j in range(cmd.shape[1]):
+            if not (math.isfinite(cmd[0, j]) and math.isfinite(cmd[1, j])):  # period k not done, as in Python
+                return k, n_rec, FAIL_COMMAND, -1
+    return k1, n_rec, FAIL_NONE, -1
