@@ -96,9 +96,23 @@ def test_a_compiled_command_not_finite_stops_the_run_named_and_the_loop_is_compi
     assert isinstance(run_user_periods.signatures[0][0], numba.types.FunctionType)
 
 
+class Float32State:
+    """A controller with a compiled step whose state is not float64 (it does not derive from the base class)."""
+
+    compiled_step = _nan_after_ten
+
+    def __init__(self, params):
+        self.compiled_state = np.zeros(2, np.float32)
+
+    def reset(self, params):
+        pass
+
+    def step(self, readings):  # pragma: no cover - never called: the compiled engine refuses it first
+        raise AssertionError
+
+
 def test_a_state_that_is_not_a_float_vector_is_refused():
     p = load_scenario(BASELINE, {"sim.duration_s": 0.01})
-    ctrl = NanAfterTen(p)
-    ctrl.state = np.zeros(2, np.float32)
+    assert is_compiled(Float32State(p))
     with pytest.raises(TypeError, match="compiled_state must be a C-contiguous float64 vector"):
-        Simulation(p, controller=ctrl)
+        Simulation(p, controller=Float32State(p))
