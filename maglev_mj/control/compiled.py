@@ -30,6 +30,7 @@ import types as pytypes
 import numba
 import numpy as np
 from numba import types
+from numba.core.ccallback import CFunc
 
 from ..bundles import index_map
 from ..params import Params
@@ -66,7 +67,7 @@ def compiled_step(fn):
 def is_compiled(controller) -> bool:
     """Whether ``controller`` has a compiled step the compiled engine can run (:class:`CompiledController`)."""
     step = getattr(controller, "compiled_step", None)
-    return isinstance(step, numba.core.ccallback.CFunc) and isinstance(getattr(controller, "compiled_state", None),
+    return isinstance(step, CFunc) and isinstance(getattr(controller, "compiled_state", None),
                                                                          np.ndarray)
 
 
