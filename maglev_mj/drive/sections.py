@@ -30,9 +30,7 @@ import numba
 from ..guideway.stator import feeder_ohm, overlap_weights, section_dead, switch_sections, wayside_losses
 from ..magnetics import WAVENUMBER_PER_M
 from .bank import APPLIED
-from .faults import drive_is_off, freewheel_period
-from .inverter import inverter_period
-from .lsm import lsm_step
+from .period import drive_period
 
 __all__ = ["section_drives_period", "supply_split"]
 
@@ -69,7 +67,7 @@ def section_drives_period(db, sc, seg_station_m, seg_thrust_law_per_pu_n, positi
     i_mean, v_mean, id_seg, iq_seg = sc.i_mean_a, sc.v_mean_v, sc.id_seg_pu, sc.iq_seg_pu
     sm = db.stator
     i_dq, applied, w, section, changed = db.i_dq_a, db.applied, db.weights, db.section, db.changed
-    i_ref, df = db.i_ref_a, db.faults
+    i_ref = db.i_ref_a
     nd, n_seg = w.shape[0], w.shape[1]
     nv = sm.n_inverters
     switch_sections(sm, position_m, section, changed)
@@ -96,20 +94,8 @@ def section_drives_period(db, sc, seg_station_m, seg_thrust_law_per_pu_n, positi
         for i in range(n_seg):
             psi += w[j, i] * seg_thrust_law_per_pu_n[i]
         psi = psi / (1.5 * WAVENUMBER_PER_M * i_ref)
-        if drive_is_off(df, j, t):
-            i_end, i_avg, e_in, e_loss, e_gap, n_iv = freewheel_period(
-                r, l_sec, db.voltage_factor, db.current_factor, i_dq[j], theta, omega, psi, vdc, T, dts, vs, memo)
-        else:
-            n_iv, _, _ = inverter_period(db.switched, db.levels, applied[APPLIED.v_mag_v, j],
-                                         applied[APPLIED.angle_rad, j], vdc, T, dts, vs, poles, failed)
-            i_end, i_avg, e_in, e_loss, e_gap, _ = lsm_step(r, l_sec, db.voltage_factor, i_dq[j], theta, omega, psi,
-                                                            dts, vs, n_iv, memo)
-        i_dq[j] = i_end
-        i_mean[j] = i_avg
-        acc = 0j
-        for q in range(n_iv):
-            acc += dts[q] * vs[q]
-        v_mean[j] = acc / T
+        e_in, e_loss, e_gap = drive_period(db, j, r, l_sec, psi, theta, omega, vdc, failed, t, T, dts, vs, poles,
+                                           memo, i_mean, v_mean)
         e_sec, e_feed, e_inv = wayside_losses(sm, r, e_loss, T)
         power += e_in
         loss += e_sec
