@@ -41,7 +41,7 @@ import numpy as np
 
 from maglev_mj.control import Readings
 from maglev_mj.control.controller import CS, VectorController
-from maglev_mj.control.loops import VS_ENGAGED, VS_GREF, VS_PRESET
+from maglev_mj.control.loops import VS_ENGAGED, VS_GREF, VS_PRESET, vertical_slots
 from maglev_mj.magnetics import lsm_per_unit
 from maglev_mj.params import Params
 from maglev_mj.vehicle_design import DriveLayout
@@ -225,6 +225,7 @@ class LQRController(VectorController):
         self._gamma, self._ell = T * d.b, T * d.l
         self._k_x, self._k_i = d.k[:, :n], d.k[:, n:]
         self._gaps_of_modes = np.linalg.pinv(self.vertical.m_pinv)  # (n_seg, nm): gaps from modal coordinates
+        self._last_slot = vertical_slots(nm // 3)["last"]  # the built-in's last modal command in its state
 
     def step(self, r: Readings) -> "Command":  # noqa: F821 - maglev_mj.control.Command
         st = self.vertical.state
@@ -238,9 +239,12 @@ class LQRController(VectorController):
         if bad.any():
             gaps[bad] = (self._gaps_of_modes @ (d.c @ self._x + self._q_ref(st)))[bad]
         y = self.vertical.m_pinv @ gaps - self._q_ref(st)
-        if not self._active:  # engaged now: the observer starts at the measurement, at rest
+        if not self._active:  # engaged now: the observer starts at the measurement, at rest, and the
+            # integrals where the LQR's modal command equals the built-in's last one (a bumpless transfer:
+            # its pitch and roll loops have been working since 80 % of the passive lift)
             self._x[:] = np.linalg.lstsq(d.c, y, rcond=None)[0]
-            self._integral[:] = 0.0
+            last = st[self._last_slot:self._last_slot + self._nm]
+            self._integral[:] = np.linalg.solve(self._k_i, -(last + self._k_x @ self._x))
             self._active = True
         self._integral += T * y
         u = -(self._k_x @ self._x + self._k_i @ self._integral)

@@ -24,7 +24,7 @@ def bench_figure(rows: Sequence[Mapping], path: Path, *, title: str) -> Path:
     controllers = list(dict.fromkeys(r["controller"] for r in rows))
     tasks = list(dict.fromkeys(r["task"] for r in rows)) + ["overall"]
     n = max(len(controllers), 1)
-    fig, ax = plt.subplots(figsize=(9.0, 1.2 + 0.32 * n * len(tasks)))
+    fig, ax = plt.subplots(figsize=(10.0, 1.2 + 0.32 * n * len(tasks)))
     height = 0.8 / n
     y = np.arange(len(tasks))[::-1]
     for k, c in enumerate(controllers):
@@ -42,13 +42,17 @@ def bench_figure(rows: Sequence[Mapping], path: Path, *, title: str) -> Path:
             if np.isfinite(s):
                 ax.text(s + 0.8, bar.get_y() + bar.get_height() / 2, f"{s:.1f}", va="center", fontsize=7)
     ax.axvline(COMPLETED_FLOOR, color="grey", ls="--", lw=0.8)
-    ax.text(COMPLETED_FLOOR, len(tasks) - 0.45, " trip completed above", fontsize=7, color="grey", va="bottom")
+    ax.text(COMPLETED_FLOOR, 0.005, " trip completed: 50 and above", fontsize=7, color="grey", va="bottom",
+            transform=ax.get_xaxis_transform())
     ax.set_yticks(y, tasks, fontsize=8)
     ax.set_xlim(0, 105)
     ax.set_xlabel("score (0-100; hatched: trip not completed)")
     ax.set_title(title, fontsize=10)
-    if controllers:
-        ax.legend(fontsize=8, loc="lower left")
+    if controllers:  # plain patches: a hatched first bar would hatch its controller's legend entry
+        from matplotlib.patches import Patch
+
+        ax.legend(handles=[Patch(color=f"C{k}", label=c) for k, c in enumerate(controllers)], fontsize=8,
+                  loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     fig.tight_layout()
     with atomic_file(path) as tmp:
         fig.savefig(tmp, dpi=110)
