@@ -50,8 +50,12 @@ from maglev_mj.vehicle_design import DriveLayout
 DESIGN_SPEED_FRACTION = 0.8
 #: Bryson's rule: the largest acceptable modal gap error (m for heave, rad for pitch and roll), modal rate,
 #: integral, and modal force (N, N m) -- per magnet module
-BRYSON = {"heave_m": 0.001, "angle_rad": 0.001, "rate": 0.02, "integral": 0.001, "force_n": 3000.0,
+BRYSON = {"heave_m": 0.001, "angle_rad": 0.0003, "rate": 0.02, "integral": 1e-4, "force_n": 3000.0,
           "moment_n_m": 3000.0}
+# the integral's 0.1 mm s puts the integrators' poles at -12 to -14 1/s, about the built-in's w/4: the thrust's
+# pitch moment and a curve's roll moment are steps to take up within the transition (at 1 mm s: -1 1/s); the
+# angles' 0.3 mrad (0.3 mm at the arrays' ends) triples the roll stiffness of a 1 mrad design (4e6 N m/rad),
+# with which the baseline rolled 10 mm into the curve, onto the limiting wheels
 #: the observer's process noise, modal force (N or N m) r.m.s. density: about the irregular guideway's
 PROCESS_FORCE_N = 2000.0
 
