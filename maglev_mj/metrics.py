@@ -23,6 +23,10 @@ before it, and at ``k = 0`` that is the start pose on undeflected wheels
 (:func:`maglev_mj.model.start_pose`), so every wheel force is 0; that one-sample "flight" is
 never sustained and drops out by the rule above.
 
+**Gap error.** The r.m.s. over the sustained-flight samples and every segment of the
+levitation gap less the flying-gap reference (``Params.lev_gap_ref_m``), samples weighted by
+their durations (:func:`lev_gap_rms_error_m`; the bench scores it).
+
 **Cruise.** Samples at or above :data:`CRUISE_FRACTION` of the profile's ``v_max`` and in a
 sustained flight.
 

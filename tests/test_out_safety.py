@@ -44,6 +44,7 @@ def snapshot_of(path: Path) -> dict[str, bytes]:
     ["sweep", "baseline", "--grid", "vehicle.mass_kg=6000,9000"],
     ["guideway", "elevated", "--speeds", "20", "--force"],
     ["sections", "baseline", "--lengths", "2:3:1", "--force"],
+    ["bench", "--tasks", "baseline", "--force"],
 ])
 def test_a_regular_file_given_as_out_is_refused_and_kept(tmp_path, capsys, command):
     victim = tmp_path / "victim.txt"
