@@ -3,7 +3,8 @@
     maglev run scenarios/baseline.toml --controller examples/lqr_controller.py:LQRController
     maglev bench --controller builtin --controller lqr=examples/lqr_controller.py:LQRController --out runs/bench
 
-The design (once per vehicle, at construction; :func:`design`, about a minute in the Python loop):
+The design (once per vehicle and process, at construction; :func:`design`: 1-3 min, mostly the trim in the
+Python loop):
 
 1. **Trim** the scenario's vehicle in steady flight on a straight at ``DESIGN_SPEED_FRACTION`` of its
    top speed (:func:`maglev_mj.modes.trim.trim`: the built-in controller flies it there; faults off).
@@ -39,7 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
-from maglev_mj.control import Readings
+from maglev_mj.control import Command, Readings
 from maglev_mj.control.controller import CS, VectorController
 from maglev_mj.control.loops import VS_ENGAGED, VS_GREF, VS_PRESET, vertical_slots
 from maglev_mj.magnetics import lsm_per_unit
@@ -231,7 +232,7 @@ class LQRController(VectorController):
         self._gaps_of_modes = np.linalg.pinv(self.vertical.m_pinv)  # (n_seg, nm): gaps from modal coordinates
         self._last_slot = vertical_slots(nm // 3)["last"]  # the built-in's last modal command in its state
 
-    def step(self, r: Readings) -> "Command":  # noqa: F821 - maglev_mj.control.Command
+    def step(self, r: Readings) -> Command:
         st = self.vertical.state
         if st[VS_ENGAGED] < 0.5:  # on the wheels or lifting: the built-in's own loops
             self._active = False
