@@ -3,7 +3,8 @@
     maglev run scenarios/baseline.toml --controller examples/lqr_controller.py:LQRController
     maglev bench --controller builtin --controller lqr=examples/lqr_controller.py:LQRController --out runs/bench
 
-The design (once per vehicle, at construction; :func:`design`, about a minute in the Python loop):
+The design (once per vehicle and process, at construction; :func:`design`: 1-3 min, mostly the trim in the
+Python loop):
 
 1. **Trim** the scenario's vehicle in steady flight on a straight at ``DESIGN_SPEED_FRACTION`` of its
    top speed (:func:`maglev_mj.modes.trim.trim`: the built-in controller flies it there; faults off).
@@ -39,9 +40,9 @@ from pathlib import Path
 
 import numpy as np
 
-from maglev_mj.control import Readings
+from maglev_mj.control import Command, Readings
 from maglev_mj.control.controller import CS, VectorController
-from maglev_mj.control.loops import VS_ENGAGED, VS_GREF, VS_PRESET
+from maglev_mj.control.loops import VS_ENGAGED, VS_GREF, VS_PRESET, vertical_slots
 from maglev_mj.magnetics import lsm_per_unit
 from maglev_mj.params import Params
 from maglev_mj.vehicle_design import DriveLayout
@@ -50,8 +51,12 @@ from maglev_mj.vehicle_design import DriveLayout
 DESIGN_SPEED_FRACTION = 0.8
 #: Bryson's rule: the largest acceptable modal gap error (m for heave, rad for pitch and roll), modal rate,
 #: integral, and modal force (N, N m) -- per magnet module
-BRYSON = {"heave_m": 0.001, "angle_rad": 0.001, "rate": 0.02, "integral": 0.001, "force_n": 3000.0,
+BRYSON = {"heave_m": 0.001, "angle_rad": 0.0003, "rate": 0.02, "integral": 1e-4, "force_n": 3000.0,
           "moment_n_m": 3000.0}
+# the integral's 0.1 mm s puts the integrators' poles at -12 to -14 1/s, about the built-in's w/4: the thrust's
+# pitch moment and a curve's roll moment are steps to take up within the transition (at 1 mm s: -1 1/s); the
+# angles' 0.3 mrad (0.3 mm at the arrays' ends) triples the roll stiffness of a 1 mrad design (4e6 N m/rad),
+# with which the baseline rolled 10 mm into the curve, onto the limiting wheels
 #: the observer's process noise, modal force (N or N m) r.m.s. density: about the irregular guideway's
 PROCESS_FORCE_N = 2000.0
 
@@ -225,8 +230,9 @@ class LQRController(VectorController):
         self._gamma, self._ell = T * d.b, T * d.l
         self._k_x, self._k_i = d.k[:, :n], d.k[:, n:]
         self._gaps_of_modes = np.linalg.pinv(self.vertical.m_pinv)  # (n_seg, nm): gaps from modal coordinates
+        self._last_slot = vertical_slots(nm // 3)["last"]  # the built-in's last modal command in its state
 
-    def step(self, r: Readings) -> "Command":  # noqa: F821 - maglev_mj.control.Command
+    def step(self, r: Readings) -> Command:
         st = self.vertical.state
         if st[VS_ENGAGED] < 0.5:  # on the wheels or lifting: the built-in's own loops
             self._active = False
@@ -238,9 +244,12 @@ class LQRController(VectorController):
         if bad.any():
             gaps[bad] = (self._gaps_of_modes @ (d.c @ self._x + self._q_ref(st)))[bad]
         y = self.vertical.m_pinv @ gaps - self._q_ref(st)
-        if not self._active:  # engaged now: the observer starts at the measurement, at rest
+        if not self._active:  # engaged now: the observer starts at the measurement, at rest, and the
+            # integrals where the LQR's modal command equals the built-in's last one (a bumpless transfer:
+            # its pitch and roll loops have been working since 80 % of the passive lift)
             self._x[:] = np.linalg.lstsq(d.c, y, rcond=None)[0]
-            self._integral[:] = 0.0
+            last = st[self._last_slot:self._last_slot + self._nm]
+            self._integral[:] = np.linalg.solve(self._k_i, -(last + self._k_x @ self._x))
             self._active = True
         self._integral += T * y
         u = -(self._k_x @ self._x + self._k_i @ self._integral)
