@@ -329,9 +329,9 @@ class _UserCompiled:
                 sens.next_noise_block()
             end = min(k1, sens.noise_base + sens.noise_block_periods)
             k, sim._n_rec, code, idx = run_user_periods(
-                ctrl.compiled_step, state, sim._mj, sim.plant.kernel, sens.kernel, sim._drives, sim._recorder,
-                sim._scratch, sim._state, self.signals, sim._profile.table, sim._profile.start_station_m,
-                self.user_readings, self.command, k, end, sim._n_rec, sens.noise_base)
+                (ctrl.compiled_step, state), sim._mj, sim.plant.kernel, sens.kernel, sim._drives, sim._recorder,
+                sim._scratch, sim._state, self.signals, (sim._profile.table, sim._profile.start_station_m),
+                (self.user_readings, self.command), k, end, sim._n_rec, sens.noise_base)
             if k >= k1 or code != FAIL_NONE:
                 break
         if code == FAIL_COMMAND:
@@ -368,10 +368,10 @@ def run_periods(mj, pk, sk, vk, db, rec, scratch, state, k0, k1, n_rec, noise_ba
     signals = ControllerSignals(status=vk.status, out=out, out_vdq_v=vk.out_vdq_v)
     t = state[LS.time_s]
     for k in range(k0, k1):
-        x_c, v_c, theta, omega, vdc, failed, reading = period_sense(mj, pk, sk, db, sc, k, noise_base, t)
+        sensed = period_sense(mj, pk, sk, db, sc, k, noise_base, t)
         controller_step(vk, sc.readings, sc.gap_reading_m, sc.lateral_reading_m, sc.line_current_reading_a)
         n_rec, code, idx, t = period_act(mj, pk, db, rec, sc, state, signals, out[OUT.v_mag_v], out[OUT.angle_rad],
-                                         k, t, x_c, v_c, theta, omega, vdc, failed, reading, n_rec)
+                                         k, t, sensed, n_rec)
         if code != FAIL_NONE:
             return k + 1, n_rec, code, idx
     return k1, n_rec, FAIL_NONE, -1

@@ -18,14 +18,17 @@ __all__ = ["drive_period"]
 
 
 @numba.njit(cache=True, inline="always")
-def drive_period(db, j, r_ohm, l_h, psi, theta, omega, vdc, failed, t, T, dts, vs, poles, memo, i_mean, v_mean):
+def drive_period(db, sc, j, r_ohm, l_h, psi, theta, omega, vdc, failed, t, T):
     """Drive ``j`` over one period: its inverter (the applied command; gates off: the diodes) and the exact
     dq step of its winding (``r_ohm``, ``l_h``, back-EMF constant ``psi`` Wb, DC link ``vdc`` V).
 
-    Advances ``db.i_dq_a[j]``; writes the period-mean winding current ``i_mean[j]`` and pole voltage
-    ``v_mean[j]``; returns the energies (J) ``(into the winding, copper loss, air gap)``.
+    ``sc``: the loop's :class:`~maglev_mj.engine.loop_state.LoopScratch` (its interval work arrays).
+    Advances ``db.i_dq_a[j]``; writes the period-mean winding current ``sc.i_mean_a[j]`` and pole voltage
+    ``sc.v_mean_v[j]``; returns the energies (J) ``(into the winding, copper loss, air gap)``.
     """
     i_dq, applied = db.i_dq_a, db.applied
+    dts, vs, poles, memo, i_mean, v_mean = sc.interval_s, sc.interval_v, sc.interval_levels, sc.interval_memo, \
+        sc.i_mean_a, sc.v_mean_v
     if drive_is_off(db.faults, j, t):
         i_end, i_avg, e_in, e_loss, e_gap, n_iv = freewheel_period(
             r_ohm, l_h, db.voltage_factor, db.current_factor, i_dq[j], theta, omega, psi, vdc, T, dts, vs, memo)

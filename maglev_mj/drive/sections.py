@@ -63,7 +63,6 @@ def section_drives_period(db, sc, seg_station_m, seg_thrust_law_per_pu_n, positi
     ``(into the windings, section copper, air gap, feeder, inverter loss, switching loss, from the supply,
     regenerated, braking resistor)`` and the substation's mean power (W).
     """
-    dts, vs, poles, memo = sc.interval_s, sc.interval_v, sc.interval_levels, sc.interval_memo
     i_mean, v_mean, id_seg, iq_seg = sc.i_mean_a, sc.v_mean_v, sc.id_seg_pu, sc.iq_seg_pu
     sm = db.stator
     i_dq, applied, w, section, changed = db.i_dq_a, db.applied, db.weights, db.section, db.changed
@@ -94,8 +93,7 @@ def section_drives_period(db, sc, seg_station_m, seg_thrust_law_per_pu_n, positi
         for i in range(n_seg):
             psi += w[j, i] * seg_thrust_law_per_pu_n[i]
         psi = psi / (1.5 * WAVENUMBER_PER_M * i_ref)
-        e_in, e_loss, e_gap = drive_period(db, j, r, l_sec, psi, theta, omega, vdc, failed, t, T, dts, vs, poles,
-                                           memo, i_mean, v_mean)
+        e_in, e_loss, e_gap = drive_period(db, sc, j, r, l_sec, psi, theta, omega, vdc, failed, t, T)
         e_sec, e_feed, e_inv = wayside_losses(sm, r, e_loss, T)
         power += e_in
         loss += e_sec

@@ -79,16 +79,16 @@ def period_sense(mj, pk, sk, db, sc, k, noise_base, t):
 
 
 @numba.njit(cache=True, inline="always")
-def period_act(mj, pk, db, rec, sc, state, signals, cmd_v_mag, cmd_angle, k, t, x_c, v_c, theta, omega, vdc, failed,
-               reading, n_rec):
+def period_act(mj, pk, db, rec, sc, state, signals, cmd_v_mag, cmd_angle, k, t, sensed, n_rec):
     """The second half of period ``k`` (after the controller): the drives apply the previous command and take
     over ``cmd_v_mag``, ``cmd_angle`` (n_drives,) for the next period; the forces; ``mj_step2`` and the
     extra physics substeps; the failure check; the record row (``signals``:
-    :class:`~maglev_mj.engine.record.ControllerSignals`). The scalars are :func:`period_sense`'s.
+    :class:`~maglev_mj.engine.record.ControllerSignals`). ``sensed``: :func:`period_sense`'s tuple.
 
     Returns ``(n_rec, code, segment, t_next)``: rows recorded so far, the failure code
     (:data:`~maglev_mj.plant.FAIL_NONE`: none) and its segment, the time reached.
     """
+    x_c, v_c, theta, omega, vdc, failed, reading = sensed
     n_seg = pk.seg.shape[1]
     applied, dos = db.applied, db.drive_of_segment
     nd = applied.shape[1]
@@ -96,7 +96,6 @@ def period_act(mj, pk, db, rec, sc, state, signals, cmd_v_mag, cmd_angle, k, t, 
     T = mj.timestep_s * nsub
     i_ref = db.i_ref_a
     i_mean, v_mean, id_seg, iq_seg, psi_d = sc.i_mean_a, sc.v_mean_v, sc.id_seg_pu, sc.iq_seg_pu, sc.psi_wb
-    dts, vs, poles, memo = sc.interval_s, sc.interval_v, sc.interval_levels, sc.interval_memo
     power = 0.0
     loss = 0.0
     feeder_w = inverter_w = 0.0
@@ -115,9 +114,8 @@ def period_act(mj, pk, db, rec, sc, state, signals, cmd_v_mag, cmd_angle, k, t, 
         psi_d[dos[i]] += pk.seg[SEG.thrust_law_per_pu_n, i]  # lsm_per_unit at the sensed gaps (plant_sense)
     for j in range(nd_vehicle):
         psi = psi_d[j] / (1.5 * WAVENUMBER_PER_M * i_ref)
-        e_in, e_loss, e_gap = drive_period(db, j, db.resistance_ohm[j], db.inductance_h[j], psi, theta, omega,
-                                           vdc * db.drive_share[j], failed, t, T, dts, vs, poles, memo, i_mean,
-                                           v_mean)
+        e_in, e_loss, e_gap = drive_period(db, sc, j, db.resistance_ohm[j], db.inductance_h[j], psi, theta, omega,
+                                           vdc * db.drive_share[j], failed, t, T)
         power += e_in
         loss += e_loss
         state[LS.energy_in_j] += e_in
@@ -193,10 +191,11 @@ def _user_readings(ur, rd, profile_table, start_station_m, signals, foreign):
 
 
 @numba.njit(cache=True)
-def plant_periods(mj, pk, sk, db, rec, sc, state, signals, profile_table, start_station_m, foreign, ur, cmd, k0, k1,
-                  n_rec, noise_base):
+def plant_periods(mj, pk, sk, db, rec, sc, state, signals, profile, foreign, io, k0, k1, n_rec, noise_base):
     """Periods ``k0 .. k1 - 1`` with the controller outside: a generator that stops once a period for it.
 
+    ``profile``: ``(table, start_station_m)`` of the reference motion
+    (:class:`~maglev_mj.control.profile.Profile`); ``io``: ``(ur, cmd)``, the controller's exchange.
     Yields ``(k, n_rec, code, segment)`` each time the readings of period ``k`` are ready (``ur``:
     :data:`UR`; the array readings in ``sc``); the caller then writes its command into ``cmd`` (2,
     n_drives: |V| and angle, :mod:`maglev_mj.control.protocol`) and resumes it: the rest of period
@@ -205,27 +204,27 @@ def plant_periods(mj, pk, sk, db, rec, sc, state, signals, profile_table, start_
     ``foreign``: the controller is not the built-in one (its reference recorded from the profile).
     Arguments as :func:`maglev_mj.sim.run_periods`; ``k0 .. k1`` inside one noise block.
     """
+    ur, cmd = io
+    profile_table, start_station_m = profile
     t = state[LS.time_s]
-    x_c, v_c, theta, omega, vdc, failed, reading = period_sense(mj, pk, sk, db, sc, k0, noise_base, t)
+    sensed = period_sense(mj, pk, sk, db, sc, k0, noise_base, t)
     _user_readings(ur, sc.readings, profile_table, start_station_m, signals, foreign)
     yield k0, n_rec, FAIL_NONE, -1
     for k in range(k0, k1):
-        n_rec, code, idx, t = period_act(mj, pk, db, rec, sc, state, signals, cmd[0], cmd[1], k, t, x_c, v_c, theta,
-                                         omega, vdc, failed, reading, n_rec)
+        n_rec, code, idx, t = period_act(mj, pk, db, rec, sc, state, signals, cmd[0], cmd[1], k, t, sensed, n_rec)
         if code != FAIL_NONE or k + 1 == k1:
             yield k + 1, n_rec, code, idx
             return
-        x_c, v_c, theta, omega, vdc, failed, reading = period_sense(mj, pk, sk, db, sc, k + 1, noise_base, t)
+        sensed = period_sense(mj, pk, sk, db, sc, k + 1, noise_base, t)
         _user_readings(ur, sc.readings, profile_table, start_station_m, signals, foreign)
         yield k + 1, n_rec, FAIL_NONE, -1
 
 
 @numba.njit(cache=True)
-def run_user_periods(step, user_state, mj, pk, sk, db, rec, sc, state, signals, profile_table, start_station_m, ur,
-                     cmd, k0, k1, n_rec, noise_base):
+def run_user_periods(user, mj, pk, sk, db, rec, sc, state, signals, profile, io, k0, k1, n_rec, noise_base):
     """Periods ``k0 .. k1 - 1`` closed by a user's compiled step, all compiled.
 
-    ``step``: a first-class function of :data:`~maglev_mj.control.compiled.STEP_SIGNATURE` (a
+    ``user``: ``(step, user_state)``. ``step``: a first-class function of :data:`~maglev_mj.control.compiled.STEP_SIGNATURE` (a
     ``numba.cfunc``: called through its address, so this loop is compiled once and cached for every
     user controller), called once a period as ``step(ur, gaps, lateral, line_currents, user_state,
     cmd)`` between the stops of :func:`plant_periods` (whose compiled code this loop shares); a command
@@ -235,8 +234,10 @@ def run_user_periods(step, user_state, mj, pk, sk, db, rec, sc, state, signals, 
     """
     if k1 <= k0:
         return k0, n_rec, FAIL_NONE, -1
-    for k, n_rec, code, idx in plant_periods(mj, pk, sk, db, rec, sc, state, signals, profile_table, start_station_m,
-                                             True, ur, cmd, k0, k1, n_rec, noise_base):
+    step, user_state = user
+    ur, cmd = io
+    for k, n_rec, code, idx in plant_periods(mj, pk, sk, db, rec, sc, state, signals, profile, True, io, k0, k1, n_rec,
+                                             noise_base):
         if code != FAIL_NONE or k == k1:
             return k, n_rec, code, idx
         step(ur, sc.gap_reading_m, sc.lateral_reading_m, sc.line_current_reading_a, user_state, cmd)

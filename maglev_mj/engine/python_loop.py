@@ -68,8 +68,8 @@ class PythonLoop:
                 sens.next_noise_block()
             end = min(k1, sens.noise_base + sens.noise_block_periods)
             gen = plant_periods(sim._mj, sim.plant.kernel, sens.kernel, sim._drives, sim._recorder, sim._scratch,
-                                sim._state, self.signals, profile.table, profile.start_station_m, self.foreign,
-                                self.user_readings, cmd, k, end, sim._n_rec, sens.noise_base)
+                                sim._state, self.signals, (profile.table, profile.start_station_m), self.foreign,
+                                (self.user_readings, cmd), k, end, sim._n_rec, sens.noise_base)
             kk, n_rec, code, idx = next(gen)
             while code == FAIL_NONE and kk < end:  # the readings of period kk are ready
                 r = self.readings = loop_readings(sim, self.user_readings)

@@ -100,10 +100,9 @@ class Observer:
         el = observation_elements(params, layout)
         self.elements = el
         self.names = tuple(e.name for e in el)
-        self._offset = np.array([e.offset for e in el])
-        self._inv_scale = 1.0 / np.array([e.scale for e in el])
         self.bound = np.array([e.bound for e in el], np.float32)  #: (size,) the clip of each element
-        self._bound = self.bound.astype(float)
+        # (3, size): offset, 1/scale and bound of each element, the compiled fill's one normalisation argument
+        self._norm = np.array([[e.offset for e in el], [1.0 / e.scale for e in el], self.bound.astype(float)])
         self._n_seg, self._n_drives = layout.n_segments, layout.n_drives
         self._i_fac = complex(i_fac)
 
@@ -118,20 +117,21 @@ class Observer:
         out = np.empty(self.size, np.float32)
         fill_observation(r.time_s, r.position_m, float(status[CS.x_hat_m]), float(status[CS.v_hat_m_s]), r.pos_ref_m,
                          r.speed_ref_m_s, r.accel_ref_m_s2, r.dc_link_v, r.lev_gap_m, r.lateral_m, r.line_current_a,
-                         to_rotor, self._offset, self._inv_scale, self._bound, out)
+                         to_rotor, self._norm, out)
         return out
 
 
 @numba.njit(cache=True)
 def fill_observation(time_s, position_m, x_hat_m, v_hat_m_s, x_ref_m, v_ref_m_s, a_ref_m_s2, dc_link_v, lev_gap_m,
-                     lateral_m, line_current_a, to_rotor, offset, inv_scale, bound, out):
+                     lateral_m, line_current_a, to_rotor, norm, out):
     """``out[i] = (raw_i - offset[i]) * inv_scale[i]``, clipped to ``[-bound[i], bound[i]]``, in
-    :func:`observation_elements` order (compiled).
+    :func:`observation_elements` order (compiled); ``norm`` (3, size): the rows offset, inv_scale, bound.
 
     ``lev_gap_m``, ``lateral_m`` (n_seg,) sensor readings; ``line_current_a`` (n_drives,)
     complex measured line currents, turned by ``to_rotor`` into winding currents in the
     estimated rotor frame (d, then q, per drive).
     """
+    offset, inv_scale, bound = norm[0], norm[1], norm[2]
     k = 0
     for x in (time_s, position_m, x_hat_m, v_hat_m_s, x_ref_m, v_ref_m_s, a_ref_m_s2, dc_link_v):
         out[k] = (x - offset[k]) * inv_scale[k]
