@@ -220,28 +220,32 @@ def plant_periods(mj, pk, sk, db, rec, sc, state, signals, profile, foreign, io,
         yield k + 1, n_rec, FAIL_NONE, -1
 
 
-@numba.njit(cache=True)
+# _nrt=False and no generator, as run_periods: a generator needs reference counting (its frame lives on
+# the heap), and numba took over ten minutes to compile one with these halves inlined into it.
+@numba.njit(cache=True, _nrt=False)
 def run_user_periods(user, mj, pk, sk, db, rec, sc, state, signals, profile, io, k0, k1, n_rec, noise_base):
     """Periods ``k0 .. k1 - 1`` closed by a user's compiled step, all compiled.
 
-    ``user``: ``(step, user_state)``. ``step``: a first-class function of :data:`~maglev_mj.control.compiled.STEP_SIGNATURE` (a
-    ``numba.cfunc``: called through its address, so this loop is compiled once and cached for every
-    user controller), called once a period as ``step(ur, gaps, lateral, line_currents, user_state,
-    cmd)`` between the stops of :func:`plant_periods` (whose compiled code this loop shares); a command
-    not finite stops the run before period ``k`` is done (code
-    :data:`~maglev_mj.engine.failure.FAIL_COMMAND`). Other arguments and the return value as
-    :func:`maglev_mj.sim.run_periods`.
+    ``user``: ``(step, user_state)``. ``step``: a first-class function of
+    :data:`~maglev_mj.control.compiled.STEP_SIGNATURE` (a ``numba.cfunc``: called through its address,
+    so this loop is compiled once and cached for every user controller), called once a period as
+    ``step(ur, gaps, lateral, line_currents, user_state, cmd)`` between :func:`period_sense` and
+    :func:`period_act`, as :func:`plant_periods` stops for a Python controller; a command not finite
+    stops the run before period ``k`` is done (code :data:`~maglev_mj.engine.failure.FAIL_COMMAND`).
+    Other arguments as :func:`plant_periods`; returns as :func:`maglev_mj.sim.run_periods`.
     """
-    if k1 <= k0:
-        return k0, n_rec, FAIL_NONE, -1
     step, user_state = user
     ur, cmd = io
-    for k, n_rec, code, idx in plant_periods(mj, pk, sk, db, rec, sc, state, signals, profile, True, io, k0, k1, n_rec,
-                                             noise_base):
-        if code != FAIL_NONE or k == k1:
-            return k, n_rec, code, idx
+    profile_table, start_station_m = profile
+    t = state[LS.time_s]
+    for k in range(k0, k1):
+        sensed = period_sense(mj, pk, sk, db, sc, k, noise_base, t)
+        _user_readings(ur, sc.readings, profile_table, start_station_m, signals, True)
         step(ur, sc.gap_reading_m, sc.lateral_reading_m, sc.line_current_reading_a, user_state, cmd)
         for j in range(cmd.shape[1]):
             if not (math.isfinite(cmd[0, j]) and math.isfinite(cmd[1, j])):  # period k not done, as in Python
                 return k, n_rec, FAIL_COMMAND, -1
+        n_rec, code, idx, t = period_act(mj, pk, db, rec, sc, state, signals, cmd[0], cmd[1], k, t, sensed, n_rec)
+        if code != FAIL_NONE:
+            return k + 1, n_rec, code, idx
     return k1, n_rec, FAIL_NONE, -1
