@@ -26,6 +26,7 @@ function, in every process (minutes: measured in docs/guide/compiled_controllers
 from __future__ import annotations
 
 import types as pytypes
+import warnings
 
 import numba
 import numpy as np
@@ -36,6 +37,10 @@ from ..bundles import index_map
 from ..params import Params
 from ..vehicle_design import DriveLayout
 from .protocol import Command, Readings
+
+# The loop that calls a user's step takes it as a first-class function (its address), which numba marks
+# experimental with a warning at each compilation: a user running a controller is told nothing by it.
+warnings.filterwarnings("ignore", message="First-class function type feature is experimental")
 
 __all__ = ["STEP_SIGNATURE", "USER_READINGS", "UR", "compiled_step", "CompiledController", "is_compiled"]
 
