@@ -93,7 +93,7 @@ def test_a_compiled_command_not_finite_stops_the_run_named_and_the_loop_is_compi
     # two user controllers (this one and the PD above) through one specialisation of the loop: the step is a
     # first-class function (its address), not a type of its own
     assert len(run_user_periods.signatures) == 1
-    assert isinstance(run_user_periods.signatures[0][0], numba.types.FunctionType)
+    assert isinstance(run_user_periods.signatures[0][0][0], numba.types.FunctionType)  # user = (step, state)
 
 
 class Float32State:

@@ -460,7 +460,13 @@ def test_ctrl_c_on_the_command_line(tmp_path):
                     break
         assert err_lines and err_lines[-1].startswith("sweep: 1/6"), err_lines
         os.killpg(proc.pid, signal.SIGINT)
-        _, rest = proc.communicate(timeout=30)
+        # 120 s, not 30: a clean clone's CI once took longer than 30 s to wind up at the end of a loaded suite
+        try:
+            _, rest = proc.communicate(timeout=120)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            _, rest = proc.communicate()
+            raise AssertionError(f"the sweep did not end within 120 s of Ctrl-C; its stderr: {''.join(err_lines)}{rest}")
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
