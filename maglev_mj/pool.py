@@ -23,9 +23,13 @@ A study whose runs need no per-worker state forks its workers after warming this
   :class:`Failure` (the error in one line, the worker's traceback); the map goes on. A worker
   process that dies is replaced and the items it may have been running are run again one at a
   time, so that a second death names its item, which is then a failure.
-* **Ctrl-C.** The workers ignore SIGINT: a Ctrl-C at a terminal reaches the consumer as
-  :class:`KeyboardInterrupt` wherever it is, the pool's processes are terminated when the map's
-  iterator is closed, and everything yielded before stays the caller's.
+* **Ctrl-C.** The workers ignore SIGINT. While a local map runs (in the main thread), a Ctrl-C
+  is held until the map's loop next looks (at most ``poll_s``, or a quarter of a second), and
+  :class:`KeyboardInterrupt` is raised there, in this module: never inside
+  :mod:`concurrent.futures` while it holds a future's lock, which can leave its manager thread
+  waiting for that lock forever and the process unable to exit (seen on loaded machines). A
+  second Ctrl-C before then is raised at once. The pool's processes are terminated when the
+  map's iterator is closed, and everything yielded before stays the caller's.
 * **Dask.** ``client=`` (a ``distributed.Client``) runs the same map on a cluster:
   ``(initializer, initargs)`` is scattered to the workers once and the initializer runs once per
   worker process and map.
@@ -142,6 +146,45 @@ def _kill(ex) -> None:
                 p.kill()
 
 
+class _HeldInterrupt:
+    """SIGINT held as a flag while a local map runs in the main thread (see the module docstring).
+
+    Installed on construction (a no-op off the main thread, or where SIGINT is ignored or
+    handled by someone else); :meth:`raise_if_pressed` raises the held Ctrl-C as
+    :class:`KeyboardInterrupt`; :meth:`restore` puts the previous handler back and says whether
+    a Ctrl-C is still held.
+    """
+
+    LOOK_S = 0.25  # s, how long a held Ctrl-C waits at most without poll_s: a quarter second feels immediate
+
+    def __init__(self) -> None:
+        self.pressed = False
+        self._previous = None
+        try:
+            if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+                self._previous = signal.signal(signal.SIGINT, self._hold)
+        except ValueError:  # not the main thread: Python raises KeyboardInterrupt only there anyway
+            self._previous = None
+
+    def _hold(self, signum, frame) -> None:
+        if self.pressed:  # a second Ctrl-C: the user insists
+            raise KeyboardInterrupt
+        self.pressed = True
+
+    def raise_if_pressed(self) -> None:
+        if self.pressed:
+            self.pressed = False
+            raise KeyboardInterrupt
+
+    def restore(self) -> bool:
+        if self._previous is not None:
+            with contextlib.suppress(ValueError):
+                signal.signal(signal.SIGINT, self._previous)
+            self._previous = None
+        held, self.pressed = self.pressed, False
+        return held
+
+
 class Pool:
     """Worker processes for :meth:`imap_unordered`; a context manager (see the module docstring).
 
@@ -213,22 +256,29 @@ class Pool:
         strikes: dict[int, int] = {}  # index of an item -> worker deaths it was in flight for
         inflight: dict = {}  # future -> (index, item)
         clean = False
+        ctrl_c = _HeldInterrupt()
         try:
             while pending or inflight:
+                ctrl_c.raise_if_pressed()
                 # after a worker died, its suspects run one at a time, so a second death names the item
                 suspect = any(i in strikes for i, _ in itertools.chain(pending, inflight.values()))
                 while pending and len(inflight) < (1 if suspect else limit):
                     i, item = pending.popleft()
                     inflight[self._executor().submit(_call, fn, item)] = (i, item)
-                done, _ = wait(list(inflight), timeout=poll_s, return_when=FIRST_COMPLETED)
+                done, _ = wait(list(inflight), timeout=poll_s or _HeldInterrupt.LOOK_S, return_when=FIRST_COMPLETED)
                 if not done:
-                    yield None
+                    ctrl_c.raise_if_pressed()
+                    if poll_s:
+                        yield None
                     continue
                 yield from self._collect(done, inflight, pending, strikes)
             clean = True
         finally:
+            held = ctrl_c.restore()
             if not clean:
                 self.close(kill=True)
+            if held:  # pressed but not yet looked at (the map ended or was closed first): not lost
+                raise KeyboardInterrupt
 
     def _collect(self, done, inflight: dict, pending: deque, strikes: dict) -> Iterator[Done]:
         from concurrent.futures import wait

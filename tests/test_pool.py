@@ -118,6 +118,42 @@ def test_closing_the_map_early_stops_the_workers_and_keeps_what_finished():
     assert not any(p.is_alive() for p in procs)  # terminated, not left running the other 18
 
 
+def test_a_real_ctrl_c_is_raised_by_the_map_itself_and_the_handler_restored():
+    # a SIGINT while the map waits in concurrent.futures: raised from the pool's own loop, never
+    # inside the library while it holds a future's lock (which can hang the process's exit)
+    import signal
+    import threading
+    import traceback
+
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    pool = Pool(1)
+    events = pool.imap_unordered(functools.partial(_work, sleep_s=30.0), range(3), poll_s=0.1)
+    assert next(events) is None  # the map is running, its one worker busy for 30 s
+    procs = list(pool._ex._processes.values())
+    threading.Timer(0.05, os.kill, (os.getpid(), signal.SIGINT)).start()
+    with pytest.raises(KeyboardInterrupt) as info:
+        for _ in range(100):  # 10 s of polls at most; the held Ctrl-C is looked at within one
+            next(events)
+    last = traceback.extract_tb(info.value.__traceback__)[-1]
+    assert last.filename.endswith("pool.py") and last.name == "raise_if_pressed", last
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    deadline = time.monotonic() + 10
+    while any(p.is_alive() for p in procs) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not any(p.is_alive() for p in procs)
+
+
+def test_a_ctrl_c_held_while_the_consumer_works_is_not_lost():
+    import signal
+
+    with pytest.raises(KeyboardInterrupt):
+        for done in imap_unordered(_work, range(4), workers=1):
+            assert done.failure is None
+            os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C while the consumer handles a result
+            time.sleep(0.2)  # (delivered to the handler before the map is resumed)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
 def test_one_line():
     assert one_line("a\n  b\tc") == "a b c"
     assert one_line("x" * 600) == "x" * 497 + "..."

@@ -437,9 +437,6 @@ sys.exit(main({argv!r}))
 
 
 @pytest.mark.skipif(not hasattr(os, "killpg"), reason="needs process groups")
-@pytest.mark.skip(reason="open defect (session 8): on two clean clones the CLI sweep did not end within 120 s of "
-                         "Ctrl-C after its first case (it passes in a warm checkout); the in-process interrupt tests "
-                         "above still hold; to be found before this test is enabled again")
 def test_ctrl_c_on_the_command_line(tmp_path):
     out = tmp_path / "s"
     argv = ["sweep", BASELINE, "--grid", "vehicle.mass_kg=6000:11000:1000", "--set", "sim.duration_s=0.2",
