@@ -30,7 +30,6 @@ are identical.
 from __future__ import annotations
 
 import dataclasses
-import time
 from collections import Counter
 from pathlib import Path
 from typing import Callable, Mapping
@@ -48,6 +47,7 @@ from .drive.bank import drive_bank
 from .drive.inverter import Inverter
 from .drive.lsm import LSM
 from .guideway.stator import stator_map
+from .engine.chunks import run_in_chunks
 from .engine.failure import FAIL_COMMAND, failure_reason
 from .engine.loop_state import ENERGY_KEYS, LS, SECTION_ENERGY_KEYS, loop_scratch
 from .engine.mujoco_api import mj_arrays, mj_step1, mj_step2, mujoco_timers_off
@@ -265,18 +265,7 @@ class Simulation:
         False`` and a reason naming what, where and when; what was simulated up to then is
         returned.
         """
-        chunk = max(1, int(round(chunk_s / self.period_s)))
-        wall0 = time.perf_counter()
-        reason = self.failure
-        try:
-            with mujoco_timers_off():  # for the whole run, progress reports included
-                while reason is None and self.k < self.n_periods:
-                    _, reason = self.advance(chunk)
-                    if progress is not None:
-                        progress(self.time_s, self.params.sim.duration_s)
-        except KeyboardInterrupt:
-            reason = f"interrupted at t = {self.time_s:.3f} s"
-        self.wall_time_s += time.perf_counter() - wall0
+        reason = run_in_chunks(self, progress=progress, chunk_s=chunk_s)
         return self.channels(), reason is None, reason
 
     # ------------------------------------------------------------------ the compiled engine

@@ -11,12 +11,12 @@ car (diverged, off the guideway, a controller's error) stops the train, the reas
 from __future__ import annotations
 
 import contextlib
-import time
 
 import mujoco
 import numpy as np
 
 from ..bundles import bundle
+from ..engine.chunks import run_in_chunks
 from ..engine.mujoco_api import mujoco_timers_off
 from ..engine.mujoco_warnings import mujoco_warnings_counted
 from ..model import COUPLER_MOUNTS
@@ -136,18 +136,7 @@ class TrainSimulation:
 
     def run(self, *, progress=None, chunk_s: float = 0.1) -> tuple[dict[str, np.ndarray], bool, str | None]:
         """Run to ``sim.duration_s``: ``(channels, completed, reason)``, as :meth:`Simulation.run`."""
-        chunk = max(1, int(round(chunk_s / self.period_s)))
-        wall0 = time.perf_counter()
-        reason = self.failure
-        try:
-            with mujoco_timers_off():
-                while reason is None and self.k < self.n_periods:
-                    _, reason = self.advance(chunk)
-                    if progress is not None:
-                        progress(self.time_s, self.params.sim.duration_s)
-        except KeyboardInterrupt:
-            reason = f"interrupted at t = {self.time_s:.3f} s"
-        self.wall_time_s += time.perf_counter() - wall0
+        reason = run_in_chunks(self, progress=progress, chunk_s=chunk_s)
         return self.channels(), reason is None, reason
 
     def car_channels(self) -> list[dict[str, np.ndarray]]:
