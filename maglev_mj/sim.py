@@ -206,14 +206,11 @@ class Simulation:
             return self._loop.readings
         if self._user_compiled:
             return self._user.readings(self)
-        sc, cs = self._scratch, self.controller.status
-        rd = sc.readings
-        return Readings(time_s=float(rd[RD.time_s]), position_m=float(rd[RD.position_m]),
-                        position_mark_m=float(rd[RD.position_mark_m]), lev_gap_m=sc.gap_reading_m.copy(),
-                        lateral_m=sc.lateral_reading_m.copy(), line_current_a=sc.line_current_reading_a.copy(),
-                        dc_link_v=float(rd[RD.dc_link_v]), pos_ref_m=float(cs[CS.x_ref_m]),
-                        speed_ref_m_s=float(cs[CS.v_ref_m_s]), accel_ref_m_s2=float(cs[CS.a_ref_m_s2]),
-                        layout=self.layout)
+        rd, cs, ur = self._scratch.readings, self.controller.status, np.empty(len(USER_READINGS))
+        ur[[UR.time_s, UR.position_m, UR.position_mark_m, UR.dc_link_v]] = rd[[RD.time_s, RD.position_m,
+                                                                             RD.position_mark_m, RD.dc_link_v]]
+        ur[[UR.pos_ref_m, UR.speed_ref_m_s, UR.accel_ref_m_s2]] = cs[[CS.x_ref_m, CS.v_ref_m_s, CS.a_ref_m_s2]]
+        return loop_readings(self, ur)  # the scalars as the Python engine holds them, the arrays from the scratch
 
     # ------------------------------------------------------------------ stepping
 
