@@ -27,7 +27,8 @@ from collections.abc import Callable
 from pathlib import Path
 
 __all__ = ["KINDS", "LEGACY_LAYOUTS", "MARKER_FILE", "OutputRefused", "atomic_directory", "atomic_file",
-           "claim_directory", "claim_file", "file_starts_with", "default_mode", "directory_occupied", "results_kind", "write_marker"]
+           "claim_directory", "claim_file", "file_starts_with", "default_mode", "directory_occupied", "results_kind", "write_marker",
+           "write_rows"]
 
 #: the marker file in every directory the package writes: ``{"kind": ..., "maglev_mj": version}``
 MARKER_FILE = ".maglev_mj"
@@ -81,6 +82,21 @@ def atomic_file(path: str | Path):
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
+
+
+def write_rows(rows, parquet_path: str | Path, csv_path: str | Path) -> tuple[Path, Path]:
+    """The row dicts ``rows`` (one table, columns in the rows' key order) as a Parquet file at
+    ``parquet_path`` and a CSV file at ``csv_path``, each written with :func:`atomic_file`."""
+    import pyarrow as pa
+    import pyarrow.csv as pcsv
+    import pyarrow.parquet as pq
+
+    table = pa.Table.from_pylist([dict(r) for r in rows])
+    paths = (Path(parquet_path), Path(csv_path))
+    for path, write in zip(paths, (lambda p: pq.write_table(table, p), lambda p: pcsv.write_csv(table, p))):
+        with atomic_file(path) as tmp:
+            write(str(tmp))
+    return paths
 
 
 @contextlib.contextmanager

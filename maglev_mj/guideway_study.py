@@ -24,7 +24,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from .atomic import atomic_file
+from .atomic import atomic_file, write_rows
 from .params import Params, ScenarioError
 
 __all__ = ["COLUMNS", "run_guideway_study", "speed_params", "study_case", "write_study"]
@@ -137,18 +137,10 @@ def _json_row(row: dict) -> dict:
 
 def write_study(rows: Sequence[dict], params: Params, out: str | Path, *, force: bool = False) -> Path:
     """``out/guideway.parquet``, ``.csv`` and ``.png`` (module docstring); the case files stay."""
-    import pyarrow as pa
-    import pyarrow.csv as pcsv
-    import pyarrow.parquet as pq
-
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     keys = list(COLUMNS) + sorted({k for r in rows for k in r} - set(COLUMNS))
-    table = pa.Table.from_pylist([{k: r.get(k) for k in keys} for r in rows])
-    for path, write in ((out / TABLE_FILE, lambda p: pq.write_table(table, p)),
-                        (out / CSV_FILE, lambda p: pcsv.write_csv(table, p))):
-        with atomic_file(path) as tmp:
-            write(str(tmp))
+    write_rows([{k: r.get(k) for k in keys} for r in rows], out / TABLE_FILE, out / CSV_FILE)
     with atomic_file(out / PLOT_FILE) as tmp:
         study_figure(rows, params, tmp)
     return out

@@ -245,18 +245,9 @@ def run_bench(controllers: Sequence[ControllerSpec], tasks: Sequence[BenchTask] 
 
 def write_table(rows: Sequence[Mapping], out: Path) -> tuple[Path, Path]:
     """``out/bench.parquet`` and ``out/bench.csv``, each written atomically."""
-    import pyarrow as pa
-    import pyarrow.csv as pcsv
-    import pyarrow.parquet as pq
+    from ..atomic import write_rows
 
-    from ..atomic import atomic_file
-
-    table = pa.Table.from_pylist([dict(r) for r in rows])
-    paths = (out / TABLE_FILE, out / CSV_FILE)
-    for path, write in zip(paths, (lambda p: pq.write_table(table, p), lambda p: pcsv.write_csv(table, p))):
-        with atomic_file(path) as tmp:
-            write(str(tmp))
-    return paths
+    return write_rows(rows, out / TABLE_FILE, out / CSV_FILE)
 
 
 def write_bench(result: BenchResult, out: str | Path, *, force: bool = False) -> Path:

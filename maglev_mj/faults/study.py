@@ -12,7 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Callable, Sequence
 
-from ..atomic import atomic_directory, atomic_file
+from ..atomic import atomic_directory, write_rows
 from ..params import Params
 from ..pool import Pool
 from .catalogue import CASES, FaultCase, case_row, fault_places, plan, run_case, _plot_channels
@@ -66,16 +66,7 @@ def run_catalogue(params: Params, *, settle_s: float | None = None, workers: int
 
 def write_table(rows: Sequence[dict], out: Path) -> tuple[Path, Path]:
     """``out/faults.parquet`` and ``out/faults.csv``, each written atomically."""
-    import pyarrow as pa
-    import pyarrow.csv as pcsv
-    import pyarrow.parquet as pq
-
-    table = pa.Table.from_pylist([dict(r) for r in rows])
-    paths = (out / TABLE_FILE, out / CSV_FILE)
-    for path, write in zip(paths, (lambda p: pq.write_table(table, p), lambda p: pcsv.write_csv(table, p))):
-        with atomic_file(path) as tmp:
-            write(str(tmp))
-    return paths
+    return write_rows(rows, out / TABLE_FILE, out / CSV_FILE)
 
 
 def write_catalogue(rows: Sequence[dict], plots: dict[str, dict], out: str | Path, *, force: bool = False) -> Path:
