@@ -103,15 +103,13 @@ def resolve(task: BenchTask, overrides: Mapping[str, Any] | None = None) -> Para
     (the user's ``--set``, e.g. a shorter ``sim.duration_s`` for a quick check; such a bench is not the
     official suite and says so)."""
     from ..faults import CASES
+    from ..faults.catalogue import case_overrides
 
     params = load_scenario(resolve_scenario(task.scenario), dict(task.overrides) or None)
     if task.fault_case is not None:
         case = next(c for c in CASES if c.name == task.fault_case)
-        over = dict(case.overrides)
-        if over.get("faults.inverter_failed_level") == -1:
-            over["faults.inverter_failed_level"] = params.inverter.levels - 1
-        over[case.time_key] = fault_time_s(params, case.where)
-        params = params.replace(over, source=f"bench task {task.name}")
+        params = params.replace(case_overrides(case, params, fault_time_s(params, case.where)),
+                                source=f"bench task {task.name}")
     if overrides:
         params = params.replace(dict(overrides), source=f"bench task {task.name} with --set")
     return params

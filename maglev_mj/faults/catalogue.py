@@ -31,8 +31,8 @@ from ..metrics import acceleration_end_index, cruise_mask, fault_outcome, peak_c
 from ..params import Params
 from ..track import Alignment
 
-__all__ = ["CASES", "FaultCase", "Limit", "PLACES", "broken_limits", "check_limits", "fault_places", "plan", "run_case",
-           "PLOT_CHANNELS", "section_ahead_m"]
+__all__ = ["CASES", "FaultCase", "Limit", "PLACES", "broken_limits", "case_overrides", "check_limits", "fault_places",
+           "plan", "run_case", "PLOT_CHANNELS", "section_ahead_m"]
 
 PLACES = ("drag_peak", "top_speed", "cruise", "curve")
 
@@ -212,6 +212,18 @@ def fault_places(params: Params, channels: dict[str, np.ndarray]) -> dict[str, t
     return out
 
 
+def case_overrides(case: FaultCase, params: Params, fault_time_s: float) -> dict[str, Any]:
+    """The overrides that give ``params`` the fault of ``case`` at ``fault_time_s`` (s): the case's own,
+    a failed level of -1 made this inverter's top level, the case's time key set (a wayside case's
+    station and a late switch are :func:`plan`'s, from the place's station)."""
+    over = dict(case.overrides)
+    if over.get("faults.inverter_failed_level") == -1:  # the top level of this inverter
+        over["faults.inverter_failed_level"] = params.inverter.levels - 1
+    if case.time_key is not None:
+        over[case.time_key] = fault_time_s
+    return over
+
+
 def plan(params: Params, places: dict[str, tuple[float, float]], *, settle_s: float | None = None,
          cases: Sequence[FaultCase] = CASES) -> list[tuple[FaultCase, Params, float, float]]:
     """``(case, its parameters, fault time s, station m)`` for every case whose place the nominal
@@ -222,11 +234,7 @@ def plan(params: Params, places: dict[str, tuple[float, float]], *, settle_s: fl
         if case.nominal or case.where not in places:
             continue
         t_f, x_f = places[case.where]
-        over = dict(case.overrides)
-        if over.get("faults.inverter_failed_level") == -1:  # the top level of this inverter
-            over["faults.inverter_failed_level"] = params.inverter.levels - 1
-        if case.time_key is not None:
-            over[case.time_key] = t_f
+        over = case_overrides(case, params, t_f)
         if case.station_key is not None:
             over[case.station_key] = section_ahead_m(params.replace(dict(case.overrides)), x_f)
         if case.late_s:
