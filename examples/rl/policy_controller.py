@@ -21,6 +21,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+import torch
 from stable_baselines3 import PPO
 
 from maglev_mj.control import Readings, VectorController
@@ -40,6 +41,11 @@ class PolicyController(VectorController):
     TASK: dict = TASKS["maglev_mj/LevitationHold-v0"]  #: the env settings the policy was trained with
 
     def __init__(self, params: Params):
+        # one intra-op thread: GNU OpenMP's thread team does not survive a fork, and the bench loads every
+        # controller once in its parent (the spec check) before it forks its workers: with torch's default two
+        # threads every forked case hung in gomp_team_barrier_wait_end at its own PPO.load (seen on maglev bench;
+        # with one thread none does). A 64 x 64 MLP at batch 1 has nothing to share between threads anyway.
+        torch.set_num_threads(1)
         self.policy = PPO.load(self.POLICY, device="cpu")
         super().__init__(params)
 
