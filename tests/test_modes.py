@@ -454,3 +454,13 @@ def test_full_size_magnet_modules_decay_at_their_eigenvalues(full_trimmed, full_
         t = np.arange(1, len(c) + 1) * period_s
         fit = np.polyfit(t, np.log(np.abs(c)), 1)[0] + 1j * np.polyfit(t, np.unwrap(np.angle(c)), 1)[0]
         assert abs(fit - s) < 0.01 * abs(s), (row["mode"], s, fit)
+
+
+def test_trim_of_a_routed_scenario_drops_the_routes_stops():
+    # the urban line's stops (the first at 900 m) lie beyond the trim's 640 m straight: before, its trim
+    # parameters were refused, and so was the LQR example's design for the urban line's bench task
+    from maglev_mj.modes.trim import trim_params
+
+    p = trim_params(resolve_scenario("urban_line"), speed_m_s=35.0)
+    assert p.route.stops == [] and p.route.speed_limits == []
+    assert [e.type for e in p.track.elements] == ["straight"] and p.track.grade == 0.0

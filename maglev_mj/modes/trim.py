@@ -93,6 +93,9 @@ def trim_overrides(probe: Params, *, speed_m_s: float, radius_m: float | None = 
             "track.grade": 0.0, "sensors.gap_noise_m": 0.0, "sensors.current_noise_a": 0.0,
             "sensors.dc_link_noise_v": 0.0, "faults.missing_pulse_period_s": 0.0,
             "track.irregularity.enabled": False,
+            # the route's stops and speed limits lie on the scenario's line, not on this straight (the urban
+            # line's first stop at 900 m, its straight 640 m: refused), and the trim holds a constant speed
+            "route.stops": [], "route.speed_limits": [],
             "sim.duration_s": max_settle_s + 1.0}
 
 
