@@ -7,7 +7,8 @@ example and the learned residual policy (examples/rl/, the saved PPO policy adde
 controller's currents; needs ``maglev_mj[rl-train]``, left out with a note without it) as ``--controller``
 specs; the three in Python run in the Python engine (the plant compiled, their step in Python). Any other
 option is passed on. It writes the bench directory of ``maglev bench`` (``--out``: bench.parquet,
-bench.csv, bench.json, bench.png, cases/); the rows measured with it are in docs/guide/bench.md.
+bench.csv, bench.json, bench.png, cases/); the rows measured with it are in docs/guide/bench.md and,
+with every metric, the versions and the tasks' digests, examples/bench_baselines_v1.json.
 """
 
 from __future__ import annotations
