@@ -53,3 +53,14 @@ def test_the_wrapper_flies_as_the_env_does():
     a, b = env.sim.channels(), sim.channels()
     for name in ("time_s", "speed_m_s", "lev_gap_mean_m", "iq_a", "id_a", "thrust_n"):
         np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+
+
+def test_a_vehicle_the_policy_was_not_trained_on_is_refused_at_construction():
+    # the urban line's full-size car has 12 drives (an observation of 56), the policy observes the test
+    # vehicle's 4 (24): refused when built, not (as in the bench before) by SB3 at the hand-over at 8 s
+    from maglev_mj.params import ScenarioError, load_scenario
+    from maglev_mj.resources import resolve_scenario
+
+    mod = _module()
+    with pytest.raises(ScenarioError, match=r"observes 24 values .* 12 drives gives 56"):
+        mod.LevitationHoldResidualPPO(load_scenario(resolve_scenario("urban_line")))

@@ -28,7 +28,7 @@ from maglev_mj.control import Readings, VectorController
 from maglev_mj.control.loops import vertical_slots
 from maglev_mj.env.observation import Observer
 from maglev_mj.gym_registry import TASKS
-from maglev_mj.params import Params
+from maglev_mj.params import Params, ScenarioError
 from maglev_mj.vehicle_design import DriveLayout
 
 HERE = Path(__file__).resolve().parent
@@ -63,6 +63,11 @@ class PolicyController(VectorController):
         # the observation as the task's env normalises it: its duration (the hand-over and the episode)
         env_params = params.replace({"sim.duration_s": self.k_end * T}) if steps else params
         self.observer = Observer(env_params, DriveLayout.from_params(params), i_fac=self.i_fac)
+        trained = tuple(self.policy.observation_space.shape)
+        if trained != (self.observer.size,):  # another vehicle: refused here, not at the hand-over
+            raise ScenarioError(f"{type(self).__name__}: the policy {self.POLICY.name} observes {trained[0]} values "
+                                f"(the vehicle it was trained on); {params.name}'s vehicle with {self.n_drives} drives "
+                                f"gives {self.observer.size}")
         self.k, self.last = 0, None
         first = vertical_slots(params.vehicle.modules)["int"]
         self.int_slots = slice(first, first + 3 * params.vehicle.modules)  # the vertical loop's integrators
