@@ -30,7 +30,6 @@ are identical.
 from __future__ import annotations
 
 import dataclasses
-import time
 from collections import Counter
 from pathlib import Path
 from typing import Callable, Mapping
@@ -48,6 +47,7 @@ from .drive.bank import drive_bank
 from .drive.inverter import Inverter
 from .drive.lsm import LSM
 from .guideway.stator import stator_map
+from .engine.chunks import run_in_chunks
 from .engine.failure import FAIL_COMMAND, failure_reason
 from .engine.loop_state import ENERGY_KEYS, LS, SECTION_ENERGY_KEYS, loop_scratch
 from .engine.mujoco_api import mj_arrays, mj_step1, mj_step2, mujoco_timers_off
@@ -206,14 +206,11 @@ class Simulation:
             return self._loop.readings
         if self._user_compiled:
             return self._user.readings(self)
-        sc, cs = self._scratch, self.controller.status
-        rd = sc.readings
-        return Readings(time_s=float(rd[RD.time_s]), position_m=float(rd[RD.position_m]),
-                        position_mark_m=float(rd[RD.position_mark_m]), lev_gap_m=sc.gap_reading_m.copy(),
-                        lateral_m=sc.lateral_reading_m.copy(), line_current_a=sc.line_current_reading_a.copy(),
-                        dc_link_v=float(rd[RD.dc_link_v]), pos_ref_m=float(cs[CS.x_ref_m]),
-                        speed_ref_m_s=float(cs[CS.v_ref_m_s]), accel_ref_m_s2=float(cs[CS.a_ref_m_s2]),
-                        layout=self.layout)
+        rd, cs, ur = self._scratch.readings, self.controller.status, np.empty(len(USER_READINGS))
+        ur[[UR.time_s, UR.position_m, UR.position_mark_m, UR.dc_link_v]] = rd[[RD.time_s, RD.position_m,
+                                                                             RD.position_mark_m, RD.dc_link_v]]
+        ur[[UR.pos_ref_m, UR.speed_ref_m_s, UR.accel_ref_m_s2]] = cs[[CS.x_ref_m, CS.v_ref_m_s, CS.a_ref_m_s2]]
+        return loop_readings(self, ur)  # the scalars as the Python engine holds them, the arrays from the scratch
 
     # ------------------------------------------------------------------ stepping
 
@@ -265,18 +262,7 @@ class Simulation:
         False`` and a reason naming what, where and when; what was simulated up to then is
         returned.
         """
-        chunk = max(1, int(round(chunk_s / self.period_s)))
-        wall0 = time.perf_counter()
-        reason = self.failure
-        try:
-            with mujoco_timers_off():  # for the whole run, progress reports included
-                while reason is None and self.k < self.n_periods:
-                    _, reason = self.advance(chunk)
-                    if progress is not None:
-                        progress(self.time_s, self.params.sim.duration_s)
-        except KeyboardInterrupt:
-            reason = f"interrupted at t = {self.time_s:.3f} s"
-        self.wall_time_s += time.perf_counter() - wall0
+        reason = run_in_chunks(self, progress=progress, chunk_s=chunk_s)
         return self.channels(), reason is None, reason
 
     # ------------------------------------------------------------------ the compiled engine
