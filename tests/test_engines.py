@@ -236,6 +236,29 @@ def test_bad_arguments():
         Simulation(p, controller=object())
 
 
+@pytest.mark.parametrize("v_mag, angle, error", [
+    ([1.0e308, 1.0e308], [0.0, 0.0], None),  # finite, but their sum overflows: the fast path defers, no error
+    ([1.0, -1.0], [np.pi, -np.pi], None),
+    ([1.0, np.inf], [0.0, 0.0], "command v_mag_v is not finite: [1.0, inf]"),
+    ([np.inf, -np.inf], [0.0, 0.0], "command v_mag_v is not finite: [inf, -inf]"),  # a sum of nan
+    ([1.0, 2.0], [0.0, np.nan], "command angle_rad is not finite: [0.0, nan]"),
+    ([1.0, 2.0, 3.0], [0.0, 0.0], "command v_mag_v has shape (3,), expected (2,)"),
+])
+def test_the_command_check_takes_its_fast_path_only_when_the_full_check_would_pass(v_mag, angle, error):
+    """check_command's shortcut for float64 (n,) arrays (their sum finite) answers as the full check does."""
+    from maglev_mj.control.protocol import CommandError, check_command
+
+    for cast in (np.array, list):  # float64 arrays (the fast path), then lists (the full check only)
+        cmd = Command(cast(v_mag), cast(angle))
+        if error is None:
+            v, a = check_command(cmd, 2)
+            assert v.dtype == np.float64 and a.dtype == np.float64
+            assert np.array_equal(v, np.asarray(v_mag, float)) and np.array_equal(a, np.asarray(angle, float))
+        else:
+            with pytest.raises(CommandError, match=error.replace("(", r"\(").replace(")", r"\)").replace("[", r"\[")):
+                check_command(cmd, 2)
+
+
 @pytest.mark.parametrize("engine", ["compiled", "python"])
 def test_a_current_command_replaces_the_loops_and_the_current_loops_follow_it(engine):
     """The hook for callers that command currents (the Gymnasium env's actions): iq = 150 A on

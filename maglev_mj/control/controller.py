@@ -451,7 +451,8 @@ class VectorController:
             self._stepper = controller_steps(self.kernel, rd, self._gap_in, self._lat_in, self._cur_in)
             next(self._stepper)
         next(self._stepper)
-        return Command.fresh(self.out[OUT.v_mag_v], self.out[OUT.angle_rad])
+        fresh = self.out[:2].copy()  # rows OUT.v_mag_v, OUT.angle_rad: one copy, the Command's own
+        return Command(fresh[OUT.v_mag_v], fresh[OUT.angle_rad])
 
     def __getstate__(self):  # the compiled generator is this process's: a copy or a pickle makes its own
         state = dict(self.__dict__)

@@ -126,8 +126,20 @@ class CommandError(ValueError):
     """A controller's step returned something the inverter cannot take."""
 
 
+_FLOAT64 = np.dtype(np.float64)
+
+
 def check_command(command, n_drives: int) -> tuple[np.ndarray, np.ndarray]:
     """``(v_mag_v, angle_rad)`` as float arrays of shape (n_drives,), or :class:`CommandError`."""
+    v_mag, angle = getattr(command, "v_mag_v", None), getattr(command, "angle_rad", None)
+    if (type(v_mag) is np.ndarray and type(angle) is np.ndarray and v_mag.dtype == _FLOAT64
+            and angle.dtype == _FLOAT64 and v_mag.shape == (n_drives,) and angle.shape == (n_drives,)):
+        # the common case, once a period in the Python engine: float64 (n_drives,) arrays, as np.asarray
+        # below would return them. Their sum is finite when every entry is (a sum that overflows, an inf or
+        # a NaN takes the full check below, which names the bad entries); a quarter of numpy's isfinite
+        total = sum(v_mag.tolist()) + sum(angle.tolist())
+        if total - total == 0.0:
+            return v_mag, angle
     try:
         v_mag = np.asarray(command.v_mag_v, dtype=float)
         angle = np.asarray(command.angle_rad, dtype=float)

@@ -48,10 +48,13 @@ __all__ = ["period_sense", "period_act", "plant_periods", "run_user_periods"]
 assert tuple(USER_READINGS[:len(RD)]) == tuple(RD._fields)  # the sensors' scalars first, in RD's order
 
 
-# Compiled once, called (not inlined) by every loop that closes a period (run_periods, plant_periods,
-# run_user_periods): inlined, each loop compiled its own copy of the whole period, about four and a
-# half minutes of one core apiece on a clean clone. _nrt=False: they allocate nothing (as run_periods).
-@numba.njit(cache=True, _nrt=False)
+# Compiled once, called by every loop that closes a period (run_periods, plant_periods, run_user_periods):
+# inlined by numba (inline="always"), each loop compiled its own copy of the whole period, about four
+# and a half minutes of one core apiece on a clean clone. forceinline=True: LLVM inlines the compiled
+# half into each loop instead (no retyping, a fraction of the compile): called, every period passed its
+# bundles flattened to some two thousand machine words, copied twice a period (a sixth of the loop's
+# time, measured with perf). _nrt=False: they allocate nothing (as run_periods).
+@numba.njit(cache=True, _nrt=False, forceinline=True)
 def period_sense(mj, pk, sk, db, sc, k, noise_base, t):
     """The first half of period ``k`` at ``t``: ``mj_step1``, the plant's sensed geometry, the sensors.
 
@@ -81,7 +84,7 @@ def period_sense(mj, pk, sk, db, sc, k, noise_base, t):
     return x_c, v_c, theta, omega, vdc, failed, reading
 
 
-@numba.njit(cache=True, _nrt=False)  # compiled once: see period_sense
+@numba.njit(cache=True, _nrt=False, forceinline=True)  # compiled once, inlined by LLVM: see period_sense
 def period_act(mj, pk, db, rec, sc, state, signals, cmd_v_mag, cmd_angle, k, t, sensed, n_rec):
     """The second half of period ``k`` (after the controller): the drives apply the previous command and take
     over ``cmd_v_mag``, ``cmd_angle`` (n_drives,) for the next period; the forces; ``mj_step2`` and the

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..control.compiled import UR, USER_READINGS
+from ..control.compiled import USER_READINGS
 from ..control.controller import OUTPUTS, STATUS, VectorController
 from ..control.protocol import Readings
 from ..plant import FAIL_NONE
@@ -22,6 +22,9 @@ from .period import plant_periods
 from .record import ControllerSignals
 
 __all__ = ["PythonLoop", "foreign_signals", "loop_readings"]
+
+assert USER_READINGS == ("time_s", "position_m", "position_mark_m", "dc_link_v", "pos_ref_m", "speed_ref_m_s",
+                         "accel_ref_m_s2"), "loop_readings unpacks the UR vector in this order"
 
 
 def foreign_signals(n_drives: int) -> ControllerSignals:
@@ -35,12 +38,11 @@ def loop_readings(sim, ur: np.ndarray) -> Readings:
     """The :class:`~maglev_mj.control.protocol.Readings` of the period whose scalars are ``ur``
     (:data:`~maglev_mj.control.compiled.UR`) and whose array readings are in ``sim``'s scratch (copied)."""
     sc = sim._scratch
-    return Readings(time_s=float(ur[UR.time_s]), position_m=float(ur[UR.position_m]),
-                    position_mark_m=float(ur[UR.position_mark_m]), lev_gap_m=sc.gap_reading_m.copy(),
+    time_s, position_m, mark_m, dc_link_v, pos_ref_m, speed_ref_m_s, accel_ref_m_s2 = ur.tolist()  # UR order
+    return Readings(time_s=time_s, position_m=position_m, position_mark_m=mark_m, lev_gap_m=sc.gap_reading_m.copy(),
                     lateral_m=sc.lateral_reading_m.copy(), line_current_a=sc.line_current_reading_a.copy(),
-                    dc_link_v=float(ur[UR.dc_link_v]), pos_ref_m=float(ur[UR.pos_ref_m]),
-                    speed_ref_m_s=float(ur[UR.speed_ref_m_s]), accel_ref_m_s2=float(ur[UR.accel_ref_m_s2]),
-                    layout=sim.layout)
+                    dc_link_v=dc_link_v, pos_ref_m=pos_ref_m, speed_ref_m_s=speed_ref_m_s,
+                    accel_ref_m_s2=accel_ref_m_s2, layout=sim.layout)
 
 
 class PythonLoop:
