@@ -181,6 +181,16 @@ def car_channels(channels, car: int) -> dict:
     return {k[len(pre):]: v for k, v in channels.items() if k.startswith(pre)}
 
 
+#: Several trains on one line (``line.trains > 1``, :mod:`maglev_mj.train.line`): ``train<i>/<channel>`` is train
+#: i's ``<channel>`` on its own clock (its ``train<i>/time_s`` from its own start; the first train's are unprefixed)
+_TRAIN = re.compile(r"train([1-9][0-9]*)/(.+)")
+
+
+def train_channel(train: int, name: str) -> str:
+    """The line's column of train ``train``'s channel ``name``: ``name`` for the first, else ``train<i>/<name>``."""
+    return name if train == 0 else f"train{train}/{name}"
+
+
 def girder_names(n_modules: int) -> list[str]:
     """The flexible guideway's channels in record order: :data:`GIRDER_SCALAR`, then one per module."""
     return list(GIRDER_SCALAR) + [f"{fam}/m{i}" for fam in GIRDER_MODULE_FAMILY for i in range(n_modules)]
@@ -193,7 +203,7 @@ def module_pose_names(n_modules: int) -> list[str]:
 
 def channel_info(name: str) -> Channel:
     """Unit, group and doc of a channel name (scalar, ``family/member`` or ``module_<i>_<key>``)."""
-    car = _CAR.fullmatch(name)
+    car = _CAR.fullmatch(name) or _TRAIN.fullmatch(name)
     if car:
         return channel_info(car.group(2))
     if name in SCALAR:

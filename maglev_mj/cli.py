@@ -178,7 +178,11 @@ def cmd_run(args) -> int:
         trip = Trip.from_params(params)
     progress = Progress(trip=trip) if sys.stderr.isatty() else None
     try:
-        if params.train.cars > 1:  # a consist: one simulation per car, coupled (maglev_mj.train)
+        if params.line.trains > 1:  # several trains on one line, the wayside shared (maglev_mj.train.line)
+            from .train.line import run_line
+
+            result = run_line(params, progress=progress, engine=args.engine)
+        elif params.train.cars > 1:  # a consist: one simulation per car, coupled (maglev_mj.train)
             from .train import run_train
 
             result = run_train(params, progress=progress, engine=args.engine,

@@ -70,7 +70,7 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -98,6 +98,7 @@ __all__ = [
     "boundary_thrust_ripple",
     "energy_closure",
     "section_energy_kwh", "substation_power_peak_w",
+    "line_power", "closest_approach", "trip_unchanged", "LINE_TRIP_TIME_TOL_S", "LINE_ENERGY_TOL",
     "cruise_mask",
     "curve_guidance",
     "GIRDER_SPAN_TO_DEFLECTION_LIMIT",
@@ -686,6 +687,93 @@ def substation_power_peak_w(channels: Mapping[str, np.ndarray]) -> float | None:
     """The largest power the wayside supply delivered (W; ``substation_power_w``), None without the channel."""
     sub = channels.get("substation_power_w")
     return finite_max(np.asarray(sub, float)) if sub is not None and len(sub) else None
+
+
+def line_power(trains: Sequence[Mapping[str, np.ndarray]], *, substation_spacing_m: float) -> dict:
+    """The wayside's power with several trains on the line (:mod:`maglev_mj.train.line`).
+
+    ``trains``: each train's ``time_s`` on the line's clock (its own time plus its departure offset),
+    ``station_m`` and ``substation_power_w`` (its recorded samples). On the union of their sample times (each
+    train's power interpolated, zero where it is not running) the line's total and each substation's share (a
+    train's power to the substation of the stretch its centre is in, ``substation_spacing_m`` each, the first
+    from station 0). Returns ``time_s`` (n,), ``substation_power_w`` (n,) the total, ``per_substation_w``
+    (n_sub, n), and the peaks, each :func:`substation_power_peak_w` of its series: ``line_power_peak_w`` (all
+    trains together), ``substation_power_peaks_w`` (per substation, a list) and ``train_power_peaks_w`` (each
+    train alone)."""
+    times = [np.asarray(tr["time_s"], float) for tr in trains]
+    grid = np.unique(np.concatenate(times)) if times else np.zeros(0)
+    total = np.zeros(grid.shape)
+    shares = []
+    for t, tr in zip(times, trains):
+        pw = np.interp(grid, t, np.asarray(tr["substation_power_w"], float), left=0.0, right=0.0)
+        x = np.interp(grid, t, np.asarray(tr["station_m"], float))
+        total += pw
+        shares.append((np.floor(x / substation_spacing_m).astype(np.int64), pw))
+    n_sub = 1 + max([int(k.max()) for k, _ in shares if k.size] or [0])
+    per = np.zeros((n_sub, grid.size))
+    for k, pw in shares:
+        np.add.at(per, (np.clip(k, 0, n_sub - 1), np.arange(grid.size)), pw)
+    return {"time_s": grid, "substation_power_w": total, "per_substation_w": per,
+            "line_power_peak_w": substation_power_peak_w({"substation_power_w": total}),
+            "substation_power_peaks_w": [substation_power_peak_w({"substation_power_w": row}) for row in per],
+            "train_power_peaks_w": [substation_power_peak_w(tr) for tr in trains]}
+
+
+def closest_approach(ahead: Mapping[str, np.ndarray], behind: Mapping[str, np.ndarray], *, length_m: float,
+                     ahead_leaves_s: float = math.inf) -> dict:
+    """How close a train came to the one ahead of it (:mod:`maglev_mj.train.line`).
+
+    ``ahead``, ``behind``: ``time_s`` on the line's clock and ``station_m`` (the vehicle centre) of each;
+    ``length_m`` the vehicle's length; ``ahead_leaves_s`` when the one ahead left the line (after its trip: it
+    holds its last station until then). In distance: ``closest_gap_m``, the least clear distance between the
+    one ahead's tail and the follower's nose (centres less a length) while both are on the line, at
+    ``closest_gap_time_s`` with the follower's centre at ``closest_gap_station_m``. In time:
+    ``closest_time_gap_s``, the least over stations x of the time the follower's centre first reaches x less
+    the time the one ahead's centre last left it (at a platform: the follower's arrival after the leader's
+    departure), at station ``closest_time_gap_station_m`` (stations every 0.5 m over the stretch both ran)."""
+    ta, xa = np.asarray(ahead["time_s"], float), np.asarray(ahead["station_m"], float)
+    tb, xb = np.asarray(behind["time_s"], float), np.asarray(behind["station_m"], float)
+    out = dict.fromkeys(("closest_gap_m", "closest_gap_time_s", "closest_gap_station_m", "closest_time_gap_s",
+                         "closest_time_gap_station_m"))
+    on = (tb >= ta[0]) & (tb <= ahead_leaves_s) if ta.size else np.zeros(tb.shape, bool)
+    if np.any(on):
+        gap = np.interp(tb[on], ta, xa) - xb[on] - length_m
+        i = int(np.nanargmin(gap))
+        out.update(closest_gap_m=float(gap[i]), closest_gap_time_s=float(tb[on][i]),
+                   closest_gap_station_m=float(xb[on][i]))
+    if ta.size and tb.size:
+        reach_a, reach_b = np.maximum.accumulate(xa), np.maximum.accumulate(xb)
+        x = np.arange(max(reach_a[0], reach_b[0]), min(reach_a[-1], reach_b[-1]), 0.5)
+        if x.size:
+            left_a = ta[np.minimum(np.searchsorted(reach_a, x, side="right"), ta.size - 1)]  # first past x
+            reach = tb[np.minimum(np.searchsorted(reach_b, x, side="left"), tb.size - 1)]    # first at x
+            dt = reach - left_a
+            i = int(np.argmin(dt))
+            out.update(closest_time_gap_s=float(dt[i]), closest_time_gap_station_m=float(x[i]))
+    return out
+
+
+#: a follower's trip is "unchanged" against the single train's when its trip time is within this (s): the planned
+#: trips are the same to the microsecond; the recorded arrival is resolved to a record row (5 ms on the urban line)
+#: and the arrival test's threshold crossing moves by a few rows with the sensors' noise
+LINE_TRIP_TIME_TOL_S = 0.1
+#: ... and its net supply energy within this fraction: the trains differ only in their sensors' noise seeds
+#: (``sim.seed + i``), which moves the urban line's 30.7 kWh by a few tenths of a percent
+LINE_ENERGY_TOL = 0.01
+
+
+def trip_unchanged(single: Mapping, other: Mapping) -> bool:
+    """Whether the trip of ``other`` (a summary, :func:`trip_report`'s keys) is that of ``single``: both completed,
+    trip times within :data:`LINE_TRIP_TIME_TOL_S`, net supply energies (``energy_supply_kwh``, else
+    ``energy_kwh``) within :data:`LINE_ENERGY_TOL` of the single's."""
+    if not (single.get("trip_completed") and other.get("trip_completed")):
+        return False
+    ta, tb = single.get("trip_time_s"), other.get("trip_time_s")
+    key = "energy_supply_kwh" if single.get("energy_supply_kwh") is not None else "energy_kwh"
+    ea, eb = single.get(key), other.get(key)
+    if None in (ta, tb, ea, eb):
+        return False
+    return abs(tb - ta) <= LINE_TRIP_TIME_TOL_S and abs(eb - ea) <= LINE_ENERGY_TOL * abs(ea)
 
 
 def section_energy_kwh(energy_j: Mapping[str, float]) -> dict[str, float] | None:

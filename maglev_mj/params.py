@@ -637,6 +637,35 @@ class CouplerParams:
 
 
 @dataclass
+class LineParams:
+    """Several trains on one line (issue 24 item 4, :mod:`maglev_mj.train.line`): each the scenario's vehicle on
+    its own route, the next departing ``headway_s`` after the one before, over the guideway-fixed stator sections
+    (``lsm.stator = "sections"``) of one shared wayside, kept apart by a moving-block supervision."""
+
+    trains: int = p(1, "trains on the line; 1 = the single vehicle, bit for bit as before", ge=1, le=4)
+    headway_s: float = p(
+        120.0, "time between one train's departure from the first station and the next's; the paper's 2-minute "
+        "headway", gt=0)
+    follower_stops: list = p(
+        [], "the route of every train after the first, [[line.follower_stops]] tables; empty = the scenario's "
+        "route.stops (the same route, offset in time)", item=StopParams)
+    inverter_sets: int = p(
+        1, "sets of wayside inverters per substation (each the 2N inverters one vehicle's switched stretch needs); "
+        "1: a substation's stretch feeds one train at a time (a propulsion block, as a block-switched long "
+        "stator with one converter set per feed zone); 2 or more: any two trains need only be a section apart", ge=1)
+    margin_m: float = p(
+        25.0, "safety margin of the moving-block supervision beyond the braking distance and the block; about two "
+        "car lengths, for the position error and the brake's build-up", ge=0)
+    terminal_clear_s: float = p(
+        20.0, "a train that has ended its trip leaves the line (to the turnback or the depot, not simulated) this "
+        "long after its arrival; the stations' 20 s dwell", ge=0)
+    supervision: str = p(
+        "moving_block", "moving_block: a follower is held at its platform until its next leg keeps the separation "
+        "(braking distance + block + margin) from the train ahead; none: no supervision (the interlock alone: a "
+        "follower's drives are not energised on the sections the train ahead holds)", choices=("moving_block", "none"))
+
+
+@dataclass
 class Params:
     """The full parameter set of one scenario."""
 
@@ -659,6 +688,7 @@ class Params:
     stand: StandParams = field(default_factory=StandParams)
     train: TrainParams = field(default_factory=TrainParams)
     coupler: CouplerParams = field(default_factory=CouplerParams)
+    line: LineParams = field(default_factory=LineParams)
     name: str = "default"
     source: str = "<defaults>"
 

@@ -398,6 +398,11 @@ def run_scenario(path_or_params: str | Path | Params, overrides: Mapping | None 
 
         raise ScenarioError(f"{params.source}: train.cars = {params.train.cars}: a train runs with "
                             "maglev_mj.train.run_train (as maglev run does), not as one vehicle")
+    if params.line.trains > 1:
+        from .errors import ScenarioError
+
+        raise ScenarioError(f"{params.source}: line.trains = {params.line.trains}: a line runs with "
+                            "maglev_mj.train.line.run_line (as maglev run does), not as one vehicle")
     mode = params.scenario.mode
     if mode != "run":
         from .test_stand import run_test_stand

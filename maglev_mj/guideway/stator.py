@@ -55,7 +55,7 @@ from ..params import Params
 __all__ = ["StatorMap", "StatorSections", "stator_map", "section_span_m", "switch_sections", "overlap_weights",
            "feeder_ohm", "wayside_losses", "section_length_m", "inverters_per_side", "substation_spacing_m",
            "initial_sections",
-           "boundary_crossings_m", "section_dead", "NO_SECTION"]
+           "boundary_crossings_m", "section_dead", "NO_SECTION", "NOT_HELD"]
 
 _SIX_OVER_PI = 6.0 / math.pi
 #: ``StatorMap.fault_section`` of no faulty section
@@ -75,6 +75,8 @@ class StatorMap(NamedTuple):
     ``receptive`` (braking into the supply, else into a resistor); the wayside faults
     (``[faults]``): the left-side ``fault_section`` they hit (:data:`NO_SECTION`: none), its feeder
     open from ``feeder_fault_s`` (0: never), its switching ``switch_late_m`` of travel late (0: on time).
+    ``held_m`` (2,): the stations ``[lo, hi)`` where another train holds the wayside (:mod:`maglev_mj.train.line`):
+    a section whose centre lies there is not energised for this vehicle (:data:`NOT_HELD`, an empty interval: none).
     """
 
     enabled: boolean
@@ -97,6 +99,11 @@ class StatorMap(NamedTuple):
     fault_section: int64
     feeder_fault_s: float64
     switch_late_m: float64
+    held_m: float64[:]
+
+
+#: ``StatorMap.held_m`` of a vehicle alone on the line: an empty interval (no section held by another train)
+NOT_HELD = (math.inf, math.inf)
 
 
 def section_length_m(params: Params) -> float:
@@ -140,7 +147,8 @@ def stator_map(params: Params, *, enabled: bool | None = None) -> StatorMap:
                       span_lo_m=0.0, span_hi_m=0.0, segment_half_m=h, segment_side=side, segment_x_m=x,
                       r_section_ohm=0.0, l_section_h=0.0, feeder_ohm_per_m=0.0, substation_spacing_m=1.0,
                       dc_link_v=0.0, inverter_on_ohm=0.0, inverter_threshold_v=0.0, receptive=True,
-                      fault_section=NO_SECTION, feeder_fault_s=0.0, switch_late_m=0.0)
+                      fault_section=NO_SECTION, feeder_fault_s=0.0, switch_late_m=0.0,
+                      held_m=np.array(NOT_HELD))
     ls = section_length_m(params)
     stator_m = 2.0 * params.magnets.array_length_m * params.vehicle.modules  # under all arrays, both sides
     spacing = substation_spacing_m(params)
@@ -159,7 +167,8 @@ def stator_map(params: Params, *, enabled: bool | None = None) -> StatorMap:
                   substation_spacing_m=spacing, dc_link_v=vdc, inverter_on_ohm=w.inverter_on_ohm,
                   inverter_threshold_v=w.inverter_threshold_v, receptive=bool(w.receptive),
                   fault_section=int(math.floor(f.wayside_fault_station_m / ls)) if f.wayside_fault_station_m > 0
-                  else NO_SECTION, feeder_fault_s=f.feeder_fault_s, switch_late_m=f.switch_late_m)
+                  else NO_SECTION, feeder_fault_s=f.feeder_fault_s, switch_late_m=f.switch_late_m,
+                  held_m=np.array(NOT_HELD))
 
 
 @numba.njit(cache=True, inline="always")
@@ -240,7 +249,11 @@ def feeder_ohm(sm, side, n):
 def section_dead(sm, side, n, position_m, time_s):
     """Whether section ``n`` of ``side`` carries no current in the period starting at ``time_s`` (position
     reading ``position_m``): the faulty left section with its feeder open, or not yet switched on by a late
-    switch (its switch-on, due when the switched-on stretch reaches its start, comes ``switch_late_m`` later)."""
+    switch (its switch-on, due when the switched-on stretch reaches its start, comes ``switch_late_m`` later); or
+    held by another train (its centre in ``sm.held_m``: the interlock does not switch it to this vehicle's inverter)."""
+    centre = (n + 0.5) * sm.section_length_m + sm.offset_m[side]
+    if sm.held_m[0] <= centre < sm.held_m[1]:
+        return True
     if side != 0 or n != sm.fault_section:
         return False
     if sm.feeder_fault_s > 0.0 and time_s >= sm.feeder_fault_s:

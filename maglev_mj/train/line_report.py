@@ -1,0 +1,75 @@
+"""The summary of a line run (:class:`~maglev_mj.train.line.LineSimulation`): each train's trip, how close they
+came, the wayside's power with every train on it, and whether the followers' trips ran unchanged.
+
+Every number comes from :mod:`maglev_mj.metrics` (:func:`~maglev_mj.metrics.closest_approach`,
+:func:`~maglev_mj.metrics.line_power`, :func:`~maglev_mj.metrics.trip_unchanged`); this only assembles them.
+"""
+
+from __future__ import annotations
+
+from .. import metrics as mx
+from ..guideway.report import section_summary
+from ..results import json_ready, summarize
+
+__all__ = ["line_summary", "TRAIN_KEYS"]
+
+#: each train's summary keys the line's ``per_train`` list keeps
+TRAIN_KEYS = ("trip_completed", "trip_reason", "trip_time_s", "final_station_m", "max_speed_m_s",
+              "rms_speed_error_m_s", "min_lev_gap_m", "peak_current_pu", "ride_comfort_av_m_s2", "energy_kwh",
+              "energy_supply_kwh", "energy_supply_kwh_per_km", "substation_power_peak_w", "legs")
+
+
+def line_summary(line, per_train: list[dict], *, completed: bool, reason: str | None, shortest: dict) -> dict:
+    """The summary of ``line`` (a run :class:`~maglev_mj.train.line.LineSimulation`) from each train's channels
+    ``per_train`` (own clock): the first train's keys (as a single vehicle's run) but ``trip_completed`` and
+    ``trip_reason``, which are the line's (every train did its trip), then ``line``: ``trains``, ``headway_s``,
+    ``inverter_sets``, ``supervision``, ``margin_m``, ``block`` (``per_stretch`` and the lengths),
+    ``shortest_headway`` (``shortest``: :func:`~maglev_mj.train.line.shortest_headway_s` on the planned trips), ``per_train``
+    (``offset_s``, ``holds_s``, ``leaves_s``, ``interlock_denied_s``, ``first_denied_s``, the closest approach
+    to the train ahead, ``unchanged`` against the first train's trip, and :data:`TRAIN_KEYS`), and the power:
+    :func:`~maglev_mj.metrics.line_power`'s peaks."""
+    params = line.params
+    curves = line.sims[0].alignment.curves()
+    trains = []
+    for tp, sim, ch in zip(line.train_params, line.sims, per_train):
+        s = summarize(tp, ch, completed=completed, reason=reason, wall_time_s=line.wall_time_s,
+                      extra={"energy": dict(sim.energy), "engine": sim.engine,
+                             "sections": section_summary(tp, ch, sim.energy)}, curves=curves)
+        trains.append(s)
+    out = {k: v for k, v in trains[0].items() if k != "params"}
+    late = [(i, s["trip_reason"]) for i, s in enumerate(trains) if s["trip_completed"] is not True]
+    out["trip_completed"] = not late
+    out["trip_reason"] = f"train {late[0][0]}: {late[0][1]}" if late else None
+    clock = [{"time_s": ch["time_s"] + line.offset_s(i), "station_m": ch["station_m"],
+              "substation_power_w": ch["substation_power_w"]} for i, ch in enumerate(per_train)]
+    power = mx.line_power(clock, substation_spacing_m=line.blocks.spacing_m)
+    rows = []
+    for i, (plan, s) in enumerate(zip(line.plans, trains)):
+        row = {"train": i, "offset_s": line.offset_s(i), "holds_s": list(plan.holds_s), "leaves_s": plan.leaves_s,
+               "interlock_denied_s": line.denied_s[i], "first_denied_s": line.first_denied_s[i]}
+        if i > 0:
+            row.update(mx.closest_approach(clock[i - 1], clock[i], length_m=params.vehicle.length_m,
+                                           ahead_leaves_s=line.plans[i - 1].leaves_s))
+            row["unchanged"] = mx.trip_unchanged(trains[0], s) and not any(plan.holds_s) and line.denied_s[i] == 0.0
+        row.update({k: s.get(k) for k in TRAIN_KEYS})
+        rows.append(row)
+    b = line.blocks
+    ln = params.line
+    out["line"] = {
+        "trains": ln.trains, "headway_s": ln.headway_s, "inverter_sets": ln.inverter_sets,
+        "supervision": ln.supervision, "margin_m": ln.margin_m, "terminal_clear_s": ln.terminal_clear_s,
+        "block": {"per_stretch": b.per_stretch, "substation_spacing_m": b.spacing_m,
+                  "section_length_m": b.section_length_m, "switched_stretch_m": b.span_hi_m - b.span_lo_m},
+        "shortest_headway": shortest,
+        "closest_gap_m": min((r["closest_gap_m"] for r in rows[1:] if r.get("closest_gap_m") is not None),
+                             default=None),
+        "closest_time_gap_s": min((r["closest_time_gap_s"] for r in rows[1:]
+                                   if r.get("closest_time_gap_s") is not None), default=None),
+        "line_power_peak_w": power["line_power_peak_w"],
+        "substation_power_peaks_w": power["substation_power_peaks_w"],
+        "train_power_peaks_w": power["train_power_peaks_w"],
+        "per_train": rows,
+    }
+    out["engine"] = line.engine
+    out["params"] = params.to_dict()
+    return json_ready(out)

@@ -1,0 +1,187 @@
+"""Two trains on one line over the long stator's sections (issue 24 item 4): the block rule, the supervision's
+holds, the shortest headway, the interlock in the drive kernel, and a short two-train run.
+
+The closed-loop cases run the test vehicle on a 40 m line at 4 m/s (17 s of trip each); the urban
+line's numbers are in docs/guide/trains.md.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from maglev_mj import metrics as mx
+from maglev_mj.errors import ScenarioError
+from maglev_mj.guideway.stator import NOT_HELD, section_dead, stator_map
+from maglev_mj.params import load_scenario
+from maglev_mj.sim import Simulation, run_scenario
+from maglev_mj.train.line import Blocks, LineSimulation, plan_line, shortest_headway_s, train_params
+
+BASELINE = "scenarios/baseline.toml"
+URBAN = "scenarios/urban_line_two_trains.toml"
+
+# a short line for the closed loop: 40 m, rest to rest at up to 4 m/s with one stop at 20 m (1 s dwell)
+SHORT = {"lsm.stator": "sections", "line.trains": 2, "line.inverter_sets": 2, "line.margin_m": 1.0,
+         "line.terminal_clear_s": 1.0, "track.elements": [{"type": "straight", "length_m": 40.0}], "profile.v_max_m_s": 4.0,
+         "profile.start_station_m": 3.0, "profile.stop_margin_m": 3.0,
+         "route.stops": [{"station_m": 20.0, "dwell_s": 1.0}], "sim.duration_s": 18.0}
+
+
+def _short(**extra):
+    p = load_scenario(BASELINE)
+    return p.replace({**SHORT, **extra})
+
+
+# --------------------------------------------------------------------------- the rule and the plan
+
+
+def test_block_rule_per_substation_and_per_section():
+    p = load_scenario(URBAN)
+    b = Blocks(p)
+    assert b.per_stretch and b.spacing_m == pytest.approx(1125.0)
+    # a train at 1000 m (switched stretch 994.7-1005.3 m) holds the whole first substation's stretch
+    assert b.held_m(1000.0) == pytest.approx((0.0, 1125.0))
+    # one straddling the border holds both stretches
+    assert b.held_m(1124.0) == pytest.approx((0.0, 2250.0))
+    s = Blocks(p.replace({"line.inverter_sets": 2}))
+    lo, hi = s.held_m(1000.0)  # its sections, padded by one section each way
+    assert lo == pytest.approx(1000.0 + s.span_lo_m - s.section_length_m)
+    assert hi == pytest.approx(1000.0 + s.span_hi_m + s.section_length_m)
+    # the jerk-limited stopping distance: from 44.4 m/s at 1.6 m/s^2 and 2.5 m/s^3, v^2/2a + v a/2j
+    assert s.stopping_m(44.4) == pytest.approx(44.4 ** 2 / 3.2 + 44.4 * 1.6 / 5.0)
+    assert s.stopping_m(0.0) == 0.0
+
+
+def test_supervision_holds_a_follower_exactly_as_long_as_the_rule_needs():
+    """On the urban line with one inverter set per substation the leader holds the last stretch (3375-4500 m) from
+    its approach to C until it leaves D; at 120 s the follower must wait at B. Its hold is the least that keeps the
+    rule over its next leg: 0.1 s less and the rule is broken on the plan."""
+    from maglev_mj.train.line import _plan, _violation
+
+    p = load_scenario(URBAN)
+    lead, follow = plan_line(p)
+    assert lead.holds_s == (0.0, 0.0, 0.0) and follow.offset_s == 120.0
+    hold = follow.holds_s[1]
+    assert follow.holds_s[0] == 0.0 and 1.0 < hold < 60.0 and follow.holds_s[2] == 0.0
+    b = Blocks(p)
+    assert _violation(b, lead, follow, 1) is None
+    shorter = _plan(p, 1, 120.0, [0.0, hold - 0.1, 0.0])
+    assert _violation(b, lead, shorter, 1) is not None
+    # without the supervision nothing is held
+    assert plan_line(p, supervision=False)[1].holds_s == (0.0, 0.0, 0.0)
+
+
+def test_shortest_headway_is_where_holds_begin():
+    p = load_scenario(URBAN)
+    for sets in (1, 2):
+        q = p.replace({"line.inverter_sets": sets})
+        h = shortest_headway_s(q)
+        # at the shortest headway nothing is held; a second shorter, the follower is
+        assert not any(plan_line(q, headway_s=h["headway_s"])[1].holds_s)
+        assert any(plan_line(q, headway_s=h["headway_s"] - 1.0)[1].holds_s)
+        # what binds: the follower at speed, a stopping distance (plus block and margin) short of the leader's block
+        assert h["behind_speed_m_s"] > 40.0 and h["stopping_m"] > 600.0
+        b = Blocks(q)
+        reach = h["behind_station_m"] + b.span_hi_m + h["stopping_m"] + q.line.margin_m
+        # its reach has just entered the ahead's block (padded by a section); 3 m: a plan step (0.05 s) at 44 m/s
+        assert -3.0 < h["block_start_m"] - reach < b.section_length_m + 1e-9
+
+
+def test_bad_line_is_one_line_error():
+    p = load_scenario(BASELINE)
+    with pytest.raises(ScenarioError, match="lsm.stator"):
+        LineSimulation(p.replace({"line.trains": 2, "route.curve_limits": True}))
+    with pytest.raises(ScenarioError, match="line.inverter_sets"):
+        LineSimulation(_short(**{"line.trains": 3}))
+    with pytest.raises(ScenarioError, match="run_line"):
+        run_scenario(_short())
+
+
+# --------------------------------------------------------------------------- the interlock in the kernel
+
+
+def test_held_sections_are_dead_and_nothing_else():
+    p = _short()
+    sm = stator_map(p)
+    assert tuple(sm.held_m) == NOT_HELD
+    ls = float(sm.section_length_m)
+    sm.held_m[:] = (2 * ls, 4 * ls)  # the sections whose centres lie in [2 Ls, 4 Ls): 2 and 3, both sides
+    dead = [section_dead(sm, side, n, 0.0, 0.0) for side in (0, 1) for n in range(6)]
+    assert dead == [False, False, True, True, False, False] * 2
+
+
+# --------------------------------------------------------------------------- two trains on a short line
+
+
+@pytest.fixture(scope="module")
+def short_line():
+    p = _short(**{"line.headway_s": 4.0})
+    line = LineSimulation(p)
+    done, reason = line.run()
+    return p, line, done, reason
+
+
+def test_two_trains_complete_and_keep_apart(short_line):
+    from maglev_mj.train.line_report import line_summary
+
+    p, line, done, reason = short_line
+    assert done, reason
+    per_train = [s.channels() for s in line.sims]
+    s = line_summary(line, per_train, completed=done, reason=reason, shortest=shortest_headway_s(p))
+    assert s["trip_completed"], s["trip_reason"]
+    ln = s["line"]
+    f = ln["per_train"][1]
+    assert f["trip_completed"] and f["interlock_denied_s"] == 0.0
+    # the follower at 4 s is held (at the first station: its whole first leg must keep clear of the leader, which
+    # dwells 1 s at the stop ahead)
+    assert sum(f["holds_s"]) > 0.0
+    # the rule kept: never closer than the two blocks (a section each way) and the margin, nose to tail
+    b = line.blocks
+    rule_m = 2 * b.section_length_m + p.line.margin_m + (b.span_hi_m - b.span_lo_m) - p.vehicle.length_m
+    # 0.25 m: the supervision's plan step (0.05 s, 0.2 m at 4 m/s) and the trains' tracking of their plans (mm)
+    assert f["closest_gap_m"] >= rule_m - 0.25
+    assert 0.0 < f["closest_time_gap_s"] < 10.0
+    # both on the wayside at once: the line's peak is at least either train's and at most their sum
+    peaks = ln["train_power_peaks_w"]
+    assert max(peaks) <= ln["line_power_peak_w"] <= sum(peaks) * (1 + 1e-12)
+
+
+def test_follower_runs_its_own_single_trip_bit_for_bit(short_line):
+    """The interlock held sections against the follower all along (the leader's block) but never one it needed:
+    its run is its own scenario's single-vehicle run to the last bit, and the leader's is the scenario's."""
+    p, line, _, _ = short_line
+    for i in (0, 1):
+        single = Simulation(train_params(p, line.plans[i], i))
+        single.run()
+        a, b = single.channels(), line.sims[i].channels()
+        assert a.keys() == b.keys()
+        for name in a:
+            np.testing.assert_array_equal(a[name], b[name], err_msg=f"train {i}: {name}")
+
+
+def test_without_supervision_the_interlock_bites():
+    """No supervision and a 1 s headway: the follower runs into the leader's block, where its drives are not
+    energised (counted), and its trip is no longer its single trip."""
+    p = _short(**{"line.headway_s": 1.0, "line.supervision": "none", "sim.duration_s": 8.0})
+    line = LineSimulation(p)
+    line.run()
+    assert line.denied_s[1] > 0.0 and line.first_denied_s[1] is not None
+    single = Simulation(train_params(p, line.plans[1], 1))
+    single.run()
+    ours = line.sims[1].channels()["thrust_n"]
+    theirs = single.channels()["thrust_n"]
+    n = min(len(ours), len(theirs))
+    assert not np.array_equal(ours[:n], theirs[:n])
+
+
+def test_closest_approach_metric():
+    t = np.arange(0.0, 10.0, 0.5)
+    ahead = {"time_s": t, "station_m": 10.0 + 2.0 * t}
+    behind = {"time_s": t, "station_m": 2.0 * np.maximum(t - 2.0, 0.0)}  # the same motion 2 s later, 10 m behind
+    out = mx.closest_approach(ahead, behind, length_m=4.0)
+    # before it moves the follower is 10 + 2 t - 0 - 4 away: least at t = 0 (6 m); the time gap is 2 s + 10 m / 2 m/s
+    assert out["closest_gap_m"] == pytest.approx(6.0)
+    assert out["closest_time_gap_s"] == pytest.approx(7.0, abs=0.5)
+    assert math.isfinite(out["closest_time_gap_station_m"])
