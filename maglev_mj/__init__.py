@@ -22,6 +22,8 @@ _NOT_ENGINE = {"__init__.py", "__main__.py", "cli.py", "sweep", "pool.py", "plot
                "output.py", "first_run.py", "guards.py", "terminal.py", "errors.py", "lift_bound.py",
                "trip_plots.py", "modes", "faults", "sections_study.py", "guideway_study.py", "gym_registry.py",
                "bench", "env"}  # the env's two kernels (observation, reward) call nothing of another file: numba's own check
+#: modules inside an engine package that hold no kernel (their edits need no recompilation)
+_NOT_ENGINE_FILES = {"train/line.py", "train/line_report.py"}
 
 
 def _engine_digest() -> str:
@@ -29,8 +31,8 @@ def _engine_digest() -> str:
     digest = _hashlib.sha256()
     here = _Path(__file__).resolve().parent
     for path in sorted(here.rglob("*.py")):
-        if path.relative_to(here).parts[0] in _NOT_ENGINE:  # a top-level module or package
-            continue
+        if path.relative_to(here).parts[0] in _NOT_ENGINE or path.relative_to(here).as_posix() in _NOT_ENGINE_FILES:
+            continue  # a top-level module or package, or a kernel-free module of an engine package
         digest.update(path.relative_to(here).as_posix().encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()[:16]

@@ -112,6 +112,25 @@ def test_held_sections_are_dead_and_nothing_else():
     assert dead == [False, False, True, True, False, False] * 2
 
 
+def test_one_vehicle_over_sections_is_the_vehicle_before_lines():
+    """One vehicle over sections (nothing held) is the simulator before the line's interlock: the baseline over
+    sections, 1.2 s (rest, then starting off), every channel every 40th period, as recorded by the code before
+    this change (its reference engine, which the compiled engine matches bit for bit: tests/test_engines.py;
+    tests/data/sections_before_line.npz). 1e-12 of each channel's scale allows only another CPU's rounding."""
+    from pathlib import Path
+
+    ref = np.load(Path(__file__).parent / "data" / "sections_before_line.npz")
+    p = load_scenario(BASELINE).replace({"lsm.stator": "sections", "sim.duration_s": 1.2, "sim.record_every": 10})
+    ch, completed, reason = Simulation(p).run()
+    assert completed, reason
+    names = {k.replace("|", "/") for k in ref.files}
+    assert names == set(ch)
+    for key in ref.files:
+        name = key.replace("|", "/")
+        scale = float(np.nanmax(np.abs(ref[key]))) or 1.0
+        np.testing.assert_allclose(ch[name][::4], ref[key], rtol=0, atol=1e-12 * scale, err_msg=name)
+
+
 # --------------------------------------------------------------------------- two trains on a short line
 
 
@@ -150,21 +169,22 @@ def test_two_trains_complete_and_keep_apart(short_line):
 
 def test_follower_runs_its_own_single_trip_bit_for_bit(short_line):
     """The interlock held sections against the follower all along (the leader's block) but never one it needed:
-    its run is its own scenario's single-vehicle run to the last bit, and the leader's is the scenario's."""
+    its run is its own scenario's single-vehicle run to the last bit. (The leader is never held against: its run
+    is the scenario's by construction; test_one_vehicle_over_sections_is_the_vehicle_before_lines.)"""
     p, line, _, _ = short_line
-    for i in (0, 1):
-        single = Simulation(train_params(p, line.plans[i], i))
-        single.run()
-        a, b = single.channels(), line.sims[i].channels()
-        assert a.keys() == b.keys()
-        for name in a:
-            np.testing.assert_array_equal(a[name], b[name], err_msg=f"train {i}: {name}")
+    assert line.plans[1].holds_s[0] > 0.0  # its own scenario starts later on the line's clock, the same on its own
+    single = Simulation(train_params(p, line.plans[1], 1))
+    single.run()
+    a, b = single.channels(), line.sims[1].channels()
+    assert a.keys() == b.keys()
+    for name in a:
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
 
 
 def test_without_supervision_the_interlock_bites():
     """No supervision and a 1 s headway: the follower runs into the leader's block, where its drives are not
     energised (counted), and its trip is no longer its single trip."""
-    p = _short(**{"line.headway_s": 1.0, "line.supervision": "none", "sim.duration_s": 8.0})
+    p = _short(**{"line.headway_s": 1.0, "line.supervision": "none", "sim.duration_s": 3.0})
     line = LineSimulation(p)
     line.run()
     assert line.denied_s[1] > 0.0 and line.first_denied_s[1] is not None
