@@ -728,9 +728,9 @@ def closest_approach(ahead: Mapping[str, np.ndarray], behind: Mapping[str, np.nd
     holds its last station until then). In distance: ``closest_gap_m``, the least clear distance between the
     one ahead's tail and the follower's nose (centres less a length) while both are on the line, at
     ``closest_gap_time_s`` with the follower's centre at ``closest_gap_station_m``. In time:
-    ``closest_time_gap_s``, the least over stations x of the time the follower's centre first reaches x less
-    the time the one ahead's centre last left it (at a platform: the follower's arrival after the leader's
-    departure), at station ``closest_time_gap_station_m`` (stations every 0.5 m over the stretch both ran)."""
+    ``closest_time_gap_s``, the least over stations x of the time the follower's nose first reaches x less the
+    time the one ahead's tail first passed it (at a platform: the follower's arrival less the leader's
+    departure, the dwell included), at station ``closest_time_gap_station_m`` (every 0.5 m both ran past)."""
     ta, xa = np.asarray(ahead["time_s"], float), np.asarray(ahead["station_m"], float)
     tb, xb = np.asarray(behind["time_s"], float), np.asarray(behind["station_m"], float)
     out = dict.fromkeys(("closest_gap_m", "closest_gap_time_s", "closest_gap_station_m", "closest_time_gap_s",
@@ -742,11 +742,12 @@ def closest_approach(ahead: Mapping[str, np.ndarray], behind: Mapping[str, np.nd
         out.update(closest_gap_m=float(gap[i]), closest_gap_time_s=float(tb[on][i]),
                    closest_gap_station_m=float(xb[on][i]))
     if ta.size and tb.size:
-        reach_a, reach_b = np.maximum.accumulate(xa), np.maximum.accumulate(xb)
+        reach_a = np.maximum.accumulate(xa) - 0.5 * length_m  # the tail of the one ahead
+        reach_b = np.maximum.accumulate(xb) + 0.5 * length_m  # the nose of the follower
         x = np.arange(max(reach_a[0], reach_b[0]), min(reach_a[-1], reach_b[-1]), 0.5)
         if x.size:
-            left_a = ta[np.minimum(np.searchsorted(reach_a, x, side="right"), ta.size - 1)]  # first past x
-            reach = tb[np.minimum(np.searchsorted(reach_b, x, side="left"), tb.size - 1)]    # first at x
+            left_a = ta[np.minimum(np.searchsorted(reach_a, x, side="right"), ta.size - 1)]  # tail first past x
+            reach = tb[np.minimum(np.searchsorted(reach_b, x, side="left"), tb.size - 1)]    # nose first at x
             dt = reach - left_a
             i = int(np.argmin(dt))
             out.update(closest_time_gap_s=float(dt[i]), closest_time_gap_station_m=float(x[i]))
@@ -758,8 +759,8 @@ def closest_approach(ahead: Mapping[str, np.ndarray], behind: Mapping[str, np.nd
 #: and the arrival test's threshold crossing moves by a few rows with the sensors' noise
 LINE_TRIP_TIME_TOL_S = 0.1
 #: ... and its net supply energy within this fraction: the trains differ only in their sensors' noise seeds
-#: (``sim.seed + i``), which moves the urban line's 30.7 kWh by a few tenths of a percent
-LINE_ENERGY_TOL = 0.01
+#: (``sim.seed + i``), which moved the urban line's 30.66 kWh by 0.02 % (docs/guide/trains.md); 10x that
+LINE_ENERGY_TOL = 0.002
 
 
 def trip_unchanged(single: Mapping, other: Mapping) -> bool:

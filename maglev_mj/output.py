@@ -27,6 +27,10 @@ def _plots(result: Result, directory: Path) -> None:
         from .trip_plots import wayside
 
         wayside(result, directory / "wayside.png")
+    if result.n_samples and result.params.line.trains > 1:
+        from .line_plots import line_plot
+
+        line_plot(result, directory / "line.png")
 
 
 def _recording(result: Result, directory: Path) -> None:
@@ -41,7 +45,8 @@ def save_run(result: Result, directory: str | Path, *, force: bool = False, plot
 
     ``plots``: add the PNG plots (``figure5.png``, ``drive.png``, ``lateral.png``, ``table.png``; and
     ``trip.png``, :func:`maglev_mj.trip_plots.trip`, for a scenario with a route; ``wayside.png``,
-    :func:`maglev_mj.trip_plots.wayside`, for a run over stator sections).
+    :func:`maglev_mj.trip_plots.wayside`, for a run over stator sections; ``line.png``,
+    :func:`maglev_mj.line_plots.line_plot`, for several trains on one line).
     ``recording``: add the rerun recording ``recording.rrd``.
     ``force``: replace an existing results directory (:meth:`Result.save`: never anything else).
     """

@@ -22,7 +22,7 @@ LAYERS: dict[str, tuple[str, ...]] = {
     "models": ("track", "track_elements", "irregularity", "model", "plant", "magnetics", "guideway", "drive", "sensing",
                "control", "vehicle_design", "guards", "lift_bound"),
     "run": ("sim", "engine", "test_stand", "reduced2d", "first_run", "train"),
-    "presentation": ("plots", "trip_plots", "viewer", "render", "output", "terminal"),
+    "presentation": ("plots", "trip_plots", "line_plots", "viewer", "render", "output", "terminal"),
     "studies": ("sweep", "validate", "modes", "faults", "pool", "guideway_study", "sections_study", "bench"),
     "interface": ("cli", "env", "gym_registry", "__main__"),
 }

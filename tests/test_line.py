@@ -201,7 +201,9 @@ def test_closest_approach_metric():
     ahead = {"time_s": t, "station_m": 10.0 + 2.0 * t}
     behind = {"time_s": t, "station_m": 2.0 * np.maximum(t - 2.0, 0.0)}  # the same motion 2 s later, 10 m behind
     out = mx.closest_approach(ahead, behind, length_m=4.0)
-    # before it moves the follower is 10 + 2 t - 0 - 4 away: least at t = 0 (6 m); the time gap is 2 s + 10 m / 2 m/s
+    # before it moves the follower is 10 + 2 t - 0 - 4 away: least at t = 0 (6 m). In time: the follower's nose
+    # reaches x at (x - 2) / 2 + 2 s, the leader's tail passed it at (x + 2 - 10) / 2 s: 5 s apart everywhere
+    # (2 s + the 6 m clear gap at 2 m/s), to the 0.5 s sampling
     assert out["closest_gap_m"] == pytest.approx(6.0)
-    assert out["closest_time_gap_s"] == pytest.approx(7.0, abs=0.5)
+    assert out["closest_time_gap_s"] == pytest.approx(5.0, abs=0.5)
     assert math.isfinite(out["closest_time_gap_station_m"])
