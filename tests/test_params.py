@@ -48,7 +48,8 @@ def test_every_field_is_documented_and_si_named():
                 "eds_model",  # magnets: circuit or static
                 "support", "modes_per_span",  # guideway: a choice, a count
                 "stator", "switching", "inverters_per_side", "receptive",  # long stator: choices, a count, a switch
-                "cars", "fault_car"}  # train: counts
+                "cars", "fault_car",  # train: counts
+                "trains", "follower_stops", "inverter_sets", "supervision"}  # line: counts, a list of tables, a choice
     tables = [(sec, getattr(Params(), sec)) for sec in SECTIONS]
     while tables:
         sec, obj = tables.pop()

@@ -300,7 +300,8 @@ def test_items_compute_from_the_runs(runs):
 
 # a train's scenario is not one vehicle's run: the paper's items are of the single vehicle, and the trains'
 # own checks (tests/test_train.py, the train runner in tests/test_cli_run.py) run it as a train
-SHIPPED = sorted(p.name for p in validate.SCENARIOS.glob("*.toml") if "[train]" not in p.read_text())
+SHIPPED = sorted(p.name for p in validate.SCENARIOS.glob("*.toml")
+                 if "[train]" not in p.read_text() and "[line]" not in p.read_text())  # a line: tests/test_line.py
 
 
 @pytest.fixture(scope="module")
