@@ -89,6 +89,21 @@ def test_shortest_headway_is_where_holds_begin():
         assert -3.0 < h["block_start_m"] - reach < b.section_length_m + 1e-9
 
 
+def test_a_follower_on_its_own_route_is_planned_on_it():
+    """An express follower (no stops: ``[[line.follower_stops]]`` given, here a single stop at C) on the urban line
+    with two inverter sets: its trip is planned on its own route, and 60 s behind a train that stops at B and C
+    it catches up, so the supervision holds it at A: as long as it must and no longer."""
+    from maglev_mj.train.line import _plan, _violation
+
+    p = load_scenario(URBAN).replace({"line.inverter_sets": 2, "line.headway_s": 60.0,
+                                      "line.follower_stops": [{"station_m": 3500.0, "dwell_s": 20.0}]})
+    lead, follow = plan_line(p)
+    assert [x.station_m for x in follow.params.route.stops] == [3500.0]
+    assert len(follow.holds_s) == 2 and follow.holds_s[0] > 0.0
+    assert follow.trip.end_time_s < lead.trip.end_time_s  # no stop at B: a shorter trip
+    assert _violation(Blocks(p), lead, _plan(p, 1, 60.0, [follow.holds_s[0] - 0.1, 0.0]), 0) is not None
+
+
 def test_bad_line_is_one_line_error():
     p = load_scenario(BASELINE)
     with pytest.raises(ScenarioError, match="lsm.stator"):
@@ -155,7 +170,7 @@ def test_two_trains_complete_and_keep_apart(short_line):
     assert f["trip_completed"] and f["interlock_denied_s"] == 0.0
     # the follower at 4 s is held (at the first station: its whole first leg must keep clear of the leader, which
     # dwells 1 s at the stop ahead)
-    assert sum(f["holds_s"]) > 0.0
+    assert sum(f["holds_s"]) > 0.0 and f["unchanged"] is False
     # the rule kept: never closer than the two blocks (a section each way) and the margin, nose to tail
     b = line.blocks
     rule_m = 2 * b.section_length_m + p.line.margin_m + (b.span_hi_m - b.span_lo_m) - p.vehicle.length_m

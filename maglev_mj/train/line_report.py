@@ -26,7 +26,8 @@ def line_summary(line, per_train: list[dict], *, completed: bool, reason: str | 
     ``inverter_sets``, ``supervision``, ``margin_m``, ``block`` (``per_stretch`` and the lengths),
     ``shortest_headway`` (``shortest``: :func:`~maglev_mj.train.line.shortest_headway_s` on the planned trips), ``per_train``
     (``offset_s``, ``holds_s``, ``leaves_s``, ``interlock_denied_s``, ``first_denied_s``, the closest approach
-    to the train ahead, ``unchanged`` against the first train's trip, and :data:`TRAIN_KEYS`), and the power:
+    to the train ahead, ``unchanged`` against the first train's trip (None on another route), and
+    :data:`TRAIN_KEYS`), and the power:
     :func:`~maglev_mj.metrics.line_power`'s peaks."""
     params = line.params
     curves = line.sims[0].alignment.curves()
@@ -50,7 +51,10 @@ def line_summary(line, per_train: list[dict], *, completed: bool, reason: str | 
         if i > 0:
             row.update(mx.closest_approach(clock[i - 1], clock[i], length_m=params.vehicle.length_m,
                                            ahead_leaves_s=line.plans[i - 1].leaves_s))
-            row["unchanged"] = mx.trip_unchanged(trains[0], s) and not any(plan.holds_s) and line.denied_s[i] == 0.0
+            same_route = [(x.station_m, x.dwell_s) for x in line.plans[0].params.route.stops] == \
+                [(x.station_m, x.dwell_s - h) for x, h in zip(plan.params.route.stops, plan.holds_s[1:])]
+            row["unchanged"] = (mx.trip_unchanged(trains[0], s) and not any(plan.holds_s) and line.denied_s[i] == 0.0
+                                ) if same_route else None  # another route: no single trip to compare with
         row.update({k: s.get(k) for k in TRAIN_KEYS})
         rows.append(row)
     b = line.blocks
