@@ -198,8 +198,9 @@ def test_follower_runs_its_own_single_trip_bit_for_bit(short_line):
 
 def test_without_supervision_the_interlock_bites():
     """No supervision and a 1 s headway: the follower runs into the leader's block, where its drives are not
-    energised (counted), and its trip is no longer its single trip."""
-    p = _short(**{"line.headway_s": 1.0, "line.supervision": "none", "sim.duration_s": 3.0})
+    energised (counted), and its trip is no longer its single trip. The Python engine (compiled plant, the
+    controller from Python) runs the same interlock: every channel of both trains bit for bit."""
+    p = _short(**{"line.headway_s": 1.0, "line.supervision": "none", "sim.duration_s": 2.0})
     line = LineSimulation(p)
     line.run()
     assert line.denied_s[1] > 0.0 and line.first_denied_s[1] is not None
@@ -209,6 +210,13 @@ def test_without_supervision_the_interlock_bites():
     theirs = single.channels()["thrust_n"]
     n = min(len(ours), len(theirs))
     assert not np.array_equal(ours[:n], theirs[:n])
+    other = LineSimulation(p, engine="python")
+    other.run()
+    assert other.engine == "python" and other.denied_s == line.denied_s
+    for a, b in zip(line.sims, other.sims):
+        ca, cb = a.channels(), b.channels()
+        for name in ca:
+            np.testing.assert_array_equal(ca[name], cb[name], err_msg=name)
 
 
 def test_closest_approach_metric():
