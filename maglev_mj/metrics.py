@@ -142,6 +142,9 @@ __all__ = [
     "trip_report",
     "trip_stations",
     "trip_verdict",
+    "train_fault_outcome",
+    "emergency_stop",
+    "emergency_trigger_s",
     "wheel_contact_time_s",
 ]
 
@@ -459,6 +462,12 @@ def trip_verdict(params: Params, channels: Mapping[str, np.ndarray], *, complete
     pos_ref, speed_ref = channels.get("pos_ref_m"), channels.get("speed_ref_m_s")
     if any(x is None or not len(x) for x in (t, station, speed, pos_ref, speed_ref)):
         return False, "no record of the trip (time, station, speed and their references)"
+    stop = emergency_stop(params, channels)
+    if stop is not None:
+        return False, (f"emergency brake at t = {stop['trigger_time_s']:.2f} s, {stop['speed_at_brake_m_s']:.2f} m/s "
+                       f"at {stop['station_at_brake_m']:.1f} m: " + (
+                           f"stopped in {stop['stop_time_s']:.2f} s over {stop['stop_distance_m']:.1f} m"
+                           if stop["stopped"] else "not at rest by the end of the run"))
     end_m = params.track.length_m - params.profile.stop_margin_m
     v_max = params.profile.v_max_m_s
     err = np.asarray(speed, float) - np.asarray(speed_ref, float)
@@ -567,6 +576,74 @@ def fault_outcome(params: Params, channels: Mapping[str, np.ndarray], *, fault_t
     speed = np.asarray(channels["speed_m_s"], dtype=float)
     out["speed_at_fault_m_s"] = float(speed[after][0]) if after.any() else None
     out["trip_completed"], out["trip_reason"] = trip_verdict(params, channels, completed=completed, reason=reason)
+    return out
+
+
+# --------------------------------------------------------------------------- the emergency brake (issue 24)
+
+
+def emergency_trigger_s(params: Params, channels: Mapping[str, np.ndarray]) -> float | None:
+    """When the emergency brake applied (s): ``brake.emergency_at_s``, or where the recorded reference
+    ``pos_ref_m`` first reaches ``brake.emergency_at_station_m`` (interpolated between samples; the reference's
+    own time, :func:`maglev_mj.control.emergency.emergency_trigger_s`, to within the samples' rounding). None
+    without a trigger or if the record ends before it."""
+    b, t = params.brake, channels.get("time_s")
+    if t is None or not len(t):
+        return None
+    t = np.asarray(t, float)
+    if b.emergency_at_s > 0:
+        return float(b.emergency_at_s) if b.emergency_at_s <= t[-1] else None
+    ref = channels.get("pos_ref_m")
+    if b.emergency_at_station_m <= 0 or ref is None:
+        return None
+    ref = np.asarray(ref, float)
+    past = np.flatnonzero(ref >= b.emergency_at_station_m)
+    return _crossing_s(t, ref, int(past[0]), b.emergency_at_station_m) if past.size else None
+
+
+def emergency_stop(params: Params, channels: Mapping[str, np.ndarray]) -> dict | None:
+    """What the emergency brake did (None without one in the record). Keys: ``trigger_time_s``,
+    ``speed_at_brake_m_s`` and ``station_at_brake_m`` (interpolated at the trigger), ``stopped`` (the speed fell
+    below :data:`ARRIVE_SPEED_M_S` before the record ended), ``stop_time_s`` and ``stop_distance_m`` (trigger to
+    that sample), ``mean_decel_m_s2`` (speed at the brake over the time to stop), ``peak_decel_m_s2`` (largest
+    ``-dv/dt`` in its :data:`FAULT_ACCEL_WINDOW_S` moving mean), ``decel_demand_m_s2``
+    (``brake.emergency_decel_m_s2``), ``peak_brake_thrust_n`` (largest ``-thrust_n``), ``peak_current_pu`` and
+    ``at_current_limit`` (the drives at :data:`AT_LIMIT_FRACTION` of ``controller.current_limit_pu``: braking
+    with all they have), ``braking_energy_kwh`` and ``peak_braking_power_w`` (the power out of the windings,
+    ``-power_w > 0``: what a receptive supply takes back, or the braking resistor burns)."""
+    t_e = emergency_trigger_s(params, channels)
+    if t_e is None:
+        return None
+    t = np.asarray(channels["time_s"], float)
+    v, x = np.asarray(channels["speed_m_s"], float), np.asarray(channels["station_m"], float)
+    v0, x0 = float(np.interp(t_e, t, v)), float(np.interp(t_e, t, x))
+    after = t >= t_e
+    i0 = int(np.argmax(after))
+    slow = np.flatnonzero(np.abs(v[i0:]) < ARRIVE_SPEED_M_S)
+    stopped = bool(slow.size)
+    i1 = i0 + int(slow[0]) if stopped else t.size - 1
+    window = np.zeros(t.size, bool)
+    window[i0:i1 + 1] = True
+    out: dict = {"trigger_time_s": t_e, "speed_at_brake_m_s": v0, "station_at_brake_m": x0, "stopped": stopped,
+                 "stop_time_s": float(t[i1] - t_e) if stopped else None,
+                 "stop_distance_m": float(x[i1] - x0) if stopped else None}
+    out["mean_decel_m_s2"] = v0 / out["stop_time_s"] if stopped and out["stop_time_s"] > 0 else None
+    dt = sample_durations_s(t)
+    width = max(1, int(round(FAULT_ACCEL_WINDOW_S / float(np.median(dt))))) if t.size > 1 else 1
+    accel = np.convolve(np.gradient(v, t) if t.size > 1 else np.zeros_like(v), np.ones(width) / width, mode="same")
+    out["peak_decel_m_s2"] = finite_max(-accel[window])
+    out["decel_demand_m_s2"] = params.brake.emergency_decel_m_s2
+    thrust, cur, power = (channels.get(k) for k in ("thrust_n", "current_pu", "power_w"))
+    out["peak_brake_thrust_n"] = finite_max(-np.asarray(thrust, float)[window]) if thrust is not None else None
+    out["peak_current_pu"] = finite_max(np.asarray(cur, float)[window]) if cur is not None else None
+    out["at_current_limit"] = (None if out["peak_current_pu"] is None else
+                               bool(out["peak_current_pu"] >= AT_LIMIT_FRACTION * params.controller.current_limit_pu))
+    if power is not None:
+        out_w = np.maximum(-np.asarray(power, float), 0.0) * window
+        out["braking_energy_kwh"] = integral(t, out_w) / J_PER_KWH
+        out["peak_braking_power_w"] = finite_max(out_w[window])
+    else:
+        out["braking_energy_kwh"] = out["peak_braking_power_w"] = None
     return out
 
 
@@ -1155,6 +1232,54 @@ def coupler_metrics(params: Params, channels: Mapping[str, np.ndarray]) -> dict:
     t, p, sw = out["coupler_max_tension_n"], out["coupler_max_compression_n"], out["coupler_max_swing_rad"]
     out["coupler_within_rating"] = (None if t is None else bool(
         t <= c.tension_rating_n and p <= c.compression_rating_n and (sw is None or sw <= c.yaw_limit_rad)))
+    return out
+
+
+#: a train fault's per-car keys (of :func:`fault_outcome`), each recorded as ``car<i>_<key>``
+TRAIN_FAULT_CAR_KEYS = ("landing_speed_m_s", "speed_at_fault_m_s", "least_lev_gap_m", "least_lsm_gap_m",
+                        "peak_wheel_weights", "peak_decel_along_g", "peak_accel_across_g")
+
+
+def train_fault_outcome(car_params: list[Params], channels: Mapping[str, np.ndarray], *, fault_cars: list[int],
+                        fault_time_s: float, completed: bool, reason: str | None) -> dict:
+    """What a fault at ``fault_time_s`` in cars ``fault_cars`` of a train did (the fault catalogue's train row).
+
+    ``car_params``: each car's parameters, lead first; ``channels``: the train's. Each car's
+    :func:`fault_outcome` (on its own channels) gives ``car<i>_<key>`` for :data:`TRAIN_FAULT_CAR_KEYS`; the
+    train's keys are the worst over its cars (``least_*`` the smallest, ``peak_*`` the largest;
+    ``stayed_on_guideway`` and ``trip_completed`` every car's), ``landing_speed_m_s`` the slowest landing of a
+    faulted car (None if none landed), ``others_landing_speed_m_s`` the fastest landing of the other cars (None if
+    none landed: they flew on), ``others_landed`` how many of them landed, ``speed_at_fault_m_s`` the lead's, and
+    the couplers from the fault on (:func:`coupler_extremes_n`, ``coupler_within_rating``)."""
+    from .channels import car_channels
+
+    t = np.asarray(channels["time_s"], float)
+    per = [fault_outcome(p, car_channels(channels, i), fault_time_s=fault_time_s, completed=completed, reason=reason)
+           for i, p in enumerate(car_params)]
+    out: dict = {"stayed_on_guideway": bool(completed)}
+    for key in ("least_lev_gap_m", "least_lsm_gap_m", "least_lateral_clearance_m"):
+        vals = [r[key] for r in per if r[key] is not None]
+        out[key] = min(vals) if vals else None
+    for key in ("peak_decel_along_g", "peak_accel_across_g", "peak_wheel_weights"):
+        vals = [r[key] for r in per if r[key] is not None]
+        out[key] = max(vals) if vals else None
+    faulted = [per[i]["landing_speed_m_s"] for i in fault_cars if per[i]["landing_speed_m_s"] is not None]
+    others = [r["landing_speed_m_s"] for i, r in enumerate(per) if i not in fault_cars
+              and r["landing_speed_m_s"] is not None]
+    out["landing_speed_m_s"] = min(faulted) if faulted else None
+    out["others_landing_speed_m_s"] = max(others) if others else None
+    out["others_landed"] = len(others)
+    out["speed_at_fault_m_s"] = per[0]["speed_at_fault_m_s"]
+    out.update(coupler_extremes_n(channels, t >= fault_time_s))
+    c = car_params[0].coupler
+    ten, com = out["coupler_max_tension_n"], out["coupler_max_compression_n"]
+    out["coupler_within_rating"] = None if ten is None else bool(ten <= c.tension_rating_n
+                                                                 and com <= c.compression_rating_n)
+    late = [(i, r["trip_reason"]) for i, r in enumerate(per) if r["trip_completed"] is False]
+    out["trip_completed"] = not late
+    out["trip_reason"] = f"car {late[0][0]}: {late[0][1]}" if late else None
+    for i, r in enumerate(per):
+        out.update({f"car{i}_{key}": r[key] for key in TRAIN_FAULT_CAR_KEYS})
     return out
 
 

@@ -637,6 +637,26 @@ class CouplerParams:
 
 
 @dataclass
+class BrakeParams:
+    """The emergency brake (issue 24): from its trigger every car's drives brake the train to rest at
+    ``emergency_decel_m_s2`` (the LSM in regenerative braking, up to its current limit), whatever the trip
+    planned (:mod:`maglev_mj.control.emergency`). Off unless a trigger is given. The service braking is the
+    trip's (``profile.a_max_m_s2``)."""
+
+    emergency_at_s: float = p(
+        0.0, "the emergency brake applies at this time (the train line's command to every car); 0 = never", ge=0)
+    emergency_at_station_m: float = p(
+        0.0, "the emergency brake applies when the (lead car's) planned motion reaches this station (an ATP "
+        "trip at a signal or an obstacle); 0 = never", ge=0)
+    emergency_decel_m_s2: float = p(
+        1.5, "emergency braking rate; metro practice 1.2-1.5 m/s^2 (EN 13452-1), the most standing passengers "
+        "keep their footing at (about 1.5); never less than the service braking in progress", gt=0, le=3.0)
+    emergency_jerk_m_s3: float = p(
+        4.0, "jerk of the emergency brake's build-up and release: full rate within 0.4 s (not a comfort limit: "
+        "EN 13452-1 lets the emergency brake build within about 0.5-1 s); the release ramps off at the stop", gt=0)
+
+
+@dataclass
 class Params:
     """The full parameter set of one scenario."""
 
@@ -659,6 +679,7 @@ class Params:
     stand: StandParams = field(default_factory=StandParams)
     train: TrainParams = field(default_factory=TrainParams)
     coupler: CouplerParams = field(default_factory=CouplerParams)
+    brake: BrakeParams = field(default_factory=BrakeParams)
     name: str = "default"
     source: str = "<defaults>"
 
@@ -973,6 +994,13 @@ def _check_cross(pr: Params, source: str) -> None:
                   f"the vehicle (half length {half:g} m) would overhang the end of the track")
     _check_route(pr, bad)
     _check_faults(pr, bad)
+    b = pr.brake
+    if b.emergency_at_s > 0 and b.emergency_at_station_m > 0:
+        raise bad("brake.emergency_at_station_m", b.emergency_at_station_m,
+                  f"give one trigger of the emergency brake: brake.emergency_at_s is {b.emergency_at_s:g} too")
+    if b.emergency_at_station_m > t.length_m:
+        raise bad("brake.emergency_at_station_m", b.emergency_at_station_m,
+                  f"beyond the track's end ({t.length_m:g} m)")
 
 
 def _check_faults(pr: Params, bad) -> None:

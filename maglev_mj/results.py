@@ -387,6 +387,9 @@ def summarize(params: Params, channels: Mapping[str, np.ndarray], *, completed: 
     out.update(mx.girder_metrics(params, ch))  # a flexible guideway's keys (none for a rigid one)
     if params.scenario.mode == "run":
         out.update(mx.trip_report(params, ch, sample_rate_hz=sample_rate_hz, curves=curves))
+        stop = mx.emergency_stop(params, ch)
+        if stop is not None:  # only with [brake] triggered: the summary's keys stay as they were without
+            out["emergency_stop"] = stop
 
     if extra:
         out.update(extra)

@@ -113,16 +113,20 @@ class Profile:
     def from_params(cls, params):
         """The motion of a scenario (:class:`maglev_mj.params.Params`): start station to the stop
         margin. With a planned ``[route]`` (stops, speed limits), the
-        :class:`~maglev_mj.control.trip.Trip` through it (same ``table`` format); else this S-curve."""
+        :class:`~maglev_mj.control.trip.Trip` through it (same ``table`` format); else this S-curve.
+        With an emergency brake triggered (``[brake]``), that motion cut by the brake to rest
+        (:class:`~maglev_mj.control.emergency.EmergencyStop`, same interface)."""
+        from .emergency import with_emergency
+
         if params.route.planned:
             from .trip import Trip
 
-            return Trip.from_params(params)
+            return with_emergency(params, Trip.from_params(params))
         pr = params.profile
-        return cls.plan(
+        return with_emergency(params, cls.plan(
             distance_m=params.track.length_m - pr.start_station_m - pr.stop_margin_m,
             v_max_m_s=pr.v_max_m_s, a_max_m_s2=pr.a_max_m_s2, jerk_m_s3=pr.jerk_m_s3,
-            start_time_s=pr.start_delay_s, start_station_m=pr.start_station_m)
+            start_time_s=pr.start_delay_s, start_station_m=pr.start_station_m))
 
     @staticmethod
     def _trip_distance(v: float, a: float, j: float) -> float:

@@ -60,7 +60,7 @@ import numpy as np
 
 from ..params import STANDARD_GRAVITY_M_S2
 from ..track import Alignment
-from .motion_table import sample_profile
+from .motion_table import MotionRows
 
 __all__ = ["Curve", "Leg", "Trip", "curves_from_alignment", "curve_speed_limit_m_s", "plan_trip",
            "route_limits"]
@@ -149,8 +149,9 @@ class Leg:
 
 
 @dataclass(frozen=True, eq=False)
-class Trip:
-    """A planned trip; build it with :func:`plan_trip` or :meth:`from_params`.
+class Trip(MotionRows):
+    """A planned trip; build it with :func:`plan_trip` or :meth:`from_params`. Its motion table
+    (:class:`~maglev_mj.control.motion_table.MotionRows`: ``table``, ``sample``, the end).
 
     ``rows``: (n, 5) ``(start_time_s, station_m, speed_m_s, accel_m_s2, jerk_m_s3)`` of each
     constant-jerk segment, the last row the end at rest (the format of
@@ -173,46 +174,6 @@ class Trip:
                          stops=[(s.station_m, s.dwell_s) for s in params.route.stops],
                          speed_limits=route_limits(params), v_max_m_s=pr.v_max_m_s, a_max_m_s2=pr.a_max_m_s2,
                          jerk_m_s3=pr.jerk_m_s3, start_time_s=pr.start_delay_s)
-
-    @property
-    def table(self) -> np.ndarray:
-        """A fresh (n, 5) float64 copy of :attr:`rows`, the input of the compiled ``sample_profile``."""
-        return np.array(self.rows, dtype=np.float64, order="C")
-
-    @property
-    def start_time_s(self) -> float:
-        return float(self.rows[0, 0])
-
-    @property
-    def end_time_s(self) -> float:
-        """Arrival at the end of the trip (s)."""
-        return float(self.rows[-1, 0])
-
-    @property
-    def end_station_m(self) -> float:
-        return float(self.rows[-1, 1])
-
-    @property
-    def duration_s(self) -> float:
-        """Trip time, departure to arrival at the end, dwells included (s)."""
-        return self.end_time_s - self.start_time_s
-
-    def sample(self, t: float) -> tuple[float, float, float, float]:
-        """``(station_m, speed_m_s, accel_m_s2, jerk_m_s3)`` at time ``t`` (s), at rest before
-        the start and after the end."""
-        if not math.isfinite(t):
-            raise ValueError(f"t = {t!r}: not a time")
-        return sample_profile(self.rows, self.start_station_m, float(t))
-
-    def sample_array(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Vectorised :meth:`sample`: four float arrays shaped like ``t`` (NaN in, NaN out)."""
-        t = np.asarray(t, dtype=float)
-        out = np.full((4,) + t.shape, np.nan)
-        flat = out.reshape(4, -1)
-        for i, ti in enumerate(t.ravel()):
-            if not math.isnan(ti):
-                flat[:, i] = sample_profile(self.rows, self.start_station_m, ti)
-        return out[0], out[1], out[2], out[3]
 
     def limit_m_s(self, station_m) -> np.ndarray:
         """Speed limit (m/s) at each station (m) of ``station_m``: the lowest covering section, or v_max."""

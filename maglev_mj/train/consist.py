@@ -53,7 +53,8 @@ def car_params(params: Params, index: int) -> Params:
     One car (``train.cars = 1``): ``params`` itself. Otherwise the scenario's, with the start, the stops,
     the stop margin and the speed limits moved back by the car's offset (the limits given explicitly,
     as :func:`train_speed_limits` of the lead, so every car plans the same trip), its own noise seed,
-    and the faults only if it is ``train.fault_car`` (or that is -1).
+    the faults only if it is ``train.fault_car`` (or that is -1), and an emergency brake at a station as
+    the time the lead's plan reaches it (:func:`emergency_time_s`: every car brakes at once).
     """
     n = params.train.cars
     if not 0 <= index < n:
@@ -73,10 +74,24 @@ def car_params(params: Params, index: int) -> Params:
         table["route"]["curve_limits"] = False
         table["route"]["stops"] = [{"station_m": s.station_m - off, "dwell_s": s.dwell_s} for s in route.stops]
     table["sim"]["seed"] = params.sim.seed + index
+    if params.brake.emergency_at_station_m > 0:  # one train line: every car brakes when the lead's plan gets there
+        table["brake"]["emergency_at_s"] = emergency_time_s(params) or 0.0
+        table["brake"]["emergency_at_station_m"] = 0.0
     if params.train.fault_car not in (-1, index):
         table["faults"] = dataclasses.asdict(FaultParams())
 
     return params_from_mapping(table, source=f"{params.source} (car {index})", name=params.name)
+
+
+def emergency_time_s(params: Params) -> float | None:
+    """When a train's emergency brake applies (s): the time the lead car's planned motion reaches
+    ``brake.emergency_at_station_m`` (:func:`~maglev_mj.control.emergency.emergency_trigger_s`), so that every car
+    brakes at that instant (the train line's command); None if it never does."""
+    from ..control.emergency import emergency_trigger_s
+    from ..control.profile import Profile
+
+    lead = car_params(params.replace({"brake.emergency_at_station_m": 0.0}, source=params.source), 0)
+    return emergency_trigger_s(params, Profile.from_params(lead))
 
 
 def check_consist(params: Params) -> None:

@@ -22,7 +22,7 @@ BRAKING_FRACTION = 0.5
 CAR_KEYS = ("trip_completed", "trip_reason", "final_station_m", "max_speed_m_s", "rms_speed_error_m_s",
             "min_lev_gap_m", "peak_current_pu", "peak_thrust_n", "ride_comfort_av_m_s2", "ride_comfort_band",
             "ride_en12299_nmv", "ride_sperling_wz_z", "ride_sperling_wz_y", "lateral_accel_max_m_s2",
-            "energy_kwh", "energy_kwh_per_km", "legs")
+            "energy_kwh", "energy_kwh_per_km", "legs", "emergency_stop")
 
 
 def train_summary(sim, channels, *, completed: bool, reason: str | None) -> dict:
@@ -61,8 +61,9 @@ def train_summary(sim, channels, *, completed: bool, reason: str | None) -> dict
 def coupler_places(params, al, channels) -> list[dict]:
     """The couplers' extremes (:func:`~maglev_mj.metrics.coupler_extremes_n`) where a train's couplers work hardest:
     each curve (while any part of the train is in it: the lead's front in to the last car's rear out), the
-    steepest grade (while any car's centre is where the grade is at least :data:`GRADE_FRACTION` of the steepest)
-    and braking (the reference decelerating at :data:`BRAKING_FRACTION` of ``profile.a_max_m_s2`` or more).
+    steepest grade (while any car's centre is where the grade is at least :data:`GRADE_FRACTION` of the steepest),
+    braking (the reference decelerating at :data:`BRAKING_FRACTION` of ``profile.a_max_m_s2`` or more) and the
+    emergency brake (its trigger to the lead's rest, :func:`~maglev_mj.metrics.emergency_stop`).
     ``params``: the train's; ``al``: its :class:`~maglev_mj.track.Alignment`. Each row: ``place``, ``samples``,
     the two extremes and ``within_rating``."""
     import numpy as np
@@ -82,6 +83,11 @@ def coupler_places(params, al, channels) -> list[dict]:
     ref = channels.get("accel_ref_m_s2")
     if ref is not None:
         masks.append(("braking", np.asarray(ref, float) <= -BRAKING_FRACTION * params.profile.a_max_m_s2))
+    stop = mx.emergency_stop(params, channels)  # the lead's (every car brakes at once): trigger to rest
+    if stop is not None:
+        t = np.asarray(channels["time_s"], float)
+        end = stop["trigger_time_s"] + stop["stop_time_s"] if stop["stopped"] else np.inf
+        masks.append(("emergency brake", (t >= stop["trigger_time_s"]) & (t <= end)))
     c = params.coupler
     rows = []
     for place, mask in masks:
