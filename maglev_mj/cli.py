@@ -334,24 +334,25 @@ def cmd_modes(args) -> int:
 
 
 def cmd_faults(args) -> int:
-    from .faults import CASES, run_catalogue, write_catalogue
+    from .faults import catalogue_for, run_catalogue, write_catalogue
     from .first_run import announce_compile
 
-    names = [c.name for c in CASES]
-    cases = CASES
+    if args.settle is not None and not args.settle > 0:
+        raise ScenarioError(f"--settle {args.settle}: must be > 0 (s)")
+    if args.workers is not None and args.workers < 0:
+        raise ScenarioError(f"--workers {args.workers}: must be at least 0")
+    params = _params(args)
+    catalogue = catalogue_for(params)  # a train's cases for a train scenario
+    names = [c.name for c in catalogue]
+    cases = catalogue
     if args.cases:
         asked = [n.strip() for n in args.cases.split(",") if n.strip()]
         bad = [n for n in asked if n not in names]
         if bad or not asked:
             raise ScenarioError(f"--cases {args.cases}: unknown case {', '.join(bad) or '(none)'}; "
                                 f"cases: {', '.join(names)}")
-        cases = tuple(c for c in CASES if c.name in asked or c.nominal)  # the nominal run gives the places
-    if args.settle is not None and not args.settle > 0:
-        raise ScenarioError(f"--settle {args.settle}: must be > 0 (s)")
-    if args.workers is not None and args.workers < 0:
-        raise ScenarioError(f"--workers {args.workers}: must be at least 0")
+        cases = tuple(c for c in catalogue if c.name in asked or c.nominal)  # the nominal run gives the places
     _claim_out(Path(args.out), kind="faults", force=args.force)
-    params = _params(args)
     announce_compile()
     rows, plots = run_catalogue(params, settle_s=args.settle, workers=2 if args.workers is None else args.workers,
                                 cases=cases, progress=lambda r: print(

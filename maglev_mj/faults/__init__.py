@@ -5,8 +5,8 @@ the process pool and writes ``faults.parquet``/``faults.csv`` and the figures (:
 Every number of a row is :func:`maglev_mj.metrics.fault_outcome`'s.
 """
 
-from .catalogue import CASES, FaultCase, Limit, check_limits, fault_places, plan, run_case
+from .catalogue import CASES, TRAIN_CASES, FaultCase, catalogue_for, Limit, check_limits, fault_places, plan, run_case
 from .study import run_catalogue, write_catalogue, write_table
 
-__all__ = ["CASES", "FaultCase", "Limit", "check_limits", "fault_places", "plan", "run_case", "run_catalogue",
+__all__ = ["CASES", "TRAIN_CASES", "catalogue_for", "FaultCase", "Limit", "check_limits", "fault_places", "plan", "run_case", "run_catalogue",
            "write_catalogue", "write_table"]

@@ -27,11 +27,11 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from ..metrics import acceleration_end_index, cruise_mask, fault_outcome, peak_current
+from ..metrics import acceleration_end_index, cruise_mask, fault_outcome, peak_current, train_fault_outcome
 from ..params import Params
 from ..track import Alignment
 
-__all__ = ["CASES", "FaultCase", "Limit", "PLACES", "broken_limits", "check_limits", "fault_places", "plan", "run_case",
+__all__ = ["CASES", "TRAIN_CASES", "catalogue_for", "fault_cars", "simulation", "plot_channels", "FaultCase", "Limit", "PLACES", "broken_limits", "check_limits", "fault_places", "plan", "run_case",
            "PLOT_CHANNELS", "section_ahead_m"]
 
 PLACES = ("drag_peak", "top_speed", "cruise", "curve")
@@ -166,6 +166,58 @@ CASES: tuple[FaultCase, ...] = (
 )
 
 
+# --------------------------------------------------------------------------- a train's faults (issue 24)
+
+#: the car a one-car train fault hits: the middle car of a 3-car train (both its neighbours react), the last of 2
+TRAIN_FAULT_CAR = 1
+
+_TRAIN_RATED = Limit("coupler_within_rating", "==", True,
+                     "the couplers carry what the fault puts on them within [coupler] tension_rating_n and "
+                     "compression_rating_n")
+_OTHERS_FLY = Limit("others_landing_speed_m_s", "<=", 5.5,
+                    "the other cars fly on, their own drives and gap loops keep them levitated with a dead car "
+                    "coupled between them (landing, if at all, where the trip brings them down)", none_holds=True)
+_TRAIN_HOLDS = Limit("others_landing_speed_m_s", "<=", 5.5,
+                     "every car flies on: the faulted car on its estimate of the dead sensor's gap, the others "
+                     "unaffected (landing, if at all, where the trip brings them down)", none_holds=True)
+_TRAIN_LANDS_AT_ONCE = Limit("landing_speed_m_s", ">=", 7.5,
+                             "a car whose drives are off is unstable in heave, pitch and roll (physics.md): it lands "
+                             "within a second, close to the speed of the fault")
+
+
+def _train_common() -> tuple[Limit, ...]:
+    """The single car's limits (:func:`_common`) on the train's worst car, and the couplers' rating."""
+    return _common() + (_TRAIN_RATED,)
+
+
+#: the train's catalogue (``maglev faults`` on a scenario with ``train.cars > 1``; the nominal run first). Each
+#: row is :func:`~maglev_mj.metrics.train_fault_outcome`: every car's outcome (``car<i>_*``) and the train's worst
+TRAIN_CASES: tuple[FaultCase, ...] = (
+    FaultCase("train_nominal", "none (the train)", "", None, (),
+              _train_common() + (Limit("trip_completed", "==", True, "every car does the trip"),)),
+    FaultCase("car_drives_lost_cruise", f"car {TRAIN_FAULT_CAR}: every drive off (its inverters trip)", "cruise",
+              "faults.power_off_s", (("train.fault_car", TRAIN_FAULT_CAR),),
+              _train_common() + (_TRAIN_LANDS_AT_ONCE, _OTHERS_FLY)),
+    FaultCase("car_gap_sensor_lost_curve", f"car {TRAIN_FAULT_CAR}: gap sensor 0 dead (reads 0)", "curve",
+              "faults.gap_sensor_fault_s", (("train.fault_car", TRAIN_FAULT_CAR), ("faults.gap_sensor_mode", "dead"),
+                                            ("faults.gap_sensor_index", 0)),
+              _train_common() + (_HOLDS, _TRAIN_HOLDS)),
+    FaultCase("train_power_off_cruise", "every car's drives off (the train's power lost)", "cruise",
+              "faults.power_off_s", (("train.fault_car", -1),), _train_common() + (_TRAIN_LANDS_AT_ONCE,)),
+)
+
+
+def catalogue_for(params: Params) -> tuple[FaultCase, ...]:
+    """The cases of ``params``' catalogue: :data:`TRAIN_CASES` for a train (``train.cars > 1``), else :data:`CASES`."""
+    return TRAIN_CASES if params.train.cars > 1 else CASES
+
+
+def fault_cars(params: Params) -> list[int]:
+    """The cars ``[faults]`` acts on (``train.fault_car``; -1: every car)."""
+    f = params.train.fault_car
+    return list(range(params.train.cars)) if f == -1 else [f]
+
+
 def section_ahead_m(params: Params, station_m: float) -> float:
     """The middle of the first left-side section ahead of a vehicle centred at ``station_m`` whose switch-on
     is still due (it starts beyond the switched-on stretch), on ``params``' section map with stator sections."""
@@ -246,13 +298,32 @@ def run_case(job: tuple[FaultCase, Params, float, float], *, runner: Callable | 
     """Run one planned case; returns ``{"row": ..., "channels": ...}`` (the row: :func:`fault_outcome`
     plus the case's name, fault, place and limit verdict; the channels: :data:`PLOT_CHANNELS`
     and the wheel forces summed by kind)."""
-    from ..sim import Simulation
-
     case, params, t_f, x_f = job
-    sim = Simulation(params)
+    sim = simulation(params)
     ch, completed, reason = sim.run()
     return {"row": case_row(case, params, ch, fault_time_s=t_f, station_m=x_f, completed=completed, reason=reason),
-            "channels": _plot_channels(ch)}
+            "channels": plot_channels(params, ch)}
+
+
+def simulation(params: Params):
+    """The closed loop of ``params``: a :class:`~maglev_mj.sim.Simulation`, or a train's
+    :class:`~maglev_mj.train.TrainSimulation`."""
+    if params.train.cars > 1:
+        from ..train import TrainSimulation
+
+        return TrainSimulation(params)
+    from ..sim import Simulation
+
+    return Simulation(params)
+
+
+def plot_channels(params: Params, ch: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """A case's figure channels (:data:`PLOT_CHANNELS`): a train's of its (first) faulted car."""
+    if params.train.cars > 1:
+        from ..channels import car_channels
+
+        ch = car_channels(ch, max(params.train.fault_car, 0))
+    return _plot_channels(ch)
 
 
 def case_row(case: FaultCase, params: Params, channels: dict[str, np.ndarray], *, fault_time_s: float,
@@ -260,7 +331,14 @@ def case_row(case: FaultCase, params: Params, channels: dict[str, np.ndarray], *
     """The catalogue row of ``case`` from its run's ``channels`` (time and station of the fault):
     :func:`~maglev_mj.metrics.fault_outcome`, the broken limits (``limits_hold``, ``limits_broken``)
     and whether exactly the known ones broke (``as_catalogued``)."""
-    out = fault_outcome(params, channels, fault_time_s=fault_time_s, completed=completed, reason=reason)
+    if params.train.cars > 1:  # every car's outcome and the train's worst
+        from ..train import car_params
+
+        cars = [car_params(params, i) for i in range(params.train.cars)]
+        out = train_fault_outcome(cars, channels, fault_cars=[] if case.nominal else fault_cars(params),
+                                  fault_time_s=fault_time_s, completed=completed, reason=reason)
+    else:
+        out = fault_outcome(params, channels, fault_time_s=fault_time_s, completed=completed, reason=reason)
     row = {"case": case.name, "fault": case.fault, "where": case.where or "-", "fault_time_s": fault_time_s,
            "fault_station_m": station_m, **out, "stop_reason": reason}
     broken = check_limits(case, row)

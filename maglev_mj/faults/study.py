@@ -15,7 +15,7 @@ from typing import Callable, Sequence
 from ..atomic import atomic_directory, atomic_file
 from ..params import Params
 from ..pool import Pool
-from .catalogue import CASES, FaultCase, case_row, fault_places, plan, run_case, _plot_channels
+from .catalogue import FaultCase, case_row, catalogue_for, fault_places, plan, plot_channels, run_case, simulation
 
 __all__ = ["run_catalogue", "write_table", "TABLE_FILE", "CSV_FILE"]
 
@@ -23,31 +23,32 @@ TABLE_FILE, CSV_FILE = "faults.parquet", "faults.csv"
 
 
 def run_catalogue(params: Params, *, settle_s: float | None = None, workers: int = 2,
-                  cases: Sequence[FaultCase] = CASES,
+                  cases: Sequence[FaultCase] | None = None,
                   progress: Callable[[dict], None] | None = None) -> tuple[list[dict], dict[str, dict]]:
     """The nominal run, then every case of ``cases`` where it hurts most, ``workers`` at a time.
 
     ``settle_s``: each faulted case runs only this long after its fault (default: the whole
-    trip). Returns ``(rows, channels)``: the rows in catalogue order (the nominal first) and
+    trip). ``cases``: default :func:`~maglev_mj.faults.catalogue.catalogue_for` the scenario (a train's
+    :data:`~maglev_mj.faults.catalogue.TRAIN_CASES`, else :data:`~maglev_mj.faults.catalogue.CASES`). Returns ``(rows, channels)``: the rows in catalogue order (the nominal first) and
     per case the channels its figure plots. A case that raised is a row with its error as
     ``stop_reason``. ``progress(row)`` after each case.
     """
-    from ..sim import Simulation
     from ..validate.runs import forks
 
-    nominal = next((c for c in cases if c.nominal), CASES[0])
-    sim = Simulation(params)  # in this process: it compiles (or loads) the loop the forked workers inherit
+    cases = catalogue_for(params) if cases is None else cases
+    nominal = next((c for c in cases if c.nominal), catalogue_for(params)[0])
+    sim = simulation(params)  # in this process: it compiles (or loads) the loop the forked workers inherit
     ch, completed, reason = sim.run()
-    places = fault_places(params, ch)
+    places = fault_places(params, ch)  # a train's: the lead's
     rows = {nominal.name: case_row(nominal, params, ch, fault_time_s=0.0, station_m=float(ch["station_m"][0]),
                                    completed=completed, reason=reason)}
-    plots = {nominal.name: _plot_channels(ch)}
+    plots = {nominal.name: plot_channels(params, ch)}
     if progress is not None:
         progress(rows[nominal.name])
     del sim, ch
     jobs = plan(params, places, settle_s=settle_s, cases=cases)
     with Pool(min(workers, len(jobs)) if workers > 0 else 0, start_method="fork" if forks() else None,
-              preload=("maglev_mj.sim", "maglev_mj.faults.catalogue"), name="fault case") as pool:
+              preload=("maglev_mj.sim", "maglev_mj.train", "maglev_mj.faults.catalogue"), name="fault case") as pool:
         for done in pool.imap_unordered(run_case, jobs):
             case, _, t_f, x_f = done.item
             if done.failure is not None:
