@@ -17,6 +17,10 @@ place (:func:`section_ahead_m`: the first whose switch-on is still due), which t
 across at the place's speed. The nominal run gives their places too: over sections the trip runs the
 same to within millimetres (docs/guide/sections.md). Its row (:func:`maglev_mj.metrics.fault_outcome`) says what happened, and its :class:`Limit`
 rows state what the catalogue accepts: :func:`check_limits` names every one broken.
+
+A train (``train.cars > 1``) has its own catalogue, :data:`TRAIN_CASES` (:func:`catalogue_for`): a car's
+drives lost, a car's gap sensor lost, the whole train's power lost, each row every car's outcome and the
+train's worst (:func:`maglev_mj.metrics.train_fault_outcome`) under the same limits, and the couplers'.
 """
 
 from __future__ import annotations
@@ -31,7 +35,8 @@ from ..metrics import acceleration_end_index, cruise_mask, fault_outcome, peak_c
 from ..params import Params
 from ..track import Alignment
 
-__all__ = ["CASES", "TRAIN_CASES", "catalogue_for", "fault_cars", "simulation", "plot_channels", "FaultCase", "Limit", "PLACES", "broken_limits", "check_limits", "fault_places", "plan", "run_case",
+__all__ = ["CASES", "TRAIN_CASES", "catalogue_for", "fault_cars", "simulation", "plot_channels", "FaultCase", "Limit",
+           "PLACES", "broken_limits", "check_limits", "fault_places", "plan", "run_case",
            "PLOT_CHANNELS", "section_ahead_m"]
 
 PLACES = ("drag_peak", "top_speed", "cruise", "curve")

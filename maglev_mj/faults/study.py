@@ -5,6 +5,9 @@
     out/faults.parquet, out/faults.csv   a row per case (maglev_mj.faults.catalogue.case_row)
     out/summary.png                      every case's landing speed, decelerations and clearances
     out/cases/<case>.png                 each case's speed, gaps, roll and wheel forces around its fault
+
+A train scenario (``train.cars > 1``) runs the train's catalogue (its rows: every car's outcome, the
+train's worst, the couplers; a figure: the faulted car's).
 """
 
 from __future__ import annotations
@@ -28,9 +31,10 @@ def run_catalogue(params: Params, *, settle_s: float | None = None, workers: int
     """The nominal run, then every case of ``cases`` where it hurts most, ``workers`` at a time.
 
     ``settle_s``: each faulted case runs only this long after its fault (default: the whole
-    trip). ``cases``: default :func:`~maglev_mj.faults.catalogue.catalogue_for` the scenario (a train's
-    :data:`~maglev_mj.faults.catalogue.TRAIN_CASES`, else :data:`~maglev_mj.faults.catalogue.CASES`). Returns ``(rows, channels)``: the rows in catalogue order (the nominal first) and
-    per case the channels its figure plots. A case that raised is a row with its error as
+    trip). ``cases``: default :func:`~maglev_mj.faults.catalogue.catalogue_for` the scenario (a
+    train's :data:`~maglev_mj.faults.catalogue.TRAIN_CASES`, else
+    :data:`~maglev_mj.faults.catalogue.CASES`). Returns ``(rows, channels)``: the rows in catalogue
+    order (the nominal first) and per case the channels its figure plots. A case that raised is a row with its error as
     ``stop_reason``. ``progress(row)`` after each case.
     """
     from ..validate.runs import forks
