@@ -23,7 +23,7 @@ __all__ = ["run_train_periods"]
 #: arguments (numba flattens them into scalars: a few thousand per call) and the train paid that per period and car
 #: on top of the single car's period; inlined, the car's bundles stay where they are. Its body calls the period's
 #: two compiled halves (:mod:`maglev_mj.engine.period`), so what compiles a second time is only the controller step.
-_car_periods = numba.njit(inline="always", _nrt=False)(run_periods.py_func)
+_car_periods = numba.njit(inline="always", _nrt=False)(getattr(run_periods, "py_func", run_periods))  # no JIT: itself
 
 
 @numba.njit(cache=True, _nrt=False)
