@@ -27,7 +27,7 @@ _COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:purple")
 
 def line_plot(result: Result, path: str | Path) -> Path:
     """Write the line plot of ``result`` (a :func:`maglev_mj.train.line.run_line` result) to the PNG ``path``."""
-    from .channels import train_channel
+    from .channels import car_channel, train_channel
     from .train.line import Blocks
 
     p, ch, s = result.params, result.channels, result.summary
@@ -41,7 +41,8 @@ def line_plot(result: Result, path: str | Path) -> Path:
         keep = np.isfinite(t)
         t = t[keep] + row["offset_s"]
         x = np.asarray(ch[train_channel(i, "station_m")], float)[keep]
-        pw = np.asarray(ch[train_channel(i, "substation_power_w")], float)[keep]
+        pw = sum(np.asarray(ch[train_channel(i, car_channel(c, "substation_power_w"))], float)  # its cars' sum
+                 for c in range(p.train.cars))[keep]
         clock.append({"time_s": t, "station_m": x, "substation_power_w": pw})
         colour = _COLOURS[i % len(_COLOURS)]
         held = sum(row["holds_s"])

@@ -98,7 +98,7 @@ __all__ = [
     "boundary_thrust_ripple",
     "energy_closure",
     "section_energy_kwh", "substation_power_peak_w",
-    "line_power", "closest_approach", "trip_unchanged", "LINE_TRIP_TIME_TOL_S", "LINE_ENERGY_TOL",
+    "line_power", "closest_approach", "train_wayside", "trip_unchanged", "LINE_TRIP_TIME_TOL_S", "LINE_ENERGY_TOL",
     "cruise_mask",
     "curve_guidance",
     "GIRDER_SPAN_TO_DEFLECTION_LIMIT",
@@ -797,11 +797,13 @@ def line_power(trains: Sequence[Mapping[str, np.ndarray]], *, substation_spacing
 
 
 def closest_approach(ahead: Mapping[str, np.ndarray], behind: Mapping[str, np.ndarray], *, length_m: float,
-                     ahead_leaves_s: float = math.inf) -> dict:
+                     ahead_leaves_s: float = math.inf, ahead_tail_m: float | None = None) -> dict:
     """How close a train came to the one ahead of it (:mod:`maglev_mj.train.line`).
 
     ``ahead``, ``behind``: ``time_s`` on the line's clock and ``station_m`` (the vehicle centre) of each;
-    ``length_m`` the vehicle's length; ``ahead_leaves_s`` when the one ahead left the line (after its trip: it
+    ``length_m`` the vehicle's length; ``ahead_tail_m`` the one ahead's tail behind its ``station_m`` (None:
+    ``length_m / 2``; a consist's: its last car's offset plus half a car, ``station_m`` being its first car's);
+    ``ahead_leaves_s`` when the one ahead left the line (after its trip: it
     holds its last station until then). In distance: ``closest_gap_m``, the least clear distance between the
     one ahead's tail and the follower's nose (centres less a length) while both are on the line, at
     ``closest_gap_time_s`` with the follower's centre at ``closest_gap_station_m``. In time:
@@ -814,12 +816,15 @@ def closest_approach(ahead: Mapping[str, np.ndarray], behind: Mapping[str, np.nd
                          "closest_time_gap_station_m"))
     on = (tb >= ta[0]) & (tb <= ahead_leaves_s) if ta.size else np.zeros(tb.shape, bool)
     if np.any(on):
-        gap = np.interp(tb[on], ta, xa) - xb[on] - length_m
+        if ahead_tail_m is None:
+            gap = np.interp(tb[on], ta, xa) - xb[on] - length_m
+        else:
+            gap = np.interp(tb[on], ta, xa) - ahead_tail_m - xb[on] - 0.5 * length_m
         i = int(np.nanargmin(gap))
         out.update(closest_gap_m=float(gap[i]), closest_gap_time_s=float(tb[on][i]),
                    closest_gap_station_m=float(xb[on][i]))
     if ta.size and tb.size:
-        reach_a = np.maximum.accumulate(xa) - 0.5 * length_m  # the tail of the one ahead
+        reach_a = np.maximum.accumulate(xa) - (0.5 * length_m if ahead_tail_m is None else ahead_tail_m)  # its tail
         reach_b = np.maximum.accumulate(xb) + 0.5 * length_m  # the nose of the follower
         x = np.arange(max(reach_a[0], reach_b[0]), min(reach_a[-1], reach_b[-1]), 0.5)
         if x.size:
@@ -1369,6 +1374,26 @@ def train_fault_outcome(car_params: list[Params], channels: Mapping[str, np.ndar
     out["trip_reason"] = f"car {late[0][0]}: {late[0][1]}" if late else None
     for i, r in enumerate(per):
         out.update({f"car{i}_{key}": r[key] for key in TRAIN_FAULT_CAR_KEYS})
+    return out
+
+
+def train_wayside(car_reports: list[Mapping], car_power_w: list[np.ndarray]) -> dict:
+    """A consist's draw on the wayside (each car its own inverter set) from its cars' trip reports
+    (:func:`trip_report`, lead first) and ``substation_power_w`` series (one time base): ``energy_supply_kwh`` and
+    ``energy_kwh`` (the cars' sums; None where a car's is), ``energy_supply_kwh_per_km`` (over the lead's trip
+    distance, None if it did not arrive), ``substation_power_w`` (the summed series) and its
+    :func:`substation_power_peak_w`."""
+    out: dict = {}
+    for key in ("energy_supply_kwh", "energy_kwh"):
+        vals = [r.get(key) for r in car_reports]
+        out[key] = sum(vals) if vals and all(v is not None for v in vals) else None
+    km = (car_reports[0].get("trip_distance_m") or 0.0) / 1e3
+    arrived = all(r.get("trip_time_s") is not None for r in car_reports)
+    sup = out["energy_supply_kwh"]
+    out["energy_supply_kwh_per_km"] = sup / km if sup is not None and km > 0 and arrived else None
+    total = np.sum([np.asarray(p, float) for p in car_power_w], axis=0)
+    out["substation_power_w"] = total
+    out["substation_power_peak_w"] = substation_power_peak_w({"substation_power_w": total})
     return out
 
 

@@ -188,9 +188,15 @@ def test_follower_runs_its_own_single_trip_bit_for_bit(short_line):
     is the scenario's by construction; test_one_vehicle_over_sections_is_the_vehicle_before_lines.)"""
     p, line, _, _ = short_line
     assert line.plans[1].holds_s[0] > 0.0  # its own scenario starts later on the line's clock, the same on its own
-    single = Simulation(train_params(p, line.plans[1], 1))
-    single.run()
-    a, b = single.channels(), line.sims[1].channels()
+    _alone_is_in_line(Simulation, p, line)
+
+
+def _alone_is_in_line(simulation, p, line):
+    """Train 1 of ``line`` run alone (``simulation`` of its own scenario) has the channels it had on the line, bit
+    for bit."""
+    alone = simulation(train_params(p, line.plans[1], 1))
+    alone.run()
+    a, b = alone.channels(), line.sims[1].channels()
     assert a.keys() == b.keys()
     for name in a:
         np.testing.assert_array_equal(a[name], b[name], err_msg=name)
@@ -230,3 +236,100 @@ def test_closest_approach_metric():
     assert out["closest_gap_m"] == pytest.approx(6.0)
     assert out["closest_time_gap_s"] == pytest.approx(5.0, abs=0.5)
     assert math.isfinite(out["closest_time_gap_station_m"])
+
+
+# --------------------------------------------------------------------------- consists over sections, and on a line
+
+# two test-vehicle cars on a 3.7 m coupler bar (pitch 7.1 m): their 4.288 m switched stretches are 2.812 m apart,
+# more than the 2.33 m sections, so a section is never under two cars (at the 4.6 m pitch of the 1.2 m bar they
+# would be, at 86 % of positions). The longer bar rather than 0.3 m sections: 3 inverters a side, not 16 (test time)
+CONSIST = {"train.cars": 2, "coupler.length_m": 3.7, "profile.start_station_m": 10.0}
+
+
+def test_consist_over_sections_needs_each_car_its_own_sections():
+    from maglev_mj.train.consist import check_consist, section_clearance_m
+
+    p = load_scenario(BASELINE).replace({"lsm.stator": "sections", "train.cars": 3, "profile.start_station_m": 12.0})
+    gap, ls = section_clearance_m(p)
+    assert gap == pytest.approx(4.6 - 4.288) and ls > gap
+    with pytest.raises(ScenarioError, match="lsm.section_length_m"):
+        check_consist(p)
+    check_consist(p.replace({"lsm.section_length_m": 0.3}))
+    check_consist(p.replace({"coupler.length_m": 3.7, "profile.start_station_m": 20.0}))
+    # a train's block reaches from its first car's front to its last car's tail
+    b = Blocks(_short(**CONSIST, **{"line.inverter_sets": 2}))
+    lo, hi = b.held_m(20.0)
+    assert b.tail_m == pytest.approx(7.1)
+    assert lo == pytest.approx(20.0 - 7.1 + b.span_lo_m - b.section_length_m)
+    assert hi == pytest.approx(20.0 + b.span_hi_m + b.section_length_m)
+
+
+@pytest.fixture(scope="module")
+def consist_line():
+    # 34 m, rest to rest with one stop at 13 m (0.2 s): 12.6 s of trip each; the follower held 8.94 s at the origin
+    # departs while the leader is still on its way to the end (31 m)
+    p = _short(**CONSIST, **{"line.headway_s": 1.0, "track.elements": [{"type": "straight", "length_m": 34.0}],
+                             "route.stops": [{"station_m": 13.0, "dwell_s": 0.2}], "line.terminal_clear_s": 0.3,
+                             "sim.duration_s": 12.9})
+    line = LineSimulation(p)
+    done, reason = line.run()
+    return p, line, done, reason
+
+
+def test_two_consists_over_sections_complete_and_keep_apart(consist_line):
+    """Two 2-car trains, each car its own inverter set: both trips complete, the follower held at the origin until
+    its first car can stop short of the leader's block (which spans the leader's two cars), never denied, never
+    closer than that rule allows from its nose to the leader's last car's tail."""
+    from maglev_mj.train.line_report import line_summary
+    from maglev_mj.train.simulation import TrainSimulation
+
+    p, line, done, reason = consist_line
+    assert done, reason
+    assert all(isinstance(s, TrainSimulation) and len(s.cars) == 2 for s in line.sims)
+    per_train = [s.channels() for s in line.sims]
+    s = line_summary(line, per_train, completed=done, reason=reason, shortest=shortest_headway_s(p))
+    assert s["trip_completed"], s["trip_reason"]
+    ln = s["line"]
+    f = ln["per_train"][1]
+    assert f["interlock_denied_s"] == 0.0 and f["holds_s"][0] > 0.0
+    b = line.blocks
+    # nose to the tail ahead: the two blocks' paddings, the margin, and the first car's stretch beyond its nose and
+    # the last car's behind its tail; 0.25 m: the plan step (0.2 m at 4 m/s) and the cars' tracking (mm)
+    rule_m = 2 * b.section_length_m + p.line.margin_m + (b.span_hi_m - b.span_lo_m) - p.vehicle.length_m
+    assert f["closest_gap_m"] >= rule_m - 0.25
+    # each train's power is its two cars' (each its own inverters): the sum of the cars' series
+    for row, tr in zip(ln["per_train"], per_train):
+        assert len(row["cars"]) == 2
+        both = tr["substation_power_w"] + tr["car1/substation_power_w"]
+        assert row["substation_power_peak_w"] == pytest.approx(np.nanmax(both), rel=1e-12)
+        assert row["energy_supply_kwh"] == pytest.approx(sum(c["energy_supply_kwh"] for c in row["cars"]), rel=1e-12)
+    peaks = ln["train_power_peaks_w"]
+    assert max(peaks) <= ln["line_power_peak_w"] <= sum(peaks) * (1 + 1e-12)
+
+
+def test_consist_cars_never_share_a_section(consist_line):
+    """On every recorded row of both trains (the cars' actual centres: the couplers' slack and stroke included), the
+    sections the first car's switched stretch touches and those the second's touches are disjoint, as
+    section_clearance_m's rule (2.812 m between the stretches at rest, 2.33 m sections) promises."""
+    _, line, _, _ = consist_line
+    sm = line.sims[0].cars[0]._drives.stator
+    ls = sm.section_length_m
+    for sim in line.sims:
+        ch = sim.channels()
+        x0, x1 = (np.asarray(ch[k], float) for k in ("station_m", "car1/station_m"))
+        ok = np.isfinite(x0) & np.isfinite(x1)
+        assert ok.sum() > 100
+        for side in (0, 1):
+            off = sm.offset_m[side]
+            rear_of_first = np.floor((x0[ok] + sm.span_lo_m - off) / ls)
+            front_of_second = np.floor((x1[ok] + sm.span_hi_m - off) / ls)
+            assert np.all(front_of_second < rear_of_first)
+
+
+def test_follower_consist_runs_its_own_train_bit_for_bit(consist_line):
+    """The follower's two cars had the leader's block held against them all along but never needed a section of it:
+    its run is its own scenario's consist run (each car's own sections, nothing held) to the last bit."""
+    from maglev_mj.train.simulation import TrainSimulation
+
+    p, line, _, _ = consist_line
+    _alone_is_in_line(TrainSimulation, p, line)

@@ -19,7 +19,7 @@ from ..control.trip import route_limits
 from ..errors import ScenarioError
 from ..params import FaultParams, Params, params_from_mapping
 
-__all__ = ["car_pitch_m", "car_offsets_m", "car_params", "train_speed_limits", "train_length_m"]
+__all__ = ["car_pitch_m", "car_offsets_m", "car_params", "train_speed_limits", "train_length_m", "section_clearance_m"]
 
 
 def car_pitch_m(params: Params) -> float:
@@ -94,9 +94,23 @@ def emergency_time_s(params: Params) -> float | None:
     return emergency_trigger_s(params, Profile.from_params(lead))
 
 
+def section_clearance_m(params: Params) -> tuple[float, float]:
+    """``(gap, Ls)``: the distance (m) between the rear of one car's switched-on stretch and the front of the next
+    car's (the pitch less the stretch, lead included: :func:`~maglev_mj.guideway.stator.stator_map`) and the section
+    length. Each car of a consist over sections has its own inverter set (a substation's stretch provides ``cars``
+    sets: 1.30 m sections under 12 m cars, each car's modules need their own sections energised at once); with
+    ``gap >= Ls`` no section is ever in two cars' stretches (section ``n`` touches both only if ``Ls > gap``), so
+    each car's sections are its own and the cars' drives are independent, as each car's model has them."""
+    from ..guideway.stator import section_length_m, stator_map
+
+    sm = stator_map(params, enabled=True)
+    return car_pitch_m(params) - (float(sm.span_hi_m) - float(sm.span_lo_m)), section_length_m(params)
+
+
 def check_consist(params: Params) -> None:
     """A one-line :class:`~maglev_mj.errors.ScenarioError` if the consist does not fit the scenario: the last
-    car must start on the guideway, ``train.fault_car`` name a car, and the run be a trip."""
+    car must start on the guideway, ``train.fault_car`` name a car, the run be a trip, and over sections no
+    section be under two cars (:func:`section_clearance_m`)."""
     n = params.train.cars
     if n == 1:
         return
@@ -106,8 +120,11 @@ def check_consist(params: Params) -> None:
     if params.train.fault_car >= n:
         raise ScenarioError(f"{src}: train.fault_car = {params.train.fault_car}: the train has cars 0 to {n - 1}")
     if params.lsm.stator == "sections":
-        raise ScenarioError(f"{src}: lsm.stator = \"sections\": a train's cars would each switch the wayside's "
-                            "sections for themselves alone; trains run with the vehicle-following drives")
+        gap, ls = section_clearance_m(params)
+        if gap < ls:
+            raise ScenarioError(f"{src}: lsm.section_length_m = {ls:g}: a {n}-car train over sections needs sections no "
+                                f"longer than the {gap:g} m between one car's switched stretch and the next's (else a "
+                                "section would be under two cars at once)")
     need = car_offsets_m(params)[-1] + 0.5 * params.vehicle.length_m
     if params.profile.start_station_m < need:
         raise ScenarioError(f"{src}: profile.start_station_m = {params.profile.start_station_m:g}: a {n}-car train "

@@ -48,6 +48,8 @@ from ..errors import ScenarioError
 from ..guideway.stator import NOT_HELD, stator_map, substation_spacing_m
 from ..params import Params, StopParams
 from ..plant import TOT
+from .consist import car_offsets_m, check_consist
+from .simulation import TrainSimulation
 
 __all__ = ["Blocks", "TrainPlan", "LineSimulation", "plan_line", "shortest_headway_s", "check_line", "run_line",
            "train_params"]
@@ -66,9 +68,6 @@ def check_line(params: Params) -> None:
     if params.lsm.stator != "sections":
         raise ScenarioError(f"{src}: line.trains = {ln.trains} needs lsm.stator = \"sections\" (the shared wayside), "
                             f"not {params.lsm.stator!r}")
-    if params.train.cars != 1:
-        raise ScenarioError(f"{src}: line.trains = {ln.trains} with train.cars = {params.train.cars}: the trains "
-                            "of a line are single cars")
     if not params.route.planned:
         raise ScenarioError(f"{src}: line.trains = {ln.trains} needs a [route] (the trips the supervision plans)")
     if 1 < ln.inverter_sets < ln.trains:
@@ -76,18 +75,22 @@ def check_line(params: Params) -> None:
                             f"or at least line.trains = {ln.trains} (a train holds only its sections)")
     if params.scenario.mode != "run":
         raise ScenarioError(f"{src}: line.trains = {ln.trains} runs trips (scenario.mode = \"run\")")
+    if params.train.cars > 1:  # a line of consists: each its own inverter set per car (check_consist's rule)
+        check_consist(params)
 
 
 class Blocks:
     """The block rule of a line (module docstring): which stations a train holds, and the supervision's test.
 
-    ``span_lo_m``, ``span_hi_m``: a train's switched stretch about its centre (the lead included);
-    ``section_length_m``; ``spacing_m`` the substations' stretch; ``per_stretch`` (one inverter set per
+    ``span_lo_m``, ``span_hi_m``: a car's switched stretch about its centre (the lead included); ``tail_m``: the
+    last car's centre behind the first's (0 for a single car: a train's stretches reach from its first car's front
+    to its last car's tail, ``station_m`` being the first car's centre); ``section_length_m``; ``spacing_m`` the substations' stretch; ``per_stretch`` (one inverter set per
     substation). All methods take stations (m) and speeds (m/s) as floats or arrays."""
 
     def __init__(self, params: Params):
         sm = stator_map(params, enabled=True)
         self.span_lo_m, self.span_hi_m = float(sm.span_lo_m), float(sm.span_hi_m)
+        self.tail_m = float(car_offsets_m(params)[-1])
         self.section_length_m = float(sm.section_length_m)
         self.spacing_m = substation_spacing_m(params)
         self.per_stretch = params.line.inverter_sets == 1
@@ -104,8 +107,9 @@ class Blocks:
         return lo_m - ls, hi_m + ls
 
     def held_m(self, station_m):
-        """The block of a train with its centre at ``station_m`` (its switched stretch's)."""
-        return self.block(station_m + self.span_lo_m, station_m + self.span_hi_m)
+        """The block of a train with its (first car's) centre at ``station_m``: its cars' switched stretches', from
+        the first car's front to the last car's tail."""
+        return self.block(station_m - self.tail_m + self.span_lo_m, station_m + self.span_hi_m)
 
     def stopping_m(self, speed_m_s):
         """Stopping distance (m) from ``speed_m_s`` at the service braking rate (``profile.a_max_m_s2``) with the
@@ -243,24 +247,32 @@ def shortest_headway_s(params: Params, *, upper_s: float = 600.0) -> dict:
 def train_params(params: Params, plan: TrainPlan, i: int) -> Params:
     """Train ``i``'s own scenario: the first's is ``params`` itself (the single vehicle's run, bit for bit);
     a follower's has its route (``line.follower_stops`` or the scenario's stops) with its holds added to its dwells,
-    ``sim.seed + i``, and the scenario's time after the trip's end (``sim.duration_s`` less the planned arrival)
+    ``sim.seed + i * train.cars`` (each car of each train its own noise), and the scenario's time after the trip's end (``sim.duration_s`` less the planned arrival)
     after its own arrival."""
     if i == 0:
         return params
     tail = params.sim.duration_s - Trip.from_params(params).end_time_s
     stops = [{"station_m": s.station_m, "dwell_s": s.dwell_s} for s in plan.params.route.stops]
-    return params.replace({"route.stops": stops, "sim.seed": params.sim.seed + i,
+    return params.replace({"route.stops": stops, "sim.seed": params.sim.seed + i * params.train.cars,
                            "sim.duration_s": plan.trip.end_time_s + tail}, source=params.source)
 
 
 def _station_m(sim) -> float:
-    return float(sim.plant.kernel.tot[TOT.centre_station_m])
+    """The (first car's) centre station of a train's simulation (a car's or a consist's)."""
+    lead = sim.cars[0] if isinstance(sim, TrainSimulation) else sim
+    return float(lead.plant.kernel.tot[TOT.centre_station_m])
+
+
+def _stators(sim) -> list:
+    """The section maps of a train's cars (one for a single car): the interlock holds the same block against each."""
+    return [s._drives.stator for s in (sim.cars if isinstance(sim, TrainSimulation) else [sim])]
 
 
 class LineSimulation:
     """The trains of a line (``line.trains > 1``) in lockstep on the line's clock (module docstring).
 
-    ``plans``: :func:`plan_line`; ``sims``: each train's :class:`~maglev_mj.sim.Simulation`; ``start_periods``:
+    ``plans``: :func:`plan_line`; ``sims``: each train's :class:`~maglev_mj.sim.Simulation` (a consist's, ``train.cars >
+    1``: :class:`~maglev_mj.train.simulation.TrainSimulation`, each car its own inverter set); ``start_periods``:
     each one's first period on the line's clock (its offset, whole PWM periods). :meth:`run`."""
 
     def __init__(self, params: Params, *, engine: str = "compiled"):
@@ -273,7 +285,8 @@ class LineSimulation:
         self.period_s = params.pwm_period_s
         self.start_periods = [int(round(p.offset_s / self.period_s)) for p in self.plans]
         self.train_params = [train_params(params, p, i) for i, p in enumerate(self.plans)]
-        self.sims = [Simulation(tp, engine=engine) for tp in self.train_params]
+        train = TrainSimulation if params.train.cars > 1 else Simulation
+        self.sims = [train(tp, engine=engine) for tp in self.train_params]
         self.engine = self.sims[0].engine
         n = len(self.sims)
         self.denied_s = [0.0] * n
@@ -306,7 +319,8 @@ class LineSimulation:
                     if k1 <= s0 or sim.k >= sim.n_periods:
                         continue
                     lo, hi = self._held(i, k, xs)
-                    sim._drives.stator.held_m[:] = (lo, hi)
+                    for stator in _stators(sim):
+                        stator.held_m[:] = (lo, hi)
                     if xs[i] is not None and lo < math.inf:
                         front = xs[i] + self.blocks.span_hi_m + self.blocks.section_length_m
                         if front >= lo:  # its switched stretch reaches a section the train ahead holds
