@@ -299,7 +299,7 @@ def test_two_consists_over_sections_complete_and_keep_apart(consist_line):
     assert f["closest_gap_m"] >= rule_m - 0.25
     # each train's power is its two cars' (each its own inverters): the sum of the cars' series
     for row, tr in zip(ln["per_train"], per_train):
-        assert len(row["cars"]) == 2
+        assert len(row["cars"]) == 2 and row["coupler_within_rating"] is True
         both = tr["substation_power_w"] + tr["car1/substation_power_w"]
         assert row["substation_power_peak_w"] == pytest.approx(np.nanmax(both), rel=1e-12)
         assert row["energy_supply_kwh"] == pytest.approx(sum(c["energy_supply_kwh"] for c in row["cars"]), rel=1e-12)

@@ -16,6 +16,9 @@ from .report import CAR_KEYS
 
 __all__ = ["line_summary", "TRAIN_KEYS"]
 
+#: a consist's coupler keys (:func:`~maglev_mj.metrics.coupler_metrics`) the line's ``per_train`` list keeps
+COUPLER_KEYS = ("coupler_max_tension_n", "coupler_max_compression_n", "coupler_within_rating")
+
 #: each train's summary keys the line's ``per_train`` list keeps
 TRAIN_KEYS = ("trip_completed", "trip_reason", "trip_time_s", "final_station_m", "max_speed_m_s",
               "rms_speed_error_m_s", "min_lev_gap_m", "peak_current_pu", "ride_comfort_av_m_s2", "energy_kwh",
@@ -70,8 +73,8 @@ def line_summary(line, per_train: list[dict], *, completed: bool, reason: str | 
             row["unchanged"] = (mx.trip_unchanged(trains[0], s) and not any(plan.holds_s) and line.denied_s[i] == 0.0
                                 ) if same_route else None  # another route: no single trip to compare with
         row.update({k: s.get(k) for k in TRAIN_KEYS})
-        if "cars" in s:
-            row["cars"] = s["cars"]
+        if "cars" in s:  # a consist: its cars, and its couplers (mx.coupler_metrics)
+            row.update(cars=s["cars"], **{k: s.get(k) for k in COUPLER_KEYS})
         rows.append(row)
     b = line.blocks
     ln = params.line
@@ -99,7 +102,7 @@ def line_summary(line, per_train: list[dict], *, completed: bool, reason: str | 
 def _consist_summary(line, sim, ch, *, completed, reason, curves):
     """A consist's summary on a line: its lead car's trip keys, its draw on the wayside summed over its cars
     (:func:`~maglev_mj.metrics.train_wayside`: ``energy_supply_kwh``, ``energy_kwh``, ``substation_power_peak_w``,
-    and the ``substation_power_w`` series), ``cars`` (each car's :data:`~maglev_mj.train.report.CAR_KEYS`); and each
+    and the ``substation_power_w`` series), its couplers' (:func:`~maglev_mj.metrics.coupler_metrics`), ``cars`` (each car's :data:`~maglev_mj.train.report.CAR_KEYS`); and each
     car's channels (own names)."""
     car_ch = [car_channels(ch, c) for c in range(len(sim.cars))]
     reports = [summarize(cp, c, completed=completed, reason=reason, wall_time_s=line.wall_time_s,
@@ -108,5 +111,6 @@ def _consist_summary(line, sim, ch, *, completed, reason, curves):
                for cp, car, c in zip(sim.car_params, sim.cars, car_ch)]
     out = dict(reports[0])
     out.update(mx.train_wayside(reports, [c["substation_power_w"] for c in car_ch]))
+    out.update(mx.coupler_metrics(sim.params, ch))
     out["cars"] = [{k: r.get(k) for k in CAR_KEYS + ("energy_supply_kwh", "substation_power_peak_w")} for r in reports]
     return out, car_ch
