@@ -56,25 +56,3 @@ def baseline_params() -> Params:
 
 def make_harness(overrides=None) -> Harness:
     return Harness(Params().replace(overrides or {}))
-
-
-def pytest_configure(config):
-    """With several test workers, compile (or load) the numba loops first, in two processes side by side
-    (``tests/warm_loops.py``): otherwise both workers compile the same loops at once on a clean clone.
-    ``MAGLEV_NO_WARM=1`` skips it; a failure here is ignored (the tests then compile what they need)."""
-    import subprocess
-    import sys
-    from pathlib import Path
-
-    if hasattr(config, "workerinput") or os.environ.get("MAGLEV_NO_WARM"):
-        return
-    if (getattr(config.option, "numprocesses", None) or 0) < 2:
-        return
-    script = Path(__file__).with_name("warm_loops.py")
-    procs = [subprocess.Popen([sys.executable, str(script), part], stdout=subprocess.DEVNULL,
-                              stderr=subprocess.DEVNULL) for part in ("A", "B")]
-    for proc in procs:
-        try:
-            proc.wait(timeout=900)
-        except subprocess.TimeoutExpired:
-            proc.kill()
