@@ -18,10 +18,20 @@ from __future__ import annotations
 import sys
 from typing import NamedTuple
 
+import numba
 import numpy as np
 from numba import types as nt
 
-__all__ = ["bundle", "index_map", "field_types", "named_vector"]
+__all__ = ["bundle", "index_map", "field_types", "named_vector", "inlined"]
+
+#: The decorator of a compiled kernel that the loops call (``@inlined``): compiled once per signature and
+#: cached, allocating nothing (``_nrt=False``), its machine code inlined by LLVM into each caller
+#: (``forceinline``), so a loop runs it without a call. numba's own inlining (``inline="always"``) typed
+#: the callee again inside every caller, and typed the whole caller again at every inlined call: the
+#: compiled loop took 139 s of CPU to compile that way, 54 s this way, at the same speed and to the same
+#: bits (docs/guide/performance.md, "Compile time"). A kernel that returns an array it did not get as an
+#: argument (a field of a bundle) cannot be compiled without reference counting: it stays numba-inlined.
+inlined = numba.njit(cache=True, _nrt=False, forceinline=True)
 
 
 def index_map(type_name: str, names) -> NamedTuple:

@@ -76,10 +76,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
 from .params import IRREGULARITY_SPECTRA, IrregularityParams, Params, ScenarioError, add_model_check
+from .bundles import inlined
 
 __all__ = [
     "SIDES",
@@ -276,7 +276,7 @@ def plant_table(params: Params, length_m: float) -> tuple[np.ndarray, float]:
     return generate(ip, length_m).table(), ip.sample_spacing_m
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def guideway_offset(table, spacing_m, station_m, left):
     """Surface offsets of one side at ``station_m`` (m): ``(vertical_m, lateral_m, dvertical_ds,
     dlateral_ds)``, linear between the samples of ``table`` (4, n >= 2; :func:`plant_table`),

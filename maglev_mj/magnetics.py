@@ -35,6 +35,8 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from .bundles import inlined
+
 __all__ = [
     "ForceLawCoefficients",
     "PAPER",
@@ -110,7 +112,7 @@ class SegmentForces(NamedTuple):
 N_CONSTANTS = 22  #: length of :attr:`ForceLaws.constants`
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def segment_forces(c, lev_gap_m, lsm_gap_m, lateral_m, speed_m_s, id_pu, iq_pu):
     """EQ1-EQ8 at one set of gaps: the compiled kernel of :meth:`ForceLaws.segment`.
 
@@ -122,7 +124,7 @@ def segment_forces(c, lev_gap_m, lsm_gap_m, lateral_m, speed_m_s, id_pu, iq_pu):
                              (c[7] + c[8] * d2) * math.exp(c[9] * lsm_gap_m))
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def segment_forces_at(c, lev_gap_m, lsm_gap_m, lateral_m, speed_m_s, id_pu, iq_pu, thrust_per_pu_n):
     """:func:`segment_forces` with its EQ4 thrust per unit iq given, ``thrust_per_pu_n`` =
     ``lsm_per_unit(c, lsm_gap_m, lateral_m)[0]`` (N): the plant has it from the sensing, the
@@ -142,7 +144,7 @@ def segment_forces_at(c, lev_gap_m, lsm_gap_m, lateral_m, speed_m_s, id_pu, iq_p
             (c[19] + c[20] * d2) * lateral_m * math.exp(c[21] * lsm_gap_m) * id_pu)
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def lsm_per_unit(c, lsm_gap_m, lateral_m):
     """``(thrust, active lift)`` per unit iq and id (N) at (g3, d): EQ4 and EQ5 of :func:`segment_forces`."""
     d2 = lateral_m * lateral_m

@@ -36,7 +36,7 @@ import numba
 import numpy as np
 from numba.types import boolean, float64, int64  # noqa: F401  (the bundle's field types)
 
-from .bundles import bundle, index_map
+from .bundles import bundle, index_map, inlined
 from .guideway.ladder_track import LadderTrack, ladder_track_forces
 from .guideway.spans import SpanKernel, Spans, spans_locate, spans_offset, spans_step
 from .irregularity import guideway_offset, plant_table
@@ -140,7 +140,7 @@ class PlantKernel(NamedTuple):
     point_load_n: float64[:, :]
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def plant_sense(pk, site_xpos, cvel, subtree_com):
     """Gaps, offsets and velocities of the projected points (truth) into ``pk.geo``, ``pk.seg``, ``pk.tot``.
 
@@ -207,7 +207,7 @@ def plant_sense(pk, site_xpos, cvel, subtree_com):
     tot[TOT.centre_speed_m_s] = v_sum / n_seg
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def _add_force(wrench, b, rx, ry, rz, fx, fy, fz):
     """Add force (fx, fy, fz) (N) acting at offset (rx, ry, rz) (m) from body ``b``'s CoM to ``wrench[b]`` (6,)."""
     wrench[b, 0] += fx
@@ -218,7 +218,7 @@ def _add_force(wrench, b, rx, ry, rz, fx, fy, fz):
     wrench[b, 5] += rx * fy - ry * fx
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def plant_forces(pk, site_xpos, xipos, id_seg, iq_seg):
     """Magnetic, wheel and aerodynamic forces from the sensed geometry; each body's wrench about
     its CoM into ``pk.wrench[body]`` (6,).
@@ -320,7 +320,7 @@ def plant_forces(pk, site_xpos, xipos, id_seg, iq_seg):
     tot[TOT.thrust_per_pu_n] = thpu_sum
     tot[TOT.aero_drag_n] = aero
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def plant_guideway_step(pk):
     """Advance the flexible girders over one physics step under the loads of :func:`plant_forces` (rigid: nothing)."""
     if pk.gw.n_units > 0:
@@ -330,7 +330,7 @@ def plant_guideway_step(pk):
 FAIL_NONE, FAIL_NOT_FINITE, FAIL_LEV_GAP, FAIL_LSM_GAP, FAIL_LATERAL, FAIL_STATION = range(6)
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def plant_failure(pk, qpos, qvel):
     """(code, segment) of the first reason to stop, or (FAIL_NONE, -1): non-finite state, an
     array through the ladder track or the stator, the vehicle off the beam or the track."""

@@ -50,6 +50,8 @@ from typing import Sequence
 
 import numba
 import numpy as np
+
+from .bundles import inlined
 from .params import TrackParams, add_model_check
 from .track_elements import (STEP_TOL, Arc, Clothoid, CurveSpan, Element, Straight, VerticalCurve,
                              check_length, elements_from_params)
@@ -159,7 +161,7 @@ def _series_table(length: np.ndarray, k0: np.ndarray, c: np.ndarray, psi0: np.nd
     return np.ascontiguousarray(out)
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def _series_xy(ser, r, u):
     """Plan position ``(x, y)`` (m) and heading ``(cos theta, sin theta)`` at local station ``u`` (m)
     of clothoid row ``r`` in its start frame, from its series (:func:`_series_table`): Horner sums
@@ -204,7 +206,7 @@ def _project_many(rows, geom, newton, prof, ser, pts, out):
         out[i, 0], out[i, 1], out[i, 2] = s, lat, vert
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def _on_circle(row, x, y):
     """(station from the anchor, lateral offset) (m) of plan point (x, y) on a row's locating
     circle (or line): exact in closed form, atan2 about the centre."""
@@ -217,7 +219,7 @@ def _on_circle(row, x, y):
     return math.atan2(vi, vr) / ka, (1.0 - math.sqrt(vi * vi + vr * vr)) / ka  # |v| ~ 1: no overflow to guard
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def _project_unrolled(rows, geom, newton, prof, ser, x, y, z, r_guess, s_guess):
     """``(s, lat0, vert0, row)``: station and offsets along n0, u0 (the frame before roll).
 
@@ -297,7 +299,7 @@ def _project_unrolled(rows, geom, newton, prof, ser, x, y, z, r_guess, s_guess):
     return s0 + u, b, (dz - g * a) / math.sqrt(1.0 + g * g), r
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def _row_offsets(ser, r, qx, qy, z, u, k0, c, z0, g0, q):
     """``(a, b, g, dz)`` of a point at ``(qx, qy)`` in row ``r``'s start frame and height ``z`` against
     the row's point at local station ``u``: along and across its plan tangent, the grade there and
@@ -319,7 +321,7 @@ def _row_offsets(ser, r, qx, qy, z, u, k0, c, z0, g0, q):
     return a, b, g0 + q * u, z - (z0 + u * (g0 + 0.5 * q * u))
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def _roll_cs(prof, r, u):
     """(cos, sin) of the roll at local station ``u`` (m) of row ``r``; no trigonometry uncanted."""
     roll = prof[r, PROF_R0] + prof[r, PROF_DR] * u
@@ -328,7 +330,7 @@ def _roll_cs(prof, r, u):
     return math.cos(roll), math.sin(roll)
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def project_point_near(rows, geom, newton, prof, ser, x, y, z, r_guess):
     """:func:`project_point` warm-started at row ``r_guess`` (-1: none); also returns the row:
     ``(s, lat, vert, row)`` (m, m, m, -)."""
@@ -337,7 +339,7 @@ def project_point_near(rows, geom, newton, prof, ser, x, y, z, r_guess):
     return s, cr * lat0 + sr * vert0, cr * vert0 - sr * lat0, r
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def project_axes_near(rows, geom, newton, prof, ser, x, y, z, r_guess, s_guess):
     """:func:`project_point_near` plus the guideway axes there (the columns of
     :meth:`Alignment.frame`): ``(s, lat, vert, row, tx, ty, tz, nx, ny, nz, ux, uy, uz)``;
@@ -368,7 +370,7 @@ def project_axes_near(rows, geom, newton, prof, ser, x, y, z, r_guess, s_guess):
     return s, cr * lat0 + sr * vert0, cr * vert0 - sr * lat0, r, tx, ty, tz, nx, ny, nz, ux, uy, uz
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def heading_axes(cs, sn, g, cr, sr):
     """Guideway axes ``(tx, ty, tz, nx, ny, nz, ux, uy, uz)``: columns t, n, u of
     :meth:`Alignment.frame`, from the plan heading's ``cs = cos psi``, ``sn = sin psi``, the

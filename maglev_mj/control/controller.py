@@ -32,7 +32,7 @@ import numba
 import numpy as np
 from numba.types import boolean, complex128, float64  # noqa: F401  (the bundle's field types)
 
-from ..bundles import bundle, index_map, named_vector
+from ..bundles import bundle, index_map, inlined, named_vector
 from ..drive.lsm import DELTA_CURRENT_FACTOR, DELTA_VOLTAGE_FACTOR
 from ..guideway.stator import stator_map
 from ..magnetics import WAVENUMBER_PER_M, lsm_per_unit, segment_forces
@@ -116,7 +116,7 @@ class VectorKernel(NamedTuple):
     sections: SectionControl
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def yaw_damping_moment(vk, lateral_m):
     """The yaw damper's moment command (N m, about body z, nose left positive) from the lateral readings (compiled).
 
@@ -135,7 +135,7 @@ def yaw_damping_moment(vk, lateral_m):
     return moment
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def controller_step(vk, rd, lev_gap_m, lateral_m, line_current_a):
     """One PWM period of the controller on sensor data (compiled).
 
@@ -254,7 +254,7 @@ def controller_steps(vk, rd, lev_gap_m, lateral_m, line_current_a):
         yield 0
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, inline="always")  # returns an array of its argument: numba-inlined
 def _plausible_gaps(vk, lev_gap_m, gap_sum_m):
     """The gap readings with any out of ``(0, gap_sum_m)`` (a dead sensor reads 0) replaced by the
     vertical loop's modal estimate at that segment, ``h + x theta + y phi`` of the segment's module (its

@@ -26,7 +26,7 @@ import numba
 import numpy as np
 from numba.types import float64  # noqa: F401  (the bundle's field types)
 
-from ..bundles import bundle
+from ..bundles import bundle, inlined
 from ..magnetics import WAVENUMBER_PER_M, ForceLaws, passive_lift_and_stiffness, segment_forces
 from ..sensing.estimator import observer_gains
 from ..params import STANDARD_GRAVITY_M_S2
@@ -180,7 +180,7 @@ class VerticalKernel(NamedTuple):
     geom_sq: float64[:]
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def vertical_update(vk, lev_gap_m, speed_m_s, out):
     """One period of :class:`VerticalLoop` (compiled): active-force command per drive into ``out``.
 

@@ -37,7 +37,7 @@ from typing import NamedTuple
 import numba
 from numba.types import float64, int64  # noqa: F401  (the bundle's field types)
 
-from ..bundles import bundle
+from ..bundles import bundle, inlined
 from ..params import FaultParams
 from .inverter import _LEG_WEIGHT
 from .lsm import lsm_step
@@ -67,7 +67,7 @@ def drive_faults(f: FaultParams) -> DriveFaults:
                   failed_level=f.inverter_failed_level)
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def drive_is_off(df, j, time_s):
     """Whether drive ``j``'s gates are off in the period starting at ``time_s``."""
     if df.power_off_s > 0.0 and time_s >= df.power_off_s:
@@ -75,7 +75,7 @@ def drive_is_off(df, j, time_s):
     return df.drive_off_s > 0.0 and time_s >= df.drive_off_s and j == df.drive_off_index
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def dc_link_now_v(df, dc_link_v, time_s):
     """The DC-link voltage (V) in the period starting at ``time_s`` (``dc_link_v`` nominal)."""
     if df.dc_sag_s > 0.0 and time_s >= df.dc_sag_s:
@@ -83,7 +83,7 @@ def dc_link_now_v(df, dc_link_v, time_s):
     return dc_link_v
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def failed_level_now(df, time_s):
     """The inverter level unavailable in the period starting at ``time_s`` (-1: none)."""
     if df.level_fault_s > 0.0 and time_s >= df.level_fault_s:
@@ -91,12 +91,12 @@ def failed_level_now(df, time_s):
     return -1
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def _sign(x):
     return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def freewheel_period(r, l, vfac, ifac, i0, theta_e, omega_e, psi_wb, dc_link_v, period_s, dts, vs, memo):
     """One period of a drive with its gates off (model: module docstring).
 

@@ -42,10 +42,10 @@ from __future__ import annotations
 import math
 from math import cos, sin
 
-import numba
 import numpy as np
 
 from ..params import InverterParams
+from ..bundles import inlined
 
 __all__ = ["Inverter"]
 
@@ -110,7 +110,7 @@ class Inverter:
         return [(float(self._dts[k]), complex(self._vs[k])) for k in range(n)]
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def _leg(ref_v, step_v, top, half_t, failed):
     """One leg of the N-level carrier comparison: ``(lower level, levels up, t_on)``. ``ref_v``
     is the leg's pole-voltage reference above the lowest level; the leg sits at ``lower`` and
@@ -133,7 +133,7 @@ def _leg(ref_v, step_v, top, half_t, failed):
     return n_k, up, half_t * (1.0 - (m - n_k) / up)
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def inverter_period(switched, levels, v_mag, angle, dc_link_v, period_s, dts, vs, poles, failed_level):
     """Compiled :meth:`Inverter.period`: intervals into ``dts`` (7,), ``vs`` (7,) complex and
     the level indices into ``poles`` (7, 3); ``failed_level`` an unavailable level (-1: none);

@@ -70,6 +70,7 @@ import numpy as np
 
 from ..magnetics import WAVENUMBER_PER_M
 from ..params import LSMParams
+from ..bundles import inlined
 
 __all__ = [
     "LSM",
@@ -243,7 +244,7 @@ def interval_memo() -> np.ndarray:
     return np.full(MEMO_LEN, np.nan)
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def _interval_terms_memo(x, y, memo):
     """``_interval_terms(x, y)``, from ``memo`` when its key is exactly (x, y), else computed and
     remembered there: the same bits either way."""
@@ -343,7 +344,7 @@ class LSM:
 
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def lsm_step(r, l, vfac, i, theta_e_start, omega_e, psi_wb, dts, vs, n, memo):
     """Compiled core of :meth:`LSM.step` over the first ``n`` intervals ``(dts[k], vs[k])``.
 

@@ -7,17 +7,17 @@ arithmetic in one place.
 
 from __future__ import annotations
 
-import numba
 
 from .bank import APPLIED
 from .faults import drive_is_off, freewheel_period
 from .inverter import inverter_period
 from .lsm import lsm_step
+from ..bundles import inlined
 
 __all__ = ["drive_period"]
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def drive_period(db, sc, j, r_ohm, l_h, psi, theta, omega, vdc, failed, t, T):
     """Drive ``j`` over one period: its inverter (the applied command; gates off: the diodes) and the exact
     dq step of its winding (``r_ohm``, ``l_h``, back-EMF constant ``psi`` Wb, DC link ``vdc`` V).

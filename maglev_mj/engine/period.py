@@ -42,19 +42,18 @@ from .failure import FAIL_COMMAND, FAIL_POWER
 from .loop_state import LS
 from .mujoco_api import mj_step1, mj_step2
 from .record import PeriodSample, record_row, secondary_accel
+from ..bundles import inlined
 
 __all__ = ["period_sense", "period_act", "plant_periods", "run_user_periods"]
 
 assert tuple(USER_READINGS[:len(RD)]) == tuple(RD._fields)  # the sensors' scalars first, in RD's order
 
 
-# Compiled once, called by every loop that closes a period (run_periods, plant_periods, run_user_periods):
-# inlined by numba (inline="always"), each loop compiled its own copy of the whole period, about four
-# and a half minutes of one core apiece on a clean clone. forceinline=True: LLVM inlines the compiled
-# half into each loop instead (no retyping, a fraction of the compile): called, every period passed its
-# bundles flattened to some two thousand machine words, copied twice a period (a sixth of the loop's
-# time, measured with perf). _nrt=False: they allocate nothing (as run_periods).
-@numba.njit(cache=True, _nrt=False, forceinline=True)
+# Compiled once (and cached), inlined by LLVM into every loop that closes a period (run_periods,
+# plant_periods, run_user_periods): see maglev_mj.bundles.inlined. Called instead, every period passed its
+# bundles flattened to some two thousand machine words, copied twice a period (a sixth of the loop's time,
+# measured with perf); numba-inlined, each loop typed its own copy of the whole period (minutes apiece).
+@inlined
 def period_sense(mj, pk, sk, db, sc, k, noise_base, t):
     """The first half of period ``k`` at ``t``: ``mj_step1``, the plant's sensed geometry, the sensors.
 
@@ -84,7 +83,7 @@ def period_sense(mj, pk, sk, db, sc, k, noise_base, t):
     return x_c, v_c, theta, omega, vdc, failed, reading
 
 
-@numba.njit(cache=True, _nrt=False, forceinline=True)  # compiled once, inlined by LLVM: see period_sense
+@inlined  # see period_sense
 def period_act(mj, pk, db, rec, sc, state, signals, cmd_v_mag, cmd_angle, k, t, sensed, n_rec):
     """The second half of period ``k`` (after the controller): the drives apply the previous command and take
     over ``cmd_v_mag``, ``cmd_angle`` (n_drives,) for the next period; the forces; ``mj_step2`` and the
@@ -158,7 +157,7 @@ def period_act(mj, pk, db, rec, sc, state, signals, cmd_v_mag, cmd_angle, k, t, 
     return n_rec, code, idx, t
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def _add_section_energy(state, e_in, e_sec, e_gap, e_feed, e_inv, e_sw, e_sup, e_reg, e_res):
     """A period's wayside energies (J, :func:`~maglev_mj.drive.sections.section_drives_period`) into the totals."""
     state[LS.energy_in_j] += e_in
@@ -172,7 +171,7 @@ def _add_section_energy(state, e_in, e_sec, e_gap, e_feed, e_inv, e_sw, e_sup, e
     state[LS.braking_resistor_j] += e_res
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def _forces_and_step(mj, pk, id_seg, iq_seg):
     """The plant's forces at the sensed geometry into ``xfrc_applied``, then ``mj_step2`` (and the girders' step)."""
     plant_forces(pk, mj.site_xpos, mj.xipos, id_seg, iq_seg)
@@ -183,7 +182,7 @@ def _forces_and_step(mj, pk, id_seg, iq_seg):
     mj_step2(mj.model_ptr, mj.data_ptr)
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def _user_readings(ur, rd, profile_table, start_station_m, signals, foreign):
     """The controller's scalar readings :data:`UR`: the sensors' (``rd``) and the profile's reference at
     their time; a foreign controller's recorded reference (``foreign``) is the profile's too."""

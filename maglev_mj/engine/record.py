@@ -20,7 +20,7 @@ from typing import NamedTuple
 import numba
 from numba.types import complex128, float64, int64  # noqa: F401  (the bundle's field types)
 
-from ..bundles import index_map
+from ..bundles import index_map, inlined
 from ..channels import (DRIVE_FAMILIES, MODULE_POSE_FAMILY, SCALAR, SEGMENT_FAMILIES, WHEEL_FAMILY, girder_names,
                         module_pose_names)
 from ..control.controller import CS, OUT
@@ -118,7 +118,7 @@ def channel_names(segment_names, drive_names, wheel_names, *, n_modules: int, gi
     return names + module_pose_names(n_modules) + (girder_names(n_modules) if girder else [])
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def secondary_accel(p_now, hist, period_s):
     """Second difference of the secondary site position over the periods (world frame, m/s^2).
 
@@ -134,7 +134,7 @@ def secondary_accel(p_now, hist, period_s):
     return ax, ay, az
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def record_row(rec, i_row, mj, pk, db, signals, sample):
     """Write row ``i_row`` of ``rec.rows`` (every channel) for the period ``sample`` describes.
 

@@ -31,10 +31,9 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
-from ..bundles import index_map
+from ..bundles import index_map, inlined
 from ..magnetics import ForceLaws
 
 __all__ = ["LadderTrack", "LC", "ladder_track_forces", "EDS_MODELS"]
@@ -45,7 +44,7 @@ EDS_MODELS = ("circuit", "static")
 LC = index_map("LadderConstants", ("a3_m_s", "b3_m_s", "tau_s", "step_over_tau", "step_decay"))
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def ladder_track_forces(c, lc, state, k, lev_gap_m, speed_m_s):
     """``(lift_n, drag_n)`` of segment ``k`` from its circuit state, then the state advanced one step.
 

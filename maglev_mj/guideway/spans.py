@@ -45,7 +45,7 @@ import numba
 import numpy as np
 from numba.types import float64, int64  # noqa: F401  (the bundle's field types)
 
-from ..bundles import bundle
+from ..bundles import bundle, inlined
 from ..channels import GIRDER_SCALAR
 from ..params import GuidewayParams, ScenarioError, add_model_check
 
@@ -110,7 +110,7 @@ class SpanKernel(NamedTuple):
 # --------------------------------------------------------------------------- compiled kernels
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def _shape(gw, i, x):
     """(phi, dphi/dx) of mode ``i`` at ``x`` (m) from the unit's start."""
     b = gw.beta[i]
@@ -130,7 +130,7 @@ def _symmetric_shapes(gw, k, x):
             gw.pt_phi[k, i], gw.pt_dphi[k, i] = _shape(gw, i, x)
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def spans_locate(gw, k, station_m):
     """Find point ``k``'s unit at ``station_m`` (m) and its mode shapes there (``pt_unit``, ``pt_phi``, ``pt_dphi``)."""
     x = station_m - gw.start_m
@@ -157,7 +157,7 @@ def spans_locate(gw, k, station_m):
         _symmetric_shapes(gw, k, x)
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def spans_offset(gw, k, speed_m_s):
     """The girder's surface at point ``k`` (after :func:`spans_locate`): ``(up_m, left_m, up_rate_m_s,
     left_rate_m_s)``, the deflection and its rate seen by the point moving at ``speed_m_s`` along

@@ -48,7 +48,7 @@ import numba
 import numpy as np
 from numba.types import boolean, float64, int64  # noqa: F401  (the bundle's field types)
 
-from ..bundles import bundle
+from ..bundles import bundle, inlined
 from ..model import Layout
 from ..params import Params
 
@@ -171,7 +171,7 @@ def stator_map(params: Params, *, enabled: bool | None = None) -> StatorMap:
                   held_m=np.array(NOT_HELD))
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def section_span_m(sm, side, n):
     """Start and end station (m) of section ``n`` of ``side``."""
     a = n * sm.section_length_m + sm.offset_m[side]

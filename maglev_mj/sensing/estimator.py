@@ -43,13 +43,13 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
+from ..bundles import inlined
 from ..magnetics import WAVENUMBER_PER_M
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def observer_gains(omega_rad_s, damping, interval_s):
     """Current-estimator gains (L1, L2 in 1/s) placing both error poles at s = -w(z +- j sqrt(1-z^2)).
 
@@ -73,7 +73,7 @@ DT, OMEGA, DAMPING, CELL_L1, CELL_L2, GATE, REVERSAL, REACQUIRE = range(8)  # co
 CONFIG_LEN = 8
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def estimator_update(st, cfg, reading_m, mark_m, accel_m_s2):
     """One period of the observer (compiled; the kernel of :meth:`PositionEstimator.update`).
 

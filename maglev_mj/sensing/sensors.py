@@ -38,7 +38,7 @@ import numba
 import numpy as np
 from numba.types import complex128, float64, int64  # noqa: F401  (the bundle's field types)
 
-from ..bundles import bundle
+from ..bundles import bundle, inlined
 from ..control.protocol import Readings
 from ..params import Params
 from .ziggurat import standard_normal_into
@@ -204,7 +204,7 @@ class Sensors:
                         speed_ref_m_s=reference[1], accel_ref_m_s2=reference[2], layout=layout)
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def position_reading(sk, station_m, time_s):
     """The pulse counter's reading (m) for the true ``station_m`` at ``time_s`` (advances ``sk.counter``).
 
@@ -237,7 +237,7 @@ def position_reading(sk, station_m, time_s):
     return reading
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def sample_sensors(sk, i, k, time_s, lev_gap_m, lateral_m, line_current_a, dc_link_v, out_gap, out_lat, out_cur):
     """Period ``i`` (at ``time_s``) of the gap, current and DC-link sensors (compiled).
 

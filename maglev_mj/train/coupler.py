@@ -36,7 +36,7 @@ import numba
 import numpy as np
 from numba.types import float64, int64  # noqa: F401  (the bundles' field types)
 
-from ..bundles import bundle, index_map
+from ..bundles import bundle, index_map, inlined
 from ..params import Params
 
 __all__ = ["CarLink", "CouplerKernel", "Couplers", "coupler_forces", "COUPLER_CONSTANTS", "CPC"]
@@ -72,7 +72,7 @@ class CouplerKernel(NamedTuple):
     rows: float64[:, :]
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def _pivot(link, body, dt):
     """World position (3 values) of a mount, extrapolated by ``dt`` (s), and its velocity (3 values)."""
     r = link.root
@@ -85,7 +85,7 @@ def _pivot(link, body, dt):
     return px + dt * vx, py + dt * vy, pz + dt * vz, vx, vy, vz
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def _swing_moment(link, body, ex, ey, ez, c):
     """The moment (3 values, world, N m) the pivot of ``body`` puts on the bar along ``e``, and the horizontal swing (rad)."""
     m = link.xmat[body]
@@ -147,7 +147,7 @@ def coupler_forces(links, ck, dt):
         ck.swing_rad[i] = max(swa, swb)
 
 
-@numba.njit(cache=True, inline="always")
+@inlined
 def coupler_record(ck, row):
     """The couplers' force and swing now into ``ck.rows[row]``."""
     n = ck.force_n.shape[0]
