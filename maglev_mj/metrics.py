@@ -128,6 +128,9 @@ __all__ = [
     "coupler_extremes_n",
     "coupler_metrics",
     "train_energy",
+    "train_trip_time_s",
+    "train_worst_car",
+    "TRAIN_WORST_KEYS",
     "pose_lateral_m_s2",
     "pose_prefixes",
     "quasi_static_lateral",
@@ -1317,7 +1320,9 @@ def coupler_extremes_n(channels: Mapping[str, np.ndarray], mask: np.ndarray | No
 def coupler_metrics(params: Params, channels: Mapping[str, np.ndarray]) -> dict:
     """A train's coupler keys: :func:`coupler_extremes_n` over the run, ``coupler_max_swing_rad`` (largest
     ``coupler_swing_rad/*``), ``coupler_within_rating`` (both extremes within ``coupler.tension_rating_n``
-    and ``compression_rating_n``, the swing within ``coupler.yaw_limit_rad``). ``{}`` for a single car."""
+    and ``compression_rating_n``, the swing within ``coupler.yaw_limit_rad``), ``coupler_max_tension_of_rating``
+    and ``coupler_max_compression_of_rating`` (each extreme over its rating: 1 is at the rating). ``{}`` for a
+    single car."""
     if coupler_forces_n(channels) is None:
         return {}
     out = coupler_extremes_n(channels)
@@ -1326,6 +1331,8 @@ def coupler_metrics(params: Params, channels: Mapping[str, np.ndarray]) -> dict:
     t, p, sw = out["coupler_max_tension_n"], out["coupler_max_compression_n"], out["coupler_max_swing_rad"]
     out["coupler_within_rating"] = (None if t is None else bool(
         t <= c.tension_rating_n and p <= c.compression_rating_n and (sw is None or sw <= c.yaw_limit_rad)))
+    out["coupler_max_tension_of_rating"] = None if t is None else t / c.tension_rating_n
+    out["coupler_max_compression_of_rating"] = None if p is None else p / c.compression_rating_n
     return out
 
 
@@ -1409,3 +1416,33 @@ def train_energy(params: Params, car_reports: list[Mapping]) -> dict:
     pax = params.route.passengers * len(car_reports)
     return {"energy_kwh": total, "energy_kwh_per_train_km": per_km,
             "energy_kwh_per_pax_km": per_km / pax if per_km is not None and pax else None}
+
+
+#: the per-car summary keys whose worst car a train reports (:func:`train_worst_car`): key -> True where the
+#: largest value is the worst (the ride indices, the felt lateral acceleration), False where the smallest (the gap)
+TRAIN_WORST_KEYS = {"min_lev_gap_m": False, "ride_comfort_av_m_s2": True, "ride_en12299_nmv": True,
+                    "ride_sperling_wz_z": True, "ride_sperling_wz_y": True, "lateral_accel_max_m_s2": True}
+
+
+def train_worst_car(car_reports: Sequence[Mapping]) -> dict:
+    """The worst car of a train for each key of :data:`TRAIN_WORST_KEYS`, from its cars' summaries (lead first; one
+    summary: a single vehicle as a train of one): ``{"worst": {key: value}, "worst_car": {key: car index}}``. A car
+    whose value is undefined (None: e.g. no sustained flight, so no least gap) is left out; both None if every
+    car's is; of equal values the car nearest the lead."""
+    worst: dict = {}
+    car: dict = {}
+    for key, largest in TRAIN_WORST_KEYS.items():
+        vals = [(float(r[key]), i) for i, r in enumerate(car_reports) if isinstance(r.get(key), (int, float))
+                and not isinstance(r.get(key), bool) and math.isfinite(r[key])]
+        if not vals:
+            worst[key] = car[key] = None
+            continue
+        worst[key], car[key] = max(vals, key=lambda vi: (vi[0], -vi[1])) if largest else min(vals)
+    return {"worst": worst, "worst_car": car}
+
+
+def train_trip_time_s(car_reports: Sequence[Mapping]) -> float | None:
+    """A train's trip time (s): its last car's ``trip_time_s`` (:func:`trip_report`; the train has arrived when every
+    car has), from its cars' summaries (lead first); None if any car has not arrived."""
+    times = [r.get("trip_time_s") for r in car_reports]
+    return max(times) if times and all(t is not None for t in times) else None

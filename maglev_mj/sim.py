@@ -383,7 +383,7 @@ def run_scenario(path_or_params: str | Path | Params, overrides: Mapping | None 
         from .errors import ScenarioError
 
         raise ScenarioError(f"{params.source}: train.cars = {params.train.cars}: a train runs with "
-                            "maglev_mj.train.run_train (as maglev run does), not as one vehicle")
+                            "maglev_mj.train.run_train (as maglev run and maglev sweep do), not as one vehicle")
     if params.line.trains > 1:
         from .errors import ScenarioError
 

@@ -15,6 +15,13 @@ case that changes only masses or the suspension edits a kept model in place
 (:func:`maglev_mj.model.edit_model`); one that changes geometry (shim, track ...) reuses the
 model of its geometry if kept, else builds it. Each local worker writes its case directory
 itself; on a Dask cluster the worker returns the files and the client writes them.
+
+**Trains.** A case with ``train.cars > 1`` runs the train as ``maglev run`` does
+(:func:`maglev_mj.train.run_train`), each car on a kept model of that car's own parameters (a car's
+structure key holds ``train.cars`` and its start, so no car ever gets a one-car model or another
+car's; the worker keeps at least a whole train's models). Its case directory holds the train's
+summary and channels as a single vehicle's does. Lines (``line.trains > 1``) are refused up front
+(:data:`LINE_REFUSED`), as is a train that does not fit its scenario.
 """
 
 from __future__ import annotations
@@ -39,8 +46,8 @@ from ..results import json_ready
 from .grid import Axis, fmt, make_cases
 from .outcomes import CaseOutcome, status_of
 
-__all__ = ["Case", "Task", "case_key", "default_run", "open_pool", "outcome", "resolve_cases", "run_cases",
-           "split_cached"]
+__all__ = ["Case", "LINE_REFUSED", "Task", "case_key", "check_sweepable", "default_run", "open_pool", "outcome",
+           "resolve_cases", "run_cases", "split_cached"]
 
 SUMMARY_FILE = "summary.json"
 CHANNELS_FILE = "channels.parquet"
@@ -73,9 +80,26 @@ class Case:
     params: Params
 
 
+#: why a sweep refuses a line (``line.trains > 1``)
+LINE_REFUSED = ("sweeps run single vehicles and trains (train.cars), not lines: run a line with maglev run, "
+                "or sweep one of its trains")
+
+
+def check_sweepable(params: Params) -> None:
+    """A one-line :class:`ScenarioError` if ``params`` is not a case a sweep runs: a line (``line.trains > 1``), or a
+    train that does not fit its scenario (:func:`maglev_mj.train.consist.check_consist`)."""
+    if params.line.trains > 1:
+        raise ScenarioError(f"{params.source}: line.trains = {params.line.trains}: {LINE_REFUSED}")
+    if params.train.cars > 1:
+        from ..train.consist import check_consist
+
+        check_consist(params)
+
+
 def resolve_cases(base: Params, axes: Sequence[Axis], *, sample: int | None, seed: int) -> list[Case]:
-    """Every case of the design, resolved up front: a value the scenario refuses is bad input
-    (:class:`ScenarioError`, one line naming the case), not a failed case. Duplicates are dropped."""
+    """Every case of the design, resolved up front: a value the scenario refuses, a line or a train that does
+    not fit (:func:`check_sweepable`) is bad input (:class:`ScenarioError`, one line naming the case), not a
+    failed case. Duplicates are dropped."""
     from .. import ENGINE_VERSION
 
     option = "--sample" if sample is not None else "--grid"
@@ -85,10 +109,12 @@ def resolve_cases(base: Params, axes: Sequence[Axis], *, sample: int | None, see
     for overrides in make_cases(axes, sample=sample, seed=seed, base=base):
         try:
             params = base.replace(overrides, source=base.source)
+            check_sweepable(params)
         except ScenarioError as exc:
             msg = str(exc).removeprefix(base.source + ": ")
             case_text = " ".join(f"{k}={fmt(v)}" for k, v in overrides.items())
-            raise ScenarioError(f"{option}: case {case_text}: {msg}") from None
+            raise ScenarioError(f"{option}: case {case_text}: {msg}" if case_text else f"{base.source}: {msg}") \
+                from None
         key = case_key(params, ENGINE_VERSION)
         if key in seen:
             continue
@@ -161,10 +187,10 @@ def clean_stale(directory: Path) -> None:
 _MODELS: OrderedDict[str, Any] = OrderedDict()  # this worker's compiled models, by structure key, newest last
 
 
-def default_run(params: Params):
-    """Run a case on one of this worker's kept models (see the module docstring) -> ``Result``."""
+def _kept_model(params: Params, *, keep: int):
+    """A compiled model of ``params``: this worker's kept model of its structure, edited for it, or a new one;
+    kept (the newest of at most ``keep``)."""
     from ..model import build_model, edit_model, structure_key
-    from ..sim import run_scenario
 
     key = structure_key(params)
     model = _MODELS.pop(key, None)
@@ -173,9 +199,27 @@ def default_run(params: Params):
     else:
         edit_model(model, params)
     _MODELS[key] = model
-    while len(_MODELS) > MODEL_CACHE:
+    while len(_MODELS) > keep:
         _MODELS.popitem(last=False)
-    return run_scenario(params, model=model)
+    return model
+
+
+def default_run(params: Params):
+    """Run a case on this worker's kept models (see the module docstring) -> ``Result``: a single vehicle
+    (``train.cars = 1``) as :func:`maglev_mj.sim.run_scenario`, a train as :func:`maglev_mj.train.run_train` (what
+    ``maglev run`` runs), each of its cars on a kept model of that car's own parameters
+    (:func:`maglev_mj.train.car_params`: their structure key holds ``train.cars`` and the car's start, so a car
+    of a train never gets a one-car model, nor another car's)."""
+    check_sweepable(params)
+    if params.train.cars > 1:
+        from ..train import car_params, run_train
+
+        n = params.train.cars
+        keep = max(MODEL_CACHE, n)  # the whole train's models, or a mass grid would rebuild every car
+        return run_train(params, models=[_kept_model(car_params(params, i), keep=keep) for i in range(n)])
+    from ..sim import run_scenario
+
+    return run_scenario(params, model=_kept_model(params, keep=MODEL_CACHE))
 
 
 def _summary_bytes(summary: Mapping) -> bytes:

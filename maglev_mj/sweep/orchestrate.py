@@ -168,8 +168,8 @@ def _run_tasks(state: _Run, pool, tasks: Sequence[engine.Task], values: Mapping[
 
 
 def _result(state: _Run, out: Path, keys: list[str], spec: dict, *, plots: bool, sampled: bool, name: str,
-            interrupted: bool, pool=None) -> SweepResult:
-    rows = [tables.row(state.outcomes[i], keys) for i in sorted(state.outcomes)]
+            interrupted: bool, one_car: Mapping[int, Params], pool=None) -> SweepResult:
+    rows = [tables.row(state.outcomes[i], keys, train_of_one=one_car.get(i)) for i in sorted(state.outcomes)]
     table_path, csv_path = tables.write_table(rows, out, spec)
     plot_paths = []
     if plots and rows and not interrupted:
@@ -190,7 +190,7 @@ class _Plan:
     values: dict[int, dict]  # case index -> swept values
     cached: list[CaseOutcome]
     tasks: list[engine.Task]
-    finish: dict  # plots, sampled, name
+    finish: dict  # plots, sampled, name, one_car (case index -> a single vehicle's params, in a sweep with trains)
 
 
 def _execute(plan: _Plan, state: _Run, *, workers: int | None, scheduler: Any, full: bool) -> SweepResult:
@@ -259,7 +259,9 @@ def sweep(scenario: str | Path | Params, grid: Mapping[str, Any] | Sequence[str]
     run = run or engine.default_run
     if scheduler is None and tasks:
         _check_run(run)
+    trains = any(c.params.train.cars > 1 for c in cases)
+    one_car = {c.index: c.params for c in cases if trains and c.params.train.cars == 1}
     plan = _Plan(base, run, out, [a.key for a in axes], spec, {c.index: c.values for c in cases}, cached, tasks,
-                 dict(plots=plots, sampled=sample is not None, name=base.name))
+                 dict(plots=plots, sampled=sample is not None, name=base.name, one_car=one_car))
     return _execute(plan, _Run(len(cases), progress), workers=workers, scheduler=scheduler,
                     full=not summaries_only)

@@ -36,6 +36,14 @@ PLOT_METRICS: tuple[tuple[str, str, float, str], ...] = (
     ("ride_sperling_wz_y", "Sperling Wz lateral", 1.0, ""),
     ("completed", "completed", 1.0, ""),
     ("trip_completed", "trip completed", 1.0, ""),
+    # a train's (maglev_mj.train.report.train_summary; the keys above are its lead car's)
+    ("coupler_max_tension_n", "coupler max tension", 1e-3, "kN"),
+    ("coupler_max_compression_n", "coupler max compression", 1e-3, "kN"),
+    ("train.worst.min_lev_gap_m", "minimum levitation gap, worst car", 1e3, "mm"),
+    ("train.worst.ride_comfort_av_m_s2", "ride comfort a_v, worst car", 1.0, "m/s^2"),
+    ("train.worst.ride_sperling_wz_z", "Sperling Wz vertical, worst car", 1.0, ""),
+    ("train.trip_time_s", "train trip time (last car)", 1.0, "s"),
+    ("train.train_energy_kwh", "train net energy", 1.0, "kWh"),
 )
 #: metrics that are yes/no: drawn red/green, not on a colour scale
 FLAGS = ("completed", "trip_completed")
@@ -169,6 +177,8 @@ def _scatter_axis(ax, rows: Sequence[Mapping], key: str, metric: str, *, line: b
         ax.legend(fontsize=8)
     if not numeric:
         ax.set_xticks(range(len(levels)), [_tick(v) for v in levels])
+    elif all(isinstance(v, int) for v in levels):  # a count (train.cars): whole-number ticks
+        ax.xaxis.get_major_locator().set_params(integer=True)
     if metric in FLAGS:
         ax.set_yticks([0, 1], ["no", "yes"])
         ax.set_ylim(-0.2, 1.2)

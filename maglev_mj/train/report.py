@@ -11,7 +11,7 @@ from .. import metrics as mx
 from ..channels import car_channels
 from ..results import json_ready, summarize
 
-__all__ = ["train_summary", "coupler_places", "CAR_KEYS", "GRADE_FRACTION", "BRAKING_FRACTION"]
+__all__ = ["train_summary", "train_table", "coupler_places", "CAR_KEYS", "GRADE_FRACTION", "BRAKING_FRACTION"]
 
 #: the train is "on the grade" while any car's centre is where the grade is at least this fraction of the steepest
 GRADE_FRACTION = 0.9
@@ -28,11 +28,9 @@ CAR_KEYS = ("trip_completed", "trip_reason", "final_station_m", "max_speed_m_s",
 def train_summary(sim, channels, *, completed: bool, reason: str | None) -> dict:
     """The summary of a :class:`~maglev_mj.train.TrainSimulation` run: the lead car's keys (as a single car's run,
     ``summarize``) but ``trip_completed`` and ``trip_reason``, which are the train's (every car did its trip; the
-    first car's reason that did not), then ``train`` (``cars``, ``length_m``, ``per_car`` each car's
-    :data:`CAR_KEYS`, :func:`~maglev_mj.metrics.train_energy` as ``train_*``), the coupler keys at the top level
-    (``coupler_max_tension_n``, ``coupler_max_compression_n``, ...)."""
-    from .consist import train_length_m
-
+    first car's reason that did not), then ``train`` (:func:`train_table`, ``engine``, ``per_car`` each car's
+    :data:`CAR_KEYS`), the coupler keys at the top level (:func:`~maglev_mj.metrics.coupler_metrics`:
+    ``coupler_max_tension_n``, ``coupler_max_compression_n``, their fractions of the ratings, ...)."""
     params = sim.params
     curves = sim.cars[0].alignment.curves()
     cars = []
@@ -47,15 +45,27 @@ def train_summary(sim, channels, *, completed: bool, reason: str | None) -> dict
     out["trip_reason"] = f"car {late[0][0]}: {late[0][1]}" if late else None
     out.update(mx.coupler_metrics(params, channels))
     out["coupler_per_place"] = coupler_places(params, sim.cars[0].alignment, channels)
-    energy = mx.train_energy(params, cars)
-    out["train"] = {
-        "cars": params.train.cars, "length_m": train_length_m(params), "engine": sim.engine,
-        **{f"train_{k}": v for k, v in energy.items()},
-        "per_car": [{k: c.get(k) for k in CAR_KEYS} for c in cars],
-    }
+    out["train"] = {**train_table(params, cars), "engine": sim.engine,
+                    "per_car": [{k: c.get(k) for k in CAR_KEYS} for c in cars]}
     out["engine"] = sim.engine
     out["params"] = params.to_dict()
     return json_ready(out)
+
+
+def train_table(params, car_summaries) -> dict:
+    """A train's own keys (the summary's ``train`` table) from its cars' summaries (lead first; ``params`` the
+    train's). One summary is a single vehicle as a train of one (what a sweep over ``train.cars`` puts in its
+    one-car rows): ``cars``, ``length_m`` (:func:`~maglev_mj.train.consist.train_length_m`), ``trip_time_s``
+    (:func:`~maglev_mj.metrics.train_trip_time_s`: the last car's arrival), ``train_energy_kwh``,
+    ``train_energy_kwh_per_train_km``, ``train_energy_kwh_per_pax_km`` (:func:`~maglev_mj.metrics.train_energy`),
+    ``worst`` and ``worst_car`` (:func:`~maglev_mj.metrics.train_worst_car`: the worst car's ride indices, felt
+    lateral acceleration and least levitation gap, and which car)."""
+    from .consist import train_length_m
+
+    return {"cars": len(car_summaries), "length_m": train_length_m(params),
+            "trip_time_s": mx.train_trip_time_s(car_summaries),
+            **{f"train_{k}": v for k, v in mx.train_energy(params, car_summaries).items()},
+            **mx.train_worst_car(car_summaries)}
 
 
 def coupler_places(params, al, channels) -> list[dict]:

@@ -36,19 +36,30 @@ class TrainSimulation:
     :class:`~maglev_mj.train.coupler.Couplers`. :meth:`advance` (n periods), :meth:`run` (to
     ``sim.duration_s``), :meth:`channels` (each car's, and the couplers').
     ``controllers``: one per car (default: each its built-in controller), as for ``Simulation``.
+    ``models``: one compiled model per car, lead first, each of that car's parameters
+    (:func:`~maglev_mj.train.consist.car_params`: built, or edited with :func:`maglev_mj.model.edit_model`, for
+    them; a sweep's worker keeps them); default: each car's built here.
     """
 
-    def __init__(self, params: Params, *, engine: str = "compiled", controllers=None):
+    def __init__(self, params: Params, *, engine: str = "compiled", controllers=None, models=None):
         check_consist(params)
         self.params = params
         n = params.train.cars
         self.car_params = [car_params(params, i) for i in range(n)]
         ctrls = list(controllers) if controllers is not None else [None] * n
-        self.cars = [Simulation(cp, controller=ctrl, engine=engine) for cp, ctrl in zip(self.car_params, ctrls)]
+        models = list(models) if models is not None else [None] * n
+        if len(models) != n or len(ctrls) != n:
+            raise ValueError(f"a {n}-car train needs {n} controllers and models, not {len(ctrls)} and {len(models)}")
+
+        def cars(eng):
+            return [Simulation(cp, model=m, controller=c, engine=eng)
+                    for cp, m, c in zip(self.car_params, models, ctrls)]
+
+        self.cars = cars(engine)
         engines = {s.engine for s in self.cars}
         self.engine = "compiled" if engines == {"compiled"} else "python"
         if self.engine == "python" and engines != {"python"}:  # one engine for all: a foreign controller in one car
-            self.cars = [Simulation(cp, controller=ctrl, engine="python") for cp, ctrl in zip(self.car_params, ctrls)]
+            self.cars = cars("python")
         lead = self.cars[0]
         self.n_periods = lead.n_periods
         self.period_s = lead.period_s
@@ -172,18 +183,19 @@ def _car_link(sim: Simulation) -> CarLink:
                   xfrc_applied=d.xfrc_applied, front=front, rear=rear, root=int(m.body_rootid[front]))
 
 
-def run_train(params: Params, *, engine: str = "compiled", progress=None, controller=None):
+def run_train(params: Params, *, engine: str = "compiled", progress=None, controller=None, models=None):
     """Simulate and summarise a train (``train.cars > 1``): a :class:`~maglev_mj.results.Result` whose channels
     are :meth:`TrainSimulation.channels` and whose summary is :func:`maglev_mj.train.report.train_summary`.
     ``controller``: None (each car its built-in controller) or a function of a car's parameters returning that
-    car's controller (each car its own instance, on its own readings)."""
+    car's controller (each car its own instance, on its own readings). ``models``: each car's compiled model, as
+    for :class:`TrainSimulation`."""
     from ..guards import check_run_resources
     from ..results import Result
     from .report import train_summary
 
     check_run_resources(params)
     ctrls = None if controller is None else [controller(car_params(params, i)) for i in range(params.train.cars)]
-    sim = TrainSimulation(params, engine=engine, controllers=ctrls)
+    sim = TrainSimulation(params, engine=engine, controllers=ctrls, models=models)
     channels, completed, reason = sim.run(progress=progress)
     summary = train_summary(sim, channels, completed=completed, reason=reason)
     return Result(params=params, channels=channels, summary=summary)

@@ -146,12 +146,26 @@ def plan(quick: bool = False) -> list[RunSpec]:
     return specs
 
 
+def check_one_vehicle(params) -> None:
+    """A one-line :class:`~maglev_mj.errors.ScenarioError` for a train (``train.cars > 1``) or a line
+    (``line.trains > 1``): the validation compares one vehicle against the paper, whose figures are of the single
+    test vehicle (a train runs with ``maglev run`` and sweeps with ``maglev sweep``)."""
+    from ..errors import ScenarioError
+
+    for key, n, what in (("train.cars", params.train.cars, "a train"), ("line.trains", params.line.trains, "a line")):
+        if n > 1:
+            raise ScenarioError(f"{params.source}: {key} = {n}: the validation compares one vehicle against the "
+                                f"paper's figures, which are of the single test vehicle, not {what} (maglev run "
+                                "runs it)")
+
+
 def execute(spec: RunSpec) -> RunData:
     """Run one :class:`RunSpec` in this process."""
     from ..results import summarize
 
     wall0 = time.perf_counter()
     params = spec.params()
+    check_one_vehicle(params)
     mode = params.scenario.mode
     table = None
     energy: dict[str, float] = {}
