@@ -496,7 +496,9 @@ def build_parser() -> argparse.ArgumentParser:
                     "cluster (--scheduler). Writes DIR/cases.parquet and DIR/cases.csv (one row per case: "
                     "parameters and summary metrics), DIR/plots/*.png and DIR/cases/<key>/. Re-running the same "
                     "command reuses the finished cases. Exit code 0: every case ran (cases that stopped early "
-                    "or failed are rows of the table); 1: interrupted (finished cases kept); 2: bad input.")
+                    "or failed are rows of the table); 1: interrupted (finished cases kept); 2: bad input. A train "
+                    "(train.cars > 1) runs as maglev run runs it, its rows with the train's columns (couplers, worst "
+                    "car, trip time, energy); a line (line.trains > 1) is refused.")
     p_sweep.add_argument("scenario", help=SCENARIO_HELP)
     p_sweep.add_argument("--grid", action="append", required=True, metavar="SECTION.KEY=VALUES",
                          help="a swept parameter; VALUES: a comma list of TOML values (0,0.005,0.01) or an "

@@ -301,6 +301,30 @@ def test_pool_grid_writes_table_cases_and_plots(pool_sweep):
     assert case_lines[-1].startswith("sweep: 4/4 completed")
 
 
+def _flat(summary: dict, prefix: str = "") -> dict:
+    """Every scalar of a summary, nested tables as dotted keys (what a row holds, written out again here)."""
+    out = {}
+    for k, v in summary.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{prefix}{k}."))
+        elif v is None or isinstance(v, (bool, int, float, str)):
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def test_a_single_vehicle_table_is_its_summaries_and_nothing_more(pool_sweep):
+    """A sweep of single vehicles has the columns and values it had before trains could be swept: case, key, the
+    swept values, status, reused, then its case summaries' scalars, exactly (no train or coupler column: those
+    come only with a train case, tests/test_train_sweep.py)."""
+    out = pool_sweep[0]
+    for r in table(out):
+        summary = json.loads((out / "cases" / r["key"] / "summary.json").read_text())
+        flat = _flat({k: v for k, v in summary.items() if k != "params"})
+        assert list(r) == ["case", "key", "vehicle.mass_kg", "wheels.shim_m", "status", "reused", *flat]
+        assert {k: r[k] for k in flat} == flat
+        assert not any(k.startswith(("train", "coupler")) for k in r)
+
+
 def test_dask_local_cluster_runs_the_same_cases(pool_sweep, tmp_path):
     pytest.importorskip("distributed")
     from distributed import LocalCluster

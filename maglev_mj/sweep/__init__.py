@@ -20,6 +20,10 @@ The package, along its seams:
     outcomes.py     CaseOutcome, SweepCounts, SweepResult, SweepInterrupted
     orchestrate.py  :func:`sweep`, which runs them in that order
 
+**Trains.** A case with ``train.cars > 1`` runs the train (:func:`maglev_mj.train.run_train`, as
+``maglev run``); its row has the train's columns (:mod:`maglev_mj.sweep.tables`). Lines
+(``line.trains > 1``) are refused.
+
 **Engines.** By default a local process pool (:class:`maglev_mj.pool.Pool`: forkserver
 processes that preload the simulator, one per core); ``scheduler="tcp://host:port"`` (or a
 :class:`distributed.Client`) runs the same cases on a Dask cluster, whose workers need no
