@@ -189,6 +189,27 @@ def test_a_worker_keeps_each_cars_model_and_never_a_one_car_model_for_a_train(mo
     assert {k: v for k, v in kept.items() if k not in TIMING} == {k: v for k, v in fresh.items() if k not in TIMING}
 
 
+def test_a_kept_model_of_a_full_size_car_has_the_cases_masses(monkeypatch):
+    """The full-size car (three magnet modules) is rebuilt, not edited, for another mass (``edit_model``): the kept
+    model must be that rebuilt one, array for array a model built for the case (before, the worker kept and ran the
+    first case's model, with its masses, for every later mass of that geometry)."""
+    from collections import OrderedDict
+
+    from maglev_mj.model import build_model
+    from maglev_mj.sweep import engine
+    from maglev_mj.train import car_params
+
+    monkeypatch.setattr(engine, "_MODELS", OrderedDict())
+    train = load_scenario(ROOT / "scenarios" / "urban_line_train.toml")
+    assert train.vehicle.modules == 3 and train.train.cars == 3
+    for mass in (16000.0, 20000.0):
+        p = car_params(train.replace({"vehicle.mass_kg": mass}), 2)
+        kept, fresh = engine._kept_model(p, keep=4), build_model(p)
+        for name in ("body_mass", "body_inertia", "jnt_stiffness", "dof_damping", "qpos_spring"):
+            assert np.array_equal(getattr(kept, name), getattr(fresh, name)), (mass, name)
+    assert len(engine._MODELS) == 1  # the second mass found the first's geometry
+
+
 def test_a_line_is_refused_in_one_line_with_exit_2(tmp_path):
     out = tmp_path / "line"
     err = io.StringIO()

@@ -81,8 +81,8 @@ class Case:
 
 
 #: why a sweep refuses a line (``line.trains > 1``)
-LINE_REFUSED = ("sweeps run single vehicles and trains (train.cars), not lines: run a line with maglev run, "
-                "or sweep one of its trains")
+LINE_REFUSED = ("sweeps run single vehicles and trains (train.cars), not lines: run a line with maglev run "
+                "(--set line.trains=1 sweeps its first train alone)")
 
 
 def check_sweepable(params: Params) -> None:
@@ -197,7 +197,7 @@ def _kept_model(params: Params, *, keep: int):
     if model is None:
         model = build_model(params)
     else:
-        edit_model(model, params)
+        model = edit_model(model, params)  # a vehicle of several magnet modules: a new model, built for params
     _MODELS[key] = model
     while len(_MODELS) > keep:
         _MODELS.popitem(last=False)
