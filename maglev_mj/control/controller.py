@@ -288,6 +288,15 @@ class ControllerState:
     lev_gap_ref_m: float = 0.0
 
 
+def _read_only(a: np.ndarray) -> np.ndarray:
+    """A read-only float64 C-contiguous copy of ``a``. The vehicle layout's arrays are read-only, so a caller's own
+    writable one (:class:`~maglev_mj.reduced2d.Reduced2D`'s) gave the kernel bundle another numba type: a second
+    compilation of the whole controller step (``controller_steps``, about 27 CPU-s on a clean clone)."""
+    out = np.array(a, float, order="C")
+    out.setflags(write=False)
+    return out
+
+
 class VectorController:
     """The built-in controller: velocity, vertical and current loops around two position observers.
 
@@ -416,7 +425,7 @@ class VectorController:
             current_last_v=self.cur_last, current_command_a=self.current_command_a,
             current_offset_a=self.current_offset_a, connection=self.fac,
             yaw_fit=self.yaw_fit, yaw_alloc=self.yaw_alloc, out=self.out, out_vdq_v=self.v_dq,
-            out_saturated=self.saturated, segment_xy_m=np.ascontiguousarray(segment_xy_m, float),
+            out_saturated=self.saturated, segment_xy_m=_read_only(segment_xy_m),
             gap_used_m=np.zeros(self.n_seg),
             sections=section_control(self.stator, position_m=initial_position_m))
 
