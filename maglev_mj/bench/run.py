@@ -88,6 +88,19 @@ def check_controllers(specs: Sequence[ControllerSpec], params: Params) -> None:
             load_controller(s.spec, params)
 
 
+def warm_loops(specs: Sequence[ControllerSpec], params: Params) -> None:
+    """One PWM period of ``params`` with each controller in ``specs``, here: the loop each one's cases run in
+    (the compiled loop, the Python engine, the compiled user loop) is then compiled, or loaded from numba's
+    cache, in this process. Workers forked after it inherit them; otherwise every worker compiles the loops
+    itself, side by side on a fresh install (about a minute of CPU per loop and worker)."""
+    from ..control.loading import load_controller
+    from ..sim import Simulation
+
+    one = params.replace({"sim.duration_s": params.pwm_period_s})
+    for s in specs:
+        Simulation(one, controller=None if s.builtin else load_controller(s.spec, one)).run()
+
+
 def _file_sha256(spec: str) -> str | None:
     where = spec.rpartition(":")[0]
     path = Path(where)
@@ -187,8 +200,10 @@ def run_bench(controllers: Sequence[ControllerSpec], tasks: Sequence[BenchTask] 
     t0 = time.perf_counter()
     resolved = {t.name: resolve(t, overrides) for t in tasks}
     check_controllers(controllers, resolved[tasks[0].name])
-    if any(c.builtin for c in controllers) or forks():
-        Simulation(resolved[tasks[0].name])  # compiles (or loads) the loop here: forked workers inherit it
+    if forks():  # each controller's loop compiled (or loaded) here, once: the forked workers inherit it
+        warm_loops(controllers, resolved[tasks[0].name])
+    elif any(c.builtin for c in controllers):
+        Simulation(resolved[tasks[0].name])
     jobs = [(c.label, c.spec, t.name, resolved[t.name]) for c in controllers for t in tasks]
     by_label = {c.label: c for c in controllers}
     jobs.sort(key=lambda j: -_expected_wall_s(by_label[j[0]], j[3]))
