@@ -28,6 +28,8 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
+import numpy as np
+
 from ..params import Params, ScenarioError
 from .scoring import COMPLETED_FLOOR, FAILED_CEILING, METRICS, metric_scores, overall_score, quality, task_score
 from .suite import SUITE_VERSION, TASKS, BenchTask, digest, resolve
@@ -88,17 +90,43 @@ def check_controllers(specs: Sequence[ControllerSpec], params: Params) -> None:
             load_controller(s.spec, params)
 
 
+class _ZeroVolts:
+    """A Python controller commanding 0 V on every drive: :func:`warm_loops` runs the Python engine with it."""
+
+    def __init__(self, n_drives: int):
+        self._zeros = np.zeros(n_drives)
+
+    def reset(self, params: Params) -> None:
+        pass
+
+    def step(self, readings):
+        from ..control import Command
+
+        return Command(self._zeros.copy(), self._zeros.copy())
+
+
 def warm_loops(specs: Sequence[ControllerSpec], params: Params) -> None:
-    """One PWM period of ``params`` with each controller in ``specs``, here: the loop each one's cases run in
-    (the compiled loop, the Python engine, the compiled user loop) is then compiled, or loaded from numba's
-    cache, in this process. Workers forked after it inherit them; otherwise every worker compiles the loops
-    itself, side by side on a fresh install (about a minute of CPU per loop and worker)."""
+    """One PWM period of ``params`` here in each loop the controllers in ``specs`` run in: the compiled loop
+    (the built-in), the compiled user loop (a compiled controller, run itself), the Python engine (with
+    :class:`_ZeroVolts`: a user's Python controller, which may start threads, e.g. torch's, is not stepped
+    before the fork). Each loop is then compiled, or loaded from numba's cache, once, in this process, and
+    the workers forked after it inherit it; otherwise every worker compiles the loops itself, side by side
+    on a fresh install (about a minute of CPU per loop and worker)."""
+    from ..control.compiled import is_compiled
     from ..control.loading import load_controller
     from ..sim import Simulation
+    from ..vehicle_design import DriveLayout
 
     one = params.replace({"sim.duration_s": params.pwm_period_s})
+    python = False
     for s in specs:
-        Simulation(one, controller=None if s.builtin else load_controller(s.spec, one)).run()
+        ctrl = None if s.builtin else load_controller(s.spec, one)
+        if ctrl is None or is_compiled(ctrl):
+            Simulation(one, controller=ctrl).run()
+        else:
+            python = True
+    if python:
+        Simulation(one, controller=_ZeroVolts(DriveLayout.from_params(one).n_drives), engine="python").run()
 
 
 def _file_sha256(spec: str) -> str | None:
