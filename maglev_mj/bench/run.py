@@ -28,6 +28,8 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
+import numpy as np
+
 from ..params import Params, ScenarioError
 from .scoring import COMPLETED_FLOOR, FAILED_CEILING, METRICS, metric_scores, overall_score, quality, task_score
 from .suite import SUITE_VERSION, TASKS, BenchTask, digest, resolve
@@ -86,6 +88,45 @@ def check_controllers(specs: Sequence[ControllerSpec], params: Params) -> None:
     for s in specs:
         if not s.builtin:
             load_controller(s.spec, params)
+
+
+class _ZeroVolts:
+    """A Python controller commanding 0 V on every drive: :func:`warm_loops` runs the Python engine with it."""
+
+    def __init__(self, n_drives: int):
+        self._zeros = np.zeros(n_drives)
+
+    def reset(self, params: Params) -> None:
+        pass
+
+    def step(self, readings):
+        from ..control import Command
+
+        return Command(self._zeros.copy(), self._zeros.copy())
+
+
+def warm_loops(specs: Sequence[ControllerSpec], params: Params) -> None:
+    """One PWM period of ``params`` here in each loop the controllers in ``specs`` run in: the compiled loop
+    (the built-in), the compiled user loop (a compiled controller, run itself), the Python engine (with
+    :class:`_ZeroVolts`: a user's Python controller, which may start threads, e.g. torch's, is not stepped
+    before the fork). Each loop is then compiled, or loaded from numba's cache, once, in this process, and
+    the workers forked after it inherit it; otherwise every worker compiles the loops itself, side by side
+    on a fresh install (about a minute of CPU per loop and worker)."""
+    from ..control.compiled import is_compiled
+    from ..control.loading import load_controller
+    from ..sim import Simulation
+    from ..vehicle_design import DriveLayout
+
+    one = params.replace({"sim.duration_s": params.pwm_period_s})
+    python = False
+    for s in specs:
+        ctrl = None if s.builtin else load_controller(s.spec, one)
+        if ctrl is None or is_compiled(ctrl):
+            Simulation(one, controller=ctrl).run()
+        else:
+            python = True
+    if python:
+        Simulation(one, controller=_ZeroVolts(DriveLayout.from_params(one).n_drives), engine="python").run()
 
 
 def _file_sha256(spec: str) -> str | None:
@@ -187,8 +228,10 @@ def run_bench(controllers: Sequence[ControllerSpec], tasks: Sequence[BenchTask] 
     t0 = time.perf_counter()
     resolved = {t.name: resolve(t, overrides) for t in tasks}
     check_controllers(controllers, resolved[tasks[0].name])
-    if any(c.builtin for c in controllers) or forks():
-        Simulation(resolved[tasks[0].name])  # compiles (or loads) the loop here: forked workers inherit it
+    if forks():  # each controller's loop compiled (or loaded) here, once: the forked workers inherit it
+        warm_loops(controllers, resolved[tasks[0].name])
+    elif any(c.builtin for c in controllers):
+        Simulation(resolved[tasks[0].name])
     jobs = [(c.label, c.spec, t.name, resolved[t.name]) for c in controllers for t in tasks]
     by_label = {c.label: c for c in controllers}
     jobs.sort(key=lambda j: -_expected_wall_s(by_label[j[0]], j[3]))
