@@ -115,3 +115,37 @@ def test_no_function_in_the_package_takes_more_than_15_parameters():
                 if n > 15 and key not in _EXEMPT:
                     over.append(key)
     assert not over, over
+
+
+#: the package's numba-inlined functions (``inline="always"``) and why each cannot be ``@inlined``
+_NUMBA_INLINED = {
+    ("maglev_mj/control/controller.py", "_plausible_gaps"),  # returns a bundle's array: needs reference counting
+}
+
+
+def _numba_inlined(path: Path) -> list[tuple[str, str]]:
+    """``(file, function)`` of every ``numba.njit(..., inline="always")`` decorator or call in ``path``."""
+    found = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        calls = []
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            calls = [(d, node.name) for d in node.decorator_list if isinstance(d, ast.Call)]
+        elif isinstance(node, ast.Assign) and isinstance(node.value, ast.Call) \
+                and isinstance(node.value.func, ast.Call):  # name = numba.njit(...)(f)
+            calls = [(node.value.func, ast.unparse(node.targets[0]))]
+        for call, name in calls:
+            if any(k.arg == "inline" and isinstance(k.value, ast.Constant) and k.value.value == "always"
+                   for k in call.keywords):
+                found.append((path.relative_to(ROOT).as_posix(), name))
+    return found
+
+
+def test_kernels_are_llvm_inlined_not_numba_inlined():
+    """numba's inline="always" types the callee again in every caller and the whole caller again after each
+    inlined call: with twenty of them in the period the compiled loop took 156 CPU-s to compile, 54 s
+    @inlined (docs: Performance, Compile time). A kernel the loops call is ``@inlined`` (maglev_mj.bundles.inlined);
+    the train's inlined one-car loop (maglev_mj/train/loop.py, measured 1.23x against 1.37x per car called)
+    and the exceptions above are the only numba-inlined functions."""
+    found = [f for p in sorted((ROOT / "maglev_mj").rglob("*.py")) for f in _numba_inlined(p)]
+    allowed = _NUMBA_INLINED | {("maglev_mj/train/loop.py", "_car_periods")}
+    assert set(found) == allowed, sorted(set(found) ^ allowed)
