@@ -14,7 +14,7 @@ signatures]`` (own: without the functions compiled inside it; a cache hit is not
 ``base`` is the compiled baseline from an empty cache (the cost every loop shares). Cases:
 
   * ``compiled``   -- ``Simulation(params).run()`` (``sim.run_periods``), from the base cache: ~0 if cached;
-  * ``python``     -- ``engine="python"`` (``engine.period.plant_periods`` and the built-in controller's
+  * ``python``     -- ``engine="python"`` (``engine.period.run_python_periods`` and the built-in controller's
                       compiled generator ``control.controller.controller_steps``);
   * ``reference``  -- ``engine="reference"`` (the Python oracle; the plant's kernels one by one);
   * ``user_pd``    -- the compiled PD example (``examples/pd_gap_compiled.py``, ``engine.period.run_user_periods``);

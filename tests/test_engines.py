@@ -228,6 +228,37 @@ def test_bad_controller_stops_the_run_with_a_named_reason(cls, period, words, en
     assert len(res.channels["time_s"]) == period  # what was simulated is kept
 
 
+class CtrlC(ZeroVoltage):
+    """Ctrl-C inside the controller's step at period 40 (as a user's Ctrl-C lands while Python runs the step)."""
+
+    def step(self, readings):
+        if len(self.calls) == 40:
+            raise KeyboardInterrupt
+        return super().step(readings)
+
+
+@pytest.mark.parametrize("engine", ["python", "reference"])
+def test_ctrl_c_in_a_python_step_stops_the_run_and_keeps_what_was_simulated(engine):
+    # the Python engine calls the step back from its compiled loop: Ctrl-C raised there must reach the
+    # chunk runner, not be dropped by the callback, and the periods before it must stay recorded
+    p = _params(0.1, **{"sim.record_every": 1})
+    res = run_scenario(p, controller=CtrlC(p), engine=engine)
+    assert res.summary["completed"] is False
+    assert res.summary["reason"].startswith("interrupted at t = "), res.summary["reason"]
+    assert len(res.channels["time_s"]) == 40
+
+
+def test_a_python_step_that_does_not_finish_stops_the_run_named(monkeypatch):
+    # anything escaping the callback is dropped by ctypes: the loop's flag, left set, stops the run
+    from maglev_mj.engine import python_loop
+
+    monkeypatch.setattr(python_loop.PythonLoop, "_controller_step", lambda self: 0)
+    p = _params(0.1)
+    res = run_scenario(p, controller=ZeroVoltage(p), engine="python")
+    assert res.summary["completed"] is False
+    assert res.summary["reason"] == "controller ZeroVoltage: its step did not return at period 0 (t = 0.0000 s)"
+
+
 def test_bad_arguments():
     p = _params(0.1)
     with pytest.raises(ValueError, match="engine must be one of"):

@@ -10,10 +10,10 @@ A period ``k`` at ``t_k`` reads (:mod:`maglev_mj.sim`)::
 Both halves are inlined kernels, so the loops built on them compile to the same code:
 
 * :func:`maglev_mj.sim.run_periods` -- the built-in controller's kernel between them (the speed path);
-* :func:`plant_periods` -- a compiled generator that stops at every controller: the Python engine
-  (``engine="python"``) runs ``period_act`` of period k and ``period_sense`` of period k + 1 in
-  one ``next()`` and only the controller's ``step`` in Python; its arguments are unboxed once, when
-  the generator is made, not once a period;
+* :func:`run_python_periods` -- the Python engine (``engine="python"``): a Python controller's ``step``
+  called back between them through a ``ctypes`` callback's address, once a period; the bundles are
+  unboxed once a call (a noise block of periods), not once a period, and one cached compilation serves
+  every Python controller;
 * :func:`run_user_periods` -- a user's compiled step (:mod:`maglev_mj.control.compiled`, a
   ``numba.cfunc`` of :data:`~maglev_mj.control.compiled.STEP_SIGNATURE`) called through its address
   between them: one cached compilation serves every user controller.
@@ -44,13 +44,13 @@ from .mujoco_api import mj_step1, mj_step2
 from .record import PeriodSample, record_row, secondary_accel
 from ..bundles import inlined
 
-__all__ = ["period_sense", "period_act", "plant_periods", "run_user_periods"]
+__all__ = ["period_sense", "period_act", "run_python_periods", "run_user_periods"]
 
 assert tuple(USER_READINGS[:len(RD)]) == tuple(RD._fields)  # the sensors' scalars first, in RD's order
 
 
 # Compiled once (and cached), inlined by LLVM into every loop that closes a period (run_periods,
-# plant_periods, run_user_periods): see maglev_mj.bundles.inlined. Called instead, every period passed its
+# run_python_periods, run_user_periods): see maglev_mj.bundles.inlined. Called instead, every period passed its
 # bundles flattened to some two thousand machine words, copied twice a period (a sixth of the loop's time,
 # measured with perf); numba-inlined, each loop typed its own copy of the whole period (minutes apiece).
 @inlined
@@ -195,38 +195,43 @@ def _user_readings(ur, rd, profile_table, start_station_m, signals, foreign):
         cs[CS.x_ref_m], cs[CS.v_ref_m_s], cs[CS.a_ref_m_s2] = x_ref, v_ref, a_ref
 
 
-@numba.njit(cache=True)
-def plant_periods(mj, pk, sk, db, rec, sc, state, signals, profile, foreign, io, k0, k1, n_rec, noise_base):
-    """Periods ``k0 .. k1 - 1`` with the controller outside: a generator that stops once a period for it.
+# _nrt=False, as run_periods. Not a generator: a compiled generator that stopped once a period for Python
+# carried every bundle in its frame, and took numba some 41 CPU-s to compile (benchmarks/compile_time.py).
+@numba.njit(cache=True, _nrt=False)
+def run_python_periods(step, mj, pk, sk, db, rec, sc, state, signals, profile, io, foreign, k0, k1, n_rec,
+                       noise_base):
+    """Periods ``k0 .. k1 - 1`` with the controller in Python: the Python engine's loop, compiled.
 
-    ``profile``: ``(table, start_station_m)`` of the reference motion
-    (:class:`~maglev_mj.control.profile.Profile`); ``io``: ``(ur, cmd)``, the controller's exchange.
-    Yields ``(k, n_rec, code, segment)`` each time the readings of period ``k`` are ready (``ur``:
-    :data:`UR`; the array readings in ``sc``); the caller then writes its command into ``cmd`` (2,
-    n_drives: |V| and angle, :mod:`maglev_mj.control.protocol`) and resumes it: the rest of period
-    ``k``, then the readings of ``k + 1``. After the last period, or a failure (``code`` not
-    :data:`~maglev_mj.plant.FAIL_NONE`), it yields ``(k + 1, n_rec, code, segment)`` and ends.
-    ``foreign``: the controller is not the built-in one (its reference recorded from the profile).
-    Arguments as :func:`maglev_mj.sim.run_periods`; ``k0 .. k1`` inside one noise block.
+    ``step``: a first-class function ``int32()`` (:class:`~maglev_mj.engine.python_loop.PythonStep`: a
+    ``ctypes`` callback into Python, called through its address, so this loop is compiled once and cached
+    for every Python controller), called once a period between :func:`period_sense` and :func:`period_act`
+    when the readings of period ``k`` are ready (``ur``: :data:`UR`; the array readings in ``sc``); it
+    writes its command into ``cmd`` (2, n_drives: |V| and angle, :mod:`maglev_mj.control.protocol`) and
+    clears ``io``'s ``flag[0]``. A flag left set (the controller failed, or anything escaped the callback)
+    stops the run before period ``k`` is done (code :data:`~maglev_mj.engine.failure.FAIL_COMMAND`; the
+    caller names the reason). ``io``: ``(ur, cmd, flag)``; ``profile``: ``(table, start_station_m)`` of the
+    reference motion (:class:`~maglev_mj.control.profile.Profile`); ``foreign``: the controller is not the
+    built-in one (its reference recorded from the profile). Other arguments as
+    :func:`maglev_mj.sim.run_periods`; returns as it does. The periods are the compiled loop's (the same
+    inlined halves), so with the built-in controller it gives the compiled engine's result bit for bit.
     """
-    ur, cmd = io
+    ur, cmd, flag = io
     profile_table, start_station_m = profile
     t = state[LS.time_s]
-    sensed = period_sense(mj, pk, sk, db, sc, k0, noise_base, t)
-    _user_readings(ur, sc.readings, profile_table, start_station_m, signals, foreign)
-    yield k0, n_rec, FAIL_NONE, -1
     for k in range(k0, k1):
-        n_rec, code, idx, t = period_act(mj, pk, db, rec, sc, state, signals, cmd[0], cmd[1], k, t, sensed, n_rec)
-        if code != FAIL_NONE or k + 1 == k1:
-            yield k + 1, n_rec, code, idx
-            return
-        sensed = period_sense(mj, pk, sk, db, sc, k + 1, noise_base, t)
+        sensed = period_sense(mj, pk, sk, db, sc, k, noise_base, t)
         _user_readings(ur, sc.readings, profile_table, start_station_m, signals, foreign)
-        yield k + 1, n_rec, FAIL_NONE, -1
+        flag[0] = 1
+        step()
+        if flag[0] != 0:  # period k not done
+            return k, n_rec, FAIL_COMMAND, -1
+        n_rec, code, idx, t = period_act(mj, pk, db, rec, sc, state, signals, cmd[0], cmd[1], k, t, sensed, n_rec)
+        if code != FAIL_NONE:
+            return k + 1, n_rec, code, idx
+    return k1, n_rec, FAIL_NONE, -1
 
 
-# _nrt=False and no generator, as run_periods: a generator needs reference counting (its frame lives on
-# the heap), and numba took over ten minutes to compile one with these halves inlined into it.
+# _nrt=False, as run_periods.
 @numba.njit(cache=True, _nrt=False)
 def run_user_periods(user, mj, pk, sk, db, rec, sc, state, signals, profile, io, k0, k1, n_rec, noise_base):
     """Periods ``k0 .. k1 - 1`` closed by a user's compiled step, all compiled.
@@ -235,9 +240,9 @@ def run_user_periods(user, mj, pk, sk, db, rec, sc, state, signals, profile, io,
     :data:`~maglev_mj.control.compiled.STEP_SIGNATURE` (a ``numba.cfunc``: called through its address,
     so this loop is compiled once and cached for every user controller), called once a period as
     ``step(ur, gaps, lateral, line_currents, user_state, cmd)`` between :func:`period_sense` and
-    :func:`period_act`, as :func:`plant_periods` stops for a Python controller; a command not finite
+    :func:`period_act`, as :func:`run_python_periods` calls a Python controller; a command not finite
     stops the run before period ``k`` is done (code :data:`~maglev_mj.engine.failure.FAIL_COMMAND`).
-    Other arguments as :func:`plant_periods`; returns as :func:`maglev_mj.sim.run_periods`.
+    Other arguments as :func:`run_python_periods`; returns as :func:`maglev_mj.sim.run_periods`.
     """
     step, user_state = user
     ur, cmd = io

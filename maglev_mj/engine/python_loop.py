@@ -1,9 +1,9 @@
 """The Python engine: the plant compiled, only the controller's ``step`` in Python, any controller.
 
-Each period is one ``next()`` of the compiled generator :func:`~maglev_mj.engine.period.plant_periods`
-(the rest of period k after the controller, then period k + 1 up to its readings) and one
-``controller.step(readings)``. The generator's arguments -- every kernel bundle -- are unboxed once a
-noise block (0.1-1 s of simulated time), not once a period: that per-call unboxing had been most of the
+The periods run in the compiled loop :func:`~maglev_mj.engine.period.run_python_periods`, which calls
+back into Python (a ``ctypes`` callback, :class:`PythonStep`) once a period for
+``controller.step(readings)``. The loop's arguments -- every kernel bundle -- are unboxed once a noise
+block (0.1-1 s of simulated time), not once a period: that per-call unboxing had been most of the
 Python engine's time. The arithmetic is the compiled loop's (the same inlined kernels), so with the
 built-in controller it gives the compiled engine's result bit for bit; the component-by-component
 oracle stays :class:`~maglev_mj.engine.reference.ReferenceLoop` (``engine="reference"``).
@@ -11,17 +11,22 @@ oracle stays :class:`~maglev_mj.engine.reference.ReferenceLoop` (``engine="refer
 
 from __future__ import annotations
 
-import numpy as np
+import ctypes
+from typing import Callable
 
-from ..control.compiled import USER_READINGS
+import numba.experimental.function_type  # noqa: F401  (numba types a wrapper-address object)
+import numpy as np
+from numba.core import types
+
+from ..control.compiled import UR, USER_READINGS
 from ..control.controller import OUTPUTS, STATUS, VectorController
 from ..control.protocol import Readings
 from ..plant import FAIL_NONE
-from .failure import failure_reason
-from .period import plant_periods
+from .failure import FAIL_COMMAND, failure_reason
+from .period import run_python_periods
 from .record import ControllerSignals
 
-__all__ = ["PythonLoop", "foreign_signals", "loop_readings"]
+__all__ = ["PythonLoop", "PythonStep", "foreign_signals", "loop_readings"]
 
 assert USER_READINGS == ("time_s", "position_m", "position_mark_m", "dc_link_v", "pos_ref_m", "speed_ref_m_s",
                          "accel_ref_m_s2"), "loop_readings unpacks the UR vector in this order"
@@ -45,6 +50,30 @@ def loop_readings(sim, ur: np.ndarray) -> Readings:
                     accel_ref_m_s2=accel_ref_m_s2, layout=sim.layout)
 
 
+class PythonStep(types.WrapperAddressProtocol):
+    """A Python function of no arguments as the compiled loop's ``step``: a ``ctypes`` callback, handed to
+    numba through its address (numba's wrapper-address protocol: a first-class function ``int32()``), so
+    :func:`~maglev_mj.engine.period.run_python_periods` is one cached compilation for every controller.
+
+    ``fn`` must not raise (anything that escapes a ``ctypes`` callback is printed and dropped): the loop
+    sets its flag before each call and ``fn`` clears it when it has written its command, so a step that
+    did not finish stops the run. Keep the object alive while the loop may call it.
+    """
+
+    def __init__(self, fn: Callable[[], int]):
+        self._callback = _CALLBACK(fn)
+        self._address = ctypes.cast(self._callback, ctypes.c_void_p).value
+
+    def __wrapper_address__(self) -> int:
+        return self._address
+
+    def signature(self):
+        return types.int32()
+
+
+_CALLBACK = ctypes.CFUNCTYPE(ctypes.c_int32)
+
+
 class PythonLoop:
     """The periods of one :class:`~maglev_mj.sim.Simulation` with its controller stepped from Python
     (state in the simulation, passed in, as for :class:`~maglev_mj.engine.reference.ReferenceLoop`)."""
@@ -56,32 +85,61 @@ class PythonLoop:
                                                                                      out_vdq_v=ctrl.v_dq)
         self.user_readings = np.zeros(len(USER_READINGS))
         self.command = np.zeros((2, nd))  # what the controller answered, over the next period
+        self.flag = np.zeros(1, np.int32)  # set by the loop before each step, cleared by a step that finished
         self.readings: Readings | None = None
+        self._sim = None  # the simulation, for the callback, while periods() runs (no reference back after)
+        self._k = 0  # the period whose readings the next callback gets
+        self._failure: str | None = None
+        self._raised: BaseException | None = None
+        self._step = PythonStep(self._controller_step)
+
+    def _controller_step(self) -> int:
+        """The controller's command for period ``self._k`` into ``self.command`` (the loop's callback)."""
+        from .reference import ControllerFailed, controller_command
+
+        try:
+            sim, k = self._sim, self._k
+            r = self.readings = loop_readings(sim, self.user_readings)
+            try:
+                self.command[0], self.command[1] = controller_command(sim.controller, r, sim.n_drives, k, r.time_s)
+            except ControllerFailed as exc:  # period k not done
+                self._failure = str(exc)
+                return 0
+            self._k = k + 1
+            self.flag[0] = 0
+        except BaseException as exc:  # noqa: BLE001 -- Ctrl-C included: raised again once the loop has returned
+            self._raised = exc
+        return 0
 
     def periods(self, sim, k0: int, k1: int) -> tuple[int, str | None]:
         """Periods ``k0 .. k1 - 1`` of ``sim``; returns ``(k_next, failure_reason_or_None)``."""
-        from .reference import ControllerFailed, controller_command
+        self._sim = sim
+        try:
+            return self._periods(sim, k0, k1)
+        finally:
+            self._sim = None
 
-        sens, ctrl, nd, cmd = sim.sensors, sim.controller, sim.n_drives, self.command
+    def _periods(self, sim, k0: int, k1: int) -> tuple[int, str | None]:
+        sens = sim.sensors
         profile = sim._profile
         k = k0
         while k < k1:
             if k >= sens.noise_base + sens.noise_block_periods:
                 sens.next_noise_block()
             end = min(k1, sens.noise_base + sens.noise_block_periods)
-            gen = plant_periods(sim._mj, sim.plant.kernel, sens.kernel, sim._drives, sim._recorder, sim._scratch,
-                                sim._state, self.signals, (profile.table, profile.start_station_m), self.foreign,
-                                (self.user_readings, cmd), k, end, sim._n_rec, sens.noise_base)
-            kk, n_rec, code, idx = next(gen)
-            while code == FAIL_NONE and kk < end:  # the readings of period kk are ready
-                r = self.readings = loop_readings(sim, self.user_readings)
-                try:
-                    cmd[0], cmd[1] = controller_command(ctrl, r, nd, kk, r.time_s)
-                except ControllerFailed as exc:  # period kk not done
-                    return kk, str(exc)
-                kk, n_rec, code, idx = next(gen)
-                sim._n_rec = n_rec
-            k = kk
+            self._k, self._failure, self._raised = k, None, None
+            k, sim._n_rec, code, idx = run_python_periods(
+                self._step, sim._mj, sim.plant.kernel, sens.kernel, sim._drives, sim._recorder, sim._scratch,
+                sim._state, self.signals, (profile.table, profile.start_station_m),
+                (self.user_readings, self.command, self.flag), self.foreign, k, end, sim._n_rec, sens.noise_base)
+            if self._raised is not None:
+                raised, self._raised = self._raised, None
+                raise raised
+            if self._failure is not None:
+                return k, self._failure
+            if code == FAIL_COMMAND:  # the callback did not finish, and said nothing
+                return k, (f"controller {type(sim.controller).__name__}: its step did not return "
+                           f"at period {k} (t = {float(self.user_readings[UR.time_s]):.4f} s)")
             if code != FAIL_NONE:
                 return k, failure_reason(sim.plant, code, idx, sim.data.time)
         return k, None
