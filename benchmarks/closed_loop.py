@@ -5,7 +5,12 @@ Prints JSON: microseconds per PWM period of
                         MuJoCo's profiling timers off, as the closed loop runs them,
   * ``bare_python_timers_on`` -- the same with the timers the Python bindings install (the
                         default of a plain ``mj_step`` loop; they cost a quarter of a step),
-  * ``bare_c``       -- ``mj_step`` called from a compiled loop (MuJoCo's own cost),
+  * ``bare_c``       -- ``mj_step`` called from a compiled loop (MuJoCo's own cost), from a fresh ``MjData``
+                        (the model's initial state, falling freely: nothing holds it up),
+  * ``bare_c_loop_states`` -- the same from copies of the states the loop steps (one a second of the trip,
+                        each held by its copied forces for 0.2 s): MuJoCo costs some 5-10 % more there than
+                        from the initial state (measured), so ``ratio_vs_bare_c_loop_states`` is the part
+                        of the period that is not MuJoCo's,
   * ``closed_loop``  -- the full loop (force laws, sensors, estimators, controller, inverter,
                         LSM, failure checks, recording) of ``maglev_mj.sim.Simulation``,
   * ``python_loop``  -- the same period in the Python engine (``engine="python"``: the plant
@@ -68,6 +73,36 @@ def bare_c_us(model, n):
     return (time.perf_counter() - t0) / n * 1e6
 
 
+def loop_states(params, model, every_s=1.0):
+    """Copies of the baseline's MuJoCo data every ``every_s`` of its trip (the states the loop steps)."""
+    sim = Simulation(params, model=model)
+    per = max(1, int(round(every_s / params.pwm_period_s)))
+    states = []
+    while sim.k < sim.n_periods:
+        _, reason = sim.advance(per)
+        if reason is not None:
+            raise SystemExit(f"baseline did not complete: {reason}")
+        d = mujoco.MjData(model)
+        mujoco.mj_copyData(d, model, sim.data)  # xfrc_applied too: the period's last forces hold it up
+        states.append(d)
+    return states
+
+
+def bare_c_loop_states_us(model, states, n_each=1000):
+    """``bare_c_us`` from each of ``states`` (a fresh copy of each, ``n_each`` steps, 0.2 s at 5 kHz: the
+    vehicle stays near the state, held by the copied forces); the mean over all of them."""
+    total = 0.0
+    for st in states:
+        d = mujoco.MjData(model)
+        mujoco.mj_copyData(d, model, st)
+        _bare_c(model._address, d._address, 10)
+        mujoco.mj_copyData(d, model, st)
+        t0 = time.perf_counter()
+        _bare_c(model._address, d._address, n_each)
+        total += time.perf_counter() - t0
+    return total / (n_each * len(states)) * 1e6
+
+
 def _child_peak_rss_mb(scenario: str, overrides: dict) -> float:
     """Peak RSS (MB) of a fresh process that runs one scenario (imports, model, run, channels)."""
     import subprocess
@@ -97,6 +132,7 @@ def main(argv=None) -> int:
     eds = {m: params.replace({"magnets.eds_model": m}) for m in ("circuit", "static")}
     eds_wall, eds_cpu = {m: [] for m in eds}, {m: [] for m in eds}
     n = 20000
+    bare_states = []
     for _ in range(args.repeat):
         sim = Simulation(params)
         c0 = time.process_time()
@@ -112,6 +148,7 @@ def main(argv=None) -> int:
             bare_py.append(bare_python_us(sim.model, n))
             bare_cpu.append((time.process_time() - c0) / n * 1e6)
             bare_c_.append(bare_c_us(sim.model, n))
+            bare_states.append(bare_c_loop_states_us(sim.model, loop_states(params, sim.model)))
         for m, pm in eds.items():  # the two EDS models on the same model, interleaved with the rest
             e_sim = Simulation(pm, model=sim.model)
             c0 = time.process_time()
@@ -145,6 +182,8 @@ def main(argv=None) -> int:
         "ratio_vs_bare_python": round(closed / (bare_py * nsub), 3),
         "ratio_vs_bare_python_timers_on": round(closed / (bare_on * nsub), 3),
         "ratio_vs_bare_c": round(closed / (bare_c * nsub), 3),
+        "bare_c_loop_states_us_per_step": round(min(bare_states), 3),
+        "ratio_vs_bare_c_loop_states": round(closed / (min(bare_states) * nsub), 3),
         "closed_loop_cpu_us_per_period": round(min(loops_cpu), 3),
         "bare_python_cpu_us_per_step": round(min(bare_cpu), 3),
         "ratio_vs_bare_python_cpu": round(min(loops_cpu) / (min(bare_cpu) * nsub), 3),
