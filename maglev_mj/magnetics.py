@@ -129,15 +129,29 @@ def segment_forces_at(c, lev_gap_m, lsm_gap_m, lateral_m, speed_m_s, id_pu, iq_p
     """:func:`segment_forces` with its EQ4 thrust per unit iq given, ``thrust_per_pu_n`` =
     ``lsm_per_unit(c, lsm_gap_m, lateral_m)[0]`` (N): the plant has it from the sensing, the
     same bits, one exponential fewer."""
-    d2 = lateral_m * lateral_m
+    lift, drag = eds_forces(c, lev_gap_m, speed_m_s)
+    return (lift, drag) + lsm_forces_at(c, lsm_gap_m, lateral_m, id_pu, iq_pu, thrust_per_pu_n)
+
+
+@inlined
+def eds_forces(c, lev_gap_m, speed_m_s):
+    """``(lift_eds, drag_eds)`` (N) of :func:`segment_forces`: EQ1-EQ2 at every instant."""
     v2 = speed_m_s * speed_m_s
     e2 = math.exp(-c[0] * lev_gap_m)
     lift_amp = c[1] * e2 - c[2]
     drag_amp = c[4] * e2 - c[5]
     b3 = c[6]
     return ((lift_amp if lift_amp > 0.0 else 0.0) * v2 / (v2 + c[3]),
-            (drag_amp if drag_amp > 0.0 else 0.0) * b3 * abs(speed_m_s) / (v2 + b3 * b3),
-            thrust_per_pu_n * iq_pu,
+            (drag_amp if drag_amp > 0.0 else 0.0) * b3 * abs(speed_m_s) / (v2 + b3 * b3))
+
+
+@inlined
+def lsm_forces_at(c, lsm_gap_m, lateral_m, id_pu, iq_pu, thrust_per_pu_n):
+    """``(thrust, lift_lsm_passive, lift_lsm_active, guidance_passive, guidance_active)`` (N) of
+    :func:`segment_forces_at`: EQ4-EQ8 with the thrust per unit iq given (a plant whose EDS forces come
+    from the ladder track's circuits needs only these)."""
+    d2 = lateral_m * lateral_m
+    return (thrust_per_pu_n * iq_pu,
             (c[10] + c[11] * d2) * math.exp(c[12] * lsm_gap_m),
             (c[13] + c[14] * d2) * math.exp(c[15] * lsm_gap_m) * id_pu,
             (c[16] + c[17] * d2) * lateral_m * math.exp(c[18] * lsm_gap_m),

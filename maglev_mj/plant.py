@@ -40,7 +40,7 @@ from .bundles import bundle, index_map, inlined
 from .guideway.ladder_track import LadderTrack, ladder_track_forces
 from .guideway.spans import SpanKernel, Spans, spans_locate, spans_offset, spans_step
 from .irregularity import guideway_offset, plant_table
-from .magnetics import WAVENUMBER_PER_M, ForceLaws, lsm_per_unit, segment_forces_at
+from .magnetics import WAVENUMBER_PER_M, ForceLaws, eds_forces, lsm_forces_at, lsm_per_unit
 from .model import BEAM_HALF_WIDTH_M, ENDS, SIDES, Layout, module_body, module_prefix
 from .params import Params
 from .track import Alignment, project_axes_near
@@ -240,16 +240,17 @@ def plant_forces(pk, site_xpos, xipos, id_seg, iq_seg):
         cx, cy, cz = xipos[b, 0], xipos[b, 1], xipos[b, 2]
         g1, g3, d, v = seg[SEG.lev_gap_m, k], seg[SEG.lsm_gap_m, k], seg[SEG.lateral_m, k], seg[SEG.speed_m_s, k]
         law = seg[SEG.thrust_law_per_pu_n, k]
-        fl, dr, th, lp, la, gp, ga = segment_forces_at(laws_c, g1, g3, d, v, id_seg[k], iq_seg[k], law)
+        th, lp, la, gp, ga = lsm_forces_at(laws_c, g3, d, id_seg[k], iq_seg[k], law)
         thpu = th / iq_seg[k] if iq_seg[k] != 0.0 else law  # law * 1.0: segment_forces at iq = 1, as before
         seg[SEG.thrust_per_pu_n, k] = thpu
-        sgn = 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)
         # levitation array: EDS lift along u, drag against the motion along t
         if pk.eds_circuit:  # the ladder track's currents (their state advanced one step here)
             fl, f_drag = ladder_track_forces(laws_c, pk.ladder_c, pk.ladder, k, g1, v)
             f_t, f_u = -f_drag, fl
             dr = f_drag if v >= 0.0 else -f_drag  # the drag against the motion (recorded)
-        else:
+        else:  # EQ1-EQ2 at every instant (segment_forces_at's EDS half)
+            fl, dr = eds_forces(laws_c, g1, v)
+            sgn = 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)
             f_t, f_u = -sgn * dr, fl
         px, py, pz = site_xpos[pk.lev_sites[k]]
         ax = f_t * g[3] + f_u * g[9]

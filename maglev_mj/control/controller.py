@@ -40,8 +40,8 @@ from ..params import Params
 from ..sensing.estimator import PositionEstimator, estimator_update
 from ..vehicle_design import DriveLayout, initial_station_m, modal_design_mass, vehicle_force_laws
 from .protocol import Command, Readings
-from .loops import VS_INT, CurrentLoop, VelocityLoop, VerticalKernel, VerticalLoop, current_update, \
-    limit_currents, vertical_update, velocity_command
+from .loops import VS_INT, CurrentLoop, VelocityLoop, VerticalKernel, VerticalLoop, current_update_with, \
+    limit_currents, prediction_factor, vertical_update, velocity_command
 from .motion_table import sample_profile
 from .sections import SectionControl, SectionInputs, SectionOutputs, section_control, section_currents
 from .profile import Profile
@@ -199,6 +199,8 @@ def controller_step(vk, rd, lev_gap_m, lateral_m, line_current_a):
                           i_ref, T, cc[CC.current_limit_pu]),
             SectionOutputs(out_vmag, out_angle, out_id, out_iq, out_lift))
         n_drives = 0  # the vehicle-following drives' loop below: none
+    a_r = a_l = math.nan  # the winding design whose prediction factor `a` is held (drives of one design share it)
+    a = 0j
     for k in range(n_drives):
         g = 0.0
         cnt = 0.0
@@ -227,8 +229,12 @@ def controller_step(vk, rd, lev_gap_m, lateral_m, line_current_a):
         i_w = line_current_a[k] * to_rotor
         psi = th_pu_k * share / (1.5 * WAVENUMBER_PER_M * i_ref)
         v_max = dc_link_v * share / _SQRT3 * v_fac_abs
-        v_dq, cur_int[k], sat = current_update(cur[0, k], cur[1, k], cur[2, k], cur[3, k], T, cur[4, k], cur_int[k],
-                                               vk.current_last_v[k], i_cmd, i_w, omega, psi, v_max)
+        if cur[4, k] > 0.5 and not (cur[3, k] == a_r and cur[2, k] == a_l):
+            a_r, a_l = cur[3, k], cur[2, k]
+            a = prediction_factor(a_r, a_l, T, omega)
+        v_dq, cur_int[k], sat = current_update_with(cur[0, k], cur[1, k], cur[2, k], cur[3, k], T, cur[4, k],
+                                                    cur_int[k], vk.current_last_v[k], i_cmd, i_w, omega, psi, v_max,
+                                                    a)
         vk.current_last_v[k] = v_dq
         vk.out_vdq_v[k] = v_dq
         vk.out_saturated[k] = sat

@@ -432,8 +432,21 @@ def predict_current(r_ohm, l_h, dt, i_meas, v_applied, omega_e, psi_wb):
     The exact solution of ``L di/dt = v - (R + j w L) i - j w psi`` over ``dt`` with ``v`` constant in the
     rotor frame: ``i+ = a i + (1 - a) (v - j w psi) / (R + j w L)``, ``a = exp(-(R/L + j w) dt)``.
     """
+    return predict_with(prediction_factor(r_ohm, l_h, dt, omega_e), r_ohm, l_h, i_meas, v_applied, omega_e, psi_wb)
+
+
+@inlined
+def prediction_factor(r_ohm, l_h, dt, omega_e):
+    """``a = exp(-(R/L + j w) dt)`` of :func:`predict_current`: one per winding design and period, the same
+    for every drive of one design (the controller computes it once for them)."""
     zc = complex(r_ohm, omega_e * l_h)
-    a = cmath.exp(-zc / l_h * dt)
+    return cmath.exp(-zc / l_h * dt)
+
+
+@inlined
+def predict_with(a, r_ohm, l_h, i_meas, v_applied, omega_e, psi_wb):
+    """:func:`predict_current` with its :func:`prediction_factor` ``a`` given (the same bits)."""
+    zc = complex(r_ohm, omega_e * l_h)
     return a * i_meas + (1.0 - a) * (v_applied - 1j * omega_e * psi_wb) / zc
 
 
@@ -445,7 +458,16 @@ def current_update(kp, ki, l, r, dt, predict, integral, v_last, i_cmd, i_meas, o
     (:func:`predict_current` under ``v_last``, the command being applied now), which is when the
     command computed now starts to act; else on ``i_meas`` (the design without its delay).
     """
-    i_fb = predict_current(r, l, dt, i_meas, v_last, omega_e, psi_wb) if predict > 0.5 else i_meas
+    a = prediction_factor(r, l, dt, omega_e) if predict > 0.5 else 0j
+    return current_update_with(kp, ki, l, r, dt, predict, integral, v_last, i_cmd, i_meas, omega_e, psi_wb, v_max,
+                               a)
+
+
+@inlined
+def current_update_with(kp, ki, l, r, dt, predict, integral, v_last, i_cmd, i_meas, omega_e, psi_wb, v_max, a):
+    """:func:`current_update` with its :func:`prediction_factor` ``a`` given (used only if ``predict`` > 0.5):
+    the same bits, for drives that share one."""
+    i_fb = predict_with(a, r, l, i_meas, v_last, omega_e, psi_wb) if predict > 0.5 else i_meas
     err = i_cmd - i_fb
     ff = 1j * omega_e * (l * i_fb + psi_wb)
     v_int = integral + ki * err * dt

@@ -198,12 +198,11 @@ def _user_readings(ur, rd, profile_table, start_station_m, signals, foreign):
 # _nrt=False, as run_periods. Not a generator: a compiled generator that stopped once a period for Python
 # carried every bundle in its frame, and took numba some 41 CPU-s to compile (benchmarks/compile_time.py).
 @numba.njit(cache=True, _nrt=False)
-def run_python_periods(step, mj, pk, sk, db, rec, sc, state, signals, profile, io, foreign, k0, k1, n_rec,
-                       noise_base):
+def run_python_periods(python, mj, pk, sk, db, rec, sc, state, signals, profile, io, k0, k1, n_rec, noise_base):
     """Periods ``k0 .. k1 - 1`` with the controller in Python: the Python engine's loop, compiled.
 
-    ``step``: a first-class function ``int32()`` (:class:`~maglev_mj.engine.python_loop.PythonStep`: a
-    ``ctypes`` callback into Python, called through its address, so this loop is compiled once and cached
+    ``python``: ``(step, foreign)``. ``step``: a first-class function ``int32()``
+    (:class:`~maglev_mj.engine.python_loop.PythonStep`: a ``ctypes`` callback into Python, called through its address, so this loop is compiled once and cached
     for every Python controller), called once a period between :func:`period_sense` and :func:`period_act`
     when the readings of period ``k`` are ready (``ur``: :data:`UR`; the array readings in ``sc``); it
     writes its command into ``cmd`` (2, n_drives: |V| and angle, :mod:`maglev_mj.control.protocol`) and
@@ -215,6 +214,7 @@ def run_python_periods(step, mj, pk, sk, db, rec, sc, state, signals, profile, i
     :func:`maglev_mj.sim.run_periods`; returns as it does. The periods are the compiled loop's (the same
     inlined halves), so with the built-in controller it gives the compiled engine's result bit for bit.
     """
+    step, foreign = python
     ur, cmd, flag = io
     profile_table, start_station_m = profile
     t = state[LS.time_s]

@@ -129,9 +129,9 @@ class PythonLoop:
             end = min(k1, sens.noise_base + sens.noise_block_periods)
             self._k, self._failure, self._raised = k, None, None
             k, sim._n_rec, code, idx = run_python_periods(
-                self._step, sim._mj, sim.plant.kernel, sens.kernel, sim._drives, sim._recorder, sim._scratch,
-                sim._state, self.signals, (profile.table, profile.start_station_m),
-                (self.user_readings, self.command, self.flag), self.foreign, k, end, sim._n_rec, sens.noise_base)
+                (self._step, self.foreign), sim._mj, sim.plant.kernel, sens.kernel, sim._drives, sim._recorder,
+                sim._scratch, sim._state, self.signals, (profile.table, profile.start_station_m),
+                (self.user_readings, self.command, self.flag), k, end, sim._n_rec, sens.noise_base)
             if self._raised is not None:
                 raised, self._raised = self._raised, None
                 raise raised
