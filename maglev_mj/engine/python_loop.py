@@ -25,6 +25,7 @@ from ..plant import FAIL_NONE
 from .failure import FAIL_COMMAND, failure_reason
 from .period import run_python_periods
 from .record import ControllerSignals
+from .reference import ControllerFailed, controller_command
 
 __all__ = ["PythonLoop", "PythonStep", "foreign_signals", "loop_readings"]
 
@@ -95,8 +96,6 @@ class PythonLoop:
 
     def _controller_step(self) -> int:
         """The controller's command for period ``self._k`` into ``self.command`` (the loop's callback)."""
-        from .reference import ControllerFailed, controller_command
-
         try:
             sim, k = self._sim, self._k
             r = self.readings = loop_readings(sim, self.user_readings)
