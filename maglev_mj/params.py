@@ -588,6 +588,15 @@ class FaultParams:
     switch_late_m: float = p(
         0.0, "stator sections: that section is switched on this much vehicle travel late (a slow or failed "
         "switch); 0 = on time", ge=0)
+    substation_trip_s: float = p(
+        0.0, "stator sections: from this time one substation is out (its breaker trips, or its supply fails): "
+        "every section of its stretch dead, on both sides; 0 = never", ge=0)
+    substation_trip_station_m: float = p(
+        0.0, "stator sections: a station in the stretch of the substation that trips (0: the first "
+        "substation's; the stretches: wayside.substation_spacing_m, the line divided evenly)", ge=0)
+    substation_trip_duration_s: float = p(
+        0.0, "how long that substation stays out: its breaker recloses after this long (an auto-reclose is "
+        "typically 0.5-5 s); 0 = to the end of the run", ge=0)
 
 
 @dataclass
@@ -1047,6 +1056,12 @@ def _check_faults(pr: Params, bad) -> None:
     if f.inverter_failed_level >= pr.inverter.levels:
         raise bad("faults.inverter_failed_level", f.inverter_failed_level,
                   f"must be below inverter.levels ({pr.inverter.levels})")
+    if f.substation_trip_s > 0 and pr.lsm.stator != "sections":
+        raise bad("faults.substation_trip_s", f.substation_trip_s,
+                  'needs lsm.stator = "sections": the vehicle-following drives have no substations')
+    if f.substation_trip_station_m >= pr.track.length_m:
+        raise bad("faults.substation_trip_station_m", f.substation_trip_station_m,
+                  f"must be on the track (before its end at {pr.track.length_m:g} m)")
 
 
 def _check_route(pr: Params, bad) -> None:

@@ -338,6 +338,8 @@ FAULT_SETS = {
                             "faults.marks_lost_duration_s": 0.2},
     "power_off_stuck_sensor": {"faults.power_off_s": 0.3, "faults.gap_sensor_fault_s": 0.1,
                                "faults.gap_sensor_index": 2, "faults.missing_pulse_period_s": 0.25},
+    "substation_trip_and_reclose": {"lsm.stator": "sections", "faults.substation_trip_s": 0.3,
+                                    "faults.substation_trip_duration_s": 0.15},
 }
 
 

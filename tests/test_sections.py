@@ -174,6 +174,52 @@ def test_wayside_faults_kill_one_left_section():
     assert not section_dead(late, 0, n, start - late.span_hi_m + 0.51, 0.0)
 
 
+def test_a_substation_trip_kills_every_section_of_its_stretch_while_it_is_out():
+    from maglev_mj.guideway.stator import section_dead, substation_outage
+
+    # three substations of 40 m on the 120 m track; the middle one out from 2 s for 0.5 s
+    p = _params(**{"wayside.substation_spacing_m": 40.0, "faults.substation_trip_s": 2.0,
+                   "faults.substation_trip_station_m": 55.0, "faults.substation_trip_duration_s": 0.5})
+    assert substation_outage(p) == ((40.0, 80.0), (2.0, 2.5))
+    sm = stator_map(p)
+    ls = sm.section_length_m
+    for side in (0, 1):
+        for n in range(int(120.0 // ls)):
+            centre = (n + 0.5) * ls + sm.offset_m[side]
+            inside = 40.0 <= centre < 80.0
+            assert section_dead(sm, side, n, 0.0, 2.0) == inside, (side, n)
+            assert section_dead(sm, side, n, 0.0, 2.49) == inside
+            assert not section_dead(sm, side, n, 0.0, 1.99) and not section_dead(sm, side, n, 0.0, 2.5)
+    # no duration: out to the end; no trip time: nothing out
+    assert substation_outage(_params(**{"faults.substation_trip_s": 2.0}))[1] == (2.0, math.inf)
+    assert substation_outage(_params()) == ((math.inf, math.inf), (math.inf, math.inf))
+
+
+def test_a_substation_trip_needs_sections_and_a_station_on_the_track():
+    from maglev_mj.errors import ScenarioError
+
+    with pytest.raises(ScenarioError, match=r"faults\.substation_trip_s\W+2\.0: needs lsm\.stator"):
+        load_scenario(BASELINE, {"faults.substation_trip_s": 2.0})
+    with pytest.raises(ScenarioError, match=r"faults\.substation_trip_station_m\W+120\.0: must be on the track"):
+        load_scenario(BASELINE, {"lsm.stator": "sections", "faults.substation_trip_station_m": 120.0})
+
+
+def test_a_substation_trip_under_the_vehicle_takes_its_thrust_and_a_reclose_gives_it_back():
+    # the test track has one substation: out from 3.0 s for 0.2 s while the vehicle accelerates on it
+    over = {"sim.duration_s": 3.6, "faults.substation_trip_s": 3.0, "faults.substation_trip_duration_s": 0.2}
+    ch, ok, reason = Simulation(_params(**over)).run()
+    assert ok, reason
+    nominal, ok, reason = Simulation(_params(**{"sim.duration_s": 3.6})).run()
+    assert ok, reason
+    t, th = ch["time_s"], ch["thrust_n"]
+    before = t < 3.0
+    np.testing.assert_array_equal(th[before], nominal["thrust_n"][before])  # nothing changes before the trip
+    out = (t >= 3.0 + 2e-4) & (t < 3.2)  # from the period after the trip (the recorded row is its start)
+    assert np.all(th[out] == 0.0) and np.all(ch["copper_loss_w"][out] == 0.0)
+    back = t >= 3.3
+    assert np.min(th[back]) > 0.5 * np.min(nominal["thrust_n"][back])  # reclosed: the trip's thrust again
+
+
 def test_sections_study_lengths_and_bad_input():
     import subprocess
     import sys
@@ -283,7 +329,7 @@ def test_wayside_fault_cases_hit_the_section_the_vehicle_reaches_next():
     places = {"top_speed": (7.75, 39.27)}
     wayside = [c for c in CASES if "lsm.stator" in dict(c.overrides)]
     assert {c.name for c in wayside} == {"wayside_inverter_trip_top_speed", "switch_late_top_speed",
-                                          "feeder_fault_top_speed"}
+                                          "feeder_fault_top_speed", "substation_trip_top_speed"}
     jobs = {case.name: q for case, q, _, _ in plan(p, places, settle_s=2.0, cases=wayside)}
     sm = stator_map(jobs["feeder_fault_top_speed"])
     front = 39.27 + sm.span_hi_m
@@ -295,6 +341,11 @@ def test_wayside_fault_cases_hit_the_section_the_vehicle_reaches_next():
     assert jobs["switch_late_top_speed"].faults.switch_late_m == pytest.approx(0.1 * p.profile.v_max_m_s)
     assert jobs["feeder_fault_top_speed"].faults.feeder_fault_s == 7.75
     assert jobs["wayside_inverter_trip_top_speed"].faults.drive_off_s == 7.75
+    # the substation that trips is the one feeding the section ahead: on the test track the only one
+    trip = jobs["substation_trip_top_speed"].faults
+    assert trip.substation_trip_s == 7.75 and trip.substation_trip_station_m == section_ahead_m(q, 39.27)
+    from maglev_mj.guideway.stator import substation_outage
+    assert substation_outage(jobs["substation_trip_top_speed"]) == ((0.0, 120.0), (7.75, math.inf))
 
 
 def test_ringdown_gives_the_eigenvalue_of_the_least_damped_mode():

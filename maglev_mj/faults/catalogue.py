@@ -168,6 +168,9 @@ CASES: tuple[FaultCase, ...] = (
               "faults.feeder_fault_s", _SECTIONS, _common() + (_RIDES_THROUGH,),
               station_key="faults.wayside_fault_station_m",
               known_broken=(("landing_speed_m_s", _DEAD_SECTION_LANDS),)),
+    FaultCase("substation_trip_top_speed", "the substation feeding the vehicle trips (its stretch's sections dead)",
+              "top_speed", "faults.substation_trip_s", _SECTIONS, _common() + (_LANDS_AT_ONCE,),
+              station_key="faults.substation_trip_station_m"),
 )
 
 

@@ -54,7 +54,7 @@ from ..params import Params
 
 __all__ = ["StatorMap", "StatorSections", "stator_map", "section_span_m", "switch_sections", "overlap_weights",
            "feeder_ohm", "wayside_losses", "section_length_m", "inverters_per_side", "substation_spacing_m",
-           "initial_sections",
+           "substation_outage", "initial_sections",
            "boundary_crossings_m", "section_dead", "NO_SECTION", "NOT_HELD"]
 
 _SIX_OVER_PI = 6.0 / math.pi
@@ -77,6 +77,8 @@ class StatorMap(NamedTuple):
     open from ``feeder_fault_s`` (0: never), its switching ``switch_late_m`` of travel late (0: on time).
     ``held_m`` (2,): the stations ``[lo, hi)`` where another train holds the wayside (:mod:`maglev_mj.train.line`):
     a section whose centre lies there is not energised for this vehicle (:data:`NOT_HELD`, an empty interval: none).
+    ``outage_m`` (2,), ``outage_s`` (2,): a substation out (``[faults] substation_trip_*``): every section
+    whose centre lies in its stretch ``[lo, hi)`` is dead over the times ``[from, to)`` (:data:`NOT_HELD`: none).
     """
 
     enabled: boolean
@@ -100,6 +102,8 @@ class StatorMap(NamedTuple):
     feeder_fault_s: float64
     switch_late_m: float64
     held_m: float64[:]
+    outage_m: float64[:]
+    outage_s: float64[:]
 
 
 #: ``StatorMap.held_m`` of a vehicle alone on the line: an empty interval (no section held by another train)
@@ -127,6 +131,18 @@ def substation_spacing_m(params: Params) -> float:
     return length / max(1, round(length / params.wayside.substation_spacing_m))
 
 
+def substation_outage(params: Params) -> tuple[tuple[float, float], tuple[float, float]]:
+    """``([lo, hi) m, [from, to) s)``: the stretch of the substation ``[faults] substation_trip_*`` takes out,
+    and when (:data:`NOT_HELD` twice: none). The stretches are :func:`substation_spacing_m` long from station 0."""
+    f = params.faults
+    if not f.substation_trip_s > 0.0:
+        return NOT_HELD, NOT_HELD
+    spacing = substation_spacing_m(params)
+    i = math.floor(f.substation_trip_station_m / spacing)
+    until = f.substation_trip_s + f.substation_trip_duration_s if f.substation_trip_duration_s > 0 else math.inf
+    return (i * spacing, (i + 1) * spacing), (f.substation_trip_s, until)
+
+
 def inverters_per_side(params: Params) -> int:
     """``lsm.inverters_per_side``, or the fewest that never need one inverter on two sections at once:
     ``ceil(S / Ls) + 1`` for the switched-on stretch S (the arrays' span plus the lead at each end)."""
@@ -148,7 +164,7 @@ def stator_map(params: Params, *, enabled: bool | None = None) -> StatorMap:
                       r_section_ohm=0.0, l_section_h=0.0, feeder_ohm_per_m=0.0, substation_spacing_m=1.0,
                       dc_link_v=0.0, inverter_on_ohm=0.0, inverter_threshold_v=0.0, receptive=True,
                       fault_section=NO_SECTION, feeder_fault_s=0.0, switch_late_m=0.0,
-                      held_m=np.array(NOT_HELD))
+                      held_m=np.array(NOT_HELD), outage_m=np.array(NOT_HELD), outage_s=np.array(NOT_HELD))
     ls = section_length_m(params)
     stator_m = 2.0 * params.magnets.array_length_m * params.vehicle.modules  # under all arrays, both sides
     spacing = substation_spacing_m(params)
@@ -159,6 +175,7 @@ def stator_map(params: Params, *, enabled: bool | None = None) -> StatorMap:
         i_max = params.controller.current_limit_pu * lsm.i_ref_a
         vdc = params.inverter.dc_link_v * ls / stator_m + math.sqrt(3.0) * feeder * 0.5 * (spacing + ls) * i_max
     offset = np.array([0.0, 0.5 * ls if lsm.switching == "alternate" else 0.0])
+    outage_m, outage_s = substation_outage(params)
     return bundle(StatorMap, enabled=True, section_length_m=ls, offset_m=offset,
                   n_inverters=inverters_per_side(params), span_lo_m=float(x.min()) - h - lsm.switch_lead_m,
                   span_hi_m=float(x.max()) + h + lsm.switch_lead_m, segment_half_m=h, segment_side=side,
@@ -168,7 +185,7 @@ def stator_map(params: Params, *, enabled: bool | None = None) -> StatorMap:
                   inverter_threshold_v=w.inverter_threshold_v, receptive=bool(w.receptive),
                   fault_section=int(math.floor(f.wayside_fault_station_m / ls)) if f.wayside_fault_station_m > 0
                   else NO_SECTION, feeder_fault_s=f.feeder_fault_s, switch_late_m=f.switch_late_m,
-                  held_m=np.array(NOT_HELD))
+                  held_m=np.array(NOT_HELD), outage_m=np.array(outage_m), outage_s=np.array(outage_s))
 
 
 @inlined
@@ -250,10 +267,13 @@ def section_dead(sm, side, n, position_m, time_s):
     """Whether section ``n`` of ``side`` carries no current in the period starting at ``time_s`` (position
     reading ``position_m``): the faulty left section with its feeder open, or not yet switched on by a late
     switch (its switch-on, due when the switched-on stretch reaches its start, comes ``switch_late_m`` later); or
-    held by another train (its centre in ``sm.held_m``: the interlock does not switch it to this vehicle's inverter)."""
+    held by another train (its centre in ``sm.held_m``: the interlock does not switch it to this vehicle's inverter);
+    or fed by a substation that is out (its centre in ``sm.outage_m`` while ``time_s`` is in ``sm.outage_s``)."""
     centre = (n + 0.5) * sm.section_length_m + sm.offset_m[side]
     if sm.held_m[0] <= centre < sm.held_m[1]:
         return True
+    if sm.outage_s[0] <= time_s < sm.outage_s[1] and sm.outage_m[0] <= centre < sm.outage_m[1]:
+        return True  # its substation is out
     if side != 0 or n != sm.fault_section:
         return False
     if sm.feeder_fault_s > 0.0 and time_s >= sm.feeder_fault_s:
