@@ -259,6 +259,23 @@ def test_a_python_step_that_does_not_finish_stops_the_run_named(monkeypatch):
     assert res.summary["reason"] == "controller ZeroVoltage: its step did not return at period 0 (t = 0.0000 s)"
 
 
+def test_the_python_engine_is_freed_with_its_simulation():
+    # the loop's ctypes callback holds no reference back to the loop: nothing waits for the cycle collector
+    import gc
+    import weakref
+
+    p = _params(0.01)
+    sim = Simulation(p, controller=ZeroVoltage(p), engine="python")
+    assert sim.run()[1]
+    loop = weakref.ref(sim._loop)
+    gc.disable()
+    try:
+        del sim
+        assert loop() is None
+    finally:
+        gc.enable()
+
+
 def test_bad_arguments():
     p = _params(0.1)
     with pytest.raises(ValueError, match="engine must be one of"):

@@ -12,6 +12,7 @@ oracle stays :class:`~maglev_mj.engine.reference.ReferenceLoop` (``engine="refer
 from __future__ import annotations
 
 import ctypes
+import weakref
 from typing import Callable
 
 import numba.experimental.function_type  # noqa: F401  (numba types a wrapper-address object)
@@ -92,7 +93,13 @@ class PythonLoop:
         self._k = 0  # the period whose readings the next callback gets
         self._failure: str | None = None
         self._raised: BaseException | None = None
-        self._step = PythonStep(self._controller_step)
+        me = weakref.ref(self)  # the callback holds no reference to the loop: no cycle through ctypes
+
+        def step() -> int:
+            loop = me()
+            return loop._controller_step() if loop is not None else 0
+
+        self._step = PythonStep(step)
 
     def _controller_step(self) -> int:
         """The controller's command for period ``self._k`` into ``self.command`` (the loop's callback)."""
