@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 from typing import Sequence
 
@@ -37,8 +38,12 @@ def summary_figure(rows: Sequence[dict], path: Path) -> None:
     plt, fig, axes = _figure(3, 9.0)
     names = [r["case"] for r in rows]
     x = np.arange(len(rows))
-    axes[0].bar(x, [_num(r.get("landing_speed_m_s")) for r in rows], color="tab:blue")
+    landing = [_num(r.get("landing_speed_m_s")) for r in rows]
+    broken = [not r.get("limits_hold", True) for r in rows]
+    axes[0].bar(x, landing, color=["tab:red" if b else "tab:blue" for b in broken])
     axes[0].set_ylabel("landing speed [m/s]")
+    top = np.nanmax(landing) if np.isfinite(landing).any() else 1.0
+    axes[0].set_ylim(0.0, 1.2 * top)  # room for the marks above the bars
     axes[1].bar(x - 0.2, [_num(r.get("peak_decel_along_g")) for r in rows], 0.4, label="along (decel.)")
     axes[1].bar(x + 0.2, [_num(r.get("peak_accel_across_g")) for r in rows], 0.4, label="across")
     axes[1].set_ylabel("peak [g]")
@@ -48,9 +53,11 @@ def summary_figure(rows: Sequence[dict], path: Path) -> None:
         axes[2].bar(x + off, [1e3 * _num(r.get(key)) for r in rows], 0.27, label=label)
     axes[2].set_ylabel("least clearance [mm]")
     axes[2].legend(fontsize=8)
-    for i, r in enumerate(rows):
-        if not r.get("limits_hold", True):
-            axes[0].annotate("limits broken", (i, 0), rotation=90, fontsize=7, color="tab:red", va="bottom")
+    for i, b in enumerate(broken):  # a case that breaks a limit: its bar red, marked above it
+        if b:
+            h = landing[i] if np.isfinite(landing[i]) else 0.0
+            axes[0].annotate("limits broken", (i, h), xytext=(0, 2), textcoords="offset points", ha="center",
+                             va="bottom", fontsize=7, color="tab:red")
     axes[2].set_xticks(x, names, rotation=30, ha="right", fontsize=8)
     fig.suptitle("Fault catalogue (each fault where it hurts most)")
     _save(plt, fig, path)
@@ -79,5 +86,6 @@ def case_figure(row: dict, ch: dict, path: Path) -> None:
     if row.get("where") not in (None, "-"):
         for ax in axes:
             ax.axvline(row["fault_time_s"], color="tab:red", lw=0.8)
-    fig.suptitle(f"{row['case']}: {row['fault']} at {row['where']} (t = {row['fault_time_s']:.2f} s)")
+    title = f"{row['case']}: {row['fault']} at {row['where']} (t = {row['fault_time_s']:.2f} s)"
+    fig.suptitle(textwrap.fill(title, 90))  # a long fault's title on two lines, not cut at the figure's edges
     _save(plt, fig, path)
