@@ -6,7 +6,8 @@ state, ``--n`` calls in a compiled loop of its own (compiled as the loop is, ``_
 ``--repeat``. In the same process: the full loop's period (a whole baseline run) and a bare
 ``mj_step`` of the same model called from compiled code. Prints JSON, microseconds per PWM period:
 
-* ``mujoco_in_place_us`` -- ``mj_step1`` + ``mj_step2`` on the simulation's own state and data;
+* ``mujoco_in_place_us`` -- ``mj_step1`` + ``mj_step2`` from the simulation's own state and data, its last
+  forces held (timed last: it moves the state on);
 * ``plant_sense`` (of it ``track_projection``: the 12 projected points), ``sensors`` (noise, quantisers,
   position counter), ``controller_step`` (of it ``vertical_loop``), ``drives`` (inverter and exact LSM
   step of every drive; of it ``inverters``), ``plant_forces`` (of it ``ladder_track``: the EDS circuit
@@ -219,6 +220,8 @@ def main() -> None:
     a = ap.parse_args()
 
     params = load_scenario(a.scenario)
+    if not 0.0 < a.at_s < params.sim.duration_s:
+        sys.exit(f"--at-s {a.at_s!r}: must lie inside the scenario's run (0 .. {params.sim.duration_s:g} s)")
     if params.sim.physics_substeps != 1:
         sys.exit(f"{a.scenario}: sim.physics_substeps = {params.sim.physics_substeps}: this breakdown "
                  "times one MuJoCo step per period")
