@@ -74,6 +74,22 @@ def test_landing_speed_rule():
     assert landing_speed_m_s(ch, 0.065) is None  # on its wheels at the fault: no landing
 
 
+def test_a_case_figure_has_each_wheel_kind_of_every_module():
+    # the figure's wheel panel: the largest wheel of each kind, the single vehicle's names and a
+    # multi-module car's (wheel_force_n/m<i>_...) alike
+    from maglev_mj.faults.catalogue import _plot_channels
+
+    t = np.arange(3) * 0.1
+    ch = {"time_s": t, "wheel_force_n/start_off_left_front": np.array([1.0, 0.0, 0.0]),
+          "wheel_force_n/m0_vertical_limit_left_rear": np.array([0.0, 2.0, 0.0]),
+          "wheel_force_n/m2_vertical_limit_right_front": np.array([0.0, 0.0, 5.0]),
+          "wheel_force_n/m1_guidance_left_front": np.array([3.0, 0.0, 0.0])}
+    out = _plot_channels(ch)
+    np.testing.assert_array_equal(out["wheel_start_off_n"], [1.0, 0.0, 0.0])
+    np.testing.assert_array_equal(out["wheel_vertical_limit_n"], [0.0, 2.0, 5.0])
+    np.testing.assert_array_equal(out["wheel_guidance_n"], [3.0, 0.0, 0.0])
+
+
 def test_outputs_are_written(catalogue, tmp_path):
     import pyarrow.parquet as pq
 

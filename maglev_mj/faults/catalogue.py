@@ -26,6 +26,7 @@ train's worst (:func:`maglev_mj.metrics.train_fault_outcome`) under the same lim
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
 
@@ -168,8 +169,11 @@ CASES: tuple[FaultCase, ...] = (
               "faults.feeder_fault_s", _SECTIONS, _common() + (_RIDES_THROUGH,),
               station_key="faults.wayside_fault_station_m",
               known_broken=(("landing_speed_m_s", _DEAD_SECTION_LANDS),)),
+    # without id the vehicle cannot hold its gap and goes to a stop: the test vehicle down onto its running
+    # wheels (after touching its vertical limiting ones), the full-size car up onto its vertical limiting
+    # wheels, which carry it on (docs/guide/faults.md); the common limits hold for both
     FaultCase("substation_trip_top_speed", "the substation feeding the vehicle trips (its stretch's sections dead)",
-              "top_speed", "faults.substation_trip_s", _SECTIONS, _common() + (_LANDS_AT_ONCE,),
+              "top_speed", "faults.substation_trip_s", _SECTIONS, _common(),
               station_key="faults.substation_trip_station_m"),
 )
 
@@ -366,8 +370,9 @@ def case_row(case: FaultCase, params: Params, channels: dict[str, np.ndarray], *
 
 def _plot_channels(ch: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     out = {k: np.asarray(ch[k]) for k in PLOT_CHANNELS if k in ch}
-    for kind in ("start_off", "vertical_limit", "guidance"):
-        cols = [np.asarray(v) for k, v in ch.items() if k.startswith(f"wheel_force_n/{kind}")]
+    for kind in ("start_off", "vertical_limit", "guidance"):  # names: wheel_force_n/[m<i>_]<kind>_<corner>
+        pick = re.compile(rf"wheel_force_n/(m\d+_)?{kind}_")
+        cols = [np.asarray(v) for k, v in ch.items() if pick.match(k)]
         if cols:
             out[f"wheel_{kind}_n"] = np.max(np.vstack(cols), axis=0)
     return out
