@@ -248,6 +248,28 @@ def test_ctrl_c_in_a_python_step_stops_the_run_and_keeps_what_was_simulated(engi
     assert len(res.channels["time_s"]) == 40
 
 
+def test_ctrl_c_at_the_callbacks_first_instruction_is_not_lost(monkeypatch, capsys):
+    # a real Ctrl-C is handled at the next Python instruction, which is often the callback's first, outside
+    # any try of ours: ctypes would print it and drop it; the loop's unraisable hook keeps it instead
+    from maglev_mj.engine import python_loop
+
+    calls = []
+
+    def interrupted(self):
+        calls.append(self._k)
+        if self._k == 40:
+            raise KeyboardInterrupt
+        return python_loop.PythonLoop._real_step(self)
+
+    monkeypatch.setattr(python_loop.PythonLoop, "_real_step", python_loop.PythonLoop._controller_step, raising=False)
+    monkeypatch.setattr(python_loop.PythonLoop, "_controller_step", interrupted)
+    p = _params(0.1, **{"sim.record_every": 1})
+    res = run_scenario(p, controller=ZeroVoltage(p), engine="python")
+    assert res.summary["reason"].startswith("interrupted at t = "), res.summary["reason"]
+    assert len(res.channels["time_s"]) == 40 and calls[-1] == 40
+    assert "Exception ignored" not in capsys.readouterr().err
+
+
 def test_a_python_step_that_does_not_finish_stops_the_run_named(monkeypatch):
     # anything escaping the callback is dropped by ctypes: the loop's flag, left set, stops the run
     from maglev_mj.engine import python_loop

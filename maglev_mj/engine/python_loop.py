@@ -12,6 +12,7 @@ oracle stays :class:`~maglev_mj.engine.reference.ReferenceLoop` (``engine="refer
 from __future__ import annotations
 
 import ctypes
+import sys
 import weakref
 from typing import Callable
 
@@ -99,7 +100,18 @@ class PythonLoop:
             loop = me()
             return loop._controller_step() if loop is not None else 0
 
+        self._step_fn = step
         self._step = PythonStep(step)
+
+    def _unraisable(self, hook_args) -> None:
+        """``sys.unraisablehook`` while the loop runs: an exception that escaped the callback itself (Ctrl-C
+        lands at the callback's first instruction about one time in three: ``ctypes`` would print it and drop
+        it) is kept, to be raised once the loop has returned; anything else goes to the hook before."""
+        if hook_args.object is self._step_fn:
+            if self._raised is None:
+                self._raised = hook_args.exc_value
+        else:
+            self._previous_hook(hook_args)
 
     def _controller_step(self) -> int:
         """The controller's command for period ``self._k`` into ``self.command`` (the loop's callback)."""
@@ -134,10 +146,14 @@ class PythonLoop:
                 sens.next_noise_block()
             end = min(k1, sens.noise_base + sens.noise_block_periods)
             self._k, self._failure, self._raised = k, None, None
-            k, sim._n_rec, code, idx = run_python_periods(
-                (self._step, self.foreign), sim._mj, sim.plant.kernel, sens.kernel, sim._drives, sim._recorder,
-                sim._scratch, sim._state, self.signals, (profile.table, profile.start_station_m),
-                (self.user_readings, self.command, self.flag), k, end, sim._n_rec, sens.noise_base)
+            self._previous_hook, sys.unraisablehook = sys.unraisablehook, self._unraisable
+            try:
+                k, sim._n_rec, code, idx = run_python_periods(
+                    (self._step, self.foreign), sim._mj, sim.plant.kernel, sens.kernel, sim._drives, sim._recorder,
+                    sim._scratch, sim._state, self.signals, (profile.table, profile.start_station_m),
+                    (self.user_readings, self.command, self.flag), k, end, sim._n_rec, sens.noise_base)
+            finally:
+                sys.unraisablehook = self._previous_hook
             if self._raised is not None:
                 raised, self._raised = self._raised, None
                 raise raised
