@@ -105,7 +105,8 @@ class PythonLoop:
 
     def _unraisable(self, hook_args) -> None:
         """``sys.unraisablehook`` while the loop runs: an exception that escaped the callback itself (Ctrl-C
-        often lands at the callback's first instruction: ``ctypes`` would print it and drop it) is kept, to be raised once the loop has returned; anything else goes to the hook before."""
+        often lands at the callback's first instruction: ``ctypes`` would print it and drop it) is kept, to
+        be raised once the loop has returned; anything else goes to the hook before."""
         if hook_args.object is self._step_fn:
             if self._raised is None:
                 self._raised = hook_args.exc_value
