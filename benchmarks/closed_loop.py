@@ -132,7 +132,7 @@ def main(argv=None) -> int:
     eds = {m: params.replace({"magnets.eds_model": m}) for m in ("circuit", "static")}
     eds_wall, eds_cpu = {m: [] for m in eds}, {m: [] for m in eds}
     n = 20000
-    bare_states = []
+    bare_states, states, states_model = [], None, None
     for _ in range(args.repeat):
         sim = Simulation(params)
         c0 = time.process_time()
@@ -148,7 +148,9 @@ def main(argv=None) -> int:
             bare_py.append(bare_python_us(sim.model, n))
             bare_cpu.append((time.process_time() - c0) / n * 1e6)
             bare_c_.append(bare_c_us(sim.model, n))
-            bare_states.append(bare_c_loop_states_us(sim.model, loop_states(params, sim.model)))
+            if states is None:  # the trip's states, simulated once (every repeat's trip is the same)
+                states_model, states = sim.model, loop_states(params, sim.model)
+            bare_states.append(bare_c_loop_states_us(states_model, states))
         for m, pm in eds.items():  # the two EDS models on the same model, interleaved with the rest
             e_sim = Simulation(pm, model=sim.model)
             c0 = time.process_time()

@@ -38,6 +38,9 @@ import numba
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from closed_loop import bare_c_us  # noqa: E402  (the bare compiled step, as closed_loop.py measures it)
 
 from maglev_mj.control.controller import controller_step  # noqa: E402
 from maglev_mj.control.loops import vertical_update  # noqa: E402
@@ -82,7 +85,7 @@ def _projection(mj, pk, n):
 
 
 @_jit
-def _sensors(pk, sk, sc, n, k0, t):
+def _sensors(pk, sk, sc, k0, t, n):
     s = 0.0
     for i in range(n):
         s += position_reading(sk, pk.tot[TOT.centre_station_m], t)
@@ -105,7 +108,7 @@ def _vertical(vk, sc, n):
 
 
 @_jit
-def _drives(db, sc, n, psi, theta, omega, vdc, t, T):
+def _drives(db, sc, psi, theta, omega, vdc, t, T, n):
     e = 0.0
     for _ in range(n):
         for j in range(db.applied.shape[1]):
@@ -115,7 +118,7 @@ def _drives(db, sc, n, psi, theta, omega, vdc, t, T):
 
 
 @_jit
-def _inverters(db, sc, n, vdc, T):
+def _inverters(db, sc, vdc, T, n):
     c = 0
     for _ in range(n):
         for j in range(db.applied.shape[1]):
@@ -160,27 +163,6 @@ def _record_n(rec, mj, pk, db, signals, sc, t, n):
             braking_resistor_w=0.0, accel_x_m_s2=0.0, accel_y_m_s2=0.0, accel_z_m_s2=0.0))
 
 
-def _sensors_us(pk, sk, sc, n, k0, t):
-    _sensors(pk, sk, sc, 10, k0, t)
-    t0 = time.perf_counter()
-    _sensors(pk, sk, sc, n, k0, t)
-    return (time.perf_counter() - t0) / n * 1e6
-
-
-def _drives_us(db, sc, n, psi, theta, omega, t, T):
-    _drives(db, sc, 10, psi, theta, omega, float(db.dc_link_v), t, T)
-    t0 = time.perf_counter()
-    _drives(db, sc, n, psi, theta, omega, float(db.dc_link_v), t, T)
-    return (time.perf_counter() - t0) / n * 1e6
-
-
-def _inverters_us(db, sc, n, T):
-    _inverters(db, sc, 10, float(db.dc_link_v), T)
-    t0 = time.perf_counter()
-    _inverters(db, sc, n, float(db.dc_link_v), T)
-    return (time.perf_counter() - t0) / n * 1e6
-
-
 def _best_us(fn, args, n, repeat):
     """Microseconds per call of ``fn(*args, n)``: the best of ``repeat`` timings after one that warms it."""
     fn(*args, 10)
@@ -190,25 +172,6 @@ def _best_us(fn, args, n, repeat):
         fn(*args, n)
         best = min(best, (time.perf_counter() - t0) / n * 1e6)
     return best
-
-
-def _bare_c_us(model, n, repeat):
-    data = mujoco.MjData(model)
-    return min(_timed_bare(model._address, data._address, n) for _ in range(repeat))
-
-
-@_jit
-def _bare(m_ptr, d_ptr, n):
-    for _ in range(n):
-        mj_step1(m_ptr, d_ptr)
-        mj_step2(m_ptr, d_ptr)
-
-
-def _timed_bare(m_ptr, d_ptr, n):
-    _bare(m_ptr, d_ptr, 10)
-    t0 = time.perf_counter()
-    _bare(m_ptr, d_ptr, n)
-    return (time.perf_counter() - t0) / n * 1e6
 
 
 def main() -> None:
@@ -244,18 +207,18 @@ def main() -> None:
     signals = ControllerSignals(status=vk.status, out=vk.out, out_vdq_v=vk.out_vdq_v)
     k0, n, r = sim.sensors.noise_base, a.n, a.repeat
     with mujoco_timers_off():
-        bare_c = _bare_c_us(sim.model, n, r)
+        bare_c = min(bare_c_us(sim.model, n) for _ in range(r))
         parts = {"plant_sense": _best_us(_sense, (mj, pk), n, r)}
-        parts["sensors"] = min(_sensors_us(pk, sk, sc, n, k0, t) for _ in range(r))
+        parts["sensors"] = _best_us(_sensors, (pk, sk, sc, k0, t), n, r)
         parts["controller_step"] = _best_us(_controller, (vk, sc), n, r)
-        parts["drives"] = min(_drives_us(db, sc, n, psi, theta, omega, t, T) for _ in range(r))
+        parts["drives"] = _best_us(_drives, (db, sc, psi, theta, omega, float(db.dc_link_v), t, T), n, r)
         parts["plant_forces"] = _best_us(_forces, (mj, pk, sc), n, r)
         parts["failure_check"] = _best_us(_failure, (mj, pk), n, r)
         row_us = _best_us(_record_n, (rec, mj, pk, db, signals, sc, t), n, r)
         parts["record_row"] = row_us / params.record_every_periods
         of = {"track_projection": _best_us(_projection, (mj, pk), n, r),
               "vertical_loop": _best_us(_vertical, (vk, sc), n, r),
-              "inverters": min(_inverters_us(db, sc, n, T) for _ in range(r)),
+              "inverters": _best_us(_inverters, (db, sc, float(db.dc_link_v), T), n, r),
               "ladder_track": _best_us(_ladder, (pk,), n, r)}
         step = _best_us(_step, (mj,), n, r)  # last: it moves the state on
     mujoco_us = step

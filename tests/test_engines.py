@@ -254,14 +254,14 @@ def test_ctrl_c_at_the_callbacks_first_instruction_is_not_lost(monkeypatch, caps
     from maglev_mj.engine import python_loop
 
     calls = []
+    real_step = python_loop.PythonLoop._controller_step
 
     def interrupted(self):
         calls.append(self._k)
         if self._k == 40:
             raise KeyboardInterrupt
-        return python_loop.PythonLoop._real_step(self)
+        return real_step(self)
 
-    monkeypatch.setattr(python_loop.PythonLoop, "_real_step", python_loop.PythonLoop._controller_step, raising=False)
     monkeypatch.setattr(python_loop.PythonLoop, "_controller_step", interrupted)
     p = _params(0.1, **{"sim.record_every": 1})
     res = run_scenario(p, controller=ZeroVoltage(p), engine="python")
