@@ -19,6 +19,7 @@ signatures]`` (own: without the functions compiled inside it; a cache hit is not
   * ``reference``  -- ``engine="reference"`` (the Python oracle; the plant's kernels one by one);
   * ``user_pd``    -- the compiled PD example (``examples/pd_gap_compiled.py``, ``engine.period.run_user_periods``);
   * ``train2``, ``train3`` -- 2- and 3-car trains (``train.loop.run_train_periods``: one signature per length);
+  * ``train2_then_3`` -- both in one process: what a second length adds (its own compile);
   * ``env``        -- the Gymnasium environment (``maglev_mj.env.MaglevEnv``: reset and ten steps);
   * ``sections``   -- the guideway-fixed stator sections (``lsm.stator = "sections"``), compiled engine.
 
@@ -55,6 +56,9 @@ CASES = {
                "TrainSimulation(p.replace({'train.cars': 2, 'profile.start_station_m': 14.0})).run()"),
     "train3": ("from maglev_mj.train import TrainSimulation\n"
                "TrainSimulation(p.replace({'train.cars': 3, 'profile.start_station_m': 14.0})).run()"),
+    "train2_then_3": ("from maglev_mj.train import TrainSimulation\n"
+                      "for n in (2, 3):\n"
+                      "    TrainSimulation(p.replace({'train.cars': n, 'profile.start_station_m': 14.0})).run()"),
     "env": ("import numpy as np\nimport maglev_mj.env as menv\n"
             "env = menv.MaglevEnv(overrides={'sim.duration_s': 0.3})\nenv.reset(seed=0)\n"
             "a = np.zeros(env.action_space.shape, np.float32)\nfor _ in range(10):\n    env.step(a)"),
