@@ -33,8 +33,10 @@ def line_plot(result: Result, path: str | Path) -> Path:
     p, ch, s = result.params, result.channels, result.summary
     ln = s["line"]
     blocks = Blocks(p)
-    fig, axes = _figure(2, height_in=3.2, width_in=11.0, sharex=True)
-    ax_x, ax_p = axes
+    loads = ln.get("substations") or {}
+    rated = bool(loads.get("rating_w"))
+    fig, axes = _figure(3 if rated else 2, height_in=3.2, width_in=11.0, sharex=True)
+    ax_x, ax_p = axes[:2]
     clock = []
     for i, row in enumerate(ln["per_train"]):
         t = np.asarray(ch[train_channel(i, "time_s")], float)
@@ -63,13 +65,26 @@ def line_plot(result: Result, path: str | Path) -> Path:
     if peak is not None:
         k = int(np.nanargmax(power["substation_power_w"]))
         ax_p.plot([power["time_s"][k]], [peak / 1e6], "v", color="k", ms=6, label=f"peak {peak / 1e6:.3g} MW")
+    if rated:  # each substation's load over the overload's window against its short-time and continuous rating
+        ax_s = axes[2]
+        window, rating = loads["overload_s"], loads["rating_w"]
+        for j, row in enumerate(power["per_substation_w"]):
+            ax_s.plot(power["time_s"], mx.trailing_mean(power["time_s"], np.abs(row), window) / 1e6, lw=0.8,
+                      color=_COLOURS[j % len(_COLOURS)], label=f"substation {j + 1}")
+        ax_s.axhline(rating / 1e6, color="0.3", lw=0.8, ls="--", label=f"rating {rating / 1e6:.3g} MW")
+        ax_s.axhline(loads["overload_pu"] * rating / 1e6, color="tab:red", lw=0.8, ls="--",
+                     label=f"{loads['overload_pu']:g} pu for {window:g} s")
+        verdict = "within their rating" if loads["within_rating"] else "OVER THEIR RATING"
+        ax_s.set_ylabel(f"|P|, {window:g} s mean [MW]")
+        ax_s.set_title(f"substations {verdict} at the {ln['headway_s']:g} s headway (continuously rated for a train "
+                       f"every {max(loads['rated_headway_s']):.0f} s)", fontsize=9, loc="left")
     for j in range(1, max(1, round(p.track.length_m / blocks.spacing_m))):
         ax_x.axhline(j * blocks.spacing_m / 1e3, color="0.5", lw=0.6, ls=":",
                      label="substation stretches' border" if j == 1 else None)
     ax_x.set_ylabel("station [km]")
     ax_p.set_ylabel("from the supply [MW]")
     ax_p.axhline(0.0, color="0.3", lw=0.6)
-    ax_p.set_xlabel("line time [s]")
+    axes[-1].set_xlabel("line time [s]")
     for ax in axes:
         _legend(ax)
     gap, tgap = ln.get("closest_gap_m"), ln.get("closest_time_gap_s")

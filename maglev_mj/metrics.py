@@ -98,7 +98,7 @@ __all__ = [
     "boundary_thrust_ripple",
     "energy_closure",
     "section_energy_kwh", "substation_power_peak_w",
-    "line_power", "closest_approach", "train_wayside", "trip_unchanged", "LINE_TRIP_TIME_TOL_S", "LINE_ENERGY_TOL",
+    "line_power", "substation_duty", "trailing_mean", "closest_approach", "train_wayside", "trip_unchanged", "LINE_TRIP_TIME_TOL_S", "LINE_ENERGY_TOL",
     "cruise_mask",
     "curve_guidance",
     "GIRDER_SPAN_TO_DEFLECTION_LIMIT",
@@ -797,6 +797,70 @@ def line_power(trains: Sequence[Mapping[str, np.ndarray]], *, substation_spacing
             "line_power_peak_w": substation_power_peak_w({"substation_power_w": total}),
             "substation_power_peaks_w": [substation_power_peak_w({"substation_power_w": row}) for row in per],
             "train_power_peaks_w": [substation_power_peak_w(tr) for tr in trains]}
+
+
+def trailing_mean(time_s: np.ndarray, values: np.ndarray, window_s: float) -> np.ndarray:
+    """The mean of ``values`` (n,) over the ``window_s`` before each sample's end (:func:`sample_durations_s`'s
+    weights; non-finite values count 0): (n,), NaN until the record holds a whole window."""
+    t = np.asarray(time_s, float)
+    v = np.nan_to_num(np.asarray(values, float))
+    dur = sample_durations_s(t)
+    if not t.size:
+        return np.zeros(0)
+    edges = np.concatenate([[t[0] - dur[0]], t])
+    cum = np.concatenate([[0.0], np.cumsum(v * dur)])
+    lo = t - window_s
+    full = (lo >= edges[0] - 1e-9 * max(window_s, 1.0)) & (window_s > 0)
+    out = np.full(t.size, np.nan)
+    out[full] = (cum[1:][full] - np.interp(lo[full], edges, cum)) / window_s
+    return out
+
+
+def substation_duty(time_s: np.ndarray, per_substation_w: np.ndarray, *, rating_w: float, overload_pu: float,
+                    overload_s: float, trains: int = 1, headway_s: float | None = None) -> dict:
+    """Each substation's load against its rating, from :func:`line_power`'s ``time_s`` (n,) and
+    ``per_substation_w`` (n_sub, n) (W, > 0 drawn from the substation, < 0 fed back into it).
+
+    A traction substation (its rectifier and the wayside inverters it feeds) is rated for a continuous load and a
+    short-time overload: the duty classes of IEC 60146-1-1 (class VI, heavy traction: 1 pu continuous, 1.5 pu
+    for 2 h, 3 pu for 1 min). Either direction of power heats it, so the load is ``|P|``. Per substation (lists,
+    one entry each): ``peak_w`` (the largest ``|P|`` sample); ``short_time_w``, the largest mean of ``|P|`` over
+    any ``overload_s`` window of the record (over the whole record when it is shorter: a mean over less time,
+    never less than over the window); ``energy_per_train_kwh``, the integral of ``|P|`` over the record per train
+    of the ``trains`` it holds (:func:`integral`'s sample weights); ``rated_headway_s``, the shortest headway at
+    which a service repeating the record's trains keeps the substation's mean load within ``rating_w`` (the energy
+    per train over the rating). And ``short_time_within_rating`` (every ``short_time_w <= overload_pu rating_w``),
+    ``continuous_within_rating`` (given ``headway_s``: every ``rated_headway_s <= headway_s``; None without),
+    ``within_rating`` (the verdicts that apply). With ``rating_w = 0`` (unrated) the loads alone, every verdict
+    and ``rated_headway_s`` None."""
+    t = np.asarray(time_s, float)
+    load = np.abs(np.nan_to_num(np.atleast_2d(np.asarray(per_substation_w, float))))
+    dur = sample_durations_s(t)
+    start = t - dur  # each sample stands for (t_i - dur_i, t_i]
+    cum = np.concatenate([np.zeros((load.shape[0], 1)), np.cumsum(load * dur, axis=1)], axis=1)
+    edges = np.concatenate([start[:1], t]) if t.size else np.zeros(1)
+    span = float(edges[-1] - edges[0])
+    window = min(float(overload_s), span)
+    short, peak, energy = [], [], []
+    for row, c in zip(load, cum):
+        energy.append(float(c[-1]) / max(int(trains), 1))
+        peak.append(float(row.max()) if row.size else 0.0)
+        if window <= 0.0:
+            short.append(peak[-1])
+            continue
+        # the load is constant over each sample, so a window's integral is piecewise linear in where it starts and
+        # greatest with one of its ends on a sample's edge: every window starting or ending on one, interpolated
+        lo = np.concatenate([edges[edges <= edges[-1] - window], edges[edges >= edges[0] + window] - window])
+        short.append(float(np.max(np.interp(lo + window, edges, c) - np.interp(lo, edges, c))) / window)
+    rated = rating_w > 0
+    headways = [e / rating_w for e in energy] if rated else None
+    st_ok = all(x <= overload_pu * rating_w for x in short) if rated else None
+    cont_ok = (all(h <= headway_s for h in headways) if headway_s is not None else None) if rated else None
+    verdicts = [v for v in (st_ok, cont_ok) if v is not None]
+    return {"rating_w": float(rating_w), "overload_pu": float(overload_pu), "overload_s": float(overload_s),
+            "peak_w": peak, "short_time_w": short, "energy_per_train_kwh": [e / 3.6e6 for e in energy],
+            "rated_headway_s": headways, "short_time_within_rating": st_ok,
+            "continuous_within_rating": cont_ok, "within_rating": all(verdicts) if verdicts else None}
 
 
 def closest_approach(ahead: Mapping[str, np.ndarray], behind: Mapping[str, np.ndarray], *, length_m: float,

@@ -399,6 +399,15 @@ class WaysideParams:
     receptive: bool = p(
         True, "true: braking energy flows back into the supply; false: it is burnt in the substation's "
         "braking resistor")
+    substation_rating_w: float = p(
+        0.0, "each substation's continuous rating (its rectifier and the inverters it feeds); 0 = unrated: the "
+        "summary gives the loads without a verdict (docs/guide/sections.md)", ge=0)
+    substation_overload_pu: float = p(
+        3.0, "the short-time overload a substation carries, per unit of its rating: IEC 60146-1-1 duty class VI "
+        "(heavy traction: 1.5 pu for 2 h, 3 pu for 1 min)", ge=1)
+    substation_overload_s: float = p(
+        60.0, "how long that overload may last: the window a substation's load is averaged over against it "
+        "(class VI: 1 min)", gt=0)
 
 
 @dataclass

@@ -180,6 +180,24 @@ def test_two_trains_complete_and_keep_apart(short_line):
     # both on the wayside at once: the line's peak is at least either train's and at most their sum
     peaks = ln["train_power_peaks_w"]
     assert max(peaks) <= ln["line_power_peak_w"] <= sum(peaks) * (1 + 1e-12)
+    # the test track's one substation carries both trains: its load per train is half the line's |P| integral
+    # (metrics.integral's weights on the line's clock), unrated by default; rated so that the continuous rating
+    # carries a train just more or just less often than the 4 s headway, the verdict follows
+    from maglev_mj.guideway.report import substation_loads
+
+    power = mx.line_power([{"time_s": ch["time_s"] + line.offset_s(i), "station_m": ch["station_m"],
+                            "substation_power_w": ch["substation_power_w"]} for i, ch in enumerate(per_train)],
+                          substation_spacing_m=line.blocks.spacing_m)
+    load = ln["substations"]
+    total_j = mx.integral(power["time_s"], np.abs(power["substation_power_w"]))
+    assert len(load["peak_w"]) == 1 and load["within_rating"] is None
+    assert load["energy_per_train_kwh"][0] * 3.6e6 == pytest.approx(total_j / 2, rel=1e-9)
+    assert load["peak_w"][0] == pytest.approx(np.max(np.abs(power["substation_power_w"])), rel=1e-12)
+    for factor, ok in ((1.01, True), (0.99, False)):
+        rating = total_j / 2 / p.line.headway_s * factor  # the mean load a 4 s service puts on it, x factor
+        rated = p.replace({"wayside.substation_rating_w": rating, "wayside.substation_overload_pu": 100.0})
+        got = substation_loads(rated, power, trains=2, headway_s=p.line.headway_s)
+        assert got["continuous_within_rating"] is ok and got["short_time_within_rating"] is True
 
 
 def test_follower_runs_its_own_single_trip_bit_for_bit(short_line):

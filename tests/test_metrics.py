@@ -334,3 +334,50 @@ def test_ripple_ratio_of_a_sine_on_a_mean_and_its_window():
     assert mx.ripple_ratio(ch, "iq_cmd_a", t0_s=1.0, t1_s=3.5) > 0.5  # the window's edge includes the drop
     assert mx.ripple_ratio(ch, "iq_cmd_a", t0_s=5.0, t1_s=6.0) is None  # no samples
     assert mx.ripple_ratio(ch, "iq_cmd_a", t0_s=3.5, t1_s=3.9) is None  # zero mean
+
+
+def test_substation_duty_against_brute_force_windows_and_its_verdicts():
+    """The short-time load is the largest mean of |P| over any window; on a uniform record and a window of whole
+    samples that is the largest sum of that many consecutive samples (brute force), to rounding. The energy per
+    train, the rated headway and the two verdicts follow from it, each flipped by a rating just either side."""
+    rng = np.random.default_rng(3)
+    dt, n, k = 0.1, 900, 600  # 90 s at 10 Hz, a 60 s window
+    t = (np.arange(n) + 1) * dt
+    p = rng.normal(0.0, 1e6, (3, n)) * (rng.random((3, n)) < 0.3)  # bursts of either sign: |P| heats either way
+    d = mx.substation_duty(t, p, rating_w=4e5, overload_pu=3.0, overload_s=k * dt, trains=2, headway_s=50.0)
+    a = np.abs(p)
+    brute = [max(a[j, i:i + k].sum() for i in range(n - k + 1)) / k for j in range(3)]
+    assert d["short_time_w"] == pytest.approx(brute, rel=1e-9)
+    assert d["peak_w"] == pytest.approx(a.max(axis=1).tolist(), rel=0)
+    energy = a.sum(axis=1) * dt / 2  # per train
+    assert d["energy_per_train_kwh"] == pytest.approx((energy / 3.6e6).tolist(), rel=1e-12)
+    assert d["rated_headway_s"] == pytest.approx((energy / 4e5).tolist(), rel=1e-12)
+    r_short = max(brute) / 3.0  # the least rating the short-time load allows
+    for rating, headway, short_ok, cont_ok in (
+            (r_short * 1.001, energy.max() / (r_short * 1.001) * 1.01, True, True),
+            (r_short * 0.999, None, False, None),
+            (4e5, energy.max() / 4e5 * 0.99, None, False)):
+        d = mx.substation_duty(t, p, rating_w=rating, overload_pu=3.0, overload_s=k * dt, trains=2, headway_s=headway)
+        if short_ok is not None:
+            assert d["short_time_within_rating"] is short_ok
+        if cont_ok is not None or headway is None:
+            assert d["continuous_within_rating"] is cont_ok
+        assert d["within_rating"] is all(v for v in (d["short_time_within_rating"], d["continuous_within_rating"])
+                                         if v is not None)
+    unrated = mx.substation_duty(t, p, rating_w=0.0, overload_pu=3.0, overload_s=60.0)
+    assert unrated["rated_headway_s"] is None and unrated["within_rating"] is None
+    # a record shorter than the window: its whole mean (never less than the window's mean with the rest unloaded)
+    short = mx.substation_duty(t[:100], p[:, :100], rating_w=1.0, overload_pu=3.0, overload_s=60.0)
+    assert short["short_time_w"] == pytest.approx(a[:, :100].mean(axis=1).tolist(), rel=1e-12)
+
+
+def test_trailing_mean_is_the_last_window_and_nan_before_one():
+    """On a uniform record, the mean of the window's samples ending at each one; NaN until a whole window has
+    passed; its largest value the short-time load of a window that ends on a sample (substation_duty's, at most)."""
+    t = (np.arange(50) + 1) * 0.5
+    v = np.random.default_rng(5).random(50)
+    m = mx.trailing_mean(t, v, 5.0)  # ten samples
+    assert np.isnan(m[:9]).all() and np.isfinite(m[9:]).all()
+    assert m[9:] == pytest.approx([v[i - 9:i + 1].mean() for i in range(9, 50)], rel=1e-12)
+    duty = mx.substation_duty(t, v[None, :], rating_w=1.0, overload_pu=3.0, overload_s=5.0)
+    assert np.nanmax(m) == pytest.approx(duty["short_time_w"][0], rel=1e-12)

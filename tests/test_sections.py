@@ -12,6 +12,7 @@ import math
 import numpy as np
 import pytest
 
+from maglev_mj import metrics as mx
 from maglev_mj.guideway.stator import (StatorSections, boundary_crossings_m, feeder_ohm, inverters_per_side,
                                        section_length_m, stator_map, wayside_losses)
 from maglev_mj.params import load_scenario
@@ -316,6 +317,20 @@ def test_wayside_power_plot_and_its_peak(tmp_path):
     res = run_scenario(_params(**{"sim.duration_s": 0.6, "profile.start_delay_s": 0.0}))
     peak = res.summary["sections"]["substation_power_peak_w"]
     assert peak == pytest.approx(float(np.nanmax(res.channels["substation_power_w"]))) and peak > 0
+    # the test track's one substation carries it all: its load is the run's |P|, unrated (no verdict) by default
+    load = res.summary["sections"]["substations"]
+    ch = res.channels
+    assert len(load["peak_w"]) == 1 and load["within_rating"] is None
+    assert load["peak_w"][0] == pytest.approx(float(np.nanmax(np.abs(ch["substation_power_w"]))), rel=1e-12)
+    assert load["energy_per_train_kwh"][0] == pytest.approx(
+        mx.integral(ch["time_s"], np.abs(ch["substation_power_w"])) / 3.6e6, rel=1e-9)
+    # rated just above and just below its short-time load (the 0.6 s record is shorter than the minute: its mean)
+    from maglev_mj.guideway.report import substation_loads
+
+    power = mx.line_power([ch], substation_spacing_m=1e9)
+    for factor, ok in ((1.001, True), (0.999, False)):
+        rated = res.params.replace({"wayside.substation_rating_w": load["short_time_w"][0] / 3.0 * factor})
+        assert substation_loads(rated, power)["within_rating"] is ok
     path = wayside(res, tmp_path / "wayside.png")
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 

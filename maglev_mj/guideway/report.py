@@ -9,9 +9,20 @@ import numpy as np
 
 from .. import metrics as mx
 from ..params import Params
-from .stator import boundary_crossings_m, stator_map
+from .stator import boundary_crossings_m, stator_map, substation_spacing_m
 
-__all__ = ["section_summary"]
+__all__ = ["section_summary", "substation_loads"]
+
+
+def substation_loads(params: Params, power: Mapping[str, np.ndarray], *, trains: int = 1,
+                     headway_s: float | None = None) -> dict:
+    """:func:`~maglev_mj.metrics.substation_duty` of :func:`~maglev_mj.metrics.line_power`'s ``power`` (its
+    ``time_s`` and ``per_substation_w``) against the ``wayside`` rating of ``params``; ``trains`` the trains the
+    record holds, ``headway_s`` the service's (None: no continuous verdict)."""
+    w = params.wayside
+    return mx.substation_duty(power["time_s"], power["per_substation_w"], rating_w=w.substation_rating_w,
+                              overload_pu=w.substation_overload_pu, overload_s=w.substation_overload_s,
+                              trains=trains, headway_s=headway_s)
 
 
 def section_summary(params: Params, channels: Mapping[str, np.ndarray], energy_j: Mapping[str, float]) -> dict:
@@ -20,7 +31,9 @@ def section_summary(params: Params, channels: Mapping[str, np.ndarray], energy_j
     ``section_length_m``, ``inverters_per_side``, ``switching``, ``dc_link_v`` (each inverter's);
     ``ripple``: :func:`~maglev_mj.metrics.boundary_thrust_ripple` at the crossings the record
     spans; ``energy_kwh``: :func:`~maglev_mj.metrics.section_energy_kwh` (the loop's exact totals);
-    ``substation_power_peak_w``: :func:`~maglev_mj.metrics.substation_power_peak_w`.
+    ``substation_power_peak_w``: :func:`~maglev_mj.metrics.substation_power_peak_w`; ``substations``: each
+    substation's load (:func:`substation_loads`; the vehicle's power to the substation of the stretch its centre
+    is in, from the first substation to the last it reached), no headway (a single run).
     """
     sm = stator_map(params)
     x = np.asarray(channels.get("station_m", np.zeros(0)), float)
@@ -32,4 +45,7 @@ def section_summary(params: Params, channels: Mapping[str, np.ndarray], energy_j
             "dc_link_v": float(sm.dc_link_v), "receptive": bool(params.wayside.receptive),
             "ripple": ripple if ripple is not None else {"crossings": 0, "boundary_rms_n": math.nan},
             "energy_kwh": mx.section_energy_kwh(energy_j),
-            "substation_power_peak_w": mx.substation_power_peak_w(channels)}
+            "substation_power_peak_w": mx.substation_power_peak_w(channels),
+            "substations": substation_loads(params, mx.line_power(
+                [{k: channels[k] for k in ("time_s", "station_m", "substation_power_w")}],
+                substation_spacing_m=substation_spacing_m(params)))}

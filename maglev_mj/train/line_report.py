@@ -8,7 +8,7 @@ Every number comes from :mod:`maglev_mj.metrics` (:func:`~maglev_mj.metrics.clos
 from __future__ import annotations
 
 from .. import metrics as mx
-from ..guideway.report import section_summary
+from ..guideway.report import section_summary, substation_loads
 from ..channels import car_channels
 from ..results import json_ready, summarize
 from .consist import train_length_m
@@ -34,7 +34,8 @@ def line_summary(line, per_train: list[dict], *, completed: bool, reason: str | 
     (``offset_s``, ``holds_s``, ``leaves_s``, ``interlock_denied_s``, ``first_denied_s``, the closest approach
     to the train ahead, ``unchanged`` against the first train's trip (None on another route), and
     :data:`TRAIN_KEYS`), and the power:
-    :func:`~maglev_mj.metrics.line_power`'s peaks."""
+    :func:`~maglev_mj.metrics.line_power`'s peaks, and ``substations``: each substation's load against its rating
+    (:func:`~maglev_mj.guideway.report.substation_loads`, at the line's headway)."""
     params = line.params
     lead = line.sims[0].cars[0] if params.train.cars > 1 else line.sims[0]
     curves = lead.alignment.curves()
@@ -90,6 +91,7 @@ def line_summary(line, per_train: list[dict], *, completed: bool, reason: str | 
                                    if r.get("closest_time_gap_s") is not None), default=None),
         "line_power_peak_w": power["line_power_peak_w"],
         "substation_power_peaks_w": power["substation_power_peaks_w"],
+        "substations": substation_loads(params, power, trains=ln.trains, headway_s=ln.headway_s),
         "train_power_peaks_w": train_peaks,
         "cars": params.train.cars, "train_length_m": train_length_m(params),
         "per_train": rows,
