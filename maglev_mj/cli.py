@@ -227,6 +227,10 @@ def cmd_run(args) -> int:
     trip = result.summary.get("trip_completed")
     if trip is not None:  # the test stands have no trip
         print(f"trip_completed: {'true' if trip else 'false'}")
+    loads = ((result.summary.get("line") or {}).get("substations")
+             or (result.summary.get("sections") or {}).get("substations") or {})
+    if loads.get("within_rating") is not None:  # rated substations (wayside.substation_rating_w): a verdict, not a stop
+        print(f"substations_within_rating: {'true' if loads['within_rating'] else 'false'}")
     if trip is False:
         reason = " ".join(str(result.summary.get("trip_reason") or "unknown").split())
         print(f"trip_reason: {reason}")

@@ -780,13 +780,15 @@ def line_power(trains: Sequence[Mapping[str, np.ndarray]], *, substation_spacing
     (n_sub, n), and the peaks, each :func:`substation_power_peak_w` of its series: ``line_power_peak_w`` (all
     trains together), ``substation_power_peaks_w`` (per substation, a list) and ``train_power_peaks_w`` (each
     train alone)."""
-    times = [np.asarray(tr["time_s"], float) for tr in trains]
+    keep = [np.isfinite(np.asarray(tr["time_s"], float)) & np.isfinite(np.asarray(tr["station_m"], float))
+            for tr in trains]  # a record's NaN padding (a line's train that ended earlier) is no sample
+    times = [np.asarray(tr["time_s"], float)[ok] for tr, ok in zip(trains, keep)]
     grid = np.unique(np.concatenate(times)) if times else np.zeros(0)
     total = np.zeros(grid.shape)
     shares = []
-    for t, tr in zip(times, trains):
-        pw = np.interp(grid, t, np.asarray(tr["substation_power_w"], float), left=0.0, right=0.0)
-        x = np.interp(grid, t, np.asarray(tr["station_m"], float))
+    for t, tr, ok in zip(times, trains, keep):
+        pw = np.interp(grid, t, np.asarray(tr["substation_power_w"], float)[ok], left=0.0, right=0.0)
+        x = np.interp(grid, t, np.asarray(tr["station_m"], float)[ok])
         total += pw
         shares.append((np.floor(x / substation_spacing_m).astype(np.int64), pw))
     n_sub = 1 + max([int(k.max()) for k, _ in shares if k.size] or [0])

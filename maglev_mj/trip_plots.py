@@ -128,6 +128,18 @@ def wayside(result: Result, path: str | Path) -> Path:
         if i:
             ax_x.axvline(i * d * scale, color="0.5", lw=0.6, ls=":", label="feeding stretches' border" if i == 1 else None)
     ax_x.set_xlim(np.nanmin(xs), np.nanmax(xs))
+    loads = (result.summary.get("sections") or {}).get("substations") or {}
+    if loads.get("rating_w"):  # rated: each substation's load over the overload's window against the ratings
+        window, rating = loads["overload_s"], loads["rating_w"]
+        power = mx.line_power([{k: ch[k] for k in ("time_s", "station_m", "substation_power_w")}],
+                              substation_spacing_m=d)
+        for j, row in enumerate(power["per_substation_w"]):
+            ax_t.plot(power["time_s"], mx.trailing_mean(power["time_s"], np.abs(row), window) * w, lw=1.2,
+                      color=("tab:orange", "tab:green", "tab:purple", "tab:brown")[j % 4],
+                      label=f"substation {j + 1}: |P| over {window:g} s")
+        ax_t.axhline(rating * w, color="0.3", lw=0.8, ls="--", label=f"rating {rating * w:.3g} {w_unit}")
+        ax_t.axhline(loads["overload_pu"] * rating * w, color="tab:red", lw=0.8, ls="--",
+                     label=f"{loads['overload_pu']:g} pu for {window:g} s")
     for ax in axes:
         _legend(ax)
     s = result.summary

@@ -212,3 +212,17 @@ def test_a_run_that_stalls_on_a_grade_ran_to_its_end_but_did_not_do_its_trip(tmp
     lines = dict(line.split(": ", 1) for line in capsys.readouterr().out.strip().splitlines())
     assert lines["completed"] == "true" and lines["trip_completed"] == "false"
     assert lines["trip_reason"].startswith("stalled at ")
+
+
+@pytest.mark.parametrize("rating_w, verdict", [(1e3, "false"), (1e7, "true")])
+def test_a_run_over_rated_substations_says_whether_they_are_within_it(tmp_path, capsys, rating_w, verdict):
+    """The test track's substation rated 1 kW (the vehicle draws hundreds) or 10 MW: the verdict line, from the
+    summary's sections.substations; a verdict, not a stop (the exit code is the trip's)."""
+    code = main(["run", BASELINE, "--set", "lsm.stator=sections", "--set", f"wayside.substation_rating_w={rating_w}",
+                 "--set", "sim.duration_s=0.6", "--set", "profile.start_delay_s=0", "--out", str(tmp_path / "r"),
+                 "--no-plots"])
+    assert code == 1  # 0.6 s of the trip
+    lines = dict(line.split(": ", 1) for line in capsys.readouterr().out.strip().splitlines())
+    assert lines["substations_within_rating"] == verdict
+    summary = json.loads((tmp_path / "r" / "summary.json").read_text())
+    assert summary["sections"]["substations"]["within_rating"] is (verdict == "true")

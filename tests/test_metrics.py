@@ -381,3 +381,14 @@ def test_trailing_mean_is_the_last_window_and_nan_before_one():
     assert m[9:] == pytest.approx([v[i - 9:i + 1].mean() for i in range(9, 50)], rel=1e-12)
     duty = mx.substation_duty(t, v[None, :], rating_w=1.0, overload_pu=3.0, overload_s=5.0)
     assert np.nanmax(m) == pytest.approx(duty["short_time_w"][0], rel=1e-12)
+
+
+def test_line_power_leaves_out_a_records_nan_padding():
+    """A line's channels pad a train that ended earlier with NaN: those rows are no samples (not a substation's
+    load at a garbage index), so the padded record gives the unpadded one's power."""
+    t = (np.arange(100) + 1) * 0.1
+    tr = {"time_s": t, "station_m": np.linspace(0.0, 2500.0, 100), "substation_power_w": np.full(100, 1e5)}
+    pad = {k: np.concatenate([v, np.full(20, np.nan)]) for k, v in tr.items()}
+    a = mx.line_power([tr], substation_spacing_m=1000.0)
+    b = mx.line_power([pad], substation_spacing_m=1000.0)
+    assert np.array_equal(a["per_substation_w"], b["per_substation_w"]) and a["per_substation_w"].shape == (3, 100)

@@ -331,6 +331,8 @@ def test_wayside_power_plot_and_its_peak(tmp_path):
     for factor, ok in ((1.001, True), (0.999, False)):
         rated = res.params.replace({"wayside.substation_rating_w": load["short_time_w"][0] / 3.0 * factor})
         assert substation_loads(rated, power)["within_rating"] is ok
+    res.summary["sections"]["substations"] = substation_loads(rated, power)  # rated: the minute means drawn too
+    assert wayside(res, tmp_path / "rated.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     path = wayside(res, tmp_path / "wayside.png")
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
