@@ -769,14 +769,15 @@ def substation_power_peak_w(channels: Mapping[str, np.ndarray]) -> float | None:
     return finite_max(np.asarray(sub, float)) if sub is not None and len(sub) else None
 
 
-def line_power(trains: Sequence[Mapping[str, np.ndarray]], *, substation_spacing_m: float) -> dict:
+def line_power(trains: Sequence[Mapping[str, np.ndarray]], *, substation_spacing_m: float,
+               substation_of=None) -> dict:
     """The wayside's power with several trains on the line (:mod:`maglev_mj.train.line`).
 
     ``trains``: each train's ``time_s`` on the line's clock (its own time plus its departure offset),
     ``station_m`` and ``substation_power_w`` (its recorded samples). On the union of their sample times (each
     train's power interpolated, zero where it is not running) the line's total and each substation's share (a
     train's power to the substation of the stretch its centre is in, ``substation_spacing_m`` each, the first
-    from station 0). Returns ``time_s`` (n,), ``substation_power_w`` (n,) the total, ``per_substation_w``
+    from station 0; or to ``substation_of(station_m, time_s)``'s, an index array, where another feeds it). Returns ``time_s`` (n,), ``substation_power_w`` (n,) the total, ``per_substation_w``
     (n_sub, n), and the peaks, each :func:`substation_power_peak_w` of its series: ``line_power_peak_w`` (all
     trains together), ``substation_power_peaks_w`` (per substation, a list) and ``train_power_peaks_w`` (each
     train alone)."""
@@ -790,7 +791,8 @@ def line_power(trains: Sequence[Mapping[str, np.ndarray]], *, substation_spacing
         pw = np.interp(grid, t, np.asarray(tr["substation_power_w"], float)[ok], left=0.0, right=0.0)
         x = np.interp(grid, t, np.asarray(tr["station_m"], float)[ok])
         total += pw
-        shares.append((np.floor(x / substation_spacing_m).astype(np.int64), pw))
+        shares.append((np.floor(x / substation_spacing_m).astype(np.int64) if substation_of is None
+                       else np.asarray(substation_of(x, grid), np.int64), pw))
     n_sub = 1 + max([int(k.max()) for k, _ in shares if k.size] or [0])
     per = np.zeros((n_sub, grid.size))
     for k, pw in shares:

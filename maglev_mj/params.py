@@ -606,6 +606,10 @@ class FaultParams:
     substation_trip_duration_s: float = p(
         0.0, "how long that substation stays out: its breaker recloses after this long (an auto-reclose is "
         "typically 0.5-5 s); 0 = to the end of the run", ge=0)
+    substation_trip_backfeed: bool = p(
+        False, "false: the tripped substation's stretch is dead; true: its neighbours feed it through their tie "
+        "switches meanwhile (the N-1 contingency), each section from the nearer over a feeder a stretch longer; "
+        "needs a neighbouring substation")
 
 
 @dataclass
@@ -1071,6 +1075,14 @@ def _check_faults(pr: Params, bad) -> None:
     if f.substation_trip_station_m >= pr.track.length_m:
         raise bad("faults.substation_trip_station_m", f.substation_trip_station_m,
                   f"must be on the track (before its end at {pr.track.length_m:g} m)")
+    if f.substation_trip_backfeed and f.substation_trip_s > 0:
+        if round(pr.track.length_m / pr.wayside.substation_spacing_m) < 2:
+            raise bad("faults.substation_trip_backfeed", True, f"needs a neighbouring substation: the "
+                      f"{pr.track.length_m:g} m track has one (wayside.substation_spacing_m = "
+                      f"{pr.wayside.substation_spacing_m:g})")
+        if pr.line.trains > 1:
+            raise bad("faults.substation_trip_backfeed", True, "is for one vehicle or train: on a line the "
+                      "neighbours' inverter sets would be shared between two stretches' blocks (not modelled)")
 
 
 def _check_route(pr: Params, bad) -> None:

@@ -131,8 +131,9 @@ def wayside(result: Result, path: str | Path) -> Path:
     loads = (result.summary.get("sections") or {}).get("substations") or {}
     if loads.get("rating_w"):  # rated: each substation's load over the overload's window against the ratings
         window, rating = loads["overload_s"], loads["rating_w"]
-        power = mx.line_power([{k: ch[k] for k in ("time_s", "station_m", "substation_power_w")}],
-                              substation_spacing_m=d)
+        from .guideway.report import run_substation_power
+
+        power = run_substation_power(p, ch)
         for j, row in enumerate(power["per_substation_w"]):
             ax_t.plot(power["time_s"], mx.trailing_mean(power["time_s"], np.abs(row), window) * w, lw=1.2,
                       color=("tab:orange", "tab:green", "tab:purple", "tab:brown")[j % 4],

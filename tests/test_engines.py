@@ -379,6 +379,8 @@ FAULT_SETS = {
                                "faults.gap_sensor_index": 2, "faults.missing_pulse_period_s": 0.25},
     "substation_trip_and_reclose": {"lsm.stator": "sections", "faults.substation_trip_s": 0.3,
                                     "faults.substation_trip_duration_s": 0.15},
+    "substation_trip_back_fed": {"lsm.stator": "sections", "wayside.substation_spacing_m": 40.0,
+                                 "faults.substation_trip_s": 0.3, "faults.substation_trip_backfeed": True},
 }
 
 

@@ -85,8 +85,8 @@ def test_feeder_and_loss_model():
     ls, mid = sm.section_length_m, 0.5 * p.track.length_m
     n = int(mid // ls)  # the section around the substation
     c = (n + 0.5) * ls
-    assert feeder_ohm(sm, 0, n) == pytest.approx(1e-4 * abs(c - mid))
-    assert feeder_ohm(sm, 0, 0) == pytest.approx(1e-4 * (mid - 0.5 * ls))
+    assert feeder_ohm(sm, 0, n, 0.0) == pytest.approx(1e-4 * abs(c - mid))
+    assert feeder_ohm(sm, 0, 0, 0.0) == pytest.approx(1e-4 * (mid - 0.5 * ls))
     r_tot = sm.r_section_ohm + 0.04
     sec, feed, inv = wayside_losses(sm, r_tot, 10.0, 2e-4)
     assert sec + feed == pytest.approx(10.0, rel=1e-15) and sec / feed == pytest.approx(sm.r_section_ohm / 0.04)
@@ -196,6 +196,55 @@ def test_a_substation_trip_kills_every_section_of_its_stretch_while_it_is_out():
     assert substation_outage(_params()) == ((math.inf, math.inf), (math.inf, math.inf))
 
 
+def test_neighbours_back_feed_a_tripped_stretch_over_their_longer_feeders():
+    """With ``substation_trip_backfeed`` no section of the tripped stretch is dead; while it is out each is fed
+    from the nearer neighbouring substation (the middle of its own stretch), its feeder that far long; before,
+    after and outside it, the feeders are the usual ones. The first substation has one neighbour."""
+    from maglev_mj.guideway.stator import feeder_ohm, section_dead, substation_backfeed
+
+    over = {"wayside.substation_spacing_m": 40.0, "faults.substation_trip_s": 2.0,
+            "faults.substation_trip_duration_s": 0.5, "faults.substation_trip_backfeed": True}
+    p = _params(**over, **{"faults.substation_trip_station_m": 55.0})
+    assert substation_backfeed(p) == (20.0, 100.0)
+    assert substation_backfeed(_params(**over, **{"faults.substation_trip_station_m": 10.0})) == (math.inf, 60.0)
+    sm = stator_map(p)
+    per_m, ls = sm.feeder_ohm_per_m, sm.section_length_m
+    for side in (0, 1):
+        for n in range(int(120.0 // ls)):
+            c = (n + 0.5) * ls + sm.offset_m[side]
+            own = per_m * abs(c - (math.floor(c / 40.0) + 0.5) * 40.0)
+            assert not section_dead(sm, side, n, 0.0, 2.1)
+            assert feeder_ohm(sm, side, n, 1.99) == pytest.approx(own, rel=1e-12)
+            assert feeder_ohm(sm, side, n, 2.5) == pytest.approx(own, rel=1e-12)
+            fed = per_m * min(abs(c - 20.0), abs(c - 100.0)) if 40.0 <= c < 80.0 else own
+            assert feeder_ohm(sm, side, n, 2.1) == pytest.approx(fed, rel=1e-12), (side, n)
+
+
+def test_a_back_fed_trip_keeps_the_thrust_and_costs_feeder_loss():
+    """The first of three 40 m substations trips under the accelerating vehicle (station ~7 m, its own substation at
+    20 m): back-fed from the second (60 m), the thrust holds (within 1 % of the untripped run's: the current loops
+    make up the longer feeder's drop; measured 0.1 %) and the feeder loss grows as the feeder, (60 - x) / (20 - x)
+    times; nothing differs before the trip."""
+    base = {"sim.duration_s": 3.4, "wayside.substation_spacing_m": 40.0}
+    trip = {"faults.substation_trip_s": 3.0, "faults.substation_trip_station_m": 10.0,
+            "faults.substation_trip_backfeed": True}
+    ch, ok, reason = Simulation(_params(**base, **trip)).run()
+    assert ok, reason
+    nominal, ok, reason = Simulation(_params(**base)).run()
+    assert ok, reason
+    t = ch["time_s"]
+    before, out = t < 3.0, t >= 3.0 + 2e-4
+    np.testing.assert_array_equal(ch["thrust_n"][before], nominal["thrust_n"][before])
+    x = float(np.mean(ch["station_m"][out]))
+    assert 4.0 < x < 15.0  # in the first stretch, its substation at 20 m
+    thrust, thrust0 = np.mean(ch["thrust_n"][out]), np.mean(nominal["thrust_n"][out])
+    assert thrust > 0 and thrust == pytest.approx(thrust0, rel=0.01)
+    ratio = np.mean(ch["feeder_loss_w"][out]) / np.mean(nominal["feeder_loss_w"][out])
+    # the sections under the 4 m vehicle span x +- 2.7 m, their feeders linear in station: the mean lengths' ratio (the
+    # currents' spread between sections aside: 5 %; measured 0.7 %)
+    assert ratio == pytest.approx((60.0 - x) / (20.0 - x), rel=0.05)
+
+
 def test_a_substation_trip_needs_sections_and_a_station_on_the_track():
     from maglev_mj.errors import ScenarioError
 
@@ -203,6 +252,13 @@ def test_a_substation_trip_needs_sections_and_a_station_on_the_track():
         load_scenario(BASELINE, {"faults.substation_trip_s": 2.0})
     with pytest.raises(ScenarioError, match=r"faults\.substation_trip_station_m\W+120\.0: must be on the track"):
         load_scenario(BASELINE, {"lsm.stator": "sections", "faults.substation_trip_station_m": 120.0})
+    # a back-feed needs a neighbour (the test track has one substation), and one vehicle or train on the line
+    with pytest.raises(ScenarioError, match=r"faults\.substation_trip_backfeed\W+True: needs a neighbouring"):
+        load_scenario(BASELINE, {"lsm.stator": "sections", "faults.substation_trip_s": 2.0,
+                                 "faults.substation_trip_backfeed": True})
+    with pytest.raises(ScenarioError, match=r"faults\.substation_trip_backfeed\W+True: is for one vehicle"):
+        load_scenario(BASELINE, {"lsm.stator": "sections", "faults.substation_trip_s": 2.0, "line.trains": 2,
+                                 "wayside.substation_spacing_m": 40.0, "faults.substation_trip_backfeed": True})
 
 
 def test_a_substation_trip_under_the_vehicle_takes_its_thrust_and_a_reclose_gives_it_back():
@@ -377,3 +433,16 @@ def test_ringdown_gives_the_eigenvalue_of_the_least_damped_mode():
     assert kick == "roll" and module == 0
     assert f_hz == pytest.approx(0.9127, rel=0.02)
     assert zeta == pytest.approx(0.1875, abs=0.01)
+
+
+def test_a_back_fed_stretchs_power_is_booked_to_the_substation_feeding_it():
+    """While the tripped first substation's neighbour back-feeds its stretch, the vehicle's power there is the
+    second substation's load, not the dead one's (guideway.stator.feeding_substation); before, its own's."""
+    from maglev_mj.guideway.stator import feeding_substation
+
+    p = _params(**{"wayside.substation_spacing_m": 40.0, "faults.substation_trip_s": 3.0,
+                   "faults.substation_trip_station_m": 10.0, "faults.substation_trip_backfeed": True})
+    x, t = np.array([7.0, 7.0, 7.0, 45.0, 100.0]), np.array([2.9, 3.0, 9.0, 3.5, 3.5])
+    assert feeding_substation(p, x, t).tolist() == [0, 1, 1, 1, 2]
+    no_feed = p.replace({"faults.substation_trip_backfeed": False})
+    assert feeding_substation(no_feed, x, t).tolist() == [0, 0, 0, 1, 2]  # dead: nothing drawn, booked to its own

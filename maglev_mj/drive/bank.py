@@ -93,4 +93,5 @@ def _placeholder_map(n_seg: int) -> StatorMap:
                   segment_x_m=np.zeros(n_seg), r_section_ohm=0.0, l_section_h=0.0, feeder_ohm_per_m=0.0,
                   substation_spacing_m=1.0, dc_link_v=0.0, inverter_on_ohm=0.0, inverter_threshold_v=0.0,
                   receptive=True, fault_section=NO_SECTION, feeder_fault_s=0.0, switch_late_m=0.0,
-                  held_m=np.array(NOT_HELD), outage_m=np.array(NOT_HELD), outage_s=np.array(NOT_HELD))
+                  held_m=np.array(NOT_HELD), outage_m=np.array(NOT_HELD), outage_s=np.array(NOT_HELD),
+                  backfeed_m=np.array(NOT_HELD))

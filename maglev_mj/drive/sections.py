@@ -88,7 +88,7 @@ def section_drives_period(db, sc, seg_station_m, seg_thrust_law_per_pu_n, positi
             applied[APPLIED.v_mag_v, j] = out_vmag[j]
             applied[APPLIED.angle_rad, j] = out_angle[j]
             continue
-        r = sm.r_section_ohm + feeder_ohm(sm, j // nv, section[j])
+        r = sm.r_section_ohm + feeder_ohm(sm, j // nv, section[j], t)
         psi = 0.0
         for i in range(n_seg):
             psi += w[j, i] * seg_thrust_law_per_pu_n[i]

@@ -233,7 +233,7 @@ class ReferenceLoop:
                 self._i_mean[j] = 0j
                 self._v_mean[j] = 0j
                 continue
-            r_ohm = sm.r_section_ohm + feeder_ohm(sm, j // nv, int(db.section[j]))
+            r_ohm = sm.r_section_ohm + feeder_ohm(sm, j // nv, int(db.section[j]), self._t)
             psi = 0.0
             for i in range(n_seg):
                 psi += w[j, i] * seg[SEG.thrust_law_per_pu_n, i]

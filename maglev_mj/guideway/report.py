@@ -9,9 +9,17 @@ import numpy as np
 
 from .. import metrics as mx
 from ..params import Params
-from .stator import boundary_crossings_m, stator_map, substation_spacing_m
+from .stator import boundary_crossings_m, feeding_substation, stator_map, substation_spacing_m
 
-__all__ = ["section_summary", "substation_loads"]
+__all__ = ["section_summary", "substation_loads", "run_substation_power"]
+
+
+def run_substation_power(params: Params, channels: Mapping[str, np.ndarray]) -> dict:
+    """:func:`~maglev_mj.metrics.line_power` of one run: its power to the substation feeding the stretch its centre is
+    in (:func:`~maglev_mj.guideway.stator.feeding_substation`: a tripped one's neighbour while it back-feeds)."""
+    return mx.line_power([{k: channels[k] for k in ("time_s", "station_m", "substation_power_w")}],
+                         substation_spacing_m=substation_spacing_m(params),
+                         substation_of=lambda x, t: feeding_substation(params, x, t))
 
 
 def substation_loads(params: Params, power: Mapping[str, np.ndarray], *, trains: int = 1,
@@ -32,8 +40,9 @@ def section_summary(params: Params, channels: Mapping[str, np.ndarray], energy_j
     ``ripple``: :func:`~maglev_mj.metrics.boundary_thrust_ripple` at the crossings the record
     spans; ``energy_kwh``: :func:`~maglev_mj.metrics.section_energy_kwh` (the loop's exact totals);
     ``substation_power_peak_w``: :func:`~maglev_mj.metrics.substation_power_peak_w`; ``substations``: each
-    substation's load (:func:`substation_loads`; the vehicle's power to the substation of the stretch its centre
-    is in, from the first substation to the last it reached), no headway (a single run).
+    substation's load (:func:`substation_loads`; the vehicle's power to the substation feeding the stretch its
+    centre is in, :func:`~maglev_mj.guideway.stator.feeding_substation`, from the first substation to the last it
+    drew from), no headway (a single run).
     """
     sm = stator_map(params)
     x = np.asarray(channels.get("station_m", np.zeros(0)), float)
@@ -46,6 +55,4 @@ def section_summary(params: Params, channels: Mapping[str, np.ndarray], energy_j
             "ripple": ripple if ripple is not None else {"crossings": 0, "boundary_rms_n": math.nan},
             "energy_kwh": mx.section_energy_kwh(energy_j),
             "substation_power_peak_w": mx.substation_power_peak_w(channels),
-            "substations": substation_loads(params, mx.line_power(
-                [{k: channels[k] for k in ("time_s", "station_m", "substation_power_w")}],
-                substation_spacing_m=substation_spacing_m(params)))}
+            "substations": substation_loads(params, run_substation_power(params, channels))}

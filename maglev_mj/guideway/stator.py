@@ -54,7 +54,7 @@ from ..params import Params
 
 __all__ = ["StatorMap", "StatorSections", "stator_map", "section_span_m", "switch_sections", "overlap_weights",
            "feeder_ohm", "wayside_losses", "section_length_m", "inverters_per_side", "substation_spacing_m",
-           "substation_outage", "initial_sections",
+           "substation_outage", "substation_backfeed", "feeding_substation", "initial_sections",
            "boundary_crossings_m", "section_dead", "NO_SECTION", "NOT_HELD"]
 
 _SIX_OVER_PI = 6.0 / math.pi
@@ -78,7 +78,10 @@ class StatorMap(NamedTuple):
     ``held_m`` (2,): the stations ``[lo, hi)`` where another train holds the wayside (:mod:`maglev_mj.train.line`):
     a section whose centre lies there is not energised for this vehicle (:data:`NOT_HELD`, an empty interval: none).
     ``outage_m`` (2,), ``outage_s`` (2,): a substation out (``[faults] substation_trip_*``): every section
-    whose centre lies in its stretch ``[lo, hi)`` is dead over the times ``[from, to)`` (:data:`NOT_HELD`: none).
+    whose centre lies in its stretch ``[lo, hi)`` is dead over the times ``[from, to)`` (:data:`NOT_HELD`: none),
+    unless ``backfeed_m`` (2,) holds the stations of the neighbouring substations that feed that stretch through
+    their tie switches meanwhile (``faults.substation_trip_backfeed``; inf: none), each section from the nearer
+    over a feeder that much longer (:func:`feeder_ohm`).
     """
 
     enabled: boolean
@@ -104,6 +107,7 @@ class StatorMap(NamedTuple):
     held_m: float64[:]
     outage_m: float64[:]
     outage_s: float64[:]
+    backfeed_m: float64[:]
 
 
 #: ``StatorMap.held_m`` of a vehicle alone on the line: an empty interval (no section held by another train)
@@ -129,6 +133,34 @@ def substation_spacing_m(params: Params) -> float:
     track shorter than the spacing has one, at its middle)."""
     length = params.track.length_m
     return length / max(1, round(length / params.wayside.substation_spacing_m))
+
+
+def substation_backfeed(params: Params) -> tuple[float, float]:
+    """The stations (m) of the substations either side of the one ``[faults] substation_trip_*`` takes out,
+    which feed its stretch meanwhile with ``faults.substation_trip_backfeed`` (inf where there is none: the
+    line's end; both inf without the back-feed or the trip)."""
+    f = params.faults
+    if not (f.substation_trip_s > 0.0 and f.substation_trip_backfeed):
+        return math.inf, math.inf
+    spacing = substation_spacing_m(params)
+    n = max(1, round(params.track.length_m / params.wayside.substation_spacing_m))
+    i = math.floor(f.substation_trip_station_m / spacing)
+    return ((i - 0.5) * spacing if i > 0 else math.inf, (i + 1.5) * spacing if i + 1 < n else math.inf)
+
+
+def feeding_substation(params: Params, station_m: np.ndarray, time_s: np.ndarray) -> np.ndarray:
+    """The index (from 0 at station 0) of the substation feeding the sections at ``station_m`` at ``time_s`` (both
+    (n,)): its stretch's, or while that one is out and back-fed, the nearer neighbour's (:func:`feeder_ohm`)."""
+    spacing = substation_spacing_m(params)
+    x, t = np.asarray(station_m, float), np.asarray(time_s, float)
+    k = np.floor(x / spacing).astype(np.int64)
+    (lo, hi), (t0, t1) = substation_outage(params)
+    feed = np.array(substation_backfeed(params))
+    if np.isfinite(feed).any():
+        on = (t >= t0) & (t < t1) & (x >= lo) & (x < hi)
+        nearer = np.where(np.abs(x - feed[0]) <= np.abs(x - feed[1]), feed[0], feed[1])
+        k = np.where(on, np.floor(np.where(on, nearer, 0.0) / spacing).astype(np.int64), k)
+    return k
 
 
 def substation_outage(params: Params) -> tuple[tuple[float, float], tuple[float, float]]:
@@ -164,7 +196,8 @@ def stator_map(params: Params, *, enabled: bool | None = None) -> StatorMap:
                       r_section_ohm=0.0, l_section_h=0.0, feeder_ohm_per_m=0.0, substation_spacing_m=1.0,
                       dc_link_v=0.0, inverter_on_ohm=0.0, inverter_threshold_v=0.0, receptive=True,
                       fault_section=NO_SECTION, feeder_fault_s=0.0, switch_late_m=0.0,
-                      held_m=np.array(NOT_HELD), outage_m=np.array(NOT_HELD), outage_s=np.array(NOT_HELD))
+                      held_m=np.array(NOT_HELD), outage_m=np.array(NOT_HELD), outage_s=np.array(NOT_HELD),
+                      backfeed_m=np.array(NOT_HELD))
     ls = section_length_m(params)
     stator_m = 2.0 * params.magnets.array_length_m * params.vehicle.modules  # under all arrays, both sides
     spacing = substation_spacing_m(params)
@@ -185,7 +218,8 @@ def stator_map(params: Params, *, enabled: bool | None = None) -> StatorMap:
                   inverter_threshold_v=w.inverter_threshold_v, receptive=bool(w.receptive),
                   fault_section=int(math.floor(f.wayside_fault_station_m / ls)) if f.wayside_fault_station_m > 0
                   else NO_SECTION, feeder_fault_s=f.feeder_fault_s, switch_late_m=f.switch_late_m,
-                  held_m=np.array(NOT_HELD), outage_m=np.array(outage_m), outage_s=np.array(outage_s))
+                  held_m=np.array(NOT_HELD), outage_m=np.array(outage_m), outage_s=np.array(outage_s),
+                  backfeed_m=np.array(substation_backfeed(params)))
 
 
 @inlined
@@ -252,11 +286,14 @@ def overlap_weights(sm, segment_station_m, section, weights):
 
 
 @numba.njit(cache=True)
-def feeder_ohm(sm, side, n):
-    """Feeder resistance (ohm per phase) of section ``n`` of ``side``: from the substation of its
-    stretch (at the middle of it) to the section's centre."""
+def feeder_ohm(sm, side, n, time_s):
+    """Feeder resistance (ohm per phase) of section ``n`` of ``side`` in the period starting at ``time_s``: from
+    the substation of its stretch (at the middle of it) to the section's centre; while that substation is out and
+    its neighbours back-feed the stretch (``sm.backfeed_m``), from the nearer of them."""
     a = n * sm.section_length_m + sm.offset_m[side]  # section_span_m, written out (as in overlap_weights)
     c = 0.5 * (a + (a + sm.section_length_m))
+    if sm.outage_s[0] <= time_s < sm.outage_s[1] and sm.outage_m[0] <= c < sm.outage_m[1]:
+        return sm.feeder_ohm_per_m * min(abs(c - sm.backfeed_m[0]), abs(c - sm.backfeed_m[1]))
     d = sm.substation_spacing_m
     k = math.floor(c / d)
     return sm.feeder_ohm_per_m * abs(c - (k + 0.5) * d)
@@ -268,12 +305,14 @@ def section_dead(sm, side, n, position_m, time_s):
     reading ``position_m``): the faulty left section with its feeder open, or not yet switched on by a late
     switch (its switch-on, due when the switched-on stretch reaches its start, comes ``switch_late_m`` later); or
     held by another train (its centre in ``sm.held_m``: the interlock does not switch it to this vehicle's inverter);
-    or fed by a substation that is out (its centre in ``sm.outage_m`` while ``time_s`` is in ``sm.outage_s``)."""
+    or fed by a substation that is out (its centre in ``sm.outage_m`` while ``time_s`` is in ``sm.outage_s``) and
+    not back-fed by a neighbour (``sm.backfeed_m``)."""
     centre = (n + 0.5) * sm.section_length_m + sm.offset_m[side]
     if sm.held_m[0] <= centre < sm.held_m[1]:
         return True
     if sm.outage_s[0] <= time_s < sm.outage_s[1] and sm.outage_m[0] <= centre < sm.outage_m[1]:
-        return True  # its substation is out
+        if not (math.isfinite(sm.backfeed_m[0]) or math.isfinite(sm.backfeed_m[1])):
+            return True  # its substation is out, and no neighbour feeds it
     if side != 0 or n != sm.fault_section:
         return False
     if sm.feeder_fault_s > 0.0 and time_s >= sm.feeder_fault_s:
