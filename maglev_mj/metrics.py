@@ -835,8 +835,10 @@ def substation_duty(time_s: np.ndarray, per_substation_w: np.ndarray, *, rating_
     which a service repeating the record's trains keeps the substation's mean load within ``rating_w`` (the energy
     per train over the rating). And ``short_time_within_rating`` (every ``short_time_w <= overload_pu rating_w``),
     ``continuous_within_rating`` (given ``headway_s``: every ``rated_headway_s <= headway_s``; None without),
-    ``within_rating`` (the verdicts that apply). With ``rating_w = 0`` (unrated) the loads alone, every verdict
-    and ``rated_headway_s`` None."""
+    ``within_rating`` (the verdicts that apply); and ``required_rating_w``, per substation the least continuous
+    rating within both (the short-time load over ``overload_pu``, the energy per train over ``headway_s``). With
+    ``rating_w = 0`` (unrated) the loads and the required ratings alone, every verdict and ``rated_headway_s``
+    None."""
     t = np.asarray(time_s, float)
     load = np.abs(np.nan_to_num(np.atleast_2d(np.asarray(per_substation_w, float))))
     dur = sample_durations_s(t)
@@ -858,13 +860,15 @@ def substation_duty(time_s: np.ndarray, per_substation_w: np.ndarray, *, rating_
         short.append(float(np.max(np.interp(lo + window, edges, c) - np.interp(lo, edges, c))) / window)
     rated = rating_w > 0
     headways = [e / rating_w for e in energy] if rated else None
+    required = [max(x / overload_pu, e / headway_s if headway_s else 0.0) for x, e in zip(short, energy)]
     st_ok = all(x <= overload_pu * rating_w for x in short) if rated else None
     cont_ok = (all(h <= headway_s for h in headways) if headway_s is not None else None) if rated else None
     verdicts = [v for v in (st_ok, cont_ok) if v is not None]
     return {"rating_w": float(rating_w), "overload_pu": float(overload_pu), "overload_s": float(overload_s),
             "peak_w": peak, "short_time_w": short, "energy_per_train_kwh": [e / 3.6e6 for e in energy],
             "rated_headway_s": headways, "short_time_within_rating": st_ok,
-            "continuous_within_rating": cont_ok, "within_rating": all(verdicts) if verdicts else None}
+            "continuous_within_rating": cont_ok, "within_rating": all(verdicts) if verdicts else None,
+            "required_rating_w": required}
 
 
 def closest_approach(ahead: Mapping[str, np.ndarray], behind: Mapping[str, np.ndarray], *, length_m: float,

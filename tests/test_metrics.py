@@ -364,8 +364,13 @@ def test_substation_duty_against_brute_force_windows_and_its_verdicts():
             assert d["continuous_within_rating"] is cont_ok
         assert d["within_rating"] is all(v for v in (d["short_time_within_rating"], d["continuous_within_rating"])
                                          if v is not None)
-    unrated = mx.substation_duty(t, p, rating_w=0.0, overload_pu=3.0, overload_s=60.0)
+    unrated = mx.substation_duty(t, p, rating_w=0.0, overload_pu=3.0, overload_s=60.0, trains=2, headway_s=50.0)
     assert unrated["rated_headway_s"] is None and unrated["within_rating"] is None
+    # the required rating: the least that is within both verdicts (the worst substation's), at 50 s headway
+    need = max(unrated["required_rating_w"])
+    for factor, ok in ((1.0 + 1e-9, True), (1.0 - 1e-6, False)):
+        d = mx.substation_duty(t, p, rating_w=need * factor, overload_pu=3.0, overload_s=60.0, trains=2, headway_s=50.0)
+        assert d["within_rating"] is ok
     # a record shorter than the window: its whole mean (never less than the window's mean with the rest unloaded)
     short = mx.substation_duty(t[:100], p[:, :100], rating_w=1.0, overload_pu=3.0, overload_s=60.0)
     assert short["short_time_w"] == pytest.approx(a[:, :100].mean(axis=1).tolist(), rel=1e-12)
