@@ -98,7 +98,8 @@ __all__ = [
     "boundary_thrust_ripple",
     "energy_closure",
     "section_energy_kwh", "substation_power_peak_w",
-    "line_power", "substation_duty", "trailing_mean", "closest_approach", "train_wayside", "trip_unchanged", "LINE_TRIP_TIME_TOL_S", "LINE_ENERGY_TOL",
+    "line_power", "substation_duty", "trailing_mean",
+    "closest_approach", "train_wayside", "trip_unchanged", "LINE_TRIP_TIME_TOL_S", "LINE_ENERGY_TOL",
     "cruise_mask",
     "curve_guidance",
     "GIRDER_SPAN_TO_DEFLECTION_LIMIT",
@@ -777,10 +778,10 @@ def line_power(trains: Sequence[Mapping[str, np.ndarray]], *, substation_spacing
     ``station_m`` and ``substation_power_w`` (its recorded samples). On the union of their sample times (each
     train's power interpolated, zero where it is not running) the line's total and each substation's share (a
     train's power to the substation of the stretch its centre is in, ``substation_spacing_m`` each, the first
-    from station 0; or to ``substation_of(station_m, time_s)``'s, an index array, where another feeds it). Returns ``time_s`` (n,), ``substation_power_w`` (n,) the total, ``per_substation_w``
-    (n_sub, n), and the peaks, each :func:`substation_power_peak_w` of its series: ``line_power_peak_w`` (all
-    trains together), ``substation_power_peaks_w`` (per substation, a list) and ``train_power_peaks_w`` (each
-    train alone)."""
+    from station 0; or to ``substation_of(station_m, time_s)``'s, an index array, where another feeds it).
+    Returns ``time_s`` (n,), ``substation_power_w`` (n,) the total, ``per_substation_w`` (n_sub, n), and the
+    peaks, each :func:`substation_power_peak_w` of its series: ``line_power_peak_w`` (all trains together),
+    ``substation_power_peaks_w`` (per substation, a list) and ``train_power_peaks_w`` (each train alone)."""
     keep = [np.isfinite(np.asarray(tr["time_s"], float)) & np.isfinite(np.asarray(tr["station_m"], float))
             for tr in trains]  # a record's NaN padding (a line's train that ended earlier) is no sample
     times = [np.asarray(tr["time_s"], float)[ok] for tr, ok in zip(trains, keep)]
@@ -836,7 +837,8 @@ def substation_duty(time_s: np.ndarray, per_substation_w: np.ndarray, *, rating_
     per train over the rating). And ``short_time_within_rating`` (every ``short_time_w <= overload_pu rating_w``),
     ``continuous_within_rating`` (given ``headway_s``: every ``rated_headway_s <= headway_s``; None without),
     ``within_rating`` (the verdicts that apply); and ``required_rating_w``, per substation the least continuous
-    rating within both (the short-time load over ``overload_pu``, the energy per train over ``headway_s``). With
+    rating within both (the short-time load over ``overload_pu``; the energy per train over ``headway_s``, given
+    one). With
     ``rating_w = 0`` (unrated) the loads and the required ratings alone, every verdict and ``rated_headway_s``
     None."""
     t = np.asarray(time_s, float)
