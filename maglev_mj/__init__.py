@@ -7,6 +7,7 @@ the vector controller that closes the loop at the PWM rate.
 
 import hashlib as _hashlib
 import os as _os
+import sys as _sys
 from pathlib import Path as _Path
 
 import numba as _numba
@@ -56,6 +57,13 @@ def _numba_cache_dir() -> _Path:
 
 
 _numba.config.CACHE_DIR = str(_numba_cache_dir())  # before any kernel module is imported
+
+# MuJoCo picks its OpenGL backend once, when it is imported (load_scenario imports it): with no
+# display GLFW cannot open a context, so default to EGL (offscreen) here, before any submodule
+# imports mujoco -- else `maglev snapshot` and maglev_mj.render.snapshot fail on a headless machine
+if ("MUJOCO_GL" not in _os.environ and not _os.environ.get("DISPLAY")
+        and not _os.environ.get("WAYLAND_DISPLAY") and _sys.platform.startswith("linux")):
+    _os.environ["MUJOCO_GL"] = "egl"
 
 from .params import Params, ScenarioError, load_scenario  # noqa: E402
 from . import track as _track  # noqa: E402,F401  (adds the alignment check to load_scenario)

@@ -1,8 +1,8 @@
-"""Offscreen pictures of the model (MuJoCo's renderer; EGL when no display is present)."""
+"""Offscreen pictures of the model (MuJoCo's renderer; EGL when no display is present, chosen on
+importing the package, before MuJoCo is imported: maglev_mj/__init__.py)."""
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -30,9 +30,7 @@ def snapshot(params: Params, path: str | Path, *, station_m: float | None = None
 
     ``station_m`` places the vehicle (default: the scenario's start station).
     """
-    if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
-        os.environ["MUJOCO_GL"] = "egl"
-    import mujoco
+    import mujoco  # its OpenGL backend: EGL when no display is present (set in maglev_mj/__init__.py)
     import matplotlib.image
 
     from .model import build_model
