@@ -339,6 +339,7 @@ def cmd_modes(args) -> int:
 
 def cmd_faults(args) -> int:
     from .faults import catalogue_for, run_catalogue, write_catalogue
+    from .faults.catalogue import outcome_line
     from .first_run import announce_compile
 
     if args.settle is not None and not args.settle > 0:
@@ -359,9 +360,7 @@ def cmd_faults(args) -> int:
     _claim_out(Path(args.out), kind="faults", force=args.force)
     announce_compile()
     rows, plots = run_catalogue(params, settle_s=args.settle, workers=2 if args.workers is None else args.workers,
-                                cases=cases, progress=lambda r: print(
-                                    f"{r['case']}: {'limits hold' if r.get('limits_hold') else r.get('limits_broken')}",
-                                    flush=True))
+                                cases=cases, progress=lambda r: print(outcome_line(r), flush=True))
     write_catalogue(rows, plots, args.out, force=args.force)
     print(f"wrote: {args.out} ({len(rows)} cases)")
     return 0

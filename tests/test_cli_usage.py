@@ -30,3 +30,25 @@ def test_snapshot_renders_offscreen_on_a_machine_without_a_display(tmp_path):
     assert proc.stdout.strip() == str(out)
     assert "GLFW" not in proc.stderr and proc.stderr.strip() == "", proc.stderr
     assert out.read_bytes().startswith(b"\x89PNG\r\n\x1a\n")
+
+
+def test_a_fault_case_line_rounds_its_numbers_and_says_whether_the_break_is_known():
+    # `maglev faults` printed each broken limit with the full repr of a float
+    # ("peak_decel_along_g = 0.43604068163539517") and did not say whether the break is one the
+    # catalogue knows (as_catalogued) or a new finding
+    from maglev_mj.faults.catalogue import CASES, check_limits, outcome_line
+
+    case = next(c for c in CASES if c.name == "marks_lost_cruise")  # knows peak_decel_along_g broken
+    row = {"case": case.name, "stayed_on_guideway": True, "least_lsm_gap_m": 0.0165, "least_lateral_clearance_m": 0.01,
+           "peak_decel_along_g": 0.5395086006982162, "peak_accel_across_g": 0.2935, "peak_wheel_weights": 0.4}
+    broken = check_limits(case, row)
+    assert broken == ["peak_decel_along_g = 0.5395, needs <= 0.35: no harder than the EDS drag peak alone brakes"]
+    known = {**row, "limits_hold": False, "limits_broken": broken[0], "as_catalogued": True}
+    assert outcome_line(known) == f"marks_lost_cruise: {broken[0]} [as catalogued]"
+    row["least_lateral_clearance_m"] = -0.007905344474170923  # a break the catalogue does not list
+    broken = check_limits(case, row)
+    assert broken[0] == ("least_lateral_clearance_m = -0.007905, needs >= 0: "
+                         "the arrays stay within the guidance wheels' travel")
+    new = {**row, "limits_hold": False, "limits_broken": "; ".join(broken), "as_catalogued": False}
+    assert outcome_line(new).endswith("[not as catalogued]") and "\n" not in outcome_line(new)
+    assert outcome_line({"case": "nominal", "limits_hold": True, "as_catalogued": True}) == "nominal: limits hold"

@@ -37,7 +37,7 @@ from ..params import Params
 from ..track import Alignment
 
 __all__ = ["CASES", "TRAIN_CASES", "catalogue_for", "fault_cars", "simulation", "plot_channels", "FaultCase", "Limit",
-           "PLACES", "broken_limits", "case_overrides", "check_limits", "fault_places", "plan", "run_case",
+           "PLACES", "broken_limits", "case_overrides", "check_limits", "fault_places", "outcome_line", "plan", "run_case",
            "PLOT_CHANNELS", "section_ahead_m"]
 
 PLACES = ("drag_peak", "top_speed", "cruise", "curve")
@@ -248,10 +248,27 @@ def broken_limits(case: FaultCase, row: dict) -> list[Limit]:
     return [lim for lim in case.limits if not lim.holds(row)]
 
 
+def _shown(value: Any) -> str:
+    """A limit's or a row's value as a reader wants it: a float to 4 significant digits, anything else as is."""
+    return f"{value:.4g}" if isinstance(value, float) else repr(value)
+
+
 def check_limits(case: FaultCase, row: dict) -> list[str]:
-    """The limits of ``case`` that ``row`` breaks, one line each (empty: all hold)."""
-    return [f"{lim.key} = {row.get(lim.key)!r}, needs {lim.op} {lim.value!r}: {lim.why}"
+    """The limits of ``case`` that ``row`` breaks, one line each (empty: all hold), e.g.
+    ``peak_decel_along_g = 0.436, needs <= 0.35: why`` (floats to 4 significant digits)."""
+    return [f"{lim.key} = {_shown(row.get(lim.key))}, needs {lim.op} {_shown(lim.value)}: {lim.why}"
             for lim in broken_limits(case, row)]
+
+
+def outcome_line(row: dict) -> str:
+    """One line for a finished case's row (:func:`run_case`): ``case: limits hold`` or the limits broken,
+    each marked whether it is what the catalogue knows (``as_catalogued``: exactly the case's known breaks)."""
+    text = "limits hold" if row.get("limits_hold") else row.get("limits_broken") or "limits broken"
+    if not row.get("as_catalogued"):
+        text += " [not as catalogued]"
+    elif not row.get("limits_hold"):
+        text += " [as catalogued]"
+    return f"{row['case']}: {text}"
 
 
 def fault_places(params: Params, channels: dict[str, np.ndarray]) -> dict[str, tuple[float, float]]:
