@@ -161,9 +161,9 @@ def study_figure(rows: Sequence[dict], params: Params, path) -> None:
     f1L = girder_f1_hz(gw) * gw.span_m
     panels = [("max_deflection_m", "largest girder sag (mm)", 1e3),
               ("dynamic_amplification", "dynamic amplification", 1),
-              ("girder_accel_max_m_s2", "largest girder acceleration (m/s^2)", 1),
-              ("ride_sperling_wz_z", "Sperling Wz, vertical, on the girders", 1),
-              ("min_lev_gap_m", "smallest levitation gap on the girders (mm)", 1e3)]
+              ("girder_accel_max_m_s2", "largest girder\nacceleration (m/s^2)", 1),
+              ("ride_sperling_wz_z", "Sperling Wz, vertical,\non the girders", 1),
+              ("min_lev_gap_m", "smallest levitation gap\non the girders (mm)", 1e3)]  # two lines: one overlaps the next
     fig, axes = plt.subplots(len(panels), 1, figsize=(8, 2.3 * len(panels)), sharex=True)
     for ax, (key, label, scale) in zip(axes, panels):
         y = np.array([np.nan if r.get(key) is None else r[key] * scale for r in rows], dtype=float)
@@ -200,5 +200,6 @@ def study_figure(rows: Sequence[dict], params: Params, path) -> None:
     axes[-1].set_xlabel("speed (m/s)")
     fig.suptitle(f"{params.name}: {gw.span_m:g} m {gw.support} girders, f1 = {girder_f1_hz(gw):.2f} Hz")
     fig.tight_layout()
+    fig.align_ylabels(axes)
     fig.savefig(path, format="png", dpi=110)
     plt.close(fig)
