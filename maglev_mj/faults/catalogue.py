@@ -117,16 +117,16 @@ _LANDS_AT_ONCE = Limit("landing_speed_m_s", ">=", 7.5,
                        "within a second, close to the speed of the fault")
 _HOLDS = Limit("landing_speed_m_s", "<=", 5.5,
                "the controller replaces the dead reading by its estimate: it flies on, landing (if at all) "
-               "where the trip brings it down (nominal touch-down 4.86 m/s)", none_holds=True)
+               "where the trip brings it down (nominal touch-down 4.81 m/s)", none_holds=True)
 _LANDING_BRAKES = ("the vehicle lands at 10 m/s with the normal force lost or swinging: the landing on the "
                    "wheels brakes the secondary beyond the drag's 0.35 g")
 
 _SECTIONS = (("lsm.stator", "sections"),)
 #: a wayside fault must be ridden through: the other sections under the vehicle keep its thrust and its
-#: attitude, so it must not land at speed (the nominal touch-down, at the end of the trip, is at 4.86 m/s)
+#: attitude, so it must not land at speed (the nominal touch-down, at the end of the trip, is at 4.81 m/s)
 _RIDES_THROUGH = Limit("landing_speed_m_s", "<=", 5.5,
                        "the sections left under the vehicle carry it across the dead one: it flies on, landing (if "
-                       "at all) where the trip brings it down (nominal touch-down 4.86 m/s)", none_holds=True)
+                       "at all) where the trip brings it down (nominal touch-down 4.81 m/s)", none_holds=True)
 _DEAD_SECTION_LANDS = ("a whole dead section (0.6 of an array) leaves the left segments over it without id, and the "
                        "sections are sized for pitch authority, not redundancy: the left side touches its wheels "
                        "at speed (9.93 m/s on the baseline; least LSM gap 11.8 mm, 0.11 g along)")
