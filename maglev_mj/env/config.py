@@ -40,7 +40,7 @@ class EnvConfig:
         periods_per_step: PWM periods per env step (N; 10 = 2 ms at 5 kHz).
         engine: ``"compiled"`` (the built-in controller compiled, its loops' current commands
             replaced through ``VectorController.current_command_a``; the speed path) or ``"python"``
-            (the Python reference loop with the building-block
+            (the Python engine, :mod:`maglev_mj.engine.python_loop`, with the building-block
             :class:`~maglev_mj.control.current.CurrentController`, or with a hand-over or the residual
             action the built-in controller's ``step``; about 10x slower).
         speed_weight_s2_m2: weight of the squared speed error, per (m/s)^2.
