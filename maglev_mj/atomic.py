@@ -27,7 +27,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 __all__ = ["KINDS", "LEGACY_LAYOUTS", "MARKER_FILE", "OutputRefused", "atomic_directory", "atomic_file",
-           "claim_directory", "claim_file", "file_starts_with", "default_mode", "directory_occupied", "results_kind", "write_marker",
+           "claim_directory", "claim_file", "file_starts_with", "writable", "default_mode", "directory_occupied", "results_kind", "write_marker",
            "write_rows"]
 
 #: the marker file in every directory the package writes: ``{"kind": ..., "maglev_mj": version}``
@@ -175,12 +175,13 @@ def claim_directory(path: str | Path, *, kind: str, force: bool = False) -> Path
     a directory of that kind that the package wrote (:func:`results_kind`). Anything else raises
     :class:`OutputRefused` with one line: a file or a symbolic link (never a directory to
     write), a non-empty directory the package did not write or one of another kind (never
-    replaced, ``force`` or not), and one of this kind without ``force``.
+    replaced, ``force`` or not), and one of this kind without ``force``; and a path whose
+    directory cannot be written (:func:`writable`).
     """
     path = Path(path)
     what = KINDS[kind]
     if not os.path.lexists(path):
-        return path
+        return writable(path)
     if path.is_symlink():
         raise OutputRefused(f"{path}: is a symbolic link, not a {what}; give the path of a directory "
                             "(the link is left as it is)")
@@ -188,7 +189,7 @@ def claim_directory(path: str | Path, *, kind: str, force: bool = False) -> Path
         raise OutputRefused(f"{path}: is a file, not a {what}; give the path of a directory "
                             "(the file is left as it is)")
     if not any(path.iterdir()):
-        return path
+        return writable(path)
     found = results_kind(path)
     if found is None:
         raise OutputRefused(f"{path}: not empty and not a directory maglev_mj wrote (no {MARKER_FILE} file): "
@@ -198,7 +199,7 @@ def claim_directory(path: str | Path, *, kind: str, force: bool = False) -> Path
                             "--force or not; choose another path")
     if not force:
         raise OutputRefused(f"{path}: {what} exists; use --force to replace it")
-    return path
+    return writable(path)
 
 
 def claim_file(path: str | Path, *, suffix: str, own: Callable[[Path], bool], force: bool = False,
@@ -208,13 +209,14 @@ def claim_file(path: str | Path, *, suffix: str, own: Callable[[Path], bool], fo
     It may if nothing is there, or -- with ``force`` -- if a file is there that ``own(path)``
     recognises as one the package wrote. Anything else raises :class:`OutputRefused` (one line):
     another suffix, a directory or a symbolic link, a file the package did not write (never
-    replaced, ``force`` or not), and its own file without ``force``.
+    replaced, ``force`` or not), and its own file without ``force``; and a path whose directory
+    cannot be written (:func:`writable`).
     """
     path = Path(path)
     if path.suffix.lower() != suffix:
         raise OutputRefused(f"{path}: the {what} must end in {suffix}")
     if not os.path.lexists(path):
-        return path
+        return writable(path)
     if path.is_symlink() or not path.is_file():
         raise OutputRefused(f"{path}: is {'a symbolic link' if path.is_symlink() else 'a directory'}, not a "
                             f"{what}; give the path of a {suffix} file (it is left as it is)")
@@ -223,6 +225,29 @@ def claim_file(path: str | Path, *, suffix: str, own: Callable[[Path], bool], fo
                             "or not; choose another path or remove it yourself")
     if not force:
         raise OutputRefused(f"{path}: {what} exists; use --force to replace it")
+    return writable(path)
+
+
+def writable(path: str | Path) -> Path:
+    """Return ``path`` if something can be created beside it, else raise :class:`OutputRefused` (one line).
+
+    Its directory, or the nearest ancestor that exists (the writers create the rest), must be a
+    directory in which a directory can be made: a probe is made there and removed at once, so
+    a read-only or permission-less place, a pseudo file system (``/proc``) or a file in the way
+    (``results.txt/run``) is refused before any work, not after the run at the write.
+    """
+    path = Path(path)
+    ancestor = path.absolute().parent
+    while not os.path.lexists(ancestor):
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise OutputRefused(f"{path}: cannot be written: {ancestor} is not a directory")
+    try:
+        probe = tempfile.mkdtemp(prefix=".maglev_mj-probe-", dir=ancestor)
+    except OSError as exc:
+        raise OutputRefused(f"{path}: cannot be written: nothing can be created in {ancestor} "
+                            f"({exc.strerror or exc})") from None
+    os.rmdir(probe)
     return path
 
 

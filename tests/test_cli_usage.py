@@ -8,6 +8,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -52,3 +54,42 @@ def test_a_fault_case_line_rounds_its_numbers_and_says_whether_the_break_is_know
     new = {**row, "limits_hold": False, "limits_broken": "; ".join(broken), "as_catalogued": False}
     assert outcome_line(new).endswith("[not as catalogued]") and "\n" not in outcome_line(new)
     assert outcome_line({"case": "nominal", "limits_hold": True, "as_catalogued": True}) == "nominal: limits hold"
+
+
+def _one_error_line(capsys) -> str:
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    assert len(err) == 1 and err[0].startswith("maglev: error: "), err
+    return err[0]
+
+
+@pytest.mark.parametrize("args", [
+    ["run", "baseline", "--out", "{file}/run"],                       # a file in the way
+    ["run", "baseline", "--out", "{file}/deeper/run"],                # ... further up
+    ["run", "baseline", "--out", "{tmp}/new/run", "--rerun", "{file}/rec.rrd"],
+    ["snapshot", "baseline", "--out", "{file}/shot.png"],
+    ["sweep", "baseline", "--grid", "vehicle.mass_kg=6000,7000", "--out", "{file}/sweep"],
+    ["modes", "baseline", "--speeds", "2", "--out", "{file}/modes"],
+], ids=["run", "run-deeper", "rerun", "snapshot", "sweep", "modes"])
+def test_an_out_path_that_cannot_be_written_is_refused_before_any_work(tmp_path, capsys, args):
+    # these used to run the whole simulation and then fail at the write with a traceback
+    # (FileExistsError / FileNotFoundError from mkdir or mkstemp) and exit code 1
+    from maglev_mj.cli import main
+
+    (tmp_path / "notes.txt").write_text("mine")
+    argv = [a.format(file=tmp_path / "notes.txt", tmp=tmp_path) for a in args]
+    assert main(argv) == 2
+    line = _one_error_line(capsys)
+    assert f"{tmp_path / 'notes.txt'} is not a directory" in line and "cannot be written" in line, line
+    assert (tmp_path / "notes.txt").read_text() == "mine"
+    assert not (tmp_path / "new").exists()  # refused before anything was made
+
+
+@pytest.mark.skipif(not Path("/proc/self").is_dir(), reason="needs Linux's /proc (nothing can be created in it)")
+def test_an_out_path_in_a_place_nothing_can_be_created_is_refused(capsys):
+    from maglev_mj.cli import main
+
+    assert main(["run", "baseline", "--out", "/proc/maglev_mj_out"]) == 2
+    line = _one_error_line(capsys)
+    assert line.startswith("maglev: error: --out /proc/maglev_mj_out: cannot be written: nothing can be created in /proc")
+    assert main(["run", "baseline", "--out", "/proc/maglev_mj_out", "--rerun", "/proc/x.rrd"]) == 2
+    assert "--out /proc/maglev_mj_out" in _one_error_line(capsys)  # the first path refused is named
