@@ -68,6 +68,8 @@ def cmd_list(args) -> int:
     import tomllib
 
     directory = Path(args.dir) if args.dir else scenarios_dir()
+    if not directory.is_dir():
+        raise ScenarioError(f"--dir {directory}: {'not a directory' if directory.exists() else 'no such directory'}")
     files = sorted(directory.glob("*.toml"))
     if not files:
         print(f"no scenarios in {directory}")
@@ -87,12 +89,17 @@ def cmd_snapshot(args) -> int:
     from .render import claim_snapshot, snapshot
 
     params = _params(args)
+    if args.station is not None:  # checked as the scenario's start station, named as the user gave it
+        try:
+            params = params.replace({"profile.start_station_m": float(args.station)}, source=params.source)
+        except ScenarioError as exc:
+            raise ScenarioError(f"--station {args.station:g}: {exc}") from None
     try:
         claim_snapshot(args.out, force=args.force)
     except OutputRefused as exc:
         raise ScenarioError(f"--out {exc}") from None
     try:
-        out = snapshot(params, args.out, station_m=args.station)
+        out = snapshot(params, args.out)
     except Exception as exc:  # no OpenGL on this machine, unwritable path...
         raise ScenarioError(f"{args.out}: cannot render: {exc}") from None
     print(out)

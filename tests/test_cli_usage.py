@@ -93,3 +93,28 @@ def test_an_out_path_in_a_place_nothing_can_be_created_is_refused(capsys):
     assert line.startswith("maglev: error: --out /proc/maglev_mj_out: cannot be written: nothing can be created in /proc")
     assert main(["run", "baseline", "--out", "/proc/maglev_mj_out", "--rerun", "/proc/x.rrd"]) == 2
     assert "--out /proc/maglev_mj_out" in _one_error_line(capsys)  # the first path refused is named
+
+
+def test_list_of_a_directory_that_is_not_there_is_an_error(tmp_path, capsys):
+    # `maglev list --dir /typo` printed "no scenarios in /typo" and exited 0
+    from maglev_mj.cli import main
+
+    assert main(["list", "--dir", str(tmp_path / "nope")]) == 2
+    assert _one_error_line(capsys) == f"maglev: error: --dir {tmp_path / 'nope'}: no such directory"
+    (tmp_path / "f.toml").write_text("")
+    assert main(["list", "--dir", str(tmp_path / "f.toml")]) == 2
+    assert _one_error_line(capsys).endswith("f.toml: not a directory")
+    (tmp_path / "empty").mkdir()
+    assert main(["list", "--dir", str(tmp_path / "empty")]) == 0  # a directory without scenarios is not an error
+    assert capsys.readouterr().out.strip() == f"no scenarios in {tmp_path / 'empty'}"
+
+
+@pytest.mark.parametrize("station, says", [("1e6", "leaves no room to run"), ("nan", "must be finite")])
+def test_a_snapshot_station_off_the_track_is_named_as_typed(tmp_path, capsys, station, says):
+    # was "maglev: error: shot.png: cannot render: ...profile.start_station_m = ...", as if OpenGL had failed
+    from maglev_mj.cli import main
+
+    assert main(["snapshot", "baseline", "--station", station, "--out", str(tmp_path / "shot.png")]) == 2
+    line = _one_error_line(capsys)
+    assert line.startswith(f"maglev: error: --station {float(station):g}: ") and says in line, line
+    assert "cannot render" not in line and not (tmp_path / "shot.png").exists()
