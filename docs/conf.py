@@ -5,6 +5,7 @@ first time):  ``pip install -e ".[docs]" && sphinx-build -W -b html docs docs/_b
 Without running the examples (what ``tests/test_docs.py`` does):  ``-D plot_gallery=0``.
 """
 
+import logging
 import os
 import sys
 from pathlib import Path
@@ -12,6 +13,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))  # the checkout's package, installed or not
 os.environ.setdefault("MPLBACKEND", "Agg")
+# furo's a11y_pygments sets the root logger to INFO on import, and MuJoCo's EGL backend (chosen
+# when there is no display: maglev_mj/__init__.py) imports PyOpenGL, which then logs a line per build
+logging.getLogger("OpenGL").setLevel(logging.WARNING)
 
 import maglev_mj  # noqa: E402
 

@@ -464,15 +464,24 @@ def cmd_bench(args) -> int:
     return 0
 
 
+#: ``maglev --help``: plain text (the module docstring's first line is reST)
+MAIN_DESCRIPTION = ("The maglev_mj simulator of the GA Urban Maglev vehicle: run a scenario, check it, validate "
+                    "against the paper, sweep parameters, and the studies (modes, faults, guideway, sections, bench).")
+MAIN_EPILOG = ("Exit codes: 0 done; 1 a run stopped early or did not do its trip, or a sweep or bench was "
+               "interrupted (what finished is written); 2 bad input (one line naming the file, key or value). "
+               "'maglev COMMAND --help' for each command.")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="maglev", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="maglev", description=MAIN_DESCRIPTION, epilog=MAIN_EPILOG)
     parser.add_argument("--version", action="version", version=f"maglev_mj {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
     p_run = sub.add_parser(
         "run", help="simulate a scenario and write its results directory (summary, channels, plots)",
         description="Simulate a scenario; write summary.json, channels.parquet, scenario.toml and PNG plots "
-                    "into the output directory. Exit code 0: completed; 1: stopped early (results written); "
+                    "into the output directory. Exit code 0: completed and did its trip; 1: stopped early, or ran to "
+                    "its end without doing the trip (trip_completed false; results written either way); "
                     "2: bad input.")
     p_run.add_argument("scenario", help=SCENARIO_HELP)
     p_run.add_argument("--out", metavar="DIR", help="results directory (default: runs/<scenario>-<timestamp>)")
@@ -643,7 +652,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p_snap = sub.add_parser("snapshot", help="render the vehicle on its guideway to a PNG (offscreen)")
     p_snap.add_argument("scenario", help=SCENARIO_HELP)
-    p_snap.add_argument("--out", default="runs/snapshot.png", help="PNG file to write")
+    p_snap.add_argument("--out", default="runs/snapshot.png", metavar="FILE.png",
+                        help="PNG file to write (default: runs/snapshot.png)")
     p_snap.add_argument("--station", type=float, help="station of the vehicle centre, m (default: start)")
     p_snap.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE", help="override a parameter")
     p_snap.add_argument("--force", action="store_true", help="replace a snapshot PNG maglev_mj wrote before")

@@ -118,3 +118,22 @@ def test_a_snapshot_station_off_the_track_is_named_as_typed(tmp_path, capsys, st
     line = _one_error_line(capsys)
     assert line.startswith(f"maglev: error: --station {float(station):g}: ") and says in line, line
     assert "cannot render" not in line and not (tmp_path / "shot.png").exists()
+
+
+def test_the_help_reads_as_plain_text_and_states_the_exit_codes(capsys):
+    # `maglev --help` showed the module docstring's reST (``maglev``), and `maglev run --help` gave
+    # exit code 1 only for a run that stopped early, not for one that did not do its trip
+    from maglev_mj.cli import main
+
+    with pytest.raises(SystemExit) as stop:
+        main(["--help"])
+    assert stop.value.code == 0
+    top = capsys.readouterr().out
+    assert "``" not in top and "Exit codes: 0" in top and "did not do its trip" in top
+    with pytest.raises(SystemExit):
+        main(["run", "--help"])
+    run_help = " ".join(capsys.readouterr().out.split())
+    assert "without doing the trip" in run_help and "2: bad input" in run_help
+    with pytest.raises(SystemExit):
+        main(["snapshot", "--help"])
+    assert "default: runs/snapshot.png" in " ".join(capsys.readouterr().out.split())
