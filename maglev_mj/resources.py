@@ -74,7 +74,10 @@ def resolve_scenario(name_or_path: str | Path) -> Path:
     path = Path(name_or_path)
     if path.is_file():
         return path
+    what = "is a directory, not a scenario file" if path.is_dir() else "no such scenario file"
     if path.suffix not in ("", ".toml") or len(path.parts) > 1:
-        raise ScenarioError(f"{name_or_path}: no such scenario file; shipped scenarios: "
+        raise ScenarioError(f"{name_or_path}: {what}; shipped scenarios: {', '.join(scenario_names()) or '(none)'}")
+    if path.is_dir() and not (scenarios_dir() / f"{path.stem}.toml").is_file():  # a shipped name wins over a directory
+        raise ScenarioError(f"{name_or_path}: {what} (nor a shipped scenario's name); shipped: "
                             f"{', '.join(scenario_names()) or '(none)'}")
     return scenario_path(str(name_or_path))

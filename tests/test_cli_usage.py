@@ -137,3 +137,17 @@ def test_the_help_reads_as_plain_text_and_states_the_exit_codes(capsys):
     with pytest.raises(SystemExit):
         main(["snapshot", "--help"])
     assert "default: runs/snapshot.png" in " ".join(capsys.readouterr().out.split())
+
+
+def test_a_directory_given_as_the_scenario_is_named_as_one(tmp_path, monkeypatch, capsys):
+    # was "mydir: no such scenario file or shipped scenario", though mydir exists
+    from maglev_mj.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "mydir" / "sub").mkdir(parents=True)
+    for arg in ("mydir", "mydir/sub"):
+        assert main(["check", arg]) == 2
+        assert _one_error_line(capsys).startswith(f"maglev: error: {arg}: is a directory, not a scenario file")
+    (tmp_path / "baseline").mkdir()  # a directory of the shipped scenario's name (say, an --out): the shipped one runs
+    assert main(["check", "baseline"]) == 0
+    assert capsys.readouterr().out.startswith("# baseline (")
