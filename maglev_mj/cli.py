@@ -68,6 +68,8 @@ def cmd_list(args) -> int:
     import tomllib
 
     directory = Path(args.dir) if args.dir else scenarios_dir()
+    if not directory.is_dir():
+        raise ScenarioError(f"--dir {directory}: {'not a directory' if directory.exists() else 'no such directory'}")
     files = sorted(directory.glob("*.toml"))
     if not files:
         print(f"no scenarios in {directory}")
@@ -87,12 +89,17 @@ def cmd_snapshot(args) -> int:
     from .render import claim_snapshot, snapshot
 
     params = _params(args)
+    if args.station is not None:  # checked as the scenario's start station, named as the user gave it
+        try:
+            params = params.replace({"profile.start_station_m": float(args.station)}, source=params.source)
+        except ScenarioError as exc:
+            raise ScenarioError(f"--station {args.station:g}: {exc}") from None
     try:
         claim_snapshot(args.out, force=args.force)
     except OutputRefused as exc:
         raise ScenarioError(f"--out {exc}") from None
     try:
-        out = snapshot(params, args.out, station_m=args.station)
+        out = snapshot(params, args.out)
     except Exception as exc:  # no OpenGL on this machine, unwritable path...
         raise ScenarioError(f"{args.out}: cannot render: {exc}") from None
     print(out)
@@ -343,6 +350,7 @@ def cmd_modes(args) -> int:
 
 def cmd_faults(args) -> int:
     from .faults import catalogue_for, run_catalogue, write_catalogue
+    from .faults.catalogue import outcome_line
     from .first_run import announce_compile
 
     if args.settle is not None and not args.settle > 0:
@@ -363,9 +371,7 @@ def cmd_faults(args) -> int:
     _claim_out(Path(args.out), kind="faults", force=args.force)
     announce_compile()
     rows, plots = run_catalogue(params, settle_s=args.settle, workers=2 if args.workers is None else args.workers,
-                                cases=cases, progress=lambda r: print(
-                                    f"{r['case']}: {'limits hold' if r.get('limits_hold') else r.get('limits_broken')}",
-                                    flush=True))
+                                cases=cases, progress=lambda r: print(outcome_line(r), flush=True))
     write_catalogue(rows, plots, args.out, force=args.force)
     print(f"wrote: {args.out} ({len(rows)} cases)")
     return 0
@@ -462,15 +468,24 @@ def cmd_bench(args) -> int:
     return 0
 
 
+#: ``maglev --help``: plain text (the module docstring's first line is reST)
+MAIN_DESCRIPTION = ("The maglev_mj simulator of the GA Urban Maglev vehicle: run a scenario, check it, validate "
+                    "against the paper, sweep parameters, and the studies (modes, faults, guideway, sections, bench).")
+MAIN_EPILOG = ("Exit codes: 0 done; 1 a run stopped early or did not do its trip, or a sweep or bench was "
+               "interrupted (what finished is written); 2 bad input (one line naming the file, key or value). "
+               "'maglev COMMAND --help' for each command.")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="maglev", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="maglev", description=MAIN_DESCRIPTION, epilog=MAIN_EPILOG)
     parser.add_argument("--version", action="version", version=f"maglev_mj {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
     p_run = sub.add_parser(
         "run", help="simulate a scenario and write its results directory (summary, channels, plots)",
         description="Simulate a scenario; write summary.json, channels.parquet, scenario.toml and PNG plots "
-                    "into the output directory. Exit code 0: completed; 1: stopped early (results written); "
+                    "into the output directory. Exit code 0: completed and did its trip; 1: stopped early, or ran to "
+                    "its end without doing the trip (trip_completed false; results written either way); "
                     "2: bad input.")
     p_run.add_argument("scenario", help=SCENARIO_HELP)
     p_run.add_argument("--out", metavar="DIR", help="results directory (default: runs/<scenario>-<timestamp>)")
@@ -641,7 +656,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p_snap = sub.add_parser("snapshot", help="render the vehicle on its guideway to a PNG (offscreen)")
     p_snap.add_argument("scenario", help=SCENARIO_HELP)
-    p_snap.add_argument("--out", default="runs/snapshot.png", help="PNG file to write")
+    p_snap.add_argument("--out", default="runs/snapshot.png", metavar="FILE.png",
+                        help="PNG file to write (default: runs/snapshot.png)")
     p_snap.add_argument("--station", type=float, help="station of the vehicle centre, m (default: start)")
     p_snap.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE", help="override a parameter")
     p_snap.add_argument("--force", action="store_true", help="replace a snapshot PNG maglev_mj wrote before")

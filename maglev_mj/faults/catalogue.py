@@ -37,7 +37,7 @@ from ..params import Params
 from ..track import Alignment
 
 __all__ = ["CASES", "TRAIN_CASES", "catalogue_for", "fault_cars", "simulation", "plot_channels", "FaultCase", "Limit",
-           "PLACES", "broken_limits", "case_overrides", "check_limits", "fault_places", "plan", "run_case",
+           "PLACES", "broken_limits", "case_overrides", "check_limits", "fault_places", "outcome_line", "plan", "run_case",
            "PLOT_CHANNELS", "section_ahead_m"]
 
 PLACES = ("drag_peak", "top_speed", "cruise", "curve")
@@ -117,16 +117,16 @@ _LANDS_AT_ONCE = Limit("landing_speed_m_s", ">=", 7.5,
                        "within a second, close to the speed of the fault")
 _HOLDS = Limit("landing_speed_m_s", "<=", 5.5,
                "the controller replaces the dead reading by its estimate: it flies on, landing (if at all) "
-               "where the trip brings it down (nominal touch-down 4.86 m/s)", none_holds=True)
+               "where the trip brings it down (nominal touch-down 4.81 m/s)", none_holds=True)
 _LANDING_BRAKES = ("the vehicle lands at 10 m/s with the normal force lost or swinging: the landing on the "
                    "wheels brakes the secondary beyond the drag's 0.35 g")
 
 _SECTIONS = (("lsm.stator", "sections"),)
 #: a wayside fault must be ridden through: the other sections under the vehicle keep its thrust and its
-#: attitude, so it must not land at speed (the nominal touch-down, at the end of the trip, is at 4.86 m/s)
+#: attitude, so it must not land at speed (the nominal touch-down, at the end of the trip, is at 4.81 m/s)
 _RIDES_THROUGH = Limit("landing_speed_m_s", "<=", 5.5,
                        "the sections left under the vehicle carry it across the dead one: it flies on, landing (if "
-                       "at all) where the trip brings it down (nominal touch-down 4.86 m/s)", none_holds=True)
+                       "at all) where the trip brings it down (nominal touch-down 4.81 m/s)", none_holds=True)
 _DEAD_SECTION_LANDS = ("a whole dead section (0.6 of an array) leaves the left segments over it without id, and the "
                        "sections are sized for pitch authority, not redundancy: the left side touches its wheels "
                        "at speed (9.93 m/s on the baseline; least LSM gap 11.8 mm, 0.11 g along)")
@@ -248,10 +248,27 @@ def broken_limits(case: FaultCase, row: dict) -> list[Limit]:
     return [lim for lim in case.limits if not lim.holds(row)]
 
 
+def _shown(value: Any) -> str:
+    """A limit's or a row's value as a reader wants it: a float to 4 significant digits, anything else as is."""
+    return f"{value:.4g}" if isinstance(value, float) else repr(value)
+
+
 def check_limits(case: FaultCase, row: dict) -> list[str]:
-    """The limits of ``case`` that ``row`` breaks, one line each (empty: all hold)."""
-    return [f"{lim.key} = {row.get(lim.key)!r}, needs {lim.op} {lim.value!r}: {lim.why}"
+    """The limits of ``case`` that ``row`` breaks, one line each (empty: all hold), e.g.
+    ``peak_decel_along_g = 0.436, needs <= 0.35: why`` (floats to 4 significant digits)."""
+    return [f"{lim.key} = {_shown(row.get(lim.key))}, needs {lim.op} {_shown(lim.value)}: {lim.why}"
             for lim in broken_limits(case, row)]
+
+
+def outcome_line(row: dict) -> str:
+    """One line for a finished case's row (:func:`run_case`): ``case: limits hold`` or the limits broken,
+    each marked whether it is what the catalogue knows (``as_catalogued``: exactly the case's known breaks)."""
+    text = "limits hold" if row.get("limits_hold") else row.get("limits_broken") or "limits broken"
+    if not row.get("as_catalogued"):
+        text += " [not as catalogued]"
+    elif not row.get("limits_hold"):
+        text += " [as catalogued]"
+    return f"{row['case']}: {text}"
 
 
 def fault_places(params: Params, channels: dict[str, np.ndarray]) -> dict[str, tuple[float, float]]:
