@@ -60,10 +60,15 @@ _numba.config.CACHE_DIR = str(_numba_cache_dir())  # before any kernel module is
 
 # MuJoCo picks its OpenGL backend once, when it is imported (load_scenario imports it): with no
 # display GLFW cannot open a context, so default to EGL (offscreen) here, before any submodule
-# imports mujoco -- else `maglev snapshot` and maglev_mj.render.snapshot fail on a headless machine
+# imports mujoco -- else `maglev snapshot` and maglev_mj.render.snapshot fail on a headless machine.
+# Only where libEGL is there: `import mujoco` with MUJOCO_GL=egl loads it, and a machine without it
+# would then fail to import the package at all (the simulator needs no OpenGL; a snapshot then says so)
 if ("MUJOCO_GL" not in _os.environ and not _os.environ.get("DISPLAY")
         and not _os.environ.get("WAYLAND_DISPLAY") and _sys.platform.startswith("linux")):
-    _os.environ["MUJOCO_GL"] = "egl"
+    import ctypes.util as _ctypes_util
+
+    if _ctypes_util.find_library("EGL"):
+        _os.environ["MUJOCO_GL"] = "egl"
 
 from .params import Params, ScenarioError, load_scenario  # noqa: E402
 from . import track as _track  # noqa: E402,F401  (adds the alignment check to load_scenario)

@@ -13,12 +13,14 @@ One period ``[t_k, t_k + T]`` reads like the physics::
                                   guideway's girders advance over each step under its loads
     recorder                      one row every Params.record_every_periods (sim.record_every, capped rows)
 
-Two engines run that period (``Simulation(..., engine=)``): ``"compiled"``, the built-in
+Three engines run that period (``Simulation(..., engine=)``): ``"compiled"``, the built-in
 :class:`~maglev_mj.control.VectorController` inlined into the compiled :func:`run_periods`
-(the speed path), and ``"python"``, the reference loop of :mod:`maglev_mj.engine.reference`
-built from the component classes, which runs any
-:class:`~maglev_mj.control.protocol.Controller`. Both write their rows with the same record
-kernel; on the same scenario they agree to rounding (tests/test_engines.py).
+(the speed path; a user's compiled step through :func:`~maglev_mj.engine.period.run_user_periods`);
+``"python"``, the same compiled periods calling any
+:class:`~maglev_mj.control.protocol.Controller`'s ``step`` from Python
+(:mod:`maglev_mj.engine.python_loop`); and ``"reference"``, the component-by-component loop of
+:mod:`maglev_mj.engine.reference`, the oracle. All write their rows with the same record kernel;
+with the built-in controller they agree bit for bit (tests/test_engines.py).
 
 Drive topology (``lsm.drives``): ``"single"`` is the paper's one inverter feeding every
 segment (common id, iq); ``"segment"`` gives each magnet segment's stator section its own

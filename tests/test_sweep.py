@@ -168,6 +168,8 @@ def test_bad_values_are_one_line_errors(text, words):
     (["--grid", "vehicle.mass_kg=6000", "--workers", "2", "--scheduler", "tcp://127.0.0.1:1"],
      ["--workers 2", "not with --scheduler"]),
     (["--grid", "vehicle.mass_kg=6000:11500:0.01", "--grid", "wheels.shim_m=0:0.01:0.0001"], ["--grid", "at most"]),
+    # a float's range without its step (5501 cases of 1 kg): a forgotten step, not a design
+    (["--grid", "vehicle.mass_kg=6000:11500"], ["--grid vehicle.mass_kg=6000:11500", "has no step", "start:stop:step"]),
 ])
 def test_cli_bad_input_is_one_line_and_exit_2(argv, words, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)

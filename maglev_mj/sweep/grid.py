@@ -200,12 +200,20 @@ def _field_default(base: Params, axis: Axis) -> Any:
     return value_at(table, axis.key)
 
 
-def check_axes(base: Params, axes: Sequence[Axis], overrides: Mapping[str, Any] | None) -> None:
-    """Refuse (:class:`ScenarioError`, one line) an axis ``base`` has no field for, or one also overridden."""
+def check_axes(base: Params, axes: Sequence[Axis], overrides: Mapping[str, Any] | None, *,
+               sample: int | None = None) -> None:
+    """Refuse (:class:`ScenarioError`, one line) an axis ``base`` has no field for, or one also overridden; and,
+    without ``sample``, a float parameter given a range without its step (``6000:11500``: step 1, thousands of
+    cases, is a forgotten step; ``start:stop`` is for integers such as seeds, or the interval a sample draws from)."""
     for a in axes:
-        _field_default(base, a)
+        default = _field_default(base, a)
         if overrides and a.key in overrides:
             raise ScenarioError(f"--grid {a.key}={a.spec}: {a.key} is also set with --set")
+        two_part = [it for it in _split_items(a.spec) if ":" in it and not it.startswith(("[", "{", '"', "'"))
+                    and len(it.split(":")) == 2]
+        if sample is None and isinstance(default, float) and two_part:
+            raise ScenarioError(f"--grid {a.key}={a.spec}: range {two_part[0]!r} has no step, and {a.key} is a "
+                                "float: give start:stop:step (start:stop steps by 1, for integers such as seeds)")
 
 
 def check_design(axes: Sequence[Axis], *, sample: int | None, seed: int | None) -> int:

@@ -246,7 +246,7 @@ def sweep(scenario: str | Path | Params, grid: Mapping[str, Any] | Sequence[str]
     """
     base = _base(scenario, overrides)
     axes = _grid.axes_from(grid)
-    _grid.check_axes(base, axes, overrides)
+    _grid.check_axes(base, axes, overrides, sample=sample)
     seed = _grid.check_design(axes, sample=sample, seed=seed)
     _check_engine(workers, scheduler)
     cases = engine.resolve_cases(base, axes, sample=sample, seed=seed)

@@ -3,8 +3,10 @@
 :class:`TrainSimulation` builds each car's simulation from :func:`~maglev_mj.train.consist.car_params`
 (its own MuJoCo model with coupler mounts, plant, sensors, drives and controller), the couplers
 (:class:`~maglev_mj.train.coupler.Couplers`), and runs them period by period: compiled
-(:func:`~maglev_mj.train.loop.run_train_periods`) or in the Python reference loop (each car's
-:class:`~maglev_mj.engine.reference.ReferenceLoop`, then the same coupler kernel). A failure of any
+(:func:`~maglev_mj.train.loop.run_train_periods`) or from Python, each car's period in its own engine's loop (the
+Python engine's, :class:`~maglev_mj.engine.python_loop.PythonLoop`, for a Python controller; the reference loop,
+:class:`~maglev_mj.engine.reference.ReferenceLoop`, with ``engine="reference"``), then the same coupler kernel. A
+failure of any
 car (diverged, off the guideway, a controller's error) stops the train, the reason naming the car.
 """
 
