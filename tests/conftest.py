@@ -3,8 +3,16 @@
 from __future__ import annotations
 
 import os
+import signal
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering; must precede importing mujoco
+
+# The Ctrl-C tests send real SIGINTs to this process and to the runs it starts. A suite started as a
+# background job of a non-interactive shell (`pytest &` in a script, as some CI runners do) inherits SIGINT
+# ignored, and an ignored signal stays ignored across exec: every child would ignore its Ctrl-C. Python's own
+# handler again, here and so in every child (a handled signal is reset on exec).
+if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 import mujoco
 import pytest
