@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 
 from . import __version__
-from .params import ScenarioError, describe, load_scenario, parse_override
+from .params import ScenarioError, describe, load_scenario, parse_override, value_at
 from .resources import resolve_scenario, scenarios_dir
 from .terminal import tqdm_size, trip_status
 
@@ -60,7 +60,8 @@ def _claim_out(out: Path, *, kind: str, force: bool) -> None:
 
 def cmd_check(args) -> int:
     params = _params(args)
-    print(describe(params))
+    scenario = load_scenario(args.scenario).to_dict()  # the values the --set keys replace, marked in the listing
+    print(describe(params, replaced={k: value_at(scenario, k) for k in _overrides(args.set)}))
     return 0
 
 

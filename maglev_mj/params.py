@@ -1146,9 +1146,17 @@ def value_at(table: Mapping[str, Any], dotted: str) -> Any:
     return value
 
 
-def describe(params: Params) -> str:
-    """Human-readable listing of every resolved parameter with its unit-bearing name and doc."""
+def describe(params: Params, *, replaced: Mapping[str, Any] | None = None) -> str:
+    """Human-readable listing of every resolved parameter with its unit-bearing name and doc. ``replaced``: the
+    dotted keys given with ``--set`` and the scenario's values they replaced, each marked so (its doc is the
+    parameter's, not a reason for the value given)."""
+    replaced = replaced or {}
     lines = [f"# {params.name} ({params.source})"]
+
+    def line(dotted: str, name: str, val: Any, doc: str) -> str:
+        mark = f"[--set; the scenario's {_toml_literal(replaced[dotted])}] " if dotted in replaced else ""
+        return f"{name + ' = ' + _toml_literal(val):<40} # {mark}{doc}"
+
     for sec in SECTIONS:
         obj = getattr(params, sec)
         lines.append(f"[{sec}]")
@@ -1158,13 +1166,11 @@ def describe(params: Params) -> str:
             if f.metadata.get("table") is not None:
                 subtables.append((f"{sec}.{f.name}", val))
                 continue
-            lit = _toml_literal(val)
-            lines.append(f"{f.name + ' = ' + lit:<40} # {f.metadata.get('doc', '')}")
+            lines.append(line(f"{sec}.{f.name}", f.name, val, f.metadata.get("doc", "")))
         for dotted, sub in subtables:
             lines.append(f"[{dotted}]")
             for f in dataclasses.fields(sub):
-                lit = _toml_literal(getattr(sub, f.name))
-                lines.append(f"{f.name + ' = ' + lit:<40} # {f.metadata.get('doc', '')}")
+                lines.append(line(f"{dotted}.{f.name}", f.name, getattr(sub, f.name), f.metadata.get("doc", "")))
     return "\n".join(lines)
 
 

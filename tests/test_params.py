@@ -169,6 +169,11 @@ def test_cli_check_prints_resolved_parameters():
     assert out.returncode == 0, out.stderr
     assert "mass_kg = 6000.0" in out.stdout and "shim_m = 0.005" in out.stdout
     assert "[controller]" in out.stdout
+    # the --set value marked with the scenario's it replaced (its reason is the parameter's, not the value's)
+    lines = out.stdout.splitlines()
+    (mass,) = [x for x in lines if x.startswith("mass_kg = ")]
+    assert "# [--set; the scenario's 9000.0] " in mass
+    assert sum("[--set;" in x for x in lines) == 1
 
 
 @pytest.mark.parametrize("args, needle", [
