@@ -145,7 +145,8 @@ def _figure(rows: Sequence[dict], path: Path) -> None:
         a.semilogy(x, col(k), "k-", lw=0.8)
         a.semilogy(x[stable], col(k)[stable], "g" + mk, label=f"{name}, stable")
         a.semilogy(x[~stable], col(k)[~stable], "r" + mk, mfc="none", label=f"{name}, not stable")
-    a.axhline(STABLE_ATTITUDE_RAD, color="r", lw=0.6, ls="--")
+    a.axhline(STABLE_ATTITUDE_RAD, color="r", lw=0.6, ls="--",
+              label=f"stable: both below {STABLE_ATTITUDE_RAD * 1e3:g} mrad")
     a.set_ylabel("largest |pitch|, |roll| over the trip (rad)")
     a.set_xlabel("section length (m)")
     a.legend(fontsize=8)
@@ -153,7 +154,7 @@ def _figure(rows: Sequence[dict], path: Path) -> None:
     a.plot(x, col("least_damping_ratio"), "ko-", lw=1.5, label="least (ringdowns)")
     for k, mk in (("heave", "^"), ("pitch", "s"), ("roll", "v")):
         a.plot(x, col(f"{k}_damping_ratio"), mk + ":", label=f"{k} kick")
-    a.axhline(0.0, color="r", lw=0.8)
+    a.axhline(0.0, color="r", lw=0.8, label="no damping")
     speed = rows[0]["ringdown_speed_m_s"] if rows else math.nan
     a.set_ylabel(f"damping ratio at {speed:g} m/s")
     a.set_xlabel("section length (m)")

@@ -133,8 +133,9 @@ def drag_peak(path: Path, *, speed_m_s: np.ndarray, current_pu: np.ndarray, drag
     f, ax = _fig(w=8.5, h=4.2)
     a = ax[0, 0]
     a.plot(speed_m_s, current_pu, color="tab:red", label="current (largest drive) [pu]")
-    a.axhline(1.0, color="black", ls="--", lw=0.8, label="1 pu")
-    a.axhline(thr90_pu, color="tab:red", ls=":", lw=0.8, label="90 % of the peak")
+    a.axhline(1.0, color="0.5", ls="--", lw=0.8, label="1 pu")
+    # drawn over the 1 pu line (a peak near 1.1 pu puts them together), wider and in its own colour
+    a.axhline(thr90_pu, color="tab:orange", ls=":", lw=1.6, zorder=3, label=f"90 % of the peak ({thr90_pu:.2f} pu)")
     a.axvline(v_liftoff_m_s if v_liftoff_m_s is not None else np.nan, color="tab:green", lw=0.8, label="lift-off")
     a.set_xlabel("speed [m/s]")
     a.set_ylabel("current [pu]")
