@@ -889,7 +889,7 @@ def _build_table(cls: type, table: Mapping[str, Any], where: str, source: str):
 
 def _check_value(dotted: str, value: Any, default: Any, meta: Mapping[str, Any], source: str) -> Any:
     def bad(why: str) -> ScenarioError:
-        return ScenarioError(f"{source}: {dotted} = {value!r}: {why}")
+        return ScenarioError(f"{source}: {dotted} = {_shown(value)}: {why}")
 
     if meta.get("item") is not None:
         return _check_items(dotted, value, meta["item"], source)
@@ -974,7 +974,7 @@ def _check_cross(pr: Params, source: str) -> None:
     """Rules that involve more than one parameter."""
 
     def bad(dotted: str, value: Any, why: str) -> ScenarioError:
-        return ScenarioError(f"{source}: {dotted} = {value!r}: {why}")
+        return ScenarioError(f"{source}: {dotted} = {_shown(value)}: {why}")
 
     v, w, m, t = pr.vehicle, pr.wheels, pr.magnets, pr.track
     if v.mass_kg <= v.primary_mass_kg:
@@ -1172,6 +1172,11 @@ def describe(params: Params, *, replaced: Mapping[str, Any] | None = None) -> st
             for f in dataclasses.fields(sub):
                 lines.append(line(f"{dotted}.{f.name}", f.name, getattr(sub, f.name), f.metadata.get("doc", "")))
     return "\n".join(lines)
+
+
+def _shown(value: Any) -> str:
+    """A value in an error message: a boolean as TOML spells it (what the user typed), anything else its repr."""
+    return _toml_literal(value) if isinstance(value, bool) else repr(value)
 
 
 def _toml_literal(val: Any) -> str:

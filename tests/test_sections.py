@@ -253,10 +253,10 @@ def test_a_substation_trip_needs_sections_and_a_station_on_the_track():
     with pytest.raises(ScenarioError, match=r"faults\.substation_trip_station_m\W+120\.0: must be on the track"):
         load_scenario(BASELINE, {"lsm.stator": "sections", "faults.substation_trip_station_m": 120.0})
     # a back-feed needs a neighbour (the test track has one substation), and one vehicle or train on the line
-    with pytest.raises(ScenarioError, match=r"faults\.substation_trip_backfeed\W+True: needs a neighbouring"):
+    with pytest.raises(ScenarioError, match=r"faults\.substation_trip_backfeed\W+true: needs a neighbouring"):
         load_scenario(BASELINE, {"lsm.stator": "sections", "faults.substation_trip_s": 2.0,
                                  "faults.substation_trip_backfeed": True})
-    with pytest.raises(ScenarioError, match=r"faults\.substation_trip_backfeed\W+True: is for one vehicle"):
+    with pytest.raises(ScenarioError, match=r"faults\.substation_trip_backfeed\W+true: is for one vehicle"):
         load_scenario(BASELINE, {"lsm.stator": "sections", "faults.substation_trip_s": 2.0, "line.trains": 2,
                                  "wayside.substation_spacing_m": 40.0, "faults.substation_trip_backfeed": True})
 
