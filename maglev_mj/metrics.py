@@ -837,7 +837,7 @@ def substation_duty(time_s: np.ndarray, per_substation_w: np.ndarray, *, rating_
     per train over the rating). And ``short_time_within_rating`` (every ``short_time_w <= overload_pu rating_w``),
     ``continuous_within_rating`` (given ``headway_s``: every ``rated_headway_s <= headway_s``; None without),
     ``within_rating`` (the verdicts that apply); and ``required_rating_w``, per substation the least continuous
-    rating within both (the short-time load over ``overload_pu``; the energy per train over ``headway_s``, given
+    rating within both (``required_rating_max_w`` the largest: a sweep's table keeps scalars) (the short-time load over ``overload_pu``; the energy per train over ``headway_s``, given
     one). With
     ``rating_w = 0`` (unrated) the loads and the required ratings alone, every verdict and ``rated_headway_s``
     None."""
@@ -870,7 +870,7 @@ def substation_duty(time_s: np.ndarray, per_substation_w: np.ndarray, *, rating_
             "peak_w": peak, "short_time_w": short, "energy_per_train_kwh": [e / 3.6e6 for e in energy],
             "rated_headway_s": headways, "short_time_within_rating": st_ok,
             "continuous_within_rating": cont_ok, "within_rating": all(verdicts) if verdicts else None,
-            "required_rating_w": required}
+            "required_rating_w": required, "required_rating_max_w": max(required, default=0.0)}
 
 
 def closest_approach(ahead: Mapping[str, np.ndarray], behind: Mapping[str, np.ndarray], *, length_m: float,

@@ -367,7 +367,8 @@ def test_substation_duty_against_brute_force_windows_and_its_verdicts():
     unrated = mx.substation_duty(t, p, rating_w=0.0, overload_pu=3.0, overload_s=60.0, trains=2, headway_s=50.0)
     assert unrated["rated_headway_s"] is None and unrated["within_rating"] is None
     # the required rating: the least that is within both verdicts (the worst substation's), at 50 s headway
-    need = max(unrated["required_rating_w"])
+    need = unrated["required_rating_max_w"]
+    assert need == max(unrated["required_rating_w"])
     for factor, ok in ((1.0 + 1e-9, True), (1.0 - 1e-6, False)):
         d = mx.substation_duty(t, p, rating_w=need * factor, overload_pu=3.0, overload_s=60.0, trains=2, headway_s=50.0)
         assert d["within_rating"] is ok
