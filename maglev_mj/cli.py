@@ -365,6 +365,13 @@ def cmd_faults(args) -> int:
     if args.cases:
         asked = [n.strip() for n in args.cases.split(",") if n.strip()]
         bad = [n for n in asked if n not in names]
+        from .faults import CASES
+
+        needs = [c for c in CASES if c.name in bad and c.min_substations > 1 and params.train.cars == 1]
+        if needs:  # a known case this scenario cannot have
+            raise ScenarioError(f"--cases {args.cases}: {needs[0].name} needs {needs[0].min_substations} substations "
+                                f"or more; {params.track.length_m:g} m of track at wayside.substation_spacing_m = "
+                                f"{params.wayside.substation_spacing_m:g} has one")
         if bad or not asked:
             raise ScenarioError(f"--cases {args.cases}: unknown case {', '.join(bad) or '(none)'}; "
                                 f"cases: {', '.join(names)}")

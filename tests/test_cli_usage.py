@@ -151,3 +151,14 @@ def test_a_directory_given_as_the_scenario_is_named_as_one(tmp_path, monkeypatch
     (tmp_path / "baseline").mkdir()  # a directory of the shipped scenario's name (say, an --out): the shipped one runs
     assert main(["check", "baseline"]) == 0
     assert capsys.readouterr().out.startswith("# baseline (")
+
+
+def test_a_fault_case_the_scenario_cannot_have_says_why(tmp_path, capsys):
+    # the N-1 case needs a neighbouring substation: on the test track (one) it is not "unknown", it needs two
+    from maglev_mj.cli import main
+
+    assert main(["faults", "baseline", "--cases", "substation_trip_back_fed_top_speed", "--out",
+                 str(tmp_path / "f")]) == 2
+    line = _one_error_line(capsys)
+    assert "substation_trip_back_fed_top_speed needs 2 substations" in line and "has one" in line
+    assert not (tmp_path / "f").exists()

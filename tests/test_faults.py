@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from maglev_mj.cli import main
-from maglev_mj.faults import CASES, run_catalogue, write_catalogue
+from maglev_mj.faults import CASES, catalogue_for, run_catalogue, write_catalogue
 from maglev_mj.faults.catalogue import broken_limits
 from maglev_mj.faults.study import CSV_FILE, TABLE_FILE
 from maglev_mj.metrics import landing_speed_m_s
@@ -31,7 +31,10 @@ def catalogue():
     return p, {r["case"]: r for r in rows}, plots
 
 
-@pytest.mark.parametrize("case", CASES, ids=[c.name for c in CASES])
+BASELINE_CASES = catalogue_for(load_scenario(BASELINE))  # the test track's: no back-feed (one substation)
+
+
+@pytest.mark.parametrize("case", BASELINE_CASES, ids=[c.name for c in BASELINE_CASES])
 def test_case_breaks_exactly_the_limits_catalogued(catalogue, case):
     _, rows, _ = catalogue
     row = rows[case.name]
@@ -109,3 +112,18 @@ def test_cli_refuses_bad_input(tmp_path, capsys):
     assert main(["faults", "scenarios/baseline.toml", "--out", str(tmp_path / "x"), "--cases", "nope"]) == 2
     assert "--cases nope" in capsys.readouterr().err
     assert main(["faults", "scenarios/baseline.toml", "--out", str(tmp_path / "x"), "--settle", "-1"]) == 2
+
+
+def test_the_back_fed_trip_is_a_case_where_there_are_neighbours_and_is_ridden_through():
+    """The N-1 case is in the catalogue of a scenario with two substations or more, not in the test track's (one);
+    run on the test track cut into three 40 m stretches, the trip of the substation ahead at top speed is ridden
+    through by the back-feed: no landing, every common limit, exactly as catalogued."""
+    (case,) = [c for c in CASES if c.name == "substation_trip_back_fed_top_speed"]
+    assert case not in catalogue_for(load_scenario(BASELINE))
+    p = load_scenario(BASELINE, {"wayside.substation_spacing_m": 40.0})
+    assert case in catalogue_for(p)
+    nominal = next(c for c in CASES if c.nominal)
+    rows, _ = run_catalogue(p, settle_s=SETTLE_S, workers=1, cases=(nominal, case))
+    row = {r["case"]: r for r in rows}[case.name]
+    assert row["stop_reason"] is None and row["limits_hold"] and row["as_catalogued"], row["limits_broken"]
+    assert row["landing_speed_m_s"] is None

@@ -82,6 +82,9 @@ class FaultCase:
     station_key: str | None = None
     #: a late switch: how late (s of travel at the place's speed, the profile's v max at ``top_speed``)
     late_s: float = 0.0
+    #: the substations the scenario must have for the case (a back-feed needs a neighbour): fewer, and
+    #: :func:`catalogue_for` leaves it out
+    min_substations: int = 1
 
     @property
     def nominal(self) -> bool:
@@ -175,6 +178,12 @@ CASES: tuple[FaultCase, ...] = (
     FaultCase("substation_trip_top_speed", "the substation feeding the vehicle trips (its stretch's sections dead)",
               "top_speed", "faults.substation_trip_s", _SECTIONS, _common(),
               station_key="faults.substation_trip_station_m"),
+    # the N-1 contingency: the neighbours feed the stretch through their tie switches, over longer feeders; the
+    # drives' DC link must have the headroom for their drop, or the vehicle loses thrust and attitude there
+    FaultCase("substation_trip_back_fed_top_speed", "the substation feeding the vehicle trips and its neighbours "
+              "back-feed its stretch (N-1)", "top_speed", "faults.substation_trip_s",
+              _SECTIONS + (("faults.substation_trip_backfeed", True),), (_RIDES_THROUGH,) + _common(),
+              station_key="faults.substation_trip_station_m", min_substations=2),
 )
 
 
@@ -220,8 +229,13 @@ TRAIN_CASES: tuple[FaultCase, ...] = (
 
 
 def catalogue_for(params: Params) -> tuple[FaultCase, ...]:
-    """The cases of ``params``' catalogue: :data:`TRAIN_CASES` for a train (``train.cars > 1``), else :data:`CASES`."""
-    return TRAIN_CASES if params.train.cars > 1 else CASES
+    """The cases of ``params``' catalogue: :data:`TRAIN_CASES` for a train (``train.cars > 1``), else :data:`CASES`,
+    each where the scenario has the substations it needs (:attr:`FaultCase.min_substations`: the test track's one
+    has no neighbour to back-feed it)."""
+    if params.train.cars > 1:
+        return TRAIN_CASES
+    n_sub = max(1, round(params.track.length_m / params.wayside.substation_spacing_m))
+    return tuple(c for c in CASES if n_sub >= c.min_substations)
 
 
 def fault_cars(params: Params) -> list[int]:
