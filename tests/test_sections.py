@@ -396,11 +396,11 @@ def test_wayside_power_plot_and_its_peak(tmp_path):
 def test_wayside_fault_cases_hit_the_section_the_vehicle_reaches_next():
     """The catalogue's wayside cases run over sections and put their faulty left section just ahead of the
     switched-on stretch at the place (its switch-on still due), within a section length of it."""
-    from maglev_mj.faults.catalogue import CASES, plan, section_ahead_m
+    from maglev_mj.faults.catalogue import catalogue_for, plan, section_ahead_m
 
     p = load_scenario(BASELINE)
     places = {"top_speed": (7.75, 39.27)}
-    wayside = [c for c in CASES if "lsm.stator" in dict(c.overrides)]
+    wayside = [c for c in catalogue_for(p) if "lsm.stator" in dict(c.overrides)]  # the test track's: no N-1 case
     assert {c.name for c in wayside} == {"wayside_inverter_trip_top_speed", "switch_late_top_speed",
                                           "feeder_fault_top_speed", "substation_trip_top_speed"}
     jobs = {case.name: q for case, q, _, _ in plan(p, places, settle_s=2.0, cases=wayside)}

@@ -30,7 +30,9 @@ def catalogue():
 
 def test_a_train_scenario_gets_the_train_catalogue():
     assert catalogue_for(load_scenario(BASELINE, TRAIN)) == TRAIN_CASES
-    assert catalogue_for(load_scenario(BASELINE)) == CASES
+    # the single vehicle's, less the cases its one substation cannot have (the N-1 back-feed needs a neighbour)
+    assert catalogue_for(load_scenario(BASELINE)) == tuple(c for c in CASES if c.min_substations == 1)
+    assert len(catalogue_for(load_scenario(BASELINE, {"wayside.substation_spacing_m": 40.0}))) == len(CASES)
 
 
 @pytest.mark.parametrize("case", TRAIN_CASES, ids=[c.name for c in TRAIN_CASES])
