@@ -78,7 +78,7 @@ def line_plot(result: Result, path: str | Path) -> Path:
         ax_s.set_ylabel(f"|P|, {window:g} s mean [MW]")
         ax_s.set_title(f"substations {verdict} at the {ln['headway_s']:g} s headway (continuously rated for a train "
                        f"every {max(loads['rated_headway_s']):.0f} s)", fontsize=9, loc="left")
-    for j in range(1, max(1, round(p.track.length_m / blocks.spacing_m))):
+    for j in range(1, p.n_substations):
         ax_x.axhline(j * blocks.spacing_m / 1e3, color="0.5", lw=0.6, ls=":",
                      label="substation stretches' border" if j == 1 else None)
     ax_x.set_ylabel("station [km]")

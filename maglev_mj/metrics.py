@@ -804,16 +804,24 @@ def line_power(trains: Sequence[Mapping[str, np.ndarray]], *, substation_spacing
             "train_power_peaks_w": [substation_power_peak_w(tr) for tr in trains]}
 
 
+def _running_integral(time_s: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(edges (n+1,), integral (..., n+1))``: the samples' edges (each sample stands for ``(t_i - dur_i, t_i]``,
+    :func:`sample_durations_s`) and the integral of ``values`` (..., n) up to each, non-finite values counting 0."""
+    t = np.asarray(time_s, float)
+    v = np.nan_to_num(np.asarray(values, float))
+    dur = sample_durations_s(t)
+    edges = np.concatenate([t[:1] - dur[:1], t]) if t.size else np.zeros(1)
+    cum = np.cumsum(v * dur, axis=-1)
+    return edges, np.concatenate([np.zeros(v.shape[:-1] + (1,)), cum], axis=-1)
+
+
 def trailing_mean(time_s: np.ndarray, values: np.ndarray, window_s: float) -> np.ndarray:
     """The mean of ``values`` (n,) over the ``window_s`` before each sample's end (:func:`sample_durations_s`'s
     weights; non-finite values count 0): (n,), NaN until the record holds a whole window."""
     t = np.asarray(time_s, float)
-    v = np.nan_to_num(np.asarray(values, float))
-    dur = sample_durations_s(t)
     if not t.size:
         return np.zeros(0)
-    edges = np.concatenate([[t[0] - dur[0]], t])
-    cum = np.concatenate([[0.0], np.cumsum(v * dur)])
+    edges, cum = _running_integral(t, values)
     lo = t - window_s
     full = (lo >= edges[0] - 1e-9 * max(window_s, 1.0)) & (window_s > 0)
     out = np.full(t.size, np.nan)
@@ -841,12 +849,8 @@ def substation_duty(time_s: np.ndarray, per_substation_w: np.ndarray, *, rating_
     one). With
     ``rating_w = 0`` (unrated) the loads and the required ratings alone, every verdict and ``rated_headway_s``
     None."""
-    t = np.asarray(time_s, float)
     load = np.abs(np.nan_to_num(np.atleast_2d(np.asarray(per_substation_w, float))))
-    dur = sample_durations_s(t)
-    start = t - dur  # each sample stands for (t_i - dur_i, t_i]
-    cum = np.concatenate([np.zeros((load.shape[0], 1)), np.cumsum(load * dur, axis=1)], axis=1)
-    edges = np.concatenate([start[:1], t]) if t.size else np.zeros(1)
+    edges, cum = _running_integral(time_s, load)
     span = float(edges[-1] - edges[0])
     window = min(float(overload_s), span)
     short, peak, energy = [], [], []

@@ -755,6 +755,12 @@ class Params:
         return self.controller.mass_preset_kg or self.vehicle.mass_kg
 
     @property
+    def n_substations(self) -> int:
+        """How many substations feed the long stator: the track's length over ``wayside.substation_spacing_m``,
+        to the nearest whole number, at least one (:func:`maglev_mj.guideway.stator.substation_spacing_m`)."""
+        return max(1, round(self.track.length_m / self.wayside.substation_spacing_m))
+
+    @property
     def pwm_period_s(self) -> float:
         return 1.0 / self.inverter.pwm_hz
 
@@ -1076,7 +1082,7 @@ def _check_faults(pr: Params, bad) -> None:
         raise bad("faults.substation_trip_station_m", f.substation_trip_station_m,
                   f"must be on the track (before its end at {pr.track.length_m:g} m)")
     if f.substation_trip_backfeed and f.substation_trip_s > 0:
-        if round(pr.track.length_m / pr.wayside.substation_spacing_m) < 2:
+        if pr.n_substations < 2:
             raise bad("faults.substation_trip_backfeed", True, f"needs a neighbouring substation: the "
                       f"{pr.track.length_m:g} m track has one (wayside.substation_spacing_m = "
                       f"{pr.wayside.substation_spacing_m:g})")

@@ -122,7 +122,7 @@ def wayside(result: Result, path: str | Path) -> Path:
         ax.set_xlabel(lab)
     d = substation_spacing_m(p)
     scale = 1e-3 if long_line else 1.0
-    for i in range(max(1, round(p.track.length_m / d))):
+    for i in range(p.n_substations):
         ax_x.axvline((i + 0.5) * d * scale, color="tab:green", lw=1.0, ls="--",
                      label="substation" if i == 0 else None)
         if i:

@@ -234,8 +234,7 @@ def catalogue_for(params: Params) -> tuple[FaultCase, ...]:
     has no neighbour to back-feed it)."""
     if params.train.cars > 1:
         return TRAIN_CASES
-    n_sub = max(1, round(params.track.length_m / params.wayside.substation_spacing_m))
-    return tuple(c for c in CASES if n_sub >= c.min_substations)
+    return tuple(c for c in CASES if params.n_substations >= c.min_substations)
 
 
 def fault_cars(params: Params) -> list[int]:

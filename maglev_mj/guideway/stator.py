@@ -131,8 +131,7 @@ def substation_spacing_m(params: Params) -> float:
     """The substations' actual spacing (m): the line's length over the nearest whole number (at least one)
     of ``wayside.substation_spacing_m`` stretches, each substation at the middle of its stretch (a test
     track shorter than the spacing has one, at its middle)."""
-    length = params.track.length_m
-    return length / max(1, round(length / params.wayside.substation_spacing_m))
+    return params.track.length_m / params.n_substations
 
 
 def substation_backfeed(params: Params) -> tuple[float, float]:
@@ -143,9 +142,9 @@ def substation_backfeed(params: Params) -> tuple[float, float]:
     if not (f.substation_trip_s > 0.0 and f.substation_trip_backfeed):
         return math.inf, math.inf
     spacing = substation_spacing_m(params)
-    n = max(1, round(params.track.length_m / params.wayside.substation_spacing_m))
     i = math.floor(f.substation_trip_station_m / spacing)
-    return ((i - 0.5) * spacing if i > 0 else math.inf, (i + 1.5) * spacing if i + 1 < n else math.inf)
+    return ((i - 0.5) * spacing if i > 0 else math.inf,
+            (i + 1.5) * spacing if i + 1 < params.n_substations else math.inf)
 
 
 def feeding_substation(params: Params, station_m: np.ndarray, time_s: np.ndarray) -> np.ndarray:
