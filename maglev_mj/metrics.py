@@ -97,7 +97,7 @@ __all__ = [
     "acceleration_end_index",
     "boundary_thrust_ripple",
     "energy_closure",
-    "section_energy_kwh", "substation_power_peak_w",
+    "section_energy_kwh", "substation_power_peak_w", "dc_link_min_pu",
     "line_power", "substation_duty", "trailing_mean",
     "closest_approach", "train_wayside", "trip_unchanged", "LINE_TRIP_TIME_TOL_S", "LINE_ENERGY_TOL",
     "cruise_mask",
@@ -768,6 +768,16 @@ def substation_power_peak_w(channels: Mapping[str, np.ndarray]) -> float | None:
     """The largest power the wayside supply delivered (W; ``substation_power_w``), None without the channel."""
     sub = channels.get("substation_power_w")
     return finite_max(np.asarray(sub, float)) if sub is not None and len(sub) else None
+
+
+def dc_link_min_pu(channels: Mapping[str, np.ndarray], nominal_v: float) -> float | None:
+    """The least DC link the inverters had over the run (``dc_link_v``: after a supply sag and the substation's fall
+    under load, ``wayside.substation_regulation_pu``), per unit of its ``nominal_v``; None without the channel."""
+    v = channels.get("dc_link_v")
+    if v is None or not len(v):
+        return None
+    low = finite_min(np.asarray(v, float))
+    return None if low is None else low / nominal_v
 
 
 def line_power(trains: Sequence[Mapping[str, np.ndarray]], *, substation_spacing_m: float,

@@ -408,6 +408,11 @@ class WaysideParams:
     substation_overload_s: float = p(
         60.0, "how long that overload may last: the window a substation's load is averaged over against it "
         "(class VI: 1 min)", gt=0)
+    substation_regulation_pu: float = p(
+        0.0, "how far each substation's DC bus falls at its rated load, per unit of its no-load voltage (a rectifier "
+        "group's inherent regulation: its transformer's short-circuit impedance; about 0.06 for a 12-pulse diode "
+        "group); the fall is proportional to the load the vehicle or train draws (braking energy goes back at the "
+        "no-load voltage); 0 = a stiff bus. Needs substation_rating_w (docs/guide/sections.md)", ge=0, le=0.25)
 
 
 @dataclass
@@ -1052,6 +1057,7 @@ def _check_cross(pr: Params, source: str) -> None:
                   f"the vehicle (half length {half:g} m) would overhang the end of the track")
     _check_route(pr, bad)
     _check_faults(pr, bad)
+    _check_wayside(pr, bad)
     b = pr.brake
     if b.emergency_at_s > 0 and b.emergency_at_station_m > 0:
         raise bad("brake.emergency_at_station_m", b.emergency_at_station_m,
@@ -1059,6 +1065,23 @@ def _check_cross(pr: Params, source: str) -> None:
     if b.emergency_at_station_m > t.length_m:
         raise bad("brake.emergency_at_station_m", b.emergency_at_station_m,
                   f"beyond the track's end ({t.length_m:g} m)")
+
+
+def _check_wayside(pr: Params, bad) -> None:
+    """A substation's regulation needs its rating (the load it is per unit of), the sections, and on a line one
+    train per substation's stretch (each train's loop holds its own bus)."""
+    w = pr.wayside
+    if w.substation_regulation_pu > 0:
+        if pr.lsm.stator != "sections":
+            raise bad("wayside.substation_regulation_pu", w.substation_regulation_pu,
+                      'needs lsm.stator = "sections": the vehicle-following drives have no substations')
+        if not w.substation_rating_w > 0:
+            raise bad("wayside.substation_regulation_pu", w.substation_regulation_pu,
+                      "needs wayside.substation_rating_w (the load the fall is per unit of), not 0")
+        if pr.line.trains > 1 and pr.line.inverter_sets > 1:
+            raise bad("wayside.substation_regulation_pu", w.substation_regulation_pu,
+                      f"needs line.inverter_sets = 1 on a line (one train per substation's stretch: each train's "
+                      f"loop holds its own bus), not {pr.line.inverter_sets}")
 
 
 def _check_faults(pr: Params, bad) -> None:

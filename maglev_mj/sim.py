@@ -45,7 +45,7 @@ from .control.compiled import UR, USER_READINGS, is_compiled
 from .control.controller import CS, OUT, RD, VectorController, controller_step
 from .control.profile import Profile
 from .control.protocol import Command, CommandError, Readings, check_command
-from .drive.bank import drive_bank
+from .drive.bank import bus_droop_per_w, drive_bank
 from .drive.inverter import Inverter
 from .drive.lsm import LSM
 from .guideway.stator import stator_map
@@ -167,7 +167,8 @@ class Simulation:
                                 secondary_history_m=history)
         self._drives = drive_bank(self.lsm, p.inverter, drive_of_segment=self.drive_of_segment,
                                   drive_share=self.share, i_ref_a=lsm_p.i_ref_a, faults=p.faults,
-                                  stator=stator if stator.enabled else None, position_m=initial_station_m(p))
+                                  stator=stator if stator.enabled else None, position_m=initial_station_m(p),
+                                  bus_droop_per_w=bus_droop_per_w(p))
         self.k = 0  # periods done
         self._n_rec = 0
         self.failure = None

@@ -128,7 +128,16 @@ def wayside(result: Result, path: str | Path) -> Path:
         if i:
             ax_x.axvline(i * d * scale, color="0.5", lw=0.6, ls=":", label="feeding stretches' border" if i == 1 else None)
     ax_x.set_xlim(np.nanmin(xs), np.nanmax(xs))
-    loads = (result.summary.get("sections") or {}).get("substations") or {}
+    sections = result.summary.get("sections") or {}
+    legend_x = {}
+    if p.wayside.substation_regulation_pu > 0 and "dc_link_v" in ch and sections.get("dc_link_v"):
+        ax_v = ax_x.twinx()  # the bus falls with the load (wayside.substation_regulation_pu)
+        label = f"DC link, right axis (least {sections['dc_link_min_pu']:.3g} pu)"
+        ax_v.plot(xs, np.asarray(ch["dc_link_v"], float) / sections["dc_link_v"], color="tab:olive", lw=0.8)
+        ax_x.plot([], [], color="tab:olive", lw=0.8, label=label)  # in the station panel's legend
+        ax_v.set_ylabel("DC link [pu of no load]")
+        legend_x[0] = 1.08  # past the right axis' ticks and label
+    loads = sections.get("substations") or {}
     if loads.get("rating_w"):  # rated: each substation's load over the overload's window against the ratings
         window, rating = loads["overload_s"], loads["rating_w"]
         from .guideway.report import run_substation_power
@@ -141,8 +150,8 @@ def wayside(result: Result, path: str | Path) -> Path:
         ax_t.axhline(rating * w, color="0.3", lw=0.8, ls="--", label=f"rating {rating * w:.3g} {w_unit}")
         ax_t.axhline(loads["overload_pu"] * rating * w, color="tab:red", lw=0.8, ls="--",
                      label=f"{loads['overload_pu']:g} pu for {window:g} s")
-    for ax in axes:
-        _legend(ax)
+    for i, ax in enumerate(axes):
+        _legend(ax, x=legend_x.get(i, 1.01))
     s = result.summary
     what = "Wayside power"
     if s.get("energy_supply_kwh") is not None:

@@ -71,7 +71,8 @@ def test_a_train_without_a_trigger_is_the_train_before_the_brake():
     for extra in ({}, {"brake.emergency_at_s": 0.5}):
         ch, completed, reason = TrainSimulation(load_scenario(BASELINE, {**base, **extra})).run()
         assert completed, reason
-        assert set(ref.files) == set(ch)
+        assert set(ch) - set(ref.files) == {"dc_link_v", "car1/dc_link_v", "car2/dc_link_v"}  # recorded since
+        assert set(ref.files) <= set(ch)
         for name in ref.files:
             scale = float(np.nanmax(np.abs(ref[name]))) or 1.0
             np.testing.assert_allclose(ch[name][::3], ref[name], rtol=0, atol=1e-12 * scale, err_msg=name)

@@ -381,6 +381,10 @@ FAULT_SETS = {
                                     "faults.substation_trip_duration_s": 0.15},
     "substation_trip_back_fed": {"lsm.stator": "sections", "wayside.substation_spacing_m": 40.0,
                                  "faults.substation_trip_s": 0.3, "faults.substation_trip_backfeed": True},
+    # the substation's bus falls with the load (its law: tests/test_substation_bus.py), and a supply sag on top
+    "substation_regulation_and_sag": {"lsm.stator": "sections", "wayside.substation_rating_w": 500.0,
+                                      "wayside.substation_regulation_pu": 0.06, "faults.dc_sag_s": 0.3,
+                                      "faults.dc_sag_fraction": 0.2},
 }
 
 
@@ -399,6 +403,10 @@ def test_engines_agree_bit_for_bit_under_faults(name):
         for key in a:
             np.testing.assert_array_equal(a[key], b[key], err_msg=f"{other}: {key}")
         assert sim_c.energy == sim_p.energy, other
+    if "wayside.substation_regulation_pu" in FAULT_SETS[name]:  # the bus fell under the load, and in the sag
+        nominal = float(sim_c._drives.stator.dc_link_v)
+        assert np.min(a["dc_link_v"][a["time_s"] < 0.3]) < 0.95 * nominal
+        assert np.max(a["dc_link_v"][a["time_s"] >= 0.3]) <= 0.8 * nominal
     if "faults.power_off_s" in FAULT_SETS[name]:  # the faults acted: the currents fell to zero after the gates went off
         after = a["time_s"] > 0.45
         assert np.max(np.abs(a["drive_iq_a/left_0"][after])) == 0.0

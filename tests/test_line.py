@@ -139,7 +139,7 @@ def test_one_vehicle_over_sections_is_the_vehicle_before_lines():
     ch, completed, reason = Simulation(p).run()
     assert completed, reason
     names = {k.replace("|", "/") for k in ref.files}
-    assert names == set(ch)
+    assert set(ch) - names == {"dc_link_v"} and names <= set(ch)  # the one channel recorded since: the bus's link
     for key in ref.files:
         name = key.replace("|", "/")
         scale = float(np.nanmax(np.abs(ref[key]))) or 1.0

@@ -32,7 +32,8 @@ def test_one_car_is_the_vehicle_before_trains():
     ref = np.load(ROOT / "tests" / "data" / "baseline_before_trains.npz")
     ch, completed, reason = Simulation(load_scenario(BASELINE, {"sim.duration_s": 0.3})).run()
     assert completed, reason
-    assert set(ref.files) == set(ch)
+    assert set(ch) - set(ref.files) == {"dc_link_v"}  # the one channel recorded since (the bus's link) and no other
+    assert set(ref.files) <= set(ch)
     for name in ref.files:
         scale = float(np.nanmax(np.abs(ref[name]))) or 1.0
         np.testing.assert_allclose(ch[name][::3], ref[name], rtol=0, atol=1e-12 * scale, err_msg=name)
@@ -164,6 +165,31 @@ def test_the_engines_agree_for_a_train():
     for name in a:
         assert np.array_equal(a[name], b[name], equal_nan=True), name
     assert np.max(a["coupler_force_n/1"]) > 1e3  # the trailer pulled: the couplers at work
+
+
+def test_a_trains_cars_share_their_substations_bus():
+    """Three cars over sections on a weak substation (``wayside.substation_regulation_pu``): every car's inverters see
+    one DC link each period, the no-load link less the fall under the train's draw (all three cars') of the period
+    before, to the bit; the compiled train loop and the reference loop agree bit for bit."""
+    from maglev_mj.channels import car_channel
+    from maglev_mj.drive.bank import bus_droop_per_w
+
+    p = load_scenario(BASELINE, {**TRAIN, "coupler.length_m": 3.7, "profile.start_station_m": 18.0,
+                                 "lsm.stator": "sections", "wayside.substation_rating_w": 1.0e4,
+                                 "wayside.substation_regulation_pu": 0.06, "profile.start_delay_s": 0.0,
+                                 "sim.duration_s": 0.4, "sim.record_every": 1})
+    train = TrainSimulation(p)
+    a = train.run()[0]
+    b = TrainSimulation(p, engine="python").run()[0]
+    for name in a:
+        assert np.array_equal(a[name], b[name], equal_nan=True), name
+    nominal = float(train.cars[0]._drives.stator.dc_link_v)
+    draw = sum(np.asarray(a[car_channel(c, "substation_power_w")], float) for c in range(3))
+    before = np.concatenate([[0.0], draw[:-1]])
+    link = nominal * np.maximum(0.0, 1.0 - bus_droop_per_w(p) * np.maximum(before, 0.0))
+    for c in range(3):
+        np.testing.assert_array_equal(a[car_channel(c, "dc_link_v")], link, err_msg=f"car {c}")
+    assert np.min(link) < 0.9 * nominal
 
 
 @pytest.fixture(scope="module")

@@ -18,7 +18,7 @@ from ..params import FaultParams, InverterParams
 from .faults import DriveFaults, drive_faults
 from .lsm import DELTA_CURRENT_FACTOR, LSM
 
-__all__ = ["DriveBank", "APPLIED", "drive_bank"]
+__all__ = ["DriveBank", "APPLIED", "drive_bank", "bus_droop_per_w"]
 
 #: rows of ``DriveBank.applied``: the pole-voltage command the inverters hold over this period
 APPLIED = index_map("AppliedCommand", ("v_mag_v", "angle_rad"))
@@ -35,6 +35,12 @@ class DriveBank(NamedTuple):
     ``faults`` the drive and supply faults (:mod:`maglev_mj.drive.faults`); with guideway-fixed
     sections the ``stator`` map (else a disabled placeholder), each inverter's connected ``section``
     and ``changed`` flag (2N,), and the segments' overlap ``weights`` (2N, n_seg).
+
+    The substation's bus (``wayside.substation_regulation_pu``): ``bus_droop_per_w`` the fall of the DC link
+    per unit of its voltage per watt drawn (regulation over rating; 0: a stiff bus), ``bus_w`` (2,) the power
+    (W) the vehicle's inverters drew from it over the previous period and the sum so far over this one (a
+    train's cars share one array, each adding its own), ``bus_roll`` whether this bank closes the period's
+    sum (the lone vehicle; a train's last car).
     """
 
     drive_of_segment: int64[:]
@@ -54,17 +60,22 @@ class DriveBank(NamedTuple):
     section: int64[:]
     changed: boolean[:]
     weights: float64[:, :]
+    bus_droop_per_w: float64
+    bus_w: float64[:]
+    bus_roll: boolean
 
 
 def drive_bank(lsms: Sequence[LSM], inverter: InverterParams, *, drive_of_segment: np.ndarray,
                drive_share: np.ndarray, i_ref_a: float, faults: FaultParams | None = None,
-               stator: StatorMap | None = None, position_m: float = 0.0) -> DriveBank:
+               stator: StatorMap | None = None, position_m: float = 0.0,
+               bus_droop_per_w: float = 0.0) -> DriveBank:
     """The bundle of ``lsms`` (one :class:`~maglev_mj.drive.lsm.LSM` per drive, their current
     copied in) fed by inverters of ``inverter``; zero volts applied; ``faults`` (default none).
 
     ``stator``: guideway-fixed sections (:func:`~maglev_mj.guideway.stator.stator_map`; the
     drives are then its wayside inverters, on their own DC link, switched as at ``position_m``);
-    default: the vehicle-following drives."""
+    default: the vehicle-following drives. ``bus_droop_per_w``: the substation bus's regulation over its
+    rating (1/W; :func:`bus_droop_per_w`), on a bus of its own."""
     delta = lsms[0].params.connection == "delta"
     n_seg = len(drive_of_segment)
     on = stator is not None and bool(stator.enabled)
@@ -83,7 +94,15 @@ def drive_bank(lsms: Sequence[LSM], inverter: InverterParams, *, drive_of_segmen
         i_ref_a=i_ref_a, voltage_factor=lsms[0]._vfac, current_factor=DELTA_CURRENT_FACTOR if delta else 1.0 + 0j,
         faults=drive_faults(faults if faults is not None else FaultParams()),
         stator=stator if stator is not None else _placeholder_map(n_seg), section=section,
-        changed=np.zeros(len(section), np.bool_), weights=np.zeros((len(section), n_seg)))
+        changed=np.zeros(len(section), np.bool_), weights=np.zeros((len(section), n_seg)),
+        bus_droop_per_w=float(bus_droop_per_w) if on else 0.0, bus_w=np.zeros(2), bus_roll=True)
+
+
+def bus_droop_per_w(params) -> float:
+    """The substation bus's fall per unit of its voltage per watt the vehicle draws (1/W):
+    ``wayside.substation_regulation_pu / wayside.substation_rating_w`` (0 without a regulation)."""
+    w = params.wayside
+    return w.substation_regulation_pu / w.substation_rating_w if w.substation_regulation_pu > 0 else 0.0
 
 
 def _placeholder_map(n_seg: int) -> StatorMap:

@@ -13,6 +13,7 @@ and the losses: :mod:`maglev_mj.guideway.stator`). Per period, in this order:
 4. the losses (section copper, feeder, inverter) and the DC-link power: the inverters of the
    vehicle share their substation's DC bus, so the period's net is drawn from the supply, or,
    when negative (braking), returned to it (``wayside.receptive``) or burnt in the braking resistor;
+   the draw is the bus's load, under which its voltage falls the next period (:func:`bus_now_v`);
 5. the per-unit currents each segment sees, ``sum_j w_ji i_j / i_ref``.
 
 A section a wayside fault leaves dead (:func:`~maglev_mj.guideway.stator.section_dead`: its feeder
@@ -27,12 +28,39 @@ from __future__ import annotations
 
 import numba
 
+from ..bundles import inlined
 from ..guideway.stator import feeder_ohm, overlap_weights, section_dead, switch_sections, wayside_losses
 from ..magnetics import WAVENUMBER_PER_M
 from .bank import APPLIED
 from .period import drive_period
 
-__all__ = ["section_drives_period", "supply_split"]
+__all__ = ["section_drives_period", "supply_split", "bus_now_v", "bus_add"]
+
+
+@inlined
+def bus_now_v(db, vdc):
+    """The DC link (V) of the inverters of ``db`` (:class:`~maglev_mj.drive.bank.DriveBank`) this period: ``vdc``
+    (the no-load value, after any supply sag) less the substation's fall under the load of the previous period,
+    ``vdc (1 - droop max(P, 0))`` (none at the least).
+
+    The previous period's load, not this one's: the bus's capacitors hold its voltage over a period, and the
+    inverters' draw depends on the voltage they are given (no algebraic loop). Braking energy (``P`` < 0) is
+    taken at the no-load voltage: a receptive substation's inverting converter holds its bus there, and
+    without one the braking chopper does (``wayside.receptive``)."""
+    if db.bus_droop_per_w > 0.0:
+        return vdc * max(0.0, 1.0 - db.bus_droop_per_w * max(0.0, db.bus_w[0]))
+    return vdc
+
+
+@inlined
+def bus_add(db, substation_power_w):
+    """Add this period's draw of the inverters of ``db`` (W) to their bus's sum; the bank that closes the period
+    (``bus_roll``: the lone vehicle's, a train's last car's) makes it the load the next period sees."""
+    if db.bus_droop_per_w > 0.0:
+        db.bus_w[1] += substation_power_w
+        if db.bus_roll:
+            db.bus_w[0] = db.bus_w[1]
+            db.bus_w[1] = 0.0
 
 
 @numba.njit(cache=True)
@@ -104,6 +132,7 @@ def section_drives_period(db, sc, seg_station_m, seg_thrust_law_per_pu_n, positi
         applied[APPLIED.v_mag_v, j] = out_vmag[j]
         applied[APPLIED.angle_rad, j] = out_angle[j]
     e_supply, e_regen, e_res, p_sub = supply_split(sm.receptive, dc, T)
+    bus_add(db, p_sub)
     for i in range(n_seg):
         d = 0.0
         q = 0.0

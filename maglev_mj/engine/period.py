@@ -34,7 +34,7 @@ from ..control.motion_table import sample_profile
 from ..drive.bank import APPLIED
 from ..drive.faults import dc_link_now_v, failed_level_now
 from ..drive.period import drive_period
-from ..drive.sections import section_drives_period
+from ..drive.sections import bus_now_v, section_drives_period
 from ..magnetics import WAVENUMBER_PER_M
 from ..plant import FAIL_NONE, SEG, TOT, plant_failure, plant_forces, plant_guideway_step, plant_sense
 from ..sensing.sensors import position_reading, sample_sensors
@@ -70,7 +70,7 @@ def period_sense(mj, pk, sk, db, sc, k, noise_base, t):
     omega = WAVENUMBER_PER_M * v_c
     rot = complex(math.cos(theta), math.sin(theta))
     df = db.faults
-    vdc = dc_link_now_v(df, db.dc_link_v, t)
+    vdc = bus_now_v(db, dc_link_now_v(df, db.dc_link_v, t))
     failed = failed_level_now(df, t)
     lines, i_dq = sc.line_current_a, db.i_dq_a
     for j in range(i_dq.shape[0]):
@@ -149,6 +149,7 @@ def period_act(mj, pk, db, rec, sc, state, signals, cmd_v_mag, cmd_angle, k, t, 
             time_s=t, station_m=x_c, speed_m_s=v_c, theta_e_rad=theta, position_reading_m=reading,
             gap_reading_m=sc.gap_reading_m, i_mean_a=i_mean, v_mean_v=v_mean, power_w=power, copper_loss_w=loss,
             feeder_loss_w=feeder_w, inverter_loss_w=inverter_w, substation_power_w=sub_w, braking_resistor_w=res_w,
+            dc_link_v=vdc,
             accel_x_m_s2=ax, accel_y_m_s2=ay, accel_z_m_s2=az))
         n_rec += 1
     for _ in range(nsub):

@@ -84,7 +84,7 @@ class PeriodSample(NamedTuple):
     ``time_s``, the centre's ``station_m`` and ``speed_m_s``, the true electrical angle, the
     position and gap readings, the drives' period-mean currents and voltages (n_drives,)
     complex, the electrical power and copper loss, the wayside's feeder and inverter losses, supply and
-    braking-resistor power (W), the secondary's world acceleration."""
+    braking-resistor power (W), the DC link (V), the secondary's world acceleration."""
 
     time_s: float64
     station_m: float64
@@ -100,6 +100,7 @@ class PeriodSample(NamedTuple):
     inverter_loss_w: float64
     substation_power_w: float64
     braking_resistor_w: float64
+    dc_link_v: float64
     accel_x_m_s2: float64
     accel_y_m_s2: float64
     accel_z_m_s2: float64
@@ -215,6 +216,7 @@ def record_row(rec, i_row, mj, pk, db, signals, sample):
     r[COL.power_w], r[COL.copper_loss_w] = sample.power_w, sample.copper_loss_w
     r[COL.feeder_loss_w], r[COL.inverter_loss_w] = sample.feeder_loss_w, sample.inverter_loss_w
     r[COL.substation_power_w], r[COL.braking_resistor_w] = sample.substation_power_w, sample.braking_resistor_w
+    r[COL.dc_link_v] = sample.dc_link_v
     r[COL.pos_reading_m] = sample.position_reading_m
     r[COL.pos_est_m], r[COL.speed_est_m_s] = cs[CS.x_hat_m], cs[CS.v_hat_m_s]
     err = cs[CS.theta_hat_rad] - sample.theta_e_rad

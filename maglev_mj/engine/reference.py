@@ -102,7 +102,7 @@ class ReferenceLoop:
         T = m.opt.timestep * nsub
         t = float(state[LS.time_s])
         faults = sim._drives.faults
-        self._vdc = dc_link_now_v(faults, self._vdc_nominal, t)
+        self._vdc = _sections.bus_now_v.py_func(sim._drives, dc_link_now_v(faults, self._vdc_nominal, t))
         self._failed_level = failed_level_now(faults, t)
         self._t = t
         mujoco.mj_step1(m, d)
@@ -146,7 +146,7 @@ class ReferenceLoop:
                 time_s=t, station_m=x_c, speed_m_s=v_c, theta_e_rad=theta, position_reading_m=r.position_m,
                 gap_reading_m=r.lev_gap_m, i_mean_a=self._i_mean, v_mean_v=self._v_mean, power_w=power,
                 copper_loss_w=loss, feeder_loss_w=self._wayside_w[0], inverter_loss_w=self._wayside_w[1],
-                substation_power_w=self._wayside_w[2], braking_resistor_w=self._wayside_w[3],
+                substation_power_w=self._wayside_w[2], braking_resistor_w=self._wayside_w[3], dc_link_v=self._vdc,
                 accel_x_m_s2=ax, accel_y_m_s2=ay, accel_z_m_s2=az))
             sim._n_rec += 1
         for _ in range(nsub):
@@ -264,6 +264,7 @@ class ReferenceLoop:
             inverter += e_inv
             dc += e_in + e_inv
         e_sup, e_reg, e_res, sub_w = supply_split(sm.receptive, dc, T)
+        _sections.bus_add.py_func(db, sub_w)
         for name, e in (("energy_in_j", power), ("copper_loss_j", loss), ("airgap_j", gap), ("feeder_loss_j", feeder),
                         ("inverter_loss_j", inverter), ("switching_loss_j", switching), ("supply_j", e_sup),
                         ("regenerated_j", e_reg), ("braking_resistor_j", e_res)):

@@ -39,7 +39,8 @@ def section_summary(params: Params, channels: Mapping[str, np.ndarray], energy_j
     ``section_length_m``, ``inverters_per_side``, ``switching``, ``dc_link_v`` (each inverter's);
     ``ripple``: :func:`~maglev_mj.metrics.boundary_thrust_ripple` at the crossings the record
     spans; ``energy_kwh``: :func:`~maglev_mj.metrics.section_energy_kwh` (the loop's exact totals);
-    ``substation_power_peak_w``: :func:`~maglev_mj.metrics.substation_power_peak_w`; ``substations``: each
+    ``substation_power_peak_w``: :func:`~maglev_mj.metrics.substation_power_peak_w`; ``dc_link_min_pu``:
+    :func:`~maglev_mj.metrics.dc_link_min_pu` (the bus's fall, ``wayside.substation_regulation_pu``); ``substations``: each
     substation's load (:func:`substation_loads`; the vehicle's power to the substation feeding the stretch its
     centre is in, :func:`~maglev_mj.guideway.stator.feeding_substation`, from the first substation to the last it
     drew from), no headway (a single run).
@@ -55,4 +56,5 @@ def section_summary(params: Params, channels: Mapping[str, np.ndarray], energy_j
             "ripple": ripple if ripple is not None else {"crossings": 0, "boundary_rms_n": math.nan},
             "energy_kwh": mx.section_energy_kwh(energy_j),
             "substation_power_peak_w": mx.substation_power_peak_w(channels),
+            "dc_link_min_pu": mx.dc_link_min_pu(channels, float(sm.dc_link_v)),
             "substations": substation_loads(params, run_substation_power(params, channels))}

@@ -74,6 +74,9 @@ class TrainSimulation:
         for s in self.cars:
             if s.k:
                 s.reset()
+        bus = np.zeros(2)  # the cars' inverter sets on one substation's bus: each adds its draw, the last closes the sum
+        for i, s in enumerate(self.cars):
+            s._drives = s._drives._replace(bus_w=bus, bus_roll=i == len(self.cars) - 1)
         self.links = tuple(_car_link(s) for s in self.cars)
         self.couplers.kernel.rows[:] = np.nan
         coupler_forces(self.links, self.couplers.kernel, self._dt)

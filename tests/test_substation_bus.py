@@ -1,0 +1,92 @@
+"""The substation's DC bus falls with its load (``wayside.substation_regulation_pu``): the law period by period, the
+summary's least link, what a weak substation costs a trip, and the one-line refusals."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from maglev_mj.drive.bank import bus_droop_per_w
+from maglev_mj.errors import ScenarioError
+from maglev_mj.params import load_scenario
+from maglev_mj.sim import Simulation, run_scenario
+
+BASELINE = "scenarios/baseline.toml"
+#: a substation rated 20 kW at the usual 6 % regulation: the test vehicle's first second draws several pu of it
+WEAK = {"lsm.stator": "sections", "wayside.substation_rating_w": 2.0e4, "wayside.substation_regulation_pu": 0.06}
+
+
+def _params(**overrides):
+    return load_scenario(BASELINE).replace({"profile.start_delay_s": 0.0, **overrides})
+
+
+def test_the_link_falls_by_the_previous_periods_draw_per_unit_of_the_rating(tmp_path):
+    """Every period's DC link is the no-load link times ``1 - regulation / rating * max(P, 0)``, ``P`` the power the
+    inverters drew over the period before (none before the first; braking energy goes back at the no-load voltage),
+    to the bit; it does fall (by more than 10 % here) and the summary's least link is the record's."""
+    from maglev_mj.trip_plots import wayside
+
+    res = run_scenario(_params(**WEAK, **{"sim.duration_s": 1.0, "sim.record_every": 1}))
+    ch = res.channels
+    v, p = np.asarray(ch["dc_link_v"], float), np.asarray(ch["substation_power_w"], float)
+    nominal = res.summary["sections"]["dc_link_v"]
+    droop = bus_droop_per_w(res.params)
+    assert droop == 0.06 / 2.0e4
+    before = np.concatenate([[0.0], p[:-1]])
+    np.testing.assert_array_equal(v, nominal * np.maximum(0.0, 1.0 - droop * np.maximum(before, 0.0)))
+    assert np.min(v) < 0.9 * nominal and np.max(v) == nominal
+    assert res.summary["sections"]["dc_link_min_pu"] == pytest.approx(np.min(v) / nominal, rel=1e-15)
+    assert wayside(res, tmp_path / "wayside.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"  # with its DC-link axis
+
+
+def test_a_stiff_bus_changes_nothing():
+    """Without a regulation the link is the no-load one throughout, and a rating alone changes no bit of the run."""
+    stiff = Simulation(_params(**{"lsm.stator": "sections", "sim.duration_s": 0.4}))
+    a = stiff.run()[0]
+    rated = Simulation(_params(**{"lsm.stator": "sections", "sim.duration_s": 0.4,
+                                  "wayside.substation_rating_w": 2.0e4})).run()[0]
+    assert np.all(a["dc_link_v"] == float(stiff._drives.stator.dc_link_v))
+    for name in a:
+        np.testing.assert_array_equal(a[name], rated[name], err_msg=name)
+
+
+def test_a_weak_substation_costs_the_trip_its_top_speed():
+    """The baseline trip on a substation rated a sixth of the vehicle's 0.6 MW peak: at the usual 6 % regulation its
+    bus falls to about 0.7 pu and the inverters' margin still carries the 10 m/s cruise (within 1 %); at 15 % it falls
+    below 0.45 pu, the drives run out of voltage and the cruise falls short by more than 5 %."""
+    def top_speed(regulation):
+        p = load_scenario(BASELINE, {"lsm.stator": "sections", "wayside.substation_rating_w": 1.0e5,
+                                     "wayside.substation_regulation_pu": regulation})
+        sim = Simulation(p)
+        ch, completed, reason = sim.run()
+        assert completed, reason
+        return float(np.nanmax(ch["speed_m_s"])), float(np.nanmin(ch["dc_link_v"]) / sim._drives.stator.dc_link_v)
+
+    v_stiff, low_stiff = top_speed(0.0)
+    v_usual, low_usual = top_speed(0.06)
+    v_weak, low_weak = top_speed(0.15)
+    assert low_stiff == 1.0 and 0.6 < low_usual < 0.8 and low_weak < 0.45
+    assert v_stiff == pytest.approx(10.0, rel=0.01) and v_usual == pytest.approx(v_stiff, rel=0.01)
+    assert v_weak < 0.95 * v_stiff
+
+
+@pytest.mark.parametrize("overrides, why", [
+    ({"wayside.substation_regulation_pu": 0.06}, 'needs lsm.stator = "sections"'),
+    ({"lsm.stator": "sections", "wayside.substation_regulation_pu": 0.06}, "needs wayside.substation_rating_w"),
+    ({"lsm.stator": "sections", "wayside.substation_rating_w": 1e5, "wayside.substation_regulation_pu": 0.3},
+     "must be <= 0.25"),
+])
+def test_a_regulation_without_its_rating_or_sections_is_a_one_line_error(overrides, why):
+    with pytest.raises(ScenarioError, match="wayside.substation_regulation_pu") as e:
+        load_scenario(BASELINE, overrides)
+    assert why in str(e.value) and "\n" not in str(e.value)
+
+
+def test_a_regulation_on_a_line_of_shared_stretches_is_refused():
+    """On a line whose substations hold several inverter sets two trains may draw from one bus, which their separate
+    loops cannot share period by period: refused; with one set (a stretch is a block) accepted."""
+    line = {"lsm.stator": "sections", "wayside.substation_rating_w": 1e6, "wayside.substation_regulation_pu": 0.06,
+            "line.trains": 2}
+    with pytest.raises(ScenarioError, match="line.inverter_sets = 1"):
+        load_scenario("urban_line", {**line, "line.inverter_sets": 2})
+    assert load_scenario("urban_line", {**line, "line.inverter_sets": 1}).wayside.substation_regulation_pu == 0.06
