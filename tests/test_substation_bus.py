@@ -20,10 +20,19 @@ def _params(**overrides):
     return load_scenario(BASELINE).replace({"profile.start_delay_s": 0.0, **overrides})
 
 
-def test_the_link_falls_by_the_previous_periods_draw_per_unit_of_the_rating(tmp_path):
-    """Every period's DC link is the no-load link times ``1 - regulation / rating * max(P, 0)``, ``P`` the power the
-    inverters drew over the period before (none before the first; braking energy goes back at the no-load voltage),
-    to the bit; it does fall (by more than 10 % here) and the summary's least link is the record's."""
+def _link(nominal_v, droop_per_w, draw_w, link_v):
+    """The link each period from the draws (W) and links (V) of the period before: the no-load link less the drop
+    ``droop V_n max(P V_n / V, 0)`` (none before the first period; no current drawn at a collapsed link)."""
+    current = np.where(link_v[:-1] > 0, draw_w[:-1] * (nominal_v / np.where(link_v[:-1] > 0, link_v[:-1], 1.0)), 0.0)
+    drop = np.concatenate([[0.0], droop_per_w * np.maximum(0.0, current)])
+    return np.maximum(0.0, nominal_v - nominal_v * drop)
+
+
+def test_the_link_falls_by_the_previous_periods_current(tmp_path):
+    """Every period's DC link is the no-load link less the substation's drop under the current it gave over the
+    period before, ``R I`` with ``R = regulation V_n^2 / rating`` and ``I = P / V`` (braking energy goes back at the
+    no-load voltage), to the bit; it does fall (by more than 10 % here) and the summary's least link is the
+    record's."""
     from maglev_mj.trip_plots import wayside
 
     res = run_scenario(_params(**WEAK, **{"sim.duration_s": 1.0, "sim.record_every": 1}))
@@ -32,8 +41,7 @@ def test_the_link_falls_by_the_previous_periods_draw_per_unit_of_the_rating(tmp_
     nominal = res.summary["sections"]["dc_link_v"]
     droop = bus_droop_per_w(res.params)
     assert droop == 0.06 / 2.0e4
-    before = np.concatenate([[0.0], p[:-1]])
-    np.testing.assert_array_equal(v, nominal * np.maximum(0.0, 1.0 - droop * np.maximum(before, 0.0)))
+    np.testing.assert_array_equal(v, _link(nominal, droop, p, v))
     assert np.min(v) < 0.9 * nominal and np.max(v) == nominal
     assert res.summary["sections"]["dc_link_min_pu"] == pytest.approx(np.min(v) / nominal, rel=1e-15)
     assert wayside(res, tmp_path / "wayside.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"  # with its DC-link axis
@@ -50,24 +58,27 @@ def test_a_stiff_bus_changes_nothing():
         np.testing.assert_array_equal(a[name], rated[name], err_msg=name)
 
 
-def test_a_weak_substation_costs_the_trip_its_top_speed():
+def test_a_weak_substation_costs_the_trip_its_top_speed_and_a_weaker_one_collapses():
     """The baseline trip on a substation rated a sixth of the vehicle's 0.6 MW peak: at the usual 6 % regulation its
-    bus falls to about 0.7 pu and the inverters' margin still carries the 10 m/s cruise (within 1 %); at 15 % it falls
-    below 0.45 pu, the drives run out of voltage and the cruise falls short by more than 5 %."""
-    def top_speed(regulation):
+    bus falls below 0.6 pu and the inverters' margin still carries the 10 m/s cruise (within 1 %); at 15 % the drop
+    outruns the load (a source behind a resistance carries at most ``rating / (4 regulation)``), the bus collapses
+    to 0, and the vehicle neither reaches 6 m/s nor the end of its 117 m trip."""
+    def trip(regulation):
         p = load_scenario(BASELINE, {"lsm.stator": "sections", "wayside.substation_rating_w": 1.0e5,
                                      "wayside.substation_regulation_pu": regulation})
         sim = Simulation(p)
         ch, completed, reason = sim.run()
         assert completed, reason
-        return float(np.nanmax(ch["speed_m_s"])), float(np.nanmin(ch["dc_link_v"]) / sim._drives.stator.dc_link_v)
+        return (float(np.nanmax(ch["speed_m_s"])), float(np.nanmin(ch["dc_link_v"]) / sim._drives.stator.dc_link_v),
+                float(ch["station_m"][-1]))
 
-    v_stiff, low_stiff = top_speed(0.0)
-    v_usual, low_usual = top_speed(0.06)
-    v_weak, low_weak = top_speed(0.15)
-    assert low_stiff == 1.0 and 0.6 < low_usual < 0.8 and low_weak < 0.45
+    v_stiff, low_stiff, end_stiff = trip(0.0)
+    v_usual, low_usual, end_usual = trip(0.06)
+    v_weak, low_weak, end_weak = trip(0.15)
+    assert low_stiff == 1.0 and 0.3 < low_usual < 0.6 and low_weak == 0.0
     assert v_stiff == pytest.approx(10.0, rel=0.01) and v_usual == pytest.approx(v_stiff, rel=0.01)
-    assert v_weak < 0.95 * v_stiff
+    assert end_usual == pytest.approx(end_stiff, abs=0.01)
+    assert v_weak < 6.0 and end_weak < end_stiff - 10.0
 
 
 @pytest.mark.parametrize("overrides, why", [
@@ -90,3 +101,19 @@ def test_a_regulation_on_a_line_of_shared_stretches_is_refused():
     with pytest.raises(ScenarioError, match="line.inverter_sets = 1"):
         load_scenario("urban_line", {**line, "line.inverter_sets": 2})
     assert load_scenario("urban_line", {**line, "line.inverter_sets": 1}).wayside.substation_regulation_pu == 0.06
+
+
+def test_maglev_run_prints_the_least_link(tmp_path):
+    """``maglev run`` with a regulation prints the least DC link beside the rating's verdict (and without one, not)."""
+    import subprocess
+    import sys
+
+    args = [sys.executable, "-m", "maglev_mj", "run", BASELINE, "--set", "lsm.stator=sections", "--set",
+            "sim.duration_s=1.0", "--set", "profile.start_delay_s=0", "--set", "wayside.substation_rating_w=2e4"]
+    weak = subprocess.run(args + ["--set", "wayside.substation_regulation_pu=0.06", "--out", str(tmp_path / "a")],
+                          capture_output=True, text=True, timeout=300)
+    lines = weak.stdout.splitlines()
+    low = [float(x.split(":")[1]) for x in lines if x.startswith("dc_link_min_pu:")]
+    assert len(low) == 1 and 0.0 < low[0] < 0.9, weak.stdout + weak.stderr
+    stiff = subprocess.run(args + ["--out", str(tmp_path / "b")], capture_output=True, text=True, timeout=300)
+    assert "dc_link_min_pu" not in stiff.stdout and "substations_within_rating" in stiff.stdout

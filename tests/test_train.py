@@ -169,8 +169,8 @@ def test_the_engines_agree_for_a_train():
 
 def test_a_trains_cars_share_their_substations_bus():
     """Three cars over sections on a weak substation (``wayside.substation_regulation_pu``): every car's inverters see
-    one DC link each period, the no-load link less the fall under the train's draw (all three cars') of the period
-    before, to the bit; the compiled train loop and the reference loop agree bit for bit."""
+    one DC link each period, the no-load link less the drop under the current the whole train (all three cars) drew
+    the period before, to the bit; the compiled train loop and the reference loop agree bit for bit."""
     from maglev_mj.channels import car_channel
     from maglev_mj.drive.bank import bus_droop_per_w
 
@@ -184,9 +184,11 @@ def test_a_trains_cars_share_their_substations_bus():
     for name in a:
         assert np.array_equal(a[name], b[name], equal_nan=True), name
     nominal = float(train.cars[0]._drives.stator.dc_link_v)
-    draw = sum(np.asarray(a[car_channel(c, "substation_power_w")], float) for c in range(3))
-    before = np.concatenate([[0.0], draw[:-1]])
-    link = nominal * np.maximum(0.0, 1.0 - bus_droop_per_w(p) * np.maximum(before, 0.0))
+    v = np.asarray(a["dc_link_v"], float)  # the lead's: every car's, below
+    assert np.all(v > 0)
+    current = sum(np.asarray(a[car_channel(c, "substation_power_w")], float)[:-1] * (nominal / v[:-1]) for c in range(3))
+    drop = np.concatenate([[0.0], bus_droop_per_w(p) * np.maximum(0.0, current)])
+    link = np.maximum(0.0, nominal - nominal * drop)
     for c in range(3):
         np.testing.assert_array_equal(a[car_channel(c, "dc_link_v")], link, err_msg=f"car {c}")
     assert np.min(link) < 0.9 * nominal

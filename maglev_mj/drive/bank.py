@@ -36,11 +36,11 @@ class DriveBank(NamedTuple):
     sections the ``stator`` map (else a disabled placeholder), each inverter's connected ``section``
     and ``changed`` flag (2N,), and the segments' overlap ``weights`` (2N, n_seg).
 
-    The substation's bus (``wayside.substation_regulation_pu``): ``bus_droop_per_w`` the fall of the DC link
-    per unit of its voltage per watt drawn (regulation over rating; 0: a stiff bus), ``bus_w`` (2,) the power
-    (W) the vehicle's inverters drew from it over the previous period and the sum so far over this one (a
-    train's cars share one array, each adding its own), ``bus_roll`` whether this bank closes the period's
-    sum (the lone vehicle; a train's last car).
+    The substation's bus (``wayside.substation_regulation_pu``, :func:`~maglev_mj.drive.sections.bus_now_v`):
+    ``bus_droop_per_w`` regulation over rating (1/W; 0: a stiff bus); ``bus_w`` (2,) this period's drop of the link
+    (pu of ``dc_link_v``) and the sum so far of this period's current, as power at the nominal link (W; a train's
+    cars share one array, each adding its own); ``bus_roll`` whether this bank closes the period's sum (the lone
+    vehicle; a train's last car).
     """
 
     drive_of_segment: int64[:]
@@ -99,7 +99,7 @@ def drive_bank(lsms: Sequence[LSM], inverter: InverterParams, *, drive_of_segmen
 
 
 def bus_droop_per_w(params) -> float:
-    """The substation bus's fall per unit of its voltage per watt the vehicle draws (1/W):
+    """The substation bus's internal drop per unit of its nominal link per watt drawn at that link (1/W):
     ``wayside.substation_regulation_pu / wayside.substation_rating_w`` (0 without a regulation)."""
     w = params.wayside
     return w.substation_regulation_pu / w.substation_rating_w if w.substation_regulation_pu > 0 else 0.0

@@ -40,26 +40,32 @@ __all__ = ["section_drives_period", "supply_split", "bus_now_v", "bus_add"]
 @inlined
 def bus_now_v(db, vdc):
     """The DC link (V) of the inverters of ``db`` (:class:`~maglev_mj.drive.bank.DriveBank`) this period: ``vdc``
-    (the no-load value, after any supply sag) less the substation's fall under the load of the previous period,
-    ``vdc (1 - droop max(P, 0))`` (none at the least).
+    (the no-load value, after any supply sag) less the substation's internal drop under the current it gave over
+    the previous period (``db.bus_w[0]``, per unit of the nominal link; none at the least).
 
-    The previous period's load, not this one's: the bus's capacitors hold its voltage over a period, and the
-    inverters' draw depends on the voltage they are given (no algebraic loop). Braking energy (``P`` < 0) is
-    taken at the no-load voltage: a receptive substation's inverting converter holds its bus there, and
-    without one the braking chopper does (``wayside.receptive``)."""
+    The substation is a source behind a resistance ``R = regulation V_n^2 / rating`` (its inherent regulation at the
+    rated current ``rating / V_n``), so the drop is ``R I = regulation / rating * V_n * P / V`` for a draw ``P`` at the
+    link ``V``: it grows faster than the load, and a draw beyond ``rating / (4 regulation)`` collapses the bus. The
+    previous period's current, not this one's: the bus's capacitors hold its voltage over a period, and the draw
+    depends on the voltage given (no algebraic loop)."""
     if db.bus_droop_per_w > 0.0:
-        return vdc * max(0.0, 1.0 - db.bus_droop_per_w * max(0.0, db.bus_w[0]))
+        return max(0.0, vdc - db.dc_link_v * db.bus_w[0])
     return vdc
 
 
 @inlined
-def bus_add(db, substation_power_w):
-    """Add this period's draw of the inverters of ``db`` (W) to their bus's sum; the bank that closes the period
-    (``bus_roll``: the lone vehicle's, a train's last car's) makes it the load the next period sees."""
+def bus_add(db, substation_power_w, vdc):
+    """Add the current this period's draw of the inverters of ``db`` (W, at their link ``vdc``) took from their bus,
+    as ``P V_n / V`` (W at the nominal link); the bank that closes the period (``bus_roll``: the lone vehicle's, a
+    train's last car's) turns the sum into the next period's drop, ``regulation / rating * max(sum, 0)`` (pu): braking
+    energy is taken at the no-load voltage (a receptive substation's inverting converter holds its bus there, and
+    without one the braking chopper does, ``wayside.receptive``), and on a train one car's braking feeds another's
+    draw first."""
     if db.bus_droop_per_w > 0.0:
-        db.bus_w[1] += substation_power_w
+        if vdc > 0.0:
+            db.bus_w[1] += substation_power_w * (db.dc_link_v / vdc)
         if db.bus_roll:
-            db.bus_w[0] = db.bus_w[1]
+            db.bus_w[0] = db.bus_droop_per_w * max(0.0, db.bus_w[1])
             db.bus_w[1] = 0.0
 
 
@@ -132,7 +138,7 @@ def section_drives_period(db, sc, seg_station_m, seg_thrust_law_per_pu_n, positi
         applied[APPLIED.v_mag_v, j] = out_vmag[j]
         applied[APPLIED.angle_rad, j] = out_angle[j]
     e_supply, e_regen, e_res, p_sub = supply_split(sm.receptive, dc, T)
-    bus_add(db, p_sub)
+    bus_add(db, p_sub, vdc)
     for i in range(n_seg):
         d = 0.0
         q = 0.0

@@ -264,7 +264,7 @@ class ReferenceLoop:
             inverter += e_inv
             dc += e_in + e_inv
         e_sup, e_reg, e_res, sub_w = supply_split(sm.receptive, dc, T)
-        _sections.bus_add.py_func(db, sub_w)
+        _sections.bus_add.py_func(db, sub_w, self._vdc)
         for name, e in (("energy_in_j", power), ("copper_loss_j", loss), ("airgap_j", gap), ("feeder_loss_j", feeder),
                         ("inverter_loss_j", inverter), ("switching_loss_j", switching), ("supply_j", e_sup),
                         ("regenerated_j", e_reg), ("braking_resistor_j", e_res)):
