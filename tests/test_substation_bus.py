@@ -28,6 +28,30 @@ def _link(nominal_v, droop_per_w, draw_w, link_v):
     return np.maximum(0.0, nominal_v - nominal_v * drop)
 
 
+@pytest.mark.parametrize("regulation", [0.06, 0.2])
+def test_a_steady_draw_settles_where_a_source_behind_a_resistance_does_and_beyond_its_limit_collapses(regulation):
+    """The bus kernels alone, a steady draw ``P`` period after period: the link settles on the upper root of
+    ``V = V_0 - R P / V`` (``R = regulation V_0^2 / rating``), ``V_0 / 2 (1 + sqrt(1 - P / P_max))``, for a draw below
+    ``P_max = rating / (4 regulation)``, and has none for one above it: it collapses to 0."""
+    from types import SimpleNamespace
+
+    from maglev_mj.drive.sections import bus_add, bus_now_v
+
+    rating, v0 = 1.0e6, 1200.0
+    p_max = rating / (4 * regulation)
+    for fraction, settles in ((0.5, True), (0.95, True), (1.05, False)):
+        db = SimpleNamespace(bus_droop_per_w=regulation / rating, dc_link_v=v0, bus_w=np.zeros(2), bus_roll=True)
+        links = []
+        for _ in range(2000):
+            links.append(bus_now_v.py_func(db, v0))
+            bus_add.py_func(db, fraction * p_max, links[-1])
+        if settles:
+            assert links[-1] == pytest.approx(v0 / 2 * (1 + np.sqrt(1 - fraction)), rel=1e-9)
+            assert min(links) > v0 / 2
+        else:  # no steady state: the link falls to 0 (where nothing can be drawn, so it comes back, and falls again)
+            assert min(links[:200]) == 0.0 and max(links[-100:]) - min(links[-100:]) > v0 / 2
+
+
 def test_the_link_falls_by_the_previous_periods_current(tmp_path):
     """Every period's DC link is the no-load link less the substation's drop under the current it gave over the
     period before, ``R I`` with ``R = regulation V_n^2 / rating`` and ``I = P / V`` (braking energy goes back at the
