@@ -95,21 +95,25 @@ def trip(result: Result, path: str | Path) -> Path:
 def wayside(result: Result, path: str | Path) -> Path:
     """Write the wayside power profile of ``result`` (a run over stator sections) to the PNG ``path``:
     the supply's and the braking resistor's power against station (the substations marked, each at the
-    middle of the stretch it feeds) and against time, the peak annotated; return it."""
+    middle of the stretch it feeds) and against time, the peak annotated; return it. A train's: all its cars'
+    power together, against the lead's station."""
+    from .channels import car_channels
     from .guideway.stator import substation_spacing_m
 
     p, ch = result.params, result.channels
     n = result.n_samples
+    train = p.train.cars > 1 and p.line.trains == 1
+    cars = [car_channels(ch, i) for i in range(p.train.cars)] if train else [ch]
     t = np.asarray(ch.get("time_s", np.arange(n)), float)
     x = np.asarray(ch.get("station_m", np.zeros(n)), float)
-    sub = np.asarray(ch.get("substation_power_w", np.full(n, np.nan)), float)
-    res = np.asarray(ch.get("braking_resistor_w", np.zeros(n)), float)
+    sub = sum(np.asarray(c.get("substation_power_w", np.full(n, np.nan)), float) for c in cars)
+    res = sum(np.asarray(c.get("braking_resistor_w", np.zeros(n)), float) for c in cars)
     long_line = p.track.length_m >= 2e3
     xs, x_unit = (x / 1e3, "km") if long_line else (x, "m")
     w, w_unit = (1e-6, "MW") if np.nanmax(np.abs(sub), initial=0.0) >= 2e6 else (1e-3, "kW")
     fig, axes = _figure(2, height_in=2.8, width_in=11.0, sharex=False)  # station above, time below
     ax_x, ax_t = axes
-    peak = mx.substation_power_peak_w(ch)
+    peak = mx.substation_power_peak_w({"substation_power_w": sub})
     k = int(np.nanargmax(sub)) if peak is not None else None
     for ax, xx, lab in ((ax_x, xs, f"station [{x_unit}]"), (ax_t, t, "time [s]")):
         ax.plot(xx, sub * w, color="tab:blue", lw=0.8, label="from the supply (negative: regenerated)")
@@ -142,19 +146,27 @@ def wayside(result: Result, path: str | Path) -> Path:
         window, rating = loads["overload_s"], loads["rating_w"]
         from .guideway.report import run_substation_power
 
-        power = run_substation_power(p, ch)
+        power = run_substation_power(p, *cars)
         for j, row in enumerate(power["per_substation_w"]):
-            ax_t.plot(power["time_s"], mx.trailing_mean(power["time_s"], np.abs(row), window) * w, lw=1.2,
-                      color=("tab:orange", "tab:green", "tab:purple", "tab:brown")[j % 4],
-                      label=f"substation {j + 1}: |P| over {window:g} s")
+            colour = ("tab:orange", "tab:green", "tab:purple", "tab:brown")[j % 4]
+            mean = mx.trailing_mean(power["time_s"], np.abs(row), window)
+            if np.isfinite(mean).any():
+                ax_t.plot(power["time_s"], mean * w, lw=1.2, color=colour, label=f"substation {j + 1}: |P| over {window:g} s")
+            else:  # a record shorter than the window: its whole mean, what the short-time verdict takes
+                span = float(power["time_s"][-1] - power["time_s"][0]) if len(power["time_s"]) else 0.0
+                ax_t.axhline(loads["short_time_w"][j] * w, lw=1.2, color=colour, ls=":",
+                             label=f"substation {j + 1}: mean |P| of the {span:.3g} s record (< {window:g} s)")
         ax_t.axhline(rating * w, color="0.3", lw=0.8, ls="--", label=f"rating {rating * w:.3g} {w_unit}")
         ax_t.axhline(loads["overload_pu"] * rating * w, color="tab:red", lw=0.8, ls="--",
                      label=f"{loads['overload_pu']:g} pu for {window:g} s")
     for i, ax in enumerate(axes):
         _legend(ax, x=legend_x.get(i, 1.01))
     s = result.summary
-    what = "Wayside power"
-    if s.get("energy_supply_kwh") is not None:
+    what = f"Wayside power of the {p.train.cars}-car train" if train else "Wayside power"
+    energy = sections.get("energy_kwh") or {}
+    if train and energy:
+        what += f": {energy['supply'] - energy['regenerated']:.3g} kWh net from the supply"
+    elif s.get("energy_supply_kwh") is not None:
         what += f": {s['energy_supply_kwh']:.3g} kWh net from the supply"
         if s.get("energy_supply_kwh_per_km") is not None:
             what += f" ({s['energy_supply_kwh_per_km']:.3g} kWh/km)"

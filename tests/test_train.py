@@ -167,23 +167,28 @@ def test_the_engines_agree_for_a_train():
     assert np.max(a["coupler_force_n/1"]) > 1e3  # the trailer pulled: the couplers at work
 
 
-def test_a_trains_cars_share_their_substations_bus():
+def test_a_trains_cars_share_their_substations_bus(tmp_path):
     """Three cars over sections on a weak substation (``wayside.substation_regulation_pu``): every car's inverters see
     one DC link each period, the no-load link less the drop under the current the whole train (all three cars) drew
-    the period before, to the bit; the compiled train loop and the reference loop agree bit for bit."""
+    the period before, to the bit; the compiled train loop and the reference loop agree bit for bit. The train's
+    summary has the whole train's wayside: its peak and its substation's load are the cars' summed power, its least
+    link the bus's, its energy the cars' (within the 1 % a record's trapezoids differ from the loop's exact totals)."""
+    from maglev_mj import metrics as mx
     from maglev_mj.channels import car_channel
     from maglev_mj.drive.bank import bus_droop_per_w
+    from maglev_mj.train import run_train
 
     p = load_scenario(BASELINE, {**TRAIN, "coupler.length_m": 3.7, "profile.start_station_m": 18.0,
                                  "lsm.stator": "sections", "wayside.substation_rating_w": 1.0e4,
                                  "wayside.substation_regulation_pu": 0.06, "profile.start_delay_s": 0.0,
                                  "sim.duration_s": 0.4, "sim.record_every": 1})
-    train = TrainSimulation(p)
-    a = train.run()[0]
+    res = run_train(p)
+    a = res.channels
     b = TrainSimulation(p, engine="python").run()[0]
     for name in a:
         assert np.array_equal(a[name], b[name], equal_nan=True), name
-    nominal = float(train.cars[0]._drives.stator.dc_link_v)
+    sections = res.summary["sections"]
+    nominal = sections["dc_link_v"]
     v = np.asarray(a["dc_link_v"], float)  # the lead's: every car's, below
     assert np.all(v > 0)
     current = sum(np.asarray(a[car_channel(c, "substation_power_w")], float)[:-1] * (nominal / v[:-1]) for c in range(3))
@@ -192,6 +197,16 @@ def test_a_trains_cars_share_their_substations_bus():
     for c in range(3):
         np.testing.assert_array_equal(a[car_channel(c, "dc_link_v")], link, err_msg=f"car {c}")
     assert np.min(link) < 0.9 * nominal
+    draws = [np.asarray(a[car_channel(c, "substation_power_w")], float) for c in range(3)]
+    total = draws[0] + draws[1] + draws[2]
+    assert sections["substation_power_peak_w"] == pytest.approx(np.max(total), rel=1e-12)
+    assert sections["substations"]["peak_w"] == [pytest.approx(np.max(np.abs(total)), rel=1e-12)]  # one substation
+    assert sections["dc_link_min_pu"] == pytest.approx(np.min(link) / nominal, rel=1e-15)
+    supply = sum(mx.integral(a["time_s"], np.maximum(d, 0.0)) for d in draws) / 3.6e6
+    assert sections["energy_kwh"]["supply"] == pytest.approx(supply, rel=0.01) and supply > 0
+    from maglev_mj.trip_plots import wayside
+
+    assert wayside(res, tmp_path / "wayside.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"  # the train's power
 
 
 @pytest.fixture(scope="module")

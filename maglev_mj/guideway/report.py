@@ -11,13 +11,14 @@ from .. import metrics as mx
 from ..params import Params
 from .stator import boundary_crossings_m, feeding_substation, stator_map, substation_spacing_m
 
-__all__ = ["section_summary", "substation_loads", "run_substation_power"]
+__all__ = ["section_summary", "substation_loads", "run_substation_power", "train_section_summary"]
 
 
-def run_substation_power(params: Params, channels: Mapping[str, np.ndarray]) -> dict:
+def run_substation_power(params: Params, *channels: Mapping[str, np.ndarray]) -> dict:
     """:func:`~maglev_mj.metrics.line_power` of one run: its power to the substation feeding the stretch its centre is
-    in (:func:`~maglev_mj.guideway.stator.feeding_substation`: a tripped one's neighbour while it back-feeds)."""
-    return mx.line_power([{k: channels[k] for k in ("time_s", "station_m", "substation_power_w")}],
+    in (:func:`~maglev_mj.guideway.stator.feeding_substation`: a tripped one's neighbour while it back-feeds). Several
+    ``channels``: a train's cars (each its own inverters, booked by its own centre), summed per substation."""
+    return mx.line_power([{k: ch[k] for k in ("time_s", "station_m", "substation_power_w")} for ch in channels],
                          substation_spacing_m=substation_spacing_m(params),
                          substation_of=lambda x, t: feeding_substation(params, x, t))
 
@@ -58,3 +59,24 @@ def section_summary(params: Params, channels: Mapping[str, np.ndarray], energy_j
             "substation_power_peak_w": mx.substation_power_peak_w(channels),
             "dc_link_min_pu": mx.dc_link_min_pu(channels, float(sm.dc_link_v)),
             "substations": substation_loads(params, run_substation_power(params, channels))}
+
+
+def train_section_summary(params: Params, cars: list[Mapping[str, np.ndarray]],
+                          energies: list[Mapping[str, float]]) -> dict:
+    """The ``sections`` key of a train's run (``cars``: each car's channels under their one-car names, lead first;
+    ``energies`` their loops' totals): the lead's :func:`section_summary` (the map, its boundary ripple), but the
+    wayside's numbers are the whole train's: ``energy_kwh`` the cars' :func:`~maglev_mj.metrics.section_energy_kwh`
+    summed, ``substation_power_peak_w`` the peak of the cars' summed supply power, ``dc_link_min_pu`` the least of
+    any car's link (one bus: the same), and ``substations`` each substation's load from every car (each booked by
+    its own centre)."""
+    out = section_summary(params, cars[0], energies[0])
+    per_car = [mx.section_energy_kwh(e) for e in energies]
+    if all(e is not None for e in per_car):
+        out["energy_kwh"] = {k: sum(e[k] for e in per_car) for k in per_car[0]}
+    power = run_substation_power(params, *cars)
+    out["substation_power_peak_w"] = power["line_power_peak_w"]
+    nominal = out["dc_link_v"]
+    lows = [mx.dc_link_min_pu(ch, nominal) for ch in cars]
+    out["dc_link_min_pu"] = min(lows) if all(low is not None for low in lows) else None
+    out["substations"] = substation_loads(params, power)
+    return out
