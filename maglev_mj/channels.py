@@ -75,8 +75,8 @@ SCALAR: dict[str, Channel] = {
     "braking_resistor_w": Channel("W", "drive", "braking power burnt in the substation's resistor (wayside.receptive "
                                   "= false)"),
     "dc_link_v": Channel("V", "drive", "the inverters' DC link over the period (true, not the sensor's): nominal, less "
-                         "a supply sag (faults.dc_sag_*) and the substation's fall under the previous period's load "
-                         "(wayside.substation_regulation_pu); each wayside inverter's with stator sections, the full "
+                         "a supply sag (faults.dc_sag_*) and the substation's drop under the current it gave over the "
+                         "previous period (wayside.substation_regulation_pu); each wayside inverter's with stator sections, the full "
                          "drive's with vehicle-following drives"),
     # sensors and estimator (what the controller sees)
     "pos_reading_m": Channel("m", "sensors", "forward position sensor reading (18 mm steps, faults included)"),

@@ -409,10 +409,11 @@ class WaysideParams:
         60.0, "how long that overload may last: the window a substation's load is averaged over against it "
         "(class VI: 1 min)", gt=0)
     substation_regulation_pu: float = p(
-        0.0, "how far each substation's DC bus falls at its rated load, per unit of its no-load voltage (a rectifier "
+        0.0, "how far each substation's DC bus falls at its rated current, per unit of its no-load voltage (a rectifier "
         "group's inherent regulation: its transformer's short-circuit impedance; about 0.06 for a 12-pulse diode "
-        "group); the fall is proportional to the load the vehicle or train draws (braking energy goes back at the "
-        "no-load voltage); 0 = a stiff bus. Needs substation_rating_w (docs/guide/sections.md)", ge=0, le=0.25)
+        "group): a source behind a resistance, its drop the current the vehicle or train draws times that resistance "
+        "(braking energy goes back at the no-load voltage); 0 = a stiff bus. Needs substation_rating_w "
+        "(docs/guide/sections.md)", ge=0, le=0.25)
 
 
 @dataclass
@@ -1077,7 +1078,7 @@ def _check_wayside(pr: Params, bad) -> None:
                       'needs lsm.stator = "sections": the vehicle-following drives have no substations')
         if not w.substation_rating_w > 0:
             raise bad("wayside.substation_regulation_pu", w.substation_regulation_pu,
-                      "needs wayside.substation_rating_w (the load the fall is per unit of), not 0")
+                      "needs wayside.substation_rating_w (the load its drop is per unit of), not 0")
         if pr.line.trains > 1 and pr.line.inverter_sets > 1:
             raise bad("wayside.substation_regulation_pu", w.substation_regulation_pu,
                       f"needs line.inverter_sets = 1 on a line (one train per substation's stretch: each train's "
