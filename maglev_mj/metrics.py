@@ -856,10 +856,16 @@ def substation_duty(time_s: np.ndarray, per_substation_w: np.ndarray, *, rating_
     ``continuous_within_rating`` (given ``headway_s``: every ``rated_headway_s <= headway_s``; None without),
     ``within_rating`` (the verdicts that apply); and ``required_rating_w``, per substation the least continuous
     rating within both (``required_rating_max_w`` the largest: a sweep's table keeps scalars) (the short-time load over ``overload_pu``; the energy per train over ``headway_s``, given
-    one). With
-    ``rating_w = 0`` (unrated) the loads and the required ratings alone, every verdict and ``rated_headway_s``
-    None."""
-    load = np.abs(np.nan_to_num(np.atleast_2d(np.asarray(per_substation_w, float))))
+    one). The voltage's side (``wayside.substation_regulation_pu``, :func:`~maglev_mj.drive.sections.bus_now_v`):
+    ``peak_draw_w`` the largest power drawn (``P`` > 0) and ``regulation_limit_pu`` the largest inherent regulation
+    at which the substation still carries it, ``rating / (4 peak_draw)`` (a source behind a resistance gives at most
+    ``V_0^2 / 4R``; beyond, the bus collapses; a one-sample spike counts: conservative), ``regulation_limit_min_pu``
+    the least over the substations (None where nothing was drawn). With
+    ``rating_w = 0`` (unrated) the loads and the required ratings alone, every verdict, ``rated_headway_s`` and the
+    regulation limits None."""
+    draw = np.atleast_2d(np.nan_to_num(np.asarray(per_substation_w, float)))
+    peak_draw = [float(max(row.max(), 0.0)) if row.size else 0.0 for row in draw]
+    load = np.abs(draw)
     edges, cum = _running_integral(time_s, load)
     span = float(edges[-1] - edges[0])
     window = min(float(overload_s), span)
@@ -880,11 +886,14 @@ def substation_duty(time_s: np.ndarray, per_substation_w: np.ndarray, *, rating_
     st_ok = all(x <= overload_pu * rating_w for x in short) if rated else None
     cont_ok = (all(h <= headway_s for h in headways) if headway_s is not None else None) if rated else None
     verdicts = [v for v in (st_ok, cont_ok) if v is not None]
+    reg_limit = [rating_w / (4.0 * d) if rated and d > 0.0 else None for d in peak_draw]
     return {"rating_w": float(rating_w), "overload_pu": float(overload_pu), "overload_s": float(overload_s),
             "peak_w": peak, "short_time_w": short, "energy_per_train_kwh": [e / 3.6e6 for e in energy],
             "rated_headway_s": headways, "short_time_within_rating": st_ok,
             "continuous_within_rating": cont_ok, "within_rating": all(verdicts) if verdicts else None,
-            "required_rating_w": required, "required_rating_max_w": max(required, default=0.0)}
+            "required_rating_w": required, "required_rating_max_w": max(required, default=0.0),
+            "peak_draw_w": peak_draw, "regulation_limit_pu": reg_limit,
+            "regulation_limit_min_pu": min((r for r in reg_limit if r is not None), default=None)}
 
 
 def closest_approach(ahead: Mapping[str, np.ndarray], behind: Mapping[str, np.ndarray], *, length_m: float,

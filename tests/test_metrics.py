@@ -339,7 +339,8 @@ def test_ripple_ratio_of_a_sine_on_a_mean_and_its_window():
 def test_substation_duty_against_brute_force_windows_and_its_verdicts():
     """The short-time load is the largest mean of |P| over any window; on a uniform record and a window of whole
     samples that is the largest sum of that many consecutive samples (brute force), to rounding. The energy per
-    train, the rated headway and the two verdicts follow from it, each flipped by a rating just either side."""
+    train, the rated headway and the two verdicts follow from it, each flipped by a rating just either side; the
+    regulation limit from the largest draw."""
     rng = np.random.default_rng(3)
     dt, n, k = 0.1, 900, 600  # 90 s at 10 Hz, a 60 s window
     t = (np.arange(n) + 1) * dt
@@ -372,6 +373,16 @@ def test_substation_duty_against_brute_force_windows_and_its_verdicts():
     for factor, ok in ((1.0 + 1e-9, True), (1.0 - 1e-6, False)):
         d = mx.substation_duty(t, p, rating_w=need * factor, overload_pu=3.0, overload_s=60.0, trains=2, headway_s=50.0)
         assert d["within_rating"] is ok
+    # the voltage's limit: the largest draw (P > 0; not |P|) is what a source behind a resistance must carry,
+    # rating / (4 regulation); a substation that only took energy back has none
+    d = mx.substation_duty(t, p, rating_w=4e5, overload_pu=3.0, overload_s=60.0)
+    assert d["peak_draw_w"] == p.max(axis=1).tolist() and all(x > 0 for x in d["peak_draw_w"])
+    assert d["regulation_limit_pu"] == pytest.approx((4e5 / (4 * p.max(axis=1))).tolist(), rel=1e-15)
+    assert d["regulation_limit_min_pu"] == min(d["regulation_limit_pu"])
+    back = mx.substation_duty(t, -np.abs(p[:1]), rating_w=4e5, overload_pu=3.0, overload_s=60.0)
+    assert back["peak_draw_w"] == [0.0] and back["regulation_limit_pu"] == [None]
+    assert back["regulation_limit_min_pu"] is None
+    assert unrated["regulation_limit_pu"] == [None] * 3 and unrated["regulation_limit_min_pu"] is None
     # a record shorter than the window: its whole mean (never less than the window's mean with the rest unloaded)
     short = mx.substation_duty(t[:100], p[:, :100], rating_w=1.0, overload_pu=3.0, overload_s=60.0)
     assert short["short_time_w"] == pytest.approx(a[:, :100].mean(axis=1).tolist(), rel=1e-12)
