@@ -474,6 +474,16 @@ class ControllerParams:
         "0.9 Hz guidance yaw mode (0: none)", ge=0)
     yaw_rate_filter_hz: float = p(
         10.0, "corner of the yaw-rate derivative filter on the lateral gap sensors; 10x the 0.9 Hz yaw mode", gt=0)
+    supply_limit_from_pu: float = p(
+        0.0, "motoring, the thrust is limited once the DC-link reading falls below this fraction of its nominal, "
+        "linearly to none at supply_limit_to_pu (a drive limiting its current on a weak supply, as EN 50388-1 asks "
+        "of trains; it keeps a weak substation's bus from collapsing); 0 = never", ge=0, le=1)
+    supply_limit_to_pu: float = p(
+        0.5, "the DC-link fraction at which that limit leaves no thrust; 0.5: where a source behind a resistance "
+        "gives its most power", ge=0, lt=1)
+    supply_limit_filter_hz: float = p(
+        10.0, "low-pass corner of the DC-link reading that limit uses (16 ms): slow beside the bus's period-by-period "
+        "response, quick beside the speed loop's 1 Hz", gt=0)
 
 
 @dataclass
@@ -1070,7 +1080,13 @@ def _check_cross(pr: Params, source: str) -> None:
 
 def _check_wayside(pr: Params, bad) -> None:
     """A substation's regulation needs its rating (the load it is per unit of), the sections, and on a line one
-    train per substation's stretch (each train's loop holds its own bus)."""
+    train per substation's stretch (each train's loop holds its own bus); the drives' supply limit falls from above
+    where it ends."""
+    c = pr.controller
+    if c.supply_limit_from_pu > 0 and c.supply_limit_to_pu >= c.supply_limit_from_pu:
+        raise bad("controller.supply_limit_to_pu", c.supply_limit_to_pu,
+                  f"must be below controller.supply_limit_from_pu = {c.supply_limit_from_pu:g} (the limit falls from "
+                  f"there to none here)")
     w = pr.wayside
     if w.substation_regulation_pu > 0:
         if pr.lsm.stator != "sections":

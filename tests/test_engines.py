@@ -385,6 +385,10 @@ FAULT_SETS = {
     "substation_regulation_and_sag": {"lsm.stator": "sections", "wayside.substation_rating_w": 500.0,
                                       "wayside.substation_regulation_pu": 0.06, "faults.dc_sag_s": 0.3,
                                       "faults.dc_sag_fraction": 0.2},
+    # the drives' current limit falls with the link (the profile waits meanwhile)
+    "supply_limited": {"lsm.stator": "sections", "wayside.substation_rating_w": 500.0,
+                       "wayside.substation_regulation_pu": 0.06, "controller.supply_limit_from_pu": 0.9,
+                       "profile.start_delay_s": 0.0},
 }
 
 
@@ -403,10 +407,11 @@ def test_engines_agree_bit_for_bit_under_faults(name):
         for key in a:
             np.testing.assert_array_equal(a[key], b[key], err_msg=f"{other}: {key}")
         assert sim_c.energy == sim_p.energy, other
-    if "wayside.substation_regulation_pu" in FAULT_SETS[name]:  # the bus fell under the load, and in the sag
+    if "wayside.substation_regulation_pu" in FAULT_SETS[name]:  # the bus fell under the load (and in the sag)
         nominal = float(sim_c._drives.stator.dc_link_v)
         assert np.min(a["dc_link_v"][a["time_s"] < 0.3]) < 0.95 * nominal
-        assert np.max(a["dc_link_v"][a["time_s"] >= 0.3]) <= 0.8 * nominal
+        if "faults.dc_sag_s" in FAULT_SETS[name]:
+            assert np.max(a["dc_link_v"][a["time_s"] >= 0.3]) <= 0.8 * nominal
     if "faults.power_off_s" in FAULT_SETS[name]:  # the faults acted: the currents fell to zero after the gates went off
         after = a["time_s"] > 0.45
         assert np.max(np.abs(a["drive_iq_a/left_0"][after])) == 0.0

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from maglev_mj.drive.bank import bus_droop_per_w
+from maglev_mj.drive.sections import BUS_FLOOR_PU
 from maglev_mj.errors import ScenarioError
 from maglev_mj.params import load_scenario
 from maglev_mj.sim import Simulation, run_scenario
@@ -22,17 +23,19 @@ def _params(**overrides):
 
 def _link(nominal_v, droop_per_w, draw_w, link_v):
     """The link each period from the draws (W) and links (V) of the period before: the no-load link less the drop
-    ``droop V_n max(P V_n / V, 0)`` (none before the first period; no current drawn at a collapsed link)."""
-    current = np.where(link_v[:-1] > 0, draw_w[:-1] * (nominal_v / np.where(link_v[:-1] > 0, link_v[:-1], 1.0)), 0.0)
+    ``droop V_n max(P V_n / V, 0)`` (none before the first period, none after one at the floor), the floor at the
+    least."""
+    up = link_v[:-1] > BUS_FLOOR_PU * nominal_v
+    current = np.where(up, draw_w[:-1] * (nominal_v / np.where(up, link_v[:-1], 1.0)), 0.0)
     drop = np.concatenate([[0.0], droop_per_w * np.maximum(0.0, current)])
-    return np.maximum(0.0, nominal_v - nominal_v * drop)
+    return np.maximum(BUS_FLOOR_PU * nominal_v, nominal_v - nominal_v * drop)
 
 
 @pytest.mark.parametrize("regulation", [0.06, 0.2])
 def test_a_steady_draw_settles_where_a_source_behind_a_resistance_does_and_beyond_its_limit_collapses(regulation):
     """The bus kernels alone, a steady draw ``P`` period after period: the link settles on the upper root of
     ``V = V_0 - R P / V`` (``R = regulation V_0^2 / rating``), ``V_0 / 2 (1 + sqrt(1 - P / P_max))``, for a draw below
-    ``P_max = rating / (4 regulation)``, and has none for one above it: it collapses to 0."""
+    ``P_max = rating / (4 regulation)``, and has none for one above it: it collapses (to the floor, a thousandth)."""
     from types import SimpleNamespace
 
     from maglev_mj.drive.sections import bus_add, bus_now_v
@@ -48,8 +51,8 @@ def test_a_steady_draw_settles_where_a_source_behind_a_resistance_does_and_beyon
         if settles:
             assert links[-1] == pytest.approx(v0 / 2 * (1 + np.sqrt(1 - fraction)), rel=1e-9)
             assert min(links) > v0 / 2
-        else:  # no steady state: the link falls to 0 (where nothing can be drawn, so it comes back, and falls again)
-            assert min(links[:200]) == 0.0 and max(links[-100:]) - min(links[-100:]) > v0 / 2
+        else:  # no steady state: the link collapses to its floor (where little is drawn, so it comes back, and falls again)
+            assert min(links[:200]) == BUS_FLOOR_PU * v0 and max(links[-100:]) - min(links[-100:]) > v0 / 2
 
 
 def test_the_link_falls_by_the_previous_periods_current(tmp_path):
@@ -86,7 +89,7 @@ def test_a_weak_substation_costs_the_trip_its_top_speed_and_a_weaker_one_collaps
     """The baseline trip on a substation rated a sixth of the vehicle's 0.6 MW peak: at the usual 6 % regulation its
     bus falls below 0.6 pu and the inverters' margin still carries the 10 m/s cruise (within 1 %); at 15 % the drop
     outruns the load (a source behind a resistance carries at most ``rating / (4 regulation)``), the bus collapses
-    to 0, and the vehicle neither reaches 6 m/s nor the end of its 117 m trip."""
+    to its floor, and the vehicle neither reaches 6 m/s nor the end of its 117 m trip."""
     def trip(regulation):
         p = load_scenario(BASELINE, {"lsm.stator": "sections", "wayside.substation_rating_w": 1.0e5,
                                      "wayside.substation_regulation_pu": regulation})
@@ -99,7 +102,7 @@ def test_a_weak_substation_costs_the_trip_its_top_speed_and_a_weaker_one_collaps
     v_stiff, low_stiff, end_stiff = trip(0.0)
     v_usual, low_usual, end_usual = trip(0.06)
     v_weak, low_weak, end_weak = trip(0.15)
-    assert low_stiff == 1.0 and 0.3 < low_usual < 0.6 and low_weak == 0.0
+    assert low_stiff == 1.0 and 0.3 < low_usual < 0.6 and low_weak == BUS_FLOOR_PU
     assert v_stiff == pytest.approx(10.0, rel=0.01) and v_usual == pytest.approx(v_stiff, rel=0.01)
     assert end_usual == pytest.approx(end_stiff, abs=0.01)
     assert v_weak < 6.0 and end_weak < end_stiff - 10.0
@@ -110,9 +113,12 @@ def test_a_weak_substation_costs_the_trip_its_top_speed_and_a_weaker_one_collaps
     ({"lsm.stator": "sections", "wayside.substation_regulation_pu": 0.06}, "needs wayside.substation_rating_w"),
     ({"lsm.stator": "sections", "wayside.substation_rating_w": 1e5, "wayside.substation_regulation_pu": 0.3},
      "must be <= 0.25"),
+    ({"controller.supply_limit_from_pu": 0.5, "controller.supply_limit_to_pu": 0.5}, "must be below"),
 ])
 def test_a_regulation_without_its_rating_or_sections_is_a_one_line_error(overrides, why):
-    with pytest.raises(ScenarioError, match="wayside.substation_regulation_pu") as e:
+    key = "controller.supply_limit_to_pu" if "controller.supply_limit_to_pu" in overrides else \
+        "wayside.substation_regulation_pu"
+    with pytest.raises(ScenarioError, match=key) as e:
         load_scenario(BASELINE, overrides)
     assert why in str(e.value) and "\n" not in str(e.value)
 
@@ -141,3 +147,46 @@ def test_maglev_run_prints_the_least_link(tmp_path):
     assert len(low) == 1 and 0.0 < low[0] < 0.9, weak.stdout + weak.stderr
     stiff = subprocess.run(args + ["--out", str(tmp_path / "b")], capture_output=True, text=True, timeout=300)
     assert "dc_link_min_pu" not in stiff.stdout and "substations_within_rating" in stiff.stdout
+
+
+# --------------------------------------------------------------------------- the drives' supply limit
+
+def test_the_supply_limit_is_full_above_its_start_none_at_its_end_and_never_braking():
+    """``controller.supply_limit_*``: the fraction of the current limit the thrust may take is 1 down to 0.8 of the
+    nominal link, linear to 0 at 0.5, on the low-passed reading (its filter a first-order lag); braking, or off, 1."""
+    from maglev_mj.control.controller import CC, CONFIG, CS, STATUS, supply_limit
+
+    cc, cs = np.zeros(len(CONFIG)), np.zeros(len(STATUS))
+    cc[CC.dc_link_nominal_v], cc[CC.supply_limit_from_pu], cc[CC.supply_limit_to_pu] = 1000.0, 0.8, 0.5
+    cc[CC.supply_filter_gain] = 1.0  # no lag: the reading itself
+    limit = supply_limit.py_func
+    for reading, fraction in ((1000.0, 1.0), (800.0, 1.0), (650.0, 0.5), (560.0, 0.2), (500.0, 0.0), (300.0, 0.0)):
+        assert limit(cc, cs, reading, 1e5) == pytest.approx(fraction, abs=1e-12)
+        assert cs[CS.dc_link_filtered_v] == reading
+    assert limit(cc, cs, 300.0, -1e5) == 1.0  # braking: never limited
+    cc[CC.supply_filter_gain], cs[CS.dc_link_filtered_v] = 0.25, 1000.0
+    limit(cc, cs, 600.0, 1e5)
+    assert cs[CS.dc_link_filtered_v] == 900.0  # a quarter of the way each period
+    cc[CC.supply_limit_from_pu] = 0.0
+    assert limit(cc, cs, 100.0, 1e5) == 1.0  # off
+
+
+def test_the_supply_limit_keeps_a_weak_substations_bus_from_collapsing():
+    """The urban car's first 125 s on 1 MW substations of 15 % regulation (the most they carry, 1.67 MW, is below its
+    2.17 MW peak): without the limit the bus collapses (to its floor) as the car accelerates to the line's speed; with it
+    (from 0.8 pu) the link stays above 0.5 pu, the profile waits for the held-back car, which keeps to within 1 m of
+    it and never runs more than 0.5 m/s over the line's 44.4 m/s."""
+    base = {"lsm.stator": "sections", "wayside.substation_regulation_pu": 0.15, "sim.duration_s": 125.0}
+    runs = {}
+    for lim in (0.0, 0.8):
+        sim = Simulation(load_scenario("urban_line", {**base, "controller.supply_limit_from_pu": lim}))
+        ch, completed, reason = sim.run()
+        assert completed, reason
+        runs[lim] = (ch, float(sim._drives.stator.dc_link_v))
+    ch, nominal = runs[0.0]
+    assert np.min(ch["dc_link_v"]) == BUS_FLOOR_PU * nominal
+    ch, nominal = runs[0.8]
+    assert np.min(ch["dc_link_v"]) > 0.5 * nominal
+    assert np.max(np.abs(ch["pos_ref_m"] - ch["station_m"])) < 1.0
+    assert np.max(ch["speed_m_s"]) < 44.4 + 0.5
+    assert ch["pos_ref_m"][-1] < runs[0.0][0]["pos_ref_m"][-1]  # the profile did wait

@@ -176,6 +176,7 @@ def test_a_trains_cars_share_their_substations_bus(tmp_path):
     from maglev_mj import metrics as mx
     from maglev_mj.channels import car_channel
     from maglev_mj.drive.bank import bus_droop_per_w
+    from maglev_mj.drive.sections import BUS_FLOOR_PU
     from maglev_mj.train import run_train
 
     p = load_scenario(BASELINE, {**TRAIN, "coupler.length_m": 3.7, "profile.start_station_m": 18.0,
@@ -193,7 +194,7 @@ def test_a_trains_cars_share_their_substations_bus(tmp_path):
     assert np.all(v > 0)
     current = sum(np.asarray(a[car_channel(c, "substation_power_w")], float)[:-1] * (nominal / v[:-1]) for c in range(3))
     drop = np.concatenate([[0.0], bus_droop_per_w(p) * np.maximum(0.0, current)])
-    link = np.maximum(0.0, nominal - nominal * drop)
+    link = np.maximum(BUS_FLOOR_PU * nominal, nominal - nominal * drop)
     for c in range(3):
         np.testing.assert_array_equal(a[car_channel(c, "dc_link_v")], link, err_msg=f"car {c}")
     assert np.min(link) < 0.9 * nominal

@@ -47,10 +47,15 @@ from .sections import SectionControl, SectionInputs, SectionOutputs, section_con
 from .profile import Profile
 
 _SQRT3 = math.sqrt(3.0)
+#: with the supply limit on (``controller.supply_limit_from_pu``): the profile's clock stops while the limit holds
+#: the thrust and the vehicle is this far behind it, so that it is not chased afterwards past the line's speed (the
+#: position loop's catch-up speed over the reference is about pi f_v times the error: 0.8 m/s at 1 Hz)
+PROFILE_WAIT_M = 0.25
 
 #: VectorController.config: the design constants of the kernel
 CONFIG = ("period_s", "gap_sum_m", "i_ref_a", "current_limit_pu", "mass_kg", "kv_1_s", "kx_1_s2", "start_station_m",
-          "speed_filter_gain", "yaw_damping_n_m_s", "yaw_rate_filter_gain", "yaw_rate_filter_rad_s")
+          "speed_filter_gain", "yaw_damping_n_m_s", "yaw_rate_filter_gain", "yaw_rate_filter_rad_s",
+          "dc_link_nominal_v", "supply_limit_from_pu", "supply_limit_to_pu", "supply_filter_gain")
 #: the scalar readings the kernel takes (the arrays come separately)
 SCALAR_READINGS = ("time_s", "position_m", "position_mark_m", "dc_link_v")
 #: rows of VectorController.out, per drive: the command for the next period and the current commands
@@ -58,7 +63,7 @@ OUTPUTS = ("v_mag_v", "angle_rad", "id_cmd_a", "iq_cmd_a", "lift_cmd_n")
 #: VectorController.status: its internal signals of the last period (what the recorder shows)
 STATUS = ("accel_model_m_s2", "x_hat_m", "v_hat_m_s", "theta_hat_rad", "x_ref_m", "v_ref_m_s", "a_ref_m_s2",
           "thrust_cmd_n", "lift_active_cmd_n", "iq_applied_pu", "v_filtered_m_s", "yaw_filtered_rad",
-          "yaw_moment_cmd_n_m")
+          "yaw_moment_cmd_n_m", "dc_link_filtered_v", "profile_delay_s")
 CC = index_map("VectorConfig", CONFIG)
 RD = index_map("ScalarReadings", SCALAR_READINGS)
 OUT = index_map("VectorOutputs", OUTPUTS)
@@ -117,6 +122,27 @@ class VectorKernel(NamedTuple):
 
 
 @inlined
+def supply_limit(cc, cs, dc_link_v, power_w):
+    """The fraction of the current limit the thrust may take while motoring (``power_w`` > 0, the thrust times the
+    speed estimate), from the DC-link reading ``dc_link_v`` (V) low-passed (``controller.supply_limit_filter_hz``;
+    the filter's state in ``cs``): 1 down to ``supply_limit_from_pu`` of the nominal link, falling linearly to 0 at
+    ``supply_limit_to_pu``; always 1 braking, or with the limit off (``supply_limit_from_pu`` = 0). A drive whose
+    current limit falls as its supply's voltage does (EN 50388-1's factor for trains on a weak catenary) keeps a
+    weak substation's bus from collapsing; the filter keeps the limit from chasing the bus's own response to it
+    period by period (unfiltered, that loop oscillates)."""
+    u_from = cc[CC.supply_limit_from_pu]
+    if u_from <= 0.0:
+        return 1.0
+    v_f = cs[CS.dc_link_filtered_v] + cc[CC.supply_filter_gain] * (dc_link_v - cs[CS.dc_link_filtered_v])
+    cs[CS.dc_link_filtered_v] = v_f
+    if power_w <= 0.0:
+        return 1.0
+    u_to = cc[CC.supply_limit_to_pu]
+    u = v_f / cc[CC.dc_link_nominal_v]
+    return min(1.0, max(0.0, (u - u_to) / (u_from - u_to)))
+
+
+@inlined
 def yaw_damping_moment(vk, lateral_m):
     """The yaw damper's moment command (N m, about body z, nose left positive) from the lateral readings (compiled).
 
@@ -170,7 +196,8 @@ def controller_step(vk, rd, lev_gap_m, lateral_m, line_current_a):
     g3_mean = gap_sum - g1_mean
 
     # profile and velocity loop, on the low-passed speed estimate (VelocityLoop: the mark-phase ripple)
-    x_ref, v_ref, a_ref, _ = sample_profile(vk.profile_table, cc[CC.start_station_m], time_s)
+    delay = cs[CS.profile_delay_s]  # how long the profile has waited for a supply-limited vehicle (0: never)
+    x_ref, v_ref, a_ref, _ = sample_profile(vk.profile_table, cc[CC.start_station_m], time_s - delay)
     v_filt = cs[CS.v_filtered_m_s] + cc[CC.speed_filter_gain] * (v_hat - cs[CS.v_filtered_m_s])
     cs[CS.v_filtered_m_s] = v_filt
     f_mean = segment_forces(laws_c, g1_mean, g3_mean, 0.0, v_hat, 0.0, 1.0)
@@ -179,6 +206,13 @@ def controller_step(vk, rd, lev_gap_m, lateral_m, line_current_a):
     f_cmd = velocity_command(cc[CC.kv_1_s], cc[CC.kx_1_s2], cc[CC.mass_kg], x_ref, v_ref, a_ref, x_hat, v_filt,
                              drag_hat)
     iq_pu = f_cmd / th_pu_total
+    if cc[CC.supply_limit_from_pu] > 0.0:  # the drives' current limit falls with their supply's voltage
+        cap = supply_limit(cc, cs, dc_link_v, f_cmd * v_hat) * cc[CC.current_limit_pu]
+        if abs(iq_pu) > cap:
+            iq_pu = math.copysign(cap, iq_pu)
+            f_cmd = iq_pu * th_pu_total
+            if x_ref - x_hat > PROFILE_WAIT_M:  # held back and behind: the profile waits (its clock stops)
+                cs[CS.profile_delay_s] = delay + T
 
     # vertical loop; yaw damper
     sx = vk.sections
@@ -410,8 +444,13 @@ class VectorController:
                                    kv_1_s=self.velocity.kv, kx_1_s2=self.velocity.kx,
                                    start_station_m=self.profile.start_station_m,
                                    speed_filter_gain=self.velocity.filter_gain, yaw_damping_n_m_s=c.yaw_damping_n_m_s,
-                                   yaw_rate_filter_gain=1.0 - math.exp(-w_yaw * T), yaw_rate_filter_rad_s=w_yaw)
+                                   yaw_rate_filter_gain=1.0 - math.exp(-w_yaw * T), yaw_rate_filter_rad_s=w_yaw,
+                                   dc_link_nominal_v=float(stator_map(params).dc_link_v) if params.lsm.stator ==
+                                   "sections" else params.inverter.dc_link_v,
+                                   supply_limit_from_pu=c.supply_limit_from_pu, supply_limit_to_pu=c.supply_limit_to_pu,
+                                   supply_filter_gain=1.0 - math.exp(-2.0 * math.pi * c.supply_limit_filter_hz * T))
         self.status = np.zeros(len(STATUS))
+        self.status[CS.dc_link_filtered_v] = self.config[CC.dc_link_nominal_v]  # the supply limit's filter, at rest
         self._rd = np.zeros(len(SCALAR_READINGS))  # the scalar readings, as the kernel takes them
         self._gap_in, self._lat_in = np.zeros(self.n_seg), np.zeros(self.n_seg)  # the array readings, ditto
         self._cur_in = np.zeros(n_out, complex)

@@ -34,14 +34,19 @@ from ..magnetics import WAVENUMBER_PER_M
 from .bank import APPLIED
 from .period import drive_period
 
-__all__ = ["section_drives_period", "supply_split", "bus_now_v", "bus_add"]
+__all__ = ["section_drives_period", "supply_split", "bus_now_v", "bus_add", "BUS_FLOOR_PU"]
+
+
+#: a collapsed bus's link, per unit of its nominal: no voltage to speak of, but above 0, where the inverter model
+#: (its levels fractions of the link) is not defined
+BUS_FLOOR_PU = 1e-3
 
 
 @inlined
 def bus_now_v(db, vdc):
     """The DC link (V) of the inverters of ``db`` (:class:`~maglev_mj.drive.bank.DriveBank`) this period: ``vdc``
     (the no-load value, after any supply sag) less the substation's internal drop under the current it gave over
-    the previous period (``db.bus_w[0]``, per unit of the nominal link; none at the least).
+    the previous period (``db.bus_w[0]``, per unit of the nominal link; :data:`BUS_FLOOR_PU` of it at the least).
 
     The substation is a source behind a resistance ``R = regulation V_n^2 / rating`` (its inherent regulation at the
     rated current ``rating / V_n``), so the drop is ``R I = regulation / rating * V_n * P / V`` for a draw ``P`` at the
@@ -49,7 +54,7 @@ def bus_now_v(db, vdc):
     previous period's current, not this one's: the bus's capacitors hold its voltage over a period, and the draw
     depends on the voltage given (no algebraic loop)."""
     if db.bus_droop_per_w > 0.0:
-        return max(0.0, vdc - db.dc_link_v * db.bus_w[0])
+        return max(BUS_FLOOR_PU * db.dc_link_v, vdc - db.dc_link_v * db.bus_w[0])
     return vdc
 
 
@@ -62,7 +67,7 @@ def bus_add(db, substation_power_w, vdc):
     without one the braking chopper does, ``wayside.receptive``), and on a train one car's braking feeds another's
     draw first."""
     if db.bus_droop_per_w > 0.0:
-        if vdc > 0.0:
+        if vdc > BUS_FLOOR_PU * db.dc_link_v:  # a collapsed bus gives no current it could keep up (it recovers)
             db.bus_w[1] += substation_power_w * (db.dc_link_v / vdc)
         if db.bus_roll:
             db.bus_w[0] = db.bus_droop_per_w * max(0.0, db.bus_w[1])
