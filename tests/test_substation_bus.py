@@ -133,20 +133,20 @@ def test_a_regulation_on_a_line_of_shared_stretches_is_refused():
     assert load_scenario("urban_line", {**line, "line.inverter_sets": 1}).wayside.substation_regulation_pu == 0.06
 
 
-def test_maglev_run_prints_the_least_link(tmp_path):
+def test_maglev_run_prints_the_least_link(tmp_path, capsys):
     """``maglev run`` with a regulation prints the least DC link beside the rating's verdict (and without one, not)."""
-    import subprocess
-    import sys
+    from maglev_mj.cli import main
 
-    args = [sys.executable, "-m", "maglev_mj", "run", BASELINE, "--set", "lsm.stator=sections", "--set",
-            "sim.duration_s=1.0", "--set", "profile.start_delay_s=0", "--set", "wayside.substation_rating_w=2e4"]
-    weak = subprocess.run(args + ["--set", "wayside.substation_regulation_pu=0.06", "--out", str(tmp_path / "a")],
-                          capture_output=True, text=True, timeout=300)
-    lines = weak.stdout.splitlines()
-    low = [float(x.split(":")[1]) for x in lines if x.startswith("dc_link_min_pu:")]
-    assert len(low) == 1 and 0.0 < low[0] < 0.9, weak.stdout + weak.stderr
-    stiff = subprocess.run(args + ["--out", str(tmp_path / "b")], capture_output=True, text=True, timeout=300)
-    assert "dc_link_min_pu" not in stiff.stdout and "substations_within_rating" in stiff.stdout
+    args = ["run", BASELINE, "--set", "lsm.stator=sections", "--set", "sim.duration_s=1.0", "--set",
+            "profile.start_delay_s=0", "--set", "wayside.substation_rating_w=2e4"]
+    # 1 s of a 21 s trip: exit 1, the trip not done (and said so), the wayside's lines printed before that
+    assert main(args + ["--set", "wayside.substation_regulation_pu=0.06", "--out", str(tmp_path / "a")]) == 1
+    out = capsys.readouterr().out
+    low = [float(x.split(":")[1]) for x in out.splitlines() if x.startswith("dc_link_min_pu:")]
+    assert len(low) == 1 and 0.0 < low[0] < 0.9, out
+    assert main(args + ["--out", str(tmp_path / "b")]) == 1
+    out = capsys.readouterr().out
+    assert "dc_link_min_pu" not in out and "substations_within_rating" in out
 
 
 # --------------------------------------------------------------------------- the drives' supply limit
