@@ -717,8 +717,10 @@ def blueprint(result: Result, *, guideway_points_m: np.ndarray | None = None):
     drive = rrb.Grid(
         ts("Currents [A]", "/drive/id_a", "/drive/iq_a", "/control/id_cmd_a", "/control/iq_cmd_a"),
         ts("Current [pu]", "/drive/current_pu", "/reference/rated_current_pu"),
-        ts("Voltage [V]", "/drive/vd_v", "/drive/vq_v", "/drive/voltage_v"),
-        ts("Power [W]", "/drive/power_w", "/drive/copper_loss_w"),
+        ts("Voltage [V]: winding, and the inverters' DC link", "/drive/vd_v", "/drive/vq_v", "/drive/voltage_v",
+           "/drive/dc_link_v"),
+        ts("Power [W]: windings, copper, from the supply", "/drive/power_w", "/drive/copper_loss_w",
+           "/drive/substation_power_w"),
         ts("Per drive", "/drive/drive_id_a/**", "/drive/drive_iq_a/**"),
         ts("Per drive voltage [V]", "/drive/drive_voltage_v/**"),
         grid_columns=2, name="Drive")
