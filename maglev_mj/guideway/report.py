@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from typing import Mapping
+from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -11,7 +11,7 @@ from .. import metrics as mx
 from ..params import Params
 from .stator import boundary_crossings_m, feeding_substation, stator_map, substation_spacing_m
 
-__all__ = ["section_summary", "substation_loads", "run_substation_power", "train_section_summary"]
+__all__ = ["section_summary", "substation_loads", "run_substation_power"]
 
 
 def run_substation_power(params: Params, *channels: Mapping[str, np.ndarray]) -> dict:
@@ -34,49 +34,37 @@ def substation_loads(params: Params, power: Mapping[str, np.ndarray], *, trains:
                               trains=trains, headway_s=headway_s)
 
 
-def section_summary(params: Params, channels: Mapping[str, np.ndarray], energy_j: Mapping[str, float]) -> dict:
-    """The ``sections`` key of a run's summary (``lsm.stator = "sections"``).
+def section_summary(params: Params, cars: Sequence[Mapping[str, np.ndarray]],
+                    energies: Sequence[Mapping[str, float]]) -> dict:
+    """The ``sections`` key of a run's summary (``lsm.stator = "sections"``): ``cars`` each car's channels under
+    their one-car names, lead first (one for a single vehicle), ``energies`` their loops' totals.
 
     ``section_length_m``, ``inverters_per_side``, ``switching``, ``dc_link_v`` (each inverter's);
-    ``ripple``: :func:`~maglev_mj.metrics.boundary_thrust_ripple` at the crossings the record
-    spans; ``energy_kwh``: :func:`~maglev_mj.metrics.section_energy_kwh` (the loop's exact totals);
-    ``substation_power_peak_w``: :func:`~maglev_mj.metrics.substation_power_peak_w`; ``dc_link_min_pu``:
-    :func:`~maglev_mj.metrics.dc_link_min_pu` (the bus's fall, ``wayside.substation_regulation_pu``); ``substations``: each
-    substation's load (:func:`substation_loads`; the vehicle's power to the substation feeding the stretch its
-    centre is in, :func:`~maglev_mj.guideway.stator.feeding_substation`, from the first substation to the last it
-    drew from), no headway (a single run).
+    ``ripple``: :func:`~maglev_mj.metrics.boundary_thrust_ripple` at the crossings the lead's record
+    spans; and the whole vehicle's or train's wayside: ``energy_kwh`` the cars'
+    :func:`~maglev_mj.metrics.section_energy_kwh` summed (the loops' exact totals); ``substation_power_peak_w`` the
+    peak of the cars' summed supply power (:func:`~maglev_mj.metrics.substation_power_peak_w`); ``dc_link_min_pu``
+    the least of any car's :func:`~maglev_mj.metrics.dc_link_min_pu` (the bus's fall,
+    ``wayside.substation_regulation_pu``; a train's cars share one); ``substations``: each substation's load
+    (:func:`substation_loads`; each car's power to the substation feeding the stretch its centre is in,
+    :func:`~maglev_mj.guideway.stator.feeding_substation`, from the first substation to the last drawn from), no
+    headway (a single run).
     """
     sm = stator_map(params)
-    x = np.asarray(channels.get("station_m", np.zeros(0)), float)
+    lead = cars[0]
+    x = np.asarray(lead.get("station_m", np.zeros(0)), float)
     x = x[np.isfinite(x)]
     crossings = boundary_crossings_m(params, float(x.min()), float(x.max())) if x.size else np.zeros(0)
-    ripple = mx.boundary_thrust_ripple(channels, crossings)
+    ripple = mx.boundary_thrust_ripple(lead, crossings)
+    per_car = [mx.section_energy_kwh(e) for e in energies]
+    power = run_substation_power(params, *cars)
+    lows = [mx.dc_link_min_pu(ch, float(sm.dc_link_v)) for ch in cars]
     return {"section_length_m": float(sm.section_length_m), "inverters_per_side": int(sm.n_inverters),
             "switching": params.lsm.switching, "switch_lead_m": params.lsm.switch_lead_m,
             "dc_link_v": float(sm.dc_link_v), "receptive": bool(params.wayside.receptive),
             "ripple": ripple if ripple is not None else {"crossings": 0, "boundary_rms_n": math.nan},
-            "energy_kwh": mx.section_energy_kwh(energy_j),
-            "substation_power_peak_w": mx.substation_power_peak_w(channels),
-            "dc_link_min_pu": mx.dc_link_min_pu(channels, float(sm.dc_link_v)),
-            "substations": substation_loads(params, run_substation_power(params, channels))}
-
-
-def train_section_summary(params: Params, cars: list[Mapping[str, np.ndarray]],
-                          energies: list[Mapping[str, float]]) -> dict:
-    """The ``sections`` key of a train's run (``cars``: each car's channels under their one-car names, lead first;
-    ``energies`` their loops' totals): the lead's :func:`section_summary` (the map, its boundary ripple), but the
-    wayside's numbers are the whole train's: ``energy_kwh`` the cars' :func:`~maglev_mj.metrics.section_energy_kwh`
-    summed, ``substation_power_peak_w`` the peak of the cars' summed supply power, ``dc_link_min_pu`` the least of
-    any car's link (one bus: the same), and ``substations`` each substation's load from every car (each booked by
-    its own centre)."""
-    out = section_summary(params, cars[0], energies[0])
-    per_car = [mx.section_energy_kwh(e) for e in energies]
-    if all(e is not None for e in per_car):
-        out["energy_kwh"] = {k: sum(e[k] for e in per_car) for k in per_car[0]}
-    power = run_substation_power(params, *cars)
-    out["substation_power_peak_w"] = power["line_power_peak_w"]
-    nominal = out["dc_link_v"]
-    lows = [mx.dc_link_min_pu(ch, nominal) for ch in cars]
-    out["dc_link_min_pu"] = min(lows) if all(low is not None for low in lows) else None
-    out["substations"] = substation_loads(params, power)
-    return out
+            "energy_kwh": {k: sum(e[k] for e in per_car) for k in per_car[0]}
+            if all(e is not None for e in per_car) else None,
+            "substation_power_peak_w": power["line_power_peak_w"],
+            "dc_link_min_pu": min(lows) if all(low is not None for low in lows) else None,
+            "substations": substation_loads(params, power)}

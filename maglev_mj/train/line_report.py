@@ -44,7 +44,7 @@ def line_summary(line, per_train: list[dict], *, completed: bool, reason: str | 
         if params.train.cars == 1:
             s = summarize(tp, ch, completed=completed, reason=reason, wall_time_s=line.wall_time_s,
                           extra={"energy": dict(sim.energy), "engine": sim.engine,
-                                 "sections": section_summary(tp, ch, sim.energy)}, curves=curves)
+                                 "sections": section_summary(tp, [ch], [sim.energy])}, curves=curves)
             car_ch = [ch]
         else:
             s, car_ch = _consist_summary(line, sim, ch, completed=completed, reason=reason, curves=curves)
@@ -109,7 +109,7 @@ def _consist_summary(line, sim, ch, *, completed, reason, curves):
     car_ch = [car_channels(ch, c) for c in range(len(sim.cars))]
     reports = [summarize(cp, c, completed=completed, reason=reason, wall_time_s=line.wall_time_s,
                          extra={"energy": dict(car.energy), "engine": car.engine,
-                                "sections": section_summary(cp, c, car.energy)}, curves=curves)
+                                "sections": section_summary(cp, [c], [car.energy])}, curves=curves)
                for cp, car, c in zip(sim.car_params, sim.cars, car_ch)]
     out = dict(reports[0])
     out.update(mx.train_wayside(reports, [c["substation_power_w"] for c in car_ch]))

@@ -31,7 +31,7 @@ def train_summary(sim, channels, *, completed: bool, reason: str | None) -> dict
     first car's reason that did not), then ``train`` (:func:`train_table`, ``engine``, ``per_car`` each car's
     :data:`CAR_KEYS`), the coupler keys at the top level (:func:`~maglev_mj.metrics.coupler_metrics`:
     ``coupler_max_tension_n``, ``coupler_max_compression_n``, their fractions of the ratings, ...); over stator
-    sections ``sections`` (:func:`~maglev_mj.guideway.report.train_section_summary`: the whole train's wayside)."""
+    sections ``sections`` (:func:`~maglev_mj.guideway.report.section_summary` of every car: the whole train's wayside)."""
     params = sim.params
     curves = sim.cars[0].alignment.curves()
     cars = []
@@ -49,10 +49,10 @@ def train_summary(sim, channels, *, completed: bool, reason: str | None) -> dict
     out["train"] = {**train_table(params, cars), "engine": sim.engine,
                     "per_car": [{k: c.get(k) for k in CAR_KEYS} for c in cars]}
     if sim.cars[0].stator.enabled:  # the wayside: the lead's map and ripple, the whole train's loads and energy
-        from ..guideway.report import train_section_summary
+        from ..guideway.report import section_summary
 
-        out["sections"] = train_section_summary(params, [car_channels(channels, i) for i in range(len(cars))],
-                                                [dict(s.energy) for s in sim.cars])
+        out["sections"] = section_summary(params, [car_channels(channels, i) for i in range(len(cars))],
+                                          [dict(s.energy) for s in sim.cars])
     out["engine"] = sim.engine
     out["params"] = params.to_dict()
     return json_ready(out)
