@@ -78,6 +78,10 @@ SCALAR: dict[str, Channel] = {
                          "a supply sag (faults.dc_sag_*) and the substation's drop under the current it gave over the "
                          "previous period (wayside.substation_regulation_pu); each wayside inverter's with stator sections, the full "
                          "drive's with vehicle-following drives"),
+    "gates_blocked": Channel("1", "drive", "1 while the inverters' undervoltage protection holds their gates blocked "
+                             "(inverter.undervoltage_trip_pu; the currents freewheel into the link), else 0"),
+    "undervoltage_trips": Channel("1", "drive", "the undervoltage protection's trips so far (each a fall of the DC link "
+                                  "below the trip level with the gates running)"),
     # sensors and estimator (what the controller sees)
     "pos_reading_m": Channel("m", "sensors", "forward position sensor reading (18 mm steps, faults included)"),
     "pos_est_m": Channel("m", "sensors", "estimated position (observer)"),

@@ -242,6 +242,10 @@ def cmd_run(args) -> int:
     low = (result.summary.get("sections") or {}).get("dc_link_min_pu")
     if result.params.wayside.substation_regulation_pu > 0 and low is not None:  # the bus fell with the load
         print(f"dc_link_min_pu: {low:.3g}")
+    uv = result.summary.get("undervoltage")
+    if uv:  # the inverters' undervoltage protection (inverter.undervoltage_trip_pu)
+        first = f", first at {uv['first_trip_s']:.3f} s, blocked {uv['blocked_s']:.3g} s" if uv["trips"] else ""
+        print(f"undervoltage_trips: {uv['trips']}{first}")
     if trip is False:
         reason = " ".join(str(result.summary.get("trip_reason") or "unknown").split())
         print(f"trip_reason: {reason}")

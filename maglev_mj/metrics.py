@@ -97,7 +97,7 @@ __all__ = [
     "acceleration_end_index",
     "boundary_thrust_ripple",
     "energy_closure",
-    "section_energy_kwh", "substation_power_peak_w", "dc_link_min_pu",
+    "section_energy_kwh", "substation_power_peak_w", "dc_link_min_pu", "undervoltage",
     "line_power", "substation_duty", "trailing_mean",
     "closest_approach", "train_wayside", "trip_unchanged", "LINE_TRIP_TIME_TOL_S", "LINE_ENERGY_TOL",
     "cruise_mask",
@@ -778,6 +778,22 @@ def dc_link_min_pu(channels: Mapping[str, np.ndarray], nominal_v: float) -> floa
         return None
     low = finite_min(np.asarray(v, float))
     return None if low is None else low / nominal_v
+
+
+def undervoltage(channels: Mapping[str, np.ndarray]) -> dict | None:
+    """What the inverters' undervoltage protection did (:mod:`maglev_mj.drive.protection`), from ``gates_blocked`` and
+    ``undervoltage_trips``: ``trips`` (the count), ``first_trip_s`` (the first sample after the first trip: late by up
+    to a recording interval; None without a trip), ``blocked_s`` (the time the gates were held blocked, each sample
+    weighted by its duration) and ``blocked_at_end`` (still blocked at the last sample: a latched trip, or no
+    restart before the run ended). None without the channels."""
+    t, blocked, trips = channels.get("time_s"), channels.get("gates_blocked"), channels.get("undervoltage_trips")
+    if t is None or blocked is None or trips is None or not len(t):
+        return None
+    trips, blocked = np.nan_to_num(np.asarray(trips, float)), np.nan_to_num(np.asarray(blocked, float))
+    n = int(trips.max())
+    first = float(np.asarray(t, float)[int(np.argmax(trips >= 1.0))]) if n else None
+    return {"trips": n, "first_trip_s": first, "blocked_s": integral(t, blocked),
+            "blocked_at_end": bool(blocked[-1] > 0.5)}
 
 
 def line_power(trains: Sequence[Mapping[str, np.ndarray]], *, substation_spacing_m: float,

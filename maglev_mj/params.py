@@ -425,6 +425,17 @@ class InverterParams:
     levels: int = p(5, "output levels per leg; paper: five-level", ge=2, le=9)
     model: str = p("average", "average: voltage held over each period; switched: carrier PWM instants",
                    choices=("average", "switched"))
+    undervoltage_trip_pu: float = p(
+        0.0, "the inverters' undervoltage protection blocks their gates (the currents freewheel into the link) in a period "
+        "whose DC link is below this, per unit of its nominal; about 0.67 for traction (EN 50163: no trip above "
+        "U_min1 = 2/3 U_n on DC supplies); 0 = no protection (docs/guide/faults.md)", ge=0, lt=1)
+    undervoltage_restart_pu: float = p(
+        0.8, "after an undervoltage trip the gates are released once the link has stood at or above this, per unit, "
+        "for undervoltage_restart_s; a tenth above the trip level or more, so one trip is not one per period", gt=0, le=1)
+    undervoltage_restart_s: float = p(
+        1.0, "how long the link must stand there before the automatic restart; traction converters restart 0.5-2 s "
+        "after their supply returns; 0 = latched: the gates stay blocked to the end of the run (a trip that needs a "
+        "reset)", ge=0)
 
 
 @dataclass
@@ -1087,6 +1098,11 @@ def _check_wayside(pr: Params, bad) -> None:
         raise bad("controller.supply_limit_to_pu", c.supply_limit_to_pu,
                   f"must be below controller.supply_limit_from_pu = {c.supply_limit_from_pu:g} (the limit falls from "
                   f"there to none here)")
+    inv = pr.inverter
+    if inv.undervoltage_trip_pu > 0 and inv.undervoltage_restart_pu <= inv.undervoltage_trip_pu:
+        raise bad("inverter.undervoltage_restart_pu", inv.undervoltage_restart_pu,
+                  f"must be above inverter.undervoltage_trip_pu = {inv.undervoltage_trip_pu:g} (the link must recover "
+                  f"past the trip level before the gates are released)")
     w = pr.wayside
     if w.substation_regulation_pu > 0:
         if pr.lsm.stator != "sections":

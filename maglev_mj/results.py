@@ -308,7 +308,9 @@ def summarize(params: Params, channels: Mapping[str, np.ndarray], *, completed: 
     ``ride_sperling_wz_y`` (Sperling's ride index, vertical and lateral),
     ``energy_in_j`` (integral of ``power_w``), with a flexible guideway the girder keys of
     :func:`maglev_mj.metrics.girder_metrics` (``girder_f1_hz``, ``girder_max_deflection_m``,
-    ``girder_span_to_deflection``, ``girder_dynamic_amplification``, ``girder_accel_max_m_s2``), for a trip (``mode = "run"``) the trip report
+    ``girder_span_to_deflection``, ``girder_dynamic_amplification``, ``girder_accel_max_m_s2``), with the inverters'
+    undervoltage protection on ``undervoltage`` (:func:`maglev_mj.metrics.undervoltage`: trips, the first's time, the
+    time blocked), for a trip (``mode = "run"``) the trip report
     of :func:`maglev_mj.metrics.trip_report` (``trip_time_s``, ``trip_distance_m``, ``legs``,
     ``energy_*_kwh``, ``energy_kwh_per_km``, ``energy_kwh_per_pax_km``,
     ``lateral_accel_max_m_s2``, ``lateral_jerk_max_m_s3``, ``guidance_per_curve``), then the
@@ -385,6 +387,8 @@ def summarize(params: Params, channels: Mapping[str, np.ndarray], *, completed: 
     out.update(mx.ride_index_metrics(ch))
     out["energy_in_j"] = mx.energy_in_j(ch)
     out.update(mx.girder_metrics(params, ch))  # a flexible guideway's keys (none for a rigid one)
+    if params.inverter.undervoltage_trip_pu > 0:  # only with the protection: the summary's keys stay as they were
+        out["undervoltage"] = mx.undervoltage(ch)
     if params.scenario.mode == "run":
         out.update(mx.trip_report(params, ch, sample_rate_hz=sample_rate_hz, curves=curves))
         stop = mx.emergency_stop(params, ch)

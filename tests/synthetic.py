@@ -96,6 +96,8 @@ def synthetic_channels(params: Params) -> dict[str, np.ndarray]:
     ch["substation_power_w"] = ch["power_w"].copy()
     ch["braking_resistor_w"] = np.zeros(N)
     ch["dc_link_v"] = np.full(N, params.inverter.dc_link_v)
+    ch["gates_blocked"] = np.zeros(N)  # no undervoltage protection acted
+    ch["undervoltage_trips"] = np.zeros(N)
     ch["pos_reading_m"] = np.floor(station / params.sensors.position_step_m) * params.sensors.position_step_m
     ch["pos_est_m"] = station + 0.002 * np.sin(2 * np.pi * 2.0 * t)
     ch["speed_est_m_s"] = speed + 0.02 * np.sin(2 * np.pi * 7.0 * t)

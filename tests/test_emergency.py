@@ -71,7 +71,8 @@ def test_a_train_without_a_trigger_is_the_train_before_the_brake():
     for extra in ({}, {"brake.emergency_at_s": 0.5}):
         ch, completed, reason = TrainSimulation(load_scenario(BASELINE, {**base, **extra})).run()
         assert completed, reason
-        assert set(ch) - set(ref.files) == {"dc_link_v", "car1/dc_link_v", "car2/dc_link_v"}  # recorded since
+        since = ("dc_link_v", "gates_blocked", "undervoltage_trips")  # recorded since
+        assert set(ch) - set(ref.files) == {f"{car}{name}" for car in ("", "car1/", "car2/") for name in since}
         assert set(ref.files) <= set(ch)
         for name in ref.files:
             scale = float(np.nanmax(np.abs(ref[name]))) or 1.0

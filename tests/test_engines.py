@@ -389,6 +389,10 @@ FAULT_SETS = {
     "supply_limited": {"lsm.stator": "sections", "wayside.substation_rating_w": 500.0,
                        "wayside.substation_regulation_pu": 0.06, "controller.supply_limit_from_pu": 0.9,
                        "profile.start_delay_s": 0.0},
+    # the inverters' undervoltage protection trips on that bus and restarts, again and again
+    "undervoltage_trips_and_restarts": {"lsm.stator": "sections", "wayside.substation_rating_w": 500.0,
+                                        "wayside.substation_regulation_pu": 0.06, "inverter.undervoltage_trip_pu": 0.95,
+                                        "inverter.undervoltage_restart_pu": 0.97, "inverter.undervoltage_restart_s": 0.05},
 }
 
 
@@ -412,6 +416,8 @@ def test_engines_agree_bit_for_bit_under_faults(name):
         assert np.min(a["dc_link_v"][a["time_s"] < 0.3]) < 0.95 * nominal
         if "faults.dc_sag_s" in FAULT_SETS[name]:
             assert np.max(a["dc_link_v"][a["time_s"] >= 0.3]) <= 0.8 * nominal
+    if "inverter.undervoltage_trip_pu" in FAULT_SETS[name]:  # it tripped and restarted several times
+        assert a["undervoltage_trips"][-1] >= 3 and 0.2 < np.mean(a["gates_blocked"]) < 0.9
     if "faults.power_off_s" in FAULT_SETS[name]:  # the faults acted: the currents fell to zero after the gates went off
         after = a["time_s"] > 0.45
         assert np.max(np.abs(a["drive_iq_a/left_0"][after])) == 0.0

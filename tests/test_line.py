@@ -139,7 +139,8 @@ def test_one_vehicle_over_sections_is_the_vehicle_before_lines():
     ch, completed, reason = Simulation(p).run()
     assert completed, reason
     names = {k.replace("|", "/") for k in ref.files}
-    assert set(ch) - names == {"dc_link_v"} and names <= set(ch)  # the one channel recorded since: the bus's link
+    # the channels recorded since (the bus's link, the undervoltage protection's two) and no other
+    assert set(ch) - names == {"dc_link_v", "gates_blocked", "undervoltage_trips"} and names <= set(ch)
     for key in ref.files:
         name = key.replace("|", "/")
         scale = float(np.nanmax(np.abs(ref[key]))) or 1.0

@@ -32,7 +32,8 @@ def test_one_car_is_the_vehicle_before_trains():
     ref = np.load(ROOT / "tests" / "data" / "baseline_before_trains.npz")
     ch, completed, reason = Simulation(load_scenario(BASELINE, {"sim.duration_s": 0.3})).run()
     assert completed, reason
-    assert set(ch) - set(ref.files) == {"dc_link_v"}  # the one channel recorded since (the bus's link) and no other
+    # the channels recorded since (the bus's link, the undervoltage protection's two) and no other
+    assert set(ch) - set(ref.files) == {"dc_link_v", "gates_blocked", "undervoltage_trips"}
     assert set(ref.files) <= set(ch)
     for name in ref.files:
         scale = float(np.nanmax(np.abs(ref[name]))) or 1.0

@@ -17,6 +17,7 @@ from ..guideway.stator import NO_SECTION, NOT_HELD, StatorMap, initial_sections
 from ..params import FaultParams, InverterParams
 from .faults import DriveFaults, drive_faults
 from .lsm import DELTA_CURRENT_FACTOR, LSM
+from .protection import UV
 
 __all__ = ["DriveBank", "APPLIED", "drive_bank", "bus_droop_per_w"]
 
@@ -41,6 +42,10 @@ class DriveBank(NamedTuple):
     (pu of ``dc_link_v``) and the sum so far of this period's current, as power at the nominal link (W; a train's
     cars share one array, each adding its own); ``bus_roll`` whether this bank closes the period's sum (the lone
     vehicle; a train's last car).
+
+    The undervoltage protection (``inverter.undervoltage_*``, :mod:`maglev_mj.drive.protection`): its trip and
+    restart levels (pu of ``dc_link_v``; trip 0: none), its restart time (s; 0: latched) and ``uv_state``
+    (:data:`~maglev_mj.drive.protection.UV` entries, advanced in place).
     """
 
     drive_of_segment: int64[:]
@@ -63,6 +68,10 @@ class DriveBank(NamedTuple):
     bus_droop_per_w: float64
     bus_w: float64[:]
     bus_roll: boolean
+    uv_trip_pu: float64
+    uv_restart_pu: float64
+    uv_restart_s: float64
+    uv_state: float64[:]
 
 
 def drive_bank(lsms: Sequence[LSM], inverter: InverterParams, *, drive_of_segment: np.ndarray,
@@ -95,7 +104,9 @@ def drive_bank(lsms: Sequence[LSM], inverter: InverterParams, *, drive_of_segmen
         faults=drive_faults(faults if faults is not None else FaultParams()),
         stator=stator if stator is not None else _placeholder_map(n_seg), section=section,
         changed=np.zeros(len(section), np.bool_), weights=np.zeros((len(section), n_seg)),
-        bus_droop_per_w=float(bus_droop_per_w) if on else 0.0, bus_w=np.zeros(2), bus_roll=True)
+        bus_droop_per_w=float(bus_droop_per_w) if on else 0.0, bus_w=np.zeros(2), bus_roll=True,
+        uv_trip_pu=float(inverter.undervoltage_trip_pu), uv_restart_pu=float(inverter.undervoltage_restart_pu),
+        uv_restart_s=float(inverter.undervoltage_restart_s), uv_state=np.zeros(len(UV)))
 
 
 def bus_droop_per_w(params) -> float:

@@ -12,6 +12,7 @@ from .bank import APPLIED
 from .faults import drive_is_off, freewheel_period
 from .inverter import inverter_period
 from .lsm import lsm_step
+from .protection import gates_blocked
 from ..bundles import inlined
 
 __all__ = ["drive_period"]
@@ -19,7 +20,7 @@ __all__ = ["drive_period"]
 
 @inlined
 def drive_period(db, sc, j, r_ohm, l_h, psi, theta, omega, vdc, failed, t, T):
-    """Drive ``j`` over one period: its inverter (the applied command; gates off: the diodes) and the exact
+    """Drive ``j`` over one period: its inverter (the applied command; gates off by a fault or blocked by the undervoltage protection: the diodes) and the exact
     dq step of its winding (``r_ohm``, ``l_h``, back-EMF constant ``psi`` Wb, DC link ``vdc`` V).
 
     ``sc``: the loop's :class:`~maglev_mj.engine.loop_state.LoopScratch` (its interval work arrays).
@@ -29,7 +30,7 @@ def drive_period(db, sc, j, r_ohm, l_h, psi, theta, omega, vdc, failed, t, T):
     i_dq, applied = db.i_dq_a, db.applied
     dts, vs, poles, memo, i_mean, v_mean = sc.interval_s, sc.interval_v, sc.interval_levels, sc.interval_memo, \
         sc.i_mean_a, sc.v_mean_v
-    if drive_is_off(db.faults, j, t):
+    if gates_blocked(db) or drive_is_off(db.faults, j, t):
         i_end, i_avg, e_in, e_loss, e_gap, n_iv = freewheel_period(
             r_ohm, l_h, db.voltage_factor, db.current_factor, i_dq[j], theta, omega, psi, vdc, T, dts, vs, memo)
     else:

@@ -34,6 +34,7 @@ from ..control.motion_table import sample_profile
 from ..drive.bank import APPLIED
 from ..drive.faults import dc_link_now_v, failed_level_now
 from ..drive.period import drive_period
+from ..drive.protection import undervoltage_update
 from ..drive.sections import bus_now_v, section_drives_period
 from ..magnetics import WAVENUMBER_PER_M
 from ..plant import FAIL_NONE, SEG, TOT, plant_failure, plant_forces, plant_guideway_step, plant_sense
@@ -71,6 +72,7 @@ def period_sense(mj, pk, sk, db, sc, k, noise_base, t):
     rot = complex(math.cos(theta), math.sin(theta))
     df = db.faults
     vdc = bus_now_v(db, dc_link_now_v(df, db.dc_link_v, t))
+    undervoltage_update(db, vdc, mj.timestep_s * mj.substeps)
     failed = failed_level_now(df, t)
     lines, i_dq = sc.line_current_a, db.i_dq_a
     for j in range(i_dq.shape[0]):

@@ -24,6 +24,7 @@ from ..bundles import index_map, inlined
 from ..channels import (DRIVE_FAMILIES, MODULE_POSE_FAMILY, SCALAR, SEGMENT_FAMILIES, WHEEL_FAMILY, girder_names,
                         module_pose_names)
 from ..control.controller import CS, OUT
+from ..drive.protection import UV
 from ..guideway.spans import girder_record
 from ..plant import SEG, TOT
 from ..track import project_point_near
@@ -217,6 +218,7 @@ def record_row(rec, i_row, mj, pk, db, signals, sample):
     r[COL.feeder_loss_w], r[COL.inverter_loss_w] = sample.feeder_loss_w, sample.inverter_loss_w
     r[COL.substation_power_w], r[COL.braking_resistor_w] = sample.substation_power_w, sample.braking_resistor_w
     r[COL.dc_link_v] = sample.dc_link_v
+    r[COL.gates_blocked], r[COL.undervoltage_trips] = db.uv_state[UV.blocked], db.uv_state[UV.trips]
     r[COL.pos_reading_m] = sample.position_reading_m
     r[COL.pos_est_m], r[COL.speed_est_m_s] = cs[CS.x_hat_m], cs[CS.v_hat_m_s]
     err = cs[CS.theta_hat_rad] - sample.theta_e_rad

@@ -24,6 +24,7 @@ from ..control.profile import Profile
 from ..control.protocol import CommandError, Readings, check_command
 from ..drive.bank import APPLIED
 from ..drive.faults import dc_link_now_v, drive_is_off, failed_level_now, freewheel_period
+from ..drive.protection import gates_blocked, undervoltage_update
 from ..drive.lsm import interval_memo, lsm_step
 from ..drive import sections as _sections
 from ..guideway import stator as _stator
@@ -103,6 +104,7 @@ class ReferenceLoop:
         t = float(state[LS.time_s])
         faults = sim._drives.faults
         self._vdc = _sections.bus_now_v.py_func(sim._drives, dc_link_now_v(faults, self._vdc_nominal, t))
+        undervoltage_update.py_func(sim._drives, self._vdc, T)
         self._failed_level = failed_level_now(faults, t)
         self._t = t
         mujoco.mj_step1(m, d)
@@ -168,7 +170,7 @@ class ReferenceLoop:
         applied = db.applied
         for j, (inv, lsm) in enumerate(zip(sim.inverters, sim.lsm)):
             psi = psi_d[j] / (1.5 * WAVENUMBER_PER_M * self._i_ref)
-            if drive_is_off(db.faults, j, self._t):  # gates off: the diodes (drive.faults)
+            if gates_blocked.py_func(db) or drive_is_off(db.faults, j, self._t):  # gates off: the diodes
                 i_end, i_avg, e_in, e_loss, e_gap, _ = freewheel_period(
                     lsm.params.resistance_ohm, lsm.params.inductance_h, db.voltage_factor, db.current_factor,
                     lsm.i_dq, theta, omega, psi, self._vdc * sim.share[j], T, self._fw_dts, self._fw_vs,
@@ -238,7 +240,7 @@ class ReferenceLoop:
             for i in range(n_seg):
                 psi += w[j, i] * seg[SEG.thrust_law_per_pu_n, i]
             psi = psi / (1.5 * WAVENUMBER_PER_M * self._i_ref)
-            if drive_is_off(db.faults, j, self._t):
+            if gates_blocked.py_func(db) or drive_is_off(db.faults, j, self._t):
                 i_end, i_avg, e_in, e_loss, e_gap, _ = freewheel_period(
                     r_ohm, l_sec, db.voltage_factor, db.current_factor, lsm.i_dq, theta, omega, psi, self._vdc, T,
                     self._fw_dts, self._fw_vs, self._fw_memo)
