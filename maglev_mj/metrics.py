@@ -856,7 +856,8 @@ def trailing_mean(time_s: np.ndarray, values: np.ndarray, window_s: float) -> np
 
 
 def substation_duty(time_s: np.ndarray, per_substation_w: np.ndarray, *, rating_w: float, overload_pu: float,
-                    overload_s: float, trains: int = 1, headway_s: float | None = None) -> dict:
+                    overload_s: float, trains: int = 1, headway_s: float | None = None,
+                    link_floor_pu: float = 0.0) -> dict:
     """Each substation's load against its rating, from :func:`line_power`'s ``time_s`` (n,) and
     ``per_substation_w`` (n_sub, n) (W, > 0 drawn from the substation, < 0 fed back into it).
 
@@ -876,7 +877,10 @@ def substation_duty(time_s: np.ndarray, per_substation_w: np.ndarray, *, rating_
     ``peak_draw_w`` the largest power drawn (``P`` > 0) and ``regulation_limit_pu`` the largest inherent regulation
     at which the substation still carries it, ``rating / (4 peak_draw)`` (a source behind a resistance gives at most
     ``V_0^2 / 4R``; beyond, the bus collapses; a one-sample spike counts: conservative), ``regulation_limit_min_pu``
-    the least over the substations (None where nothing was drawn). With
+    the least over the substations (None where nothing was drawn). With the inverters' undervoltage protection
+    (``link_floor_pu``, its trip level ``u``; :mod:`~maglev_mj.drive.protection`) the link must also stay at or above
+    ``u V_0``, which it does for a draw up to ``u (1 - u) V_0^2 / R``: the limit is ``u (1 - u) rating / peak_draw``
+    for ``u`` above a half (below, the collapse at ``V_0 / 2`` comes first). With
     ``rating_w = 0`` (unrated) the loads and the required ratings alone, every verdict, ``rated_headway_s`` and the
     regulation limits None."""
     draw = np.atleast_2d(np.nan_to_num(np.asarray(per_substation_w, float)))
@@ -902,7 +906,8 @@ def substation_duty(time_s: np.ndarray, per_substation_w: np.ndarray, *, rating_
     st_ok = all(x <= overload_pu * rating_w for x in short) if rated else None
     cont_ok = (all(h <= headway_s for h in headways) if headway_s is not None else None) if rated else None
     verdicts = [v for v in (st_ok, cont_ok) if v is not None]
-    reg_limit = [rating_w / (4.0 * d) if rated and d > 0.0 else None for d in peak_draw]
+    carried = link_floor_pu * (1.0 - link_floor_pu) if link_floor_pu > 0.5 else 0.25  # P_max R / V_0^2
+    reg_limit = [carried * rating_w / d if rated and d > 0.0 else None for d in peak_draw]
     return {"rating_w": float(rating_w), "overload_pu": float(overload_pu), "overload_s": float(overload_s),
             "peak_w": peak, "short_time_w": short, "energy_per_train_kwh": [e / 3.6e6 for e in energy],
             "rated_headway_s": headways, "short_time_within_rating": st_ok,

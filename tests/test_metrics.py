@@ -379,6 +379,13 @@ def test_substation_duty_against_brute_force_windows_and_its_verdicts():
     assert d["peak_draw_w"] == p.max(axis=1).tolist() and all(x > 0 for x in d["peak_draw_w"])
     assert d["regulation_limit_pu"] == pytest.approx((4e5 / (4 * p.max(axis=1))).tolist(), rel=1e-15)
     assert d["regulation_limit_min_pu"] == min(d["regulation_limit_pu"])
+    # with the inverters' undervoltage protection at 0.67 pu the link must stay above it, V = V_0 - R P / V >= u V_0,
+    # which holds to P = u (1 - u) V_0^2 / R; a protection below half the link changes nothing (the collapse is first)
+    guarded = mx.substation_duty(t, p, rating_w=4e5, overload_pu=3.0, overload_s=60.0, link_floor_pu=0.67)
+    assert guarded["regulation_limit_pu"] == pytest.approx((0.67 * 0.33 * 4e5 / p.max(axis=1)).tolist(), rel=1e-15)
+    for u in (0.4, 0.5):
+        assert mx.substation_duty(t, p, rating_w=4e5, overload_pu=3.0, overload_s=60.0,
+                                  link_floor_pu=u)["regulation_limit_pu"] == d["regulation_limit_pu"]
     back = mx.substation_duty(t, -np.abs(p[:1]), rating_w=4e5, overload_pu=3.0, overload_s=60.0)
     assert back["peak_draw_w"] == [0.0] and back["regulation_limit_pu"] == [None]
     assert back["regulation_limit_min_pu"] is None

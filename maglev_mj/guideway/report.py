@@ -31,7 +31,7 @@ def substation_loads(params: Params, power: Mapping[str, np.ndarray], *, trains:
     w = params.wayside
     return mx.substation_duty(power["time_s"], power["per_substation_w"], rating_w=w.substation_rating_w,
                               overload_pu=w.substation_overload_pu, overload_s=w.substation_overload_s,
-                              trains=trains, headway_s=headway_s)
+                              trains=trains, headway_s=headway_s, link_floor_pu=params.inverter.undervoltage_trip_pu)
 
 
 def section_summary(params: Params, cars: Sequence[Mapping[str, np.ndarray]],
