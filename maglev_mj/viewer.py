@@ -716,7 +716,7 @@ def blueprint(result: Result, *, guideway_points_m: np.ndarray | None = None):
         name="Sensors vs truth")
     drive = rrb.Grid(
         ts("Currents [A]", "/drive/id_a", "/drive/iq_a", "/control/id_cmd_a", "/control/iq_cmd_a"),
-        ts("Current [pu], and 1 while the undervoltage protection blocks the gates", "/drive/current_pu",
+        ts("Current [pu]; gates blocked (1)", "/drive/current_pu",
            "/reference/rated_current_pu", "/drive/gates_blocked"),
         ts("Voltage [V]: winding, and the inverters' DC link", "/drive/vd_v", "/drive/vq_v", "/drive/voltage_v",
            "/drive/dc_link_v"),
