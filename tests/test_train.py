@@ -234,3 +234,26 @@ def test_the_train_takes_the_25_m_curve_within_its_couplers_rating(urban_train_s
     last = car_channels(res.channels, 2)
     assert last["station_m"][-1] > 199.27 + 6.0  # the last car's rear has left the curve
     assert len(s["train"]["per_car"]) == 3 and all(c["min_lev_gap_m"] for c in s["train"]["per_car"])
+
+
+def test_a_trains_cars_trip_together_on_their_shared_bus():
+    """The same weak bus with the inverters' undervoltage protection at 0.9 pu (the bus falls below it): every car's
+    protection sees the one link, so all three block and restart in the same periods; the compiled train loop and the
+    Python engine agree bit for bit."""
+    from maglev_mj.channels import car_channel
+
+    p = load_scenario(BASELINE, {**TRAIN, "coupler.length_m": 3.7, "profile.start_station_m": 18.0,
+                                 "lsm.stator": "sections", "wayside.substation_rating_w": 1.0e4,
+                                 "wayside.substation_regulation_pu": 0.06, "profile.start_delay_s": 0.0,
+                                 "sim.duration_s": 0.4, "sim.record_every": 1, "inverter.undervoltage_trip_pu": 0.9,
+                                 "inverter.undervoltage_restart_pu": 0.95, "inverter.undervoltage_restart_s": 0.02})
+    a, completed, reason = TrainSimulation(p).run()
+    assert completed, reason
+    b = TrainSimulation(p, engine="python").run()[0]
+    for name in a:
+        assert np.array_equal(a[name], b[name], equal_nan=True), name
+    blocked = [np.asarray(a[car_channel(c, "gates_blocked")], float) for c in range(3)]
+    assert a[car_channel(0, "undervoltage_trips")][-1] >= 2 and 0.0 < blocked[0].mean() < 1.0
+    for c in (1, 2):
+        np.testing.assert_array_equal(blocked[c], blocked[0], err_msg=f"car {c}")
+        np.testing.assert_array_equal(a[car_channel(c, "undervoltage_trips")], a["undervoltage_trips"])
