@@ -78,3 +78,16 @@ def test_bad_fault_values_name_key_and_value(key, value, words):
         Params().replace({key: value})
     msg = str(exc.value)
     assert key in msg and repr(value) in msg and words in msg and "\n" not in msg
+
+
+def test_after_a_power_loss_the_controllers_estimate_stops_with_the_vehicle():
+    """Every drive off at cruise (7.45 s, 9.9 m/s): the vehicle lands and the EDS drag and the wheels stop it near
+    64 m while the controller, not told, goes on commanding thrust into its observer's model. The motion observer's
+    stall rule (no mark for 0.5 s) brings its estimate back to the vehicle: at the end within a mark of it and below
+    a tenth of a m/s (before the rule: 2.7 m/s, 11.5 m ahead)."""
+    from maglev_mj import run_scenario
+
+    ch = run_scenario("scenarios/baseline.toml", {"faults.power_off_s": 7.45}).channels
+    assert abs(ch["speed_m_s"][-1]) < 0.01  # stopped
+    assert abs(ch["speed_est_m_s"][-1]) < 0.1
+    assert abs(ch["pos_est_m"][-1] - ch["station_m"][-1]) < 0.018

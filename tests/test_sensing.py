@@ -86,6 +86,50 @@ def test_estimator_tracks_the_baseline_profile_within_a_mark():
     assert abs(errs[-1]) < p.sensors.position_step_m and abs(verrs[-1]) < 0.02
 
 
+def test_a_stalled_vehicles_estimate_comes_back_into_its_cell_after_half_a_second():
+    """The vehicle has stopped (its reading fixed) while the estimate says 2 m/s and the model accelerates at 1 m/s^2
+    (the drives' gates blocked, the command not): the gated observer coasts on the model (a fixed reading at speed
+    is a missed mark, not a stop) until no mark has been crossed for 0.5 s; then it believes the reading: the
+    estimate on the cell's edge, the speed within a mark over the time since the last crossing, and from then on
+    held there. The observer that follows every reading was pulled into the cell all along
+    (overshooting it by 17 mm, back within 0.2 s), and a 0.1 s loss of marks at 10 m/s is no stall (the estimate
+    coasts on through it)."""
+    dt, mark = 2e-4, 0.018
+    gated = PositionEstimator(period_s=dt, bandwidth_hz=8.0, initial_position_m=1.0, gate_fraction=0.25)
+    follow = PositionEstimator(period_s=dt, bandwidth_hz=8.0, initial_position_m=1.0)
+    reading = 0.990  # the cell [0.990, 1.008)
+    for est in (gated, follow):
+        est.update(reading, mark, 0.0)
+        est.state[1] = 2.0
+    xs, vs, fx = [], [], []
+    for _ in range(int(1.0 / dt)):
+        gated.update(reading, mark, 1.0)
+        follow.update(reading, mark, 1.0)
+        xs.append(gated.x)
+        vs.append(gated.v)
+        fx.append(follow.x)
+    xs, vs = np.array(xs), np.array(vs)
+    k_stall = 1000 + int(np.argmax(xs[1000:] <= reading + mark))  # the period at which 0.5 s have passed since the last mark
+    assert abs(k_stall - (round(0.5 / dt) - 1)) <= 1
+    assert xs[k_stall - 1] > reading + 1.1 and vs[k_stall - 1] > 2.49  # coasting: 1.13 m ahead at 2.5 m/s
+    assert xs[k_stall] == pytest.approx(reading + mark) and vs[k_stall] == pytest.approx(mark / 0.5, rel=1e-3)
+    # from then on held at the cell (within a millimetre) and below the reversal speed, the model's push notwithstanding
+    assert np.all(np.abs(xs[k_stall:] - (reading + mark)) < 1e-3) and np.all(np.abs(vs[k_stall:]) < 0.2)
+    assert max(fx) < reading + 0.04 and max(fx[1000:]) < reading + mark + 1e-3  # pulled back into the cell at once
+    # at 10 m/s, marks lost for 0.1 s: the estimate coasts on (no stall), 1 m on, as the vehicle does
+    moving = PositionEstimator(period_s=dt, bandwidth_hz=8.0, initial_position_m=0.0, gate_fraction=0.25)
+    x = 0.0
+    moving.state[1] = 10.0
+    for k in range(int(0.5 / dt)):
+        x += 10.0 * dt
+        lost = 0.2 <= k * dt < 0.3
+        r = math.floor((0.2 * 10.0 if lost else x) / mark) * mark
+        moving.update(r, mark, 0.0)
+        if lost:
+            assert moving.v == pytest.approx(10.0)
+    assert moving.x == pytest.approx(x, abs=mark)
+
+
 def _count(s, stations, times):
     return [s.position_reading(float(x), float(t)) for x, t in zip(stations, times)]
 
