@@ -612,6 +612,9 @@ class FaultParams:
         "and the controller replaces it by its estimate of that segment's gap", choices=("stuck", "dead"))
     dc_sag_s: float = p(0.0, "the DC-link voltage sags from this time (supply dip); 0 = never", ge=0)
     dc_sag_fraction: float = p(0.3, "fraction of the DC-link voltage lost in the sag", ge=0, lt=1)
+    dc_sag_duration_s: float = p(
+        0.0, "how long the sag lasts (a voltage dip: EN 50160 counts most in 10 ms to 1 s); 0 = to the end of the run",
+        ge=0)
     inverter_level_fault_s: float = p(
         0.0, "one inverter output level becomes unavailable (a failed cell) at this time; 0 = never", ge=0)
     inverter_failed_level: int = p(

@@ -64,6 +64,10 @@ def test_fault_times_switch_on_at_their_time():
     assert failed_level_now(df, 0.29) == -1 and failed_level_now(df, 0.3) == 1
     none = drive_faults(FaultParams())
     assert not drive_is_off(none, 0, 1e9) and failed_level_now(none, 1e9) == -1
+    # a dip: the sag for its duration, then the link back (a duration of 0 is to the end of the run, above)
+    dip = drive_faults(FaultParams(dc_sag_s=0.2, dc_sag_fraction=0.5, dc_sag_duration_s=0.1))
+    assert [dc_link_now_v(dip, VDC, t) for t in (0.1999, 0.2, 0.2999, 0.3001, 5.0)] == [VDC, 0.5 * VDC, 0.5 * VDC, VDC, VDC]
+    assert dc_link_now_v(df, VDC, 1e9) == pytest.approx(0.75 * VDC)
 
 
 @pytest.mark.parametrize("key, value, words", [

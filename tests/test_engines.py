@@ -393,6 +393,9 @@ FAULT_SETS = {
     "undervoltage_trips_and_restarts": {"lsm.stator": "sections", "wayside.substation_rating_w": 500.0,
                                         "wayside.substation_regulation_pu": 0.06, "inverter.undervoltage_trip_pu": 0.95,
                                         "inverter.undervoltage_restart_pu": 0.97, "inverter.undervoltage_restart_s": 0.05},
+    # a 0.1 s dip to half the link on the vehicle-following drives: the protection blocks, the link returns, restart
+    "dip_ridden_through": {"faults.dc_sag_s": 0.1, "faults.dc_sag_fraction": 0.5, "faults.dc_sag_duration_s": 0.1,
+                           "inverter.undervoltage_trip_pu": 0.67, "inverter.undervoltage_restart_s": 0.05},
 }
 
 
@@ -416,8 +419,14 @@ def test_engines_agree_bit_for_bit_under_faults(name):
         assert np.min(a["dc_link_v"][a["time_s"] < 0.3]) < 0.95 * nominal
         if "faults.dc_sag_s" in FAULT_SETS[name]:
             assert np.max(a["dc_link_v"][a["time_s"] >= 0.3]) <= 0.8 * nominal
-    if "inverter.undervoltage_trip_pu" in FAULT_SETS[name]:  # it tripped and restarted several times
+    if name == "undervoltage_trips_and_restarts":  # it tripped and restarted several times
         assert a["undervoltage_trips"][-1] >= 3 and 0.2 < np.mean(a["gates_blocked"]) < 0.9
+    if name == "dip_ridden_through":  # blocked through the dip and the 50 ms after it, once
+        t = a["time_s"]
+        assert a["undervoltage_trips"][-1] == 1
+        blocked = np.flatnonzero(a["gates_blocked"] > 0)  # from the dip's start to 50 ms after its end, within two periods
+        assert len(blocked) == blocked[-1] - blocked[0] + 1  # one block
+        assert t[blocked[0]] == pytest.approx(0.1, abs=5e-4) and t[blocked[-1]] == pytest.approx(0.25, abs=5e-4)
     if "faults.power_off_s" in FAULT_SETS[name]:  # the faults acted: the currents fell to zero after the gates went off
         after = a["time_s"] > 0.45
         assert np.max(np.abs(a["drive_iq_a/left_0"][after])) == 0.0

@@ -118,3 +118,19 @@ def test_a_restart_level_at_or_below_the_trip_level_is_a_one_line_error():
     with pytest.raises(ScenarioError, match="inverter.undervoltage_restart_pu") as e:
         load_scenario(BASELINE, {"inverter.undervoltage_trip_pu": 0.8, "inverter.undervoltage_restart_pu": 0.8})
     assert "must be above inverter.undervoltage_trip_pu = 0.8" in str(e.value) and "\n" not in str(e.value)
+
+
+def test_a_fast_restart_rides_a_voltage_dip_through_and_a_slow_one_lands_the_vehicle():
+    """A 100 ms dip to half the link at cruise (7.45 s, 10 m/s) trips the protection: the vehicle, its active forces
+    gone, rises toward its vertical limiting wheels (heave, pitch and roll are unstable open loop). Restarted 50 ms
+    after the link returns, it touches them for about a tenth of a second and flies on (the speed error back within
+    the trip's 1 m/s); restarted after 0.5 s it rides on them for half a second (0.57 s) and falls 3.9 m/s behind."""
+    run = {"sim.duration_s": 10.0, "faults.dc_sag_s": 7.45, "faults.dc_sag_fraction": 0.5,
+           "faults.dc_sag_duration_s": 0.1, **PROTECTED}
+    fast = run_scenario(BASELINE, {**run, "inverter.undervoltage_restart_s": 0.05}).summary
+    slow = run_scenario(BASELINE, {**run, "inverter.undervoltage_restart_s": 0.5}).summary
+    assert fast["undervoltage"]["trips"] == slow["undervoltage"]["trips"] == 1
+    assert fast["undervoltage"]["blocked_s"] == pytest.approx(0.15, abs=2e-3)
+    assert slow["undervoltage"]["blocked_s"] == pytest.approx(0.6, abs=2e-3)
+    assert 0.0 < fast["vertical_limit_contact_time_s"] < 0.3 and fast["max_abs_speed_error_m_s"] < 1.0
+    assert slow["vertical_limit_contact_time_s"] > 0.4 and slow["max_abs_speed_error_m_s"] > 2.0

@@ -21,9 +21,10 @@ segment-drive vehicle leaves that segment's LSM with no current: no thrust, no a
 vertical force, the passive forces unchanged. The controller is not told: it finds out
 from its sensors.
 
-DC-link sag (``faults.dc_sag_s``, ``dc_sag_fraction``): every inverter and the DC-link
-sensor see ``Vdc (1 - fraction)`` from the sag on (a supply dip the link capacitors cannot
-ride through): the controller's voltage limit follows its DC-link reading.
+DC-link sag (``faults.dc_sag_s``, ``dc_sag_fraction``, ``dc_sag_duration_s``): every inverter and the
+DC-link sensor see ``Vdc (1 - fraction)`` from the sag on, to its end (a supply dip the link capacitors
+cannot ride through; duration 0: to the end of the run): the controller's voltage limit follows its
+DC-link reading.
 
 A failed level (``faults.inverter_level_fault_s``, ``inverter_failed_level``): passed to
 :func:`~maglev_mj.drive.inverter.inverter_period` of every drive from then on.
@@ -56,6 +57,7 @@ class DriveFaults(NamedTuple):
     drive_off_index: int64
     dc_sag_s: float64
     dc_sag_fraction: float64
+    dc_sag_duration_s: float64
     level_fault_s: float64
     failed_level: int64
 
@@ -63,7 +65,8 @@ class DriveFaults(NamedTuple):
 def drive_faults(f: FaultParams) -> DriveFaults:
     """The :class:`DriveFaults` bundle of ``[faults]``."""
     return bundle(DriveFaults, power_off_s=f.power_off_s, drive_off_s=f.drive_off_s, drive_off_index=f.drive_off_index,
-                  dc_sag_s=f.dc_sag_s, dc_sag_fraction=f.dc_sag_fraction, level_fault_s=f.inverter_level_fault_s,
+                  dc_sag_s=f.dc_sag_s, dc_sag_fraction=f.dc_sag_fraction, dc_sag_duration_s=f.dc_sag_duration_s,
+                  level_fault_s=f.inverter_level_fault_s,
                   failed_level=f.inverter_failed_level)
 
 
@@ -78,7 +81,8 @@ def drive_is_off(df, j, time_s):
 @inlined
 def dc_link_now_v(df, dc_link_v, time_s):
     """The DC-link voltage (V) in the period starting at ``time_s`` (``dc_link_v`` nominal)."""
-    if df.dc_sag_s > 0.0 and time_s >= df.dc_sag_s:
+    if df.dc_sag_s > 0.0 and time_s >= df.dc_sag_s and (df.dc_sag_duration_s <= 0.0
+                                                          or time_s < df.dc_sag_s + df.dc_sag_duration_s):
         return dc_link_v * (1.0 - df.dc_sag_fraction)
     return dc_link_v
 

@@ -158,6 +158,17 @@ CASES: tuple[FaultCase, ...] = (
     FaultCase("dc_sag_top_speed", "DC link sags by 30 %", "top_speed", "faults.dc_sag_s",
               (("faults.dc_sag_fraction", 0.3),), _common(),
               known_broken=(("peak_decel_along_g", _LANDING_BRAKES),)),
+    # a voltage dip with the inverters' undervoltage protection (drive.protection): blocked through the dip, restarted
+    # 50 ms after; 0.15 s without active forces is enough to set the vehicle down (heave, pitch and roll unstable open
+    # loop), and the restarted drives lift it again: over the whole trip it is done (docs/guide/faults.md)
+    FaultCase("dc_dip_cruise", "a 100 ms dip to half the DC link; the protection blocks, restarts 50 ms after",
+              "cruise", "faults.dc_sag_s",
+              (("faults.dc_sag_fraction", 0.5), ("faults.dc_sag_duration_s", 0.1),
+               ("inverter.undervoltage_trip_pu", 0.67), ("inverter.undervoltage_restart_s", 0.05)),
+              _common() + (_LANDS_AT_ONCE,),
+              known_broken=(("peak_decel_along_g", "0.15 s without active forces sets the vehicle down on its "
+                             "start-off wheels at 9.3 m/s: the landing brakes the secondary at 0.66 g before the "
+                             "restarted drives lift it again"),)),
     FaultCase("inverter_level_top_speed", "inverter top level failed", "top_speed", "faults.inverter_level_fault_s",
               (("faults.inverter_failed_level", -1),), _common(),
               known_broken=(("peak_decel_along_g", _LANDING_BRAKES),)),
