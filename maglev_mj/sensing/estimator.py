@@ -35,10 +35,11 @@ the preset mass), corrected by the position marks:
   (a power loss, the undervoltage protection), or held on its wheels -- crosses no mark, so there is
   no crossing to re-acquire on, and the estimate would coast on the model for good (a stopped
   vehicle's estimate at 2.7 m/s and 12 m ahead, measured after a power loss). When no mark has been
-  crossed for ``stall_s`` (0.5 s: five times the re-acquisition time, so the paper's 50 ms fault and a
+  crossed for :data:`STALL_S` (0.5 s: five times the re-acquisition time, so the paper's 50 ms fault and a
   0.1 s loss of marks at speed are not stalls) while the estimate moves faster than the reversal speed
-  and is outside the reading's cell, the reading is believed: the estimate is put on the cell's near edge and its speed held within what the
-  cell allows, one mark over the time since the last (the vehicle moved less than a mark in that time).
+  and is outside the reading's cell, the reading is believed: the estimate is put on the cell's near
+  edge and its speed held within what the cell allows, one mark over the time since the last (the
+  vehicle moved less than a mark in that time).
 
 The controller runs two: an angle observer that follows every reading (the motor angle
 must track the marks), and a gated motion observer for the velocity loop. A position fault
@@ -77,8 +78,11 @@ def observer_gains(omega_rad_s, damping, interval_s):
 # been rejected (s; -1: none is)
 X, V, LAST, HAS_LAST, SINCE, REJECTED = range(6)
 STATE_LEN = 6
-DT, OMEGA, DAMPING, CELL_L1, CELL_L2, GATE, REVERSAL, REACQUIRE, STALL = range(9)  # configuration
-CONFIG_LEN = 9
+DT, OMEGA, DAMPING, CELL_L1, CELL_L2, GATE, REVERSAL, REACQUIRE = range(8)  # configuration
+CONFIG_LEN = 8  # user kernels embed the configuration at this length (examples/pd_gap_compiled.py): keep it
+#: gated: how long no mark may be crossed, with the estimate moving outside the reading's cell, before the reading is
+#: believed (a stall, module docstring): five re-acquisition times (a 0.1 s loss of marks at speed is no stall)
+STALL_S = 0.5
 
 
 @inlined
@@ -137,7 +141,7 @@ def estimator_update(st, cfg, reading_m, mark_m, accel_m_s2):
             if err != 0.0 and abs(err) <= gate and not (gated and abs(v) > cfg[REVERSAL]):
                 x += cfg[CELL_L1] * err
                 v += cfg[CELL_L2] * err
-            elif err != 0.0 and gated and abs(v) > cfg[REVERSAL] and since >= cfg[STALL]:  # a stall: no mark for long
+            elif err != 0.0 and gated and abs(v) > cfg[REVERSAL] and since >= STALL_S:  # a stall: no mark for long
                 x = min(max(x, lo), hi)
                 bound = mark_m / since
                 v = min(max(v, -bound), bound)
@@ -156,23 +160,19 @@ class PositionEstimator:
         gate_fraction: innovation (in marks) beyond which a reading is implausible for the
             thrust/mass model and is rejected (default: trust every reading).
         reacquire_s: how long readings may be rejected before the next one is believed (s).
-        stall_s: gated: how long no mark may be crossed, with the estimate outside the reading's cell, before the
-            reading is believed (a stall, module docstring; s).
 
     The arithmetic is the compiled :func:`estimator_update` on :attr:`state` and :attr:`config`.
     """
 
     REVERSAL_SPEED_M_S = 0.2  # gated: a mark counted backwards above this speed is implausible
     REACQUIRE_S = 0.1  # gated: twice the paper's 50 ms position fault (Figure 6), which stays rejected whole
-    STALL_S = 0.5  # gated: five re-acquisition times without a mark (a 0.1 s loss of marks at speed is no stall)
 
     def __init__(self, *, period_s: float, bandwidth_hz: float, initial_position_m: float = 0.0,
-                 damping: float = 0.8, gate_fraction: float = math.inf, reacquire_s: float = REACQUIRE_S,
-                 stall_s: float = STALL_S):
+                 damping: float = 0.8, gate_fraction: float = math.inf, reacquire_s: float = REACQUIRE_S):
         omega = 2.0 * math.pi * bandwidth_hz
         l1, l2 = observer_gains(omega, damping, period_s)
         self.config = np.array([period_s, omega, damping, l1, l2, gate_fraction, self.REVERSAL_SPEED_M_S,
-                                reacquire_s, stall_s])
+                                reacquire_s])
         self.state = np.array([initial_position_m, 0.0, 0.0, 0.0, 0.0, -1.0])
 
     @property
