@@ -205,8 +205,8 @@ def test_the_progress_of_a_trip_shows_its_leg_and_station():
     progress.finish()
 
 
-def test_a_run_that_stalls_on_a_grade_ran_to_its_end_but_did_not_do_its_trip(tmp_path, capsys):
-    code = main(["run", BASELINE, "--set", "track.grade=0.15",
+def test_a_run_that_stalls_on_a_weak_supply_ran_to_its_end_but_did_not_do_its_trip(tmp_path, capsys):
+    code = main(["run", BASELINE, "--set", "faults.dc_sag_s=1.0", "--set", "faults.dc_sag_fraction=0.6",
                  "--out", str(tmp_path / "stall"), "--no-plots"])
     assert code == 1
     lines = dict(line.split(": ", 1) for line in capsys.readouterr().out.strip().splitlines())

@@ -221,6 +221,12 @@ def test_trip_reasons_for_a_stopped_simulation_a_short_run_and_a_test_stand():
     assert mx.trip_verdict(stand, ch, completed=True, reason=None) == (None, None)
 
 
+#: the DC link sagging to 40 % at 1 s, for good: a drive that cannot reach the profile's speed (a 15 % grade, used
+#: before, no longer stalls the vehicle: it was the motion observer's re-acquisition keeping the speed its model had
+#: run up -- 47 m/s beside a vehicle come to rest -- that braked it to a stop at 92 m)
+WEAK_SUPPLY = {"faults.dc_sag_s": 1.0, "faults.dc_sag_fraction": 0.6}
+
+
 @pytest.fixture(scope="module")
 def bad_trips():
     from maglev_mj import run_scenario
@@ -228,7 +234,7 @@ def bad_trips():
     return {name: run_scenario("scenarios/baseline.toml", ov).summary
             # never moves: the drive's power is lost 1 ms in (a vehicle of 1e30 kg, used before, is refused now:
             # no guideway lifts it, maglev_mj.lift_bound)
-            for name, ov in (("never_moves", {"faults.power_off_s": 0.001}), ("stalls", {"track.grade": 0.15}))}
+            for name, ov in (("never_moves", {"faults.power_off_s": 0.001}), ("stalls", WEAK_SUPPLY))}
 
 
 def test_a_vehicle_that_never_moves_did_not_complete_its_trip(bad_trips):
@@ -239,14 +245,15 @@ def test_a_vehicle_that_never_moves_did_not_complete_its_trip(bad_trips):
     assert s["liftoff_speed_m_s"] is None and s["min_lev_gap_m"] is None  # the first sample is not a flight
 
 
-def test_a_vehicle_that_stalls_on_a_grade_did_not_complete_its_trip(bad_trips):
+def test_a_vehicle_that_stalls_on_a_weak_supply_did_not_complete_its_trip(bad_trips):
     s = bad_trips["stalls"]
     assert s["completed"] is True and s["trip_completed"] is False
     assert s["trip_reason"].startswith(f"stalled at {s['final_station_m']:.1f} m of 117 m")
-    # the 15 % grade's 13 kN on top of the drag peak hold the drive at its current limit: the vehicle
-    # falls behind its profile (9 m/s at most) and is short of the end when the run's time is up
+    # on 40 % of its DC link from 1 s the drive's voltage limit meets the back-EMF at a few m/s: at its current
+    # limit through the drag peak and after, the vehicle falls behind its profile (6 m/s at most) and is short of
+    # the end when the run's time is up
     assert "current at its 1.6 pu limit" in s["trip_reason"]
-    assert s["final_station_m"] < 117.0 - 10.0 and s["max_speed_m_s"] < 9.5
+    assert s["final_station_m"] < 117.0 - 10.0 and s["max_speed_m_s"] < 7.0
 
 
 def test_a_stall_at_the_current_limit_says_so_and_one_below_it_does_not():

@@ -254,3 +254,40 @@ def test_ziggurat_is_the_standard_normal_distribution():
     np.testing.assert_array_equal(scaled.reshape(-1), 0.5 * z[:3000])
     with pytest.raises(ValueError, match="C-contiguous float64"):
         standard_normal_into(np.random.PCG64(1), np.empty((4, 4))[:, 0])
+
+
+def test_a_reacquired_estimate_takes_the_speed_the_marks_show_and_a_standing_one_its_cell():
+    """The model is not the vehicle: here it says 3 m/s^2 more than the vehicle's 0.5 (a drive that cannot deliver
+    its command, a grade it does not know: the 15 % grade's 1.5 m/s^2). Starting at 0.3 m/s the marks come 60 ms
+    apart, the model runs the estimate past the 4.5 mm gate between them, the marks are rejected, and after 0.1 s
+    the next crossing is believed: the estimate on the mark and its speed less its drift over the rejected time. So
+    it stays with the vehicle over 3 s, within 10 cm and 1 m/s (keeping the model's speed, as before, it ran
+    1 m ahead and 3.7 m/s fast). A vehicle come to rest just after a rejected crossing crosses no mark again: the reading's cell is
+    believed 0.1 s on (the estimate had been stuck one cell behind for good)."""
+    dt, mark = 2e-4, 0.018
+    est = PositionEstimator(period_s=dt, bandwidth_hz=8.0, initial_position_m=10.0, gate_fraction=0.25)
+    x, v = 10.0, 0.3
+    est.update(math.floor(x / mark) * mark, mark, 0.0)
+    est.state[1] = v
+    xerr, verr = [], []
+    for _ in range(int(3.0 / dt)):
+        v += 0.5 * dt
+        x += v * dt
+        est.update(math.floor(x / mark + 1e-9) * mark, mark, 3.5)
+        xerr.append(est.x - x)
+        verr.append(est.v - v)
+    # the model's 3 m/s^2 over the 0.1 s rejected and about as long again before the error passes the gate: 0.6 m/s
+    assert np.max(np.abs(xerr)) < 0.1 and np.max(np.abs(verr)) < 1.0
+    assert abs(xerr[-1]) < mark and abs(verr[-1]) < 0.2  # and with it at the end
+    # at rest one cell ahead of a stuck estimate: its last crossing rejected (the estimate 40 mm behind)
+    still = PositionEstimator(period_s=dt, bandwidth_hz=8.0, initial_position_m=5.0, gate_fraction=0.25)
+    still.update(4.986, mark, 0.0)  # the cell [4.986, 5.004)
+    still.state[0], still.state[1] = 4.99, 0.0
+    still.update(5.004, mark, 0.0)  # one mark crossed, 14 mm past the estimate: beyond the 4.5 mm gate, rejected
+    assert still.x < 5.0
+    xs = []
+    for _ in range(int(0.3 / dt)):
+        still.update(5.004, mark, 0.0)
+        xs.append(still.x)
+    k = int(np.argmax(np.array(xs) >= 5.004))
+    assert xs[k] == 5.004 and abs(k * dt - 0.1) <= 2 * dt and np.all(np.array(xs[k:]) >= 5.004)

@@ -86,7 +86,12 @@ def test_on_a_weak_substation_the_protection_holds_the_bus_up_and_blocks_the_dri
     ends = np.flatnonzero(np.diff(blocked.astype(int)) == -1) + 1
     steady = blocked.copy()
     steady[starts] = False  # the first sample of a block: the link that tripped it
-    assert np.all(ch["substation_power_w"][steady] <= 0.0) and np.all(link[steady] == 1.0)
+    assert np.all(ch["substation_power_w"][steady] <= 0.0)
+    # the currents freewheel into the link for about a millisecond, the diodes' loss drawn beside: the next sample
+    # (a millisecond on) may still see a period's drop, within 1 %; from then on the bus stands at its no-load voltage
+    settling = np.zeros_like(blocked)
+    settling[np.minimum(starts + 1, len(t) - 1)] = True
+    assert np.all(link[steady & settling] > 0.99) and np.all(link[steady & ~settling] == 1.0)
     for s, e in zip(starts, ends):  # each block ended after the restart time (within a recorded sample)
         assert t[e] - t[s] == pytest.approx(p.inverter.undervoltage_restart_s, abs=2e-3)
     # the summary's figures from the same channels

@@ -26,11 +26,20 @@ the preset mass), corrected by the position marks:
   more than the thrust over the mass could explain since the last mark -- a missing or
   spurious pulse -- and is rejected, as is a mark counted backwards while the model says
   the vehicle moves forwards (or the reverse) faster than 0.2 m/s;
-* re-acquisition (gated): the model is not the vehicle (it knows no grade, no wheel drag), so
-  an estimate that has drifted past the gate would reject every later mark and coast on the
-  model for good. Once readings have been rejected for ``reacquire_s`` (0.1 s: twice the
-  paper's 50 ms position fault, which stays rejected whole), the next mark crossing or count
-  jump is believed: the estimate is put on it and the speed kept;
+* re-acquisition (gated): the model is not the vehicle (it knows no grade, no wheel drag, no drive
+  that cannot deliver its command), so an estimate that has drifted past the gate would reject every
+  later mark and coast on the model for good. Once readings have been rejected for ``reacquire_s``
+  (0.1 s: twice the paper's 50 ms position fault, which stays rejected whole), the next mark crossing
+  or count jump is believed: the estimate is put on it (and, if none comes while the estimate is at
+  rest, the reading's cell: a vehicle come to rest just after a crossing that was rejected). At a crossing its speed is corrected too:
+  kept, the speed the model had run up carries the estimate off again at once, and the marks are
+  re-acquired every 0.1 s beside a vehicle going ever slower than its estimate (measured: 47 m/s
+  estimated beside a vehicle braked to rest by it on a 15 % grade the model knows nothing of; 14 m/s
+  beside 9.6 after a drop to the wheels in a voltage dip). Marks at least :data:`INTERVAL_PERIODS`
+  periods apart give the speed as one mark over the time since the crossing before (the crossings
+  seen to a period, so within 5 %); closer marks (faster, where the model's error moves the estimate
+  less between them) leave the speed less its drift, the estimate's error over the time it was
+  rejected. At a count jump the speed is kept (the jump says which cell, not when it was entered);
 * a stall (gated): a vehicle that stops while its model says it moves -- its drives' gates blocked
   (a power loss, the undervoltage protection), or held on its wheels -- crosses no mark, so there is
   no crossing to re-acquire on, and the estimate would coast on the model for good (a stopped
@@ -83,6 +92,9 @@ CONFIG_LEN = 8  # user kernels embed the configuration at this length (examples/
 #: gated: how long no mark may be crossed, with the estimate moving outside the reading's cell, before the reading is
 #: believed (a stall, module docstring): five re-acquisition times (a 0.1 s loss of marks at speed is no stall)
 STALL_S = 0.5
+#: gated, re-acquiring on a crossing: marks at least this many periods apart time the speed (a crossing is seen to a
+#: period: 5 % at 20, below 4.5 m/s on 18 mm marks); closer, the speed is corrected by the estimate's drift instead
+INTERVAL_PERIODS = 20
 
 
 @inlined
@@ -115,7 +127,11 @@ def estimator_update(st, cfg, reading_m, mark_m, accel_m_s2):
                 x += l1 * err
                 v += l2 * err
                 rejected = -1.0
-            elif believe:  # re-acquire: on the mark, the speed kept
+            elif believe:  # re-acquire: on the mark, at the marks' speed (module docstring)
+                if since >= INTERVAL_PERIODS * dt:  # marks far apart: the interval's mean speed, to a few per cent
+                    v = math.copysign(mark_m / since, step)
+                else:  # marks a few periods apart: the speed less the estimate's drift while it was rejected
+                    v += err / rejected
                 x = y
                 rejected = -1.0
             elif rejected < 0.0:
@@ -145,6 +161,10 @@ def estimator_update(st, cfg, reading_m, mark_m, accel_m_s2):
                 x = min(max(x, lo), hi)
                 bound = mark_m / since
                 v = min(max(v, -bound), bound)
+            elif err != 0.0 and believe and abs(v) <= cfg[REVERSAL]:  # at rest, rejected long enough, no mark
+                # since: re-acquire into the reading's cell (moving, the next crossing re-acquires, speed and all)
+                x = min(max(x, lo), hi)
+                rejected = -1.0
     st[X], st[V], st[LAST], st[HAS_LAST], st[SINCE], st[REJECTED] = x, v, reading_m, 1.0, since, rejected
     return x, v
 
