@@ -92,6 +92,11 @@ SCALAR: dict[str, Channel] = {
     "pos_ref_m": Channel("m", "control", "profile position"),
     "speed_ref_m_s": Channel("m/s", "control", "profile speed"),
     "accel_ref_m_s2": Channel("m/s^2", "control", "profile acceleration"),
+    "schedule_delay_s": Channel("s", "control", "how much later than planned the controller samples the trip's "
+                                "schedule: the supply limit's waits (controller.supply_limit_from_pu) and the "
+                                "service recovery's rejoins (controller.recovery_speed_error_m_s); 0 on time"),
+    "recoveries": Channel("1", "control", "the service recovery's re-plans so far (controller.recovery_speed_error_m_s: "
+                          "each a reference started again from the vehicle, fallen behind its schedule)"),
     "thrust_cmd_n": Channel("N", "control", "velocity loop's thrust command"),
     "iq_cmd_a": Channel("A", "control", "q-axis current command, mean over the drives"),
     "id_cmd_a": Channel("A", "control", "d-axis current command, mean over the drives"),

@@ -246,6 +246,9 @@ def cmd_run(args) -> int:
     if uv:  # the inverters' undervoltage protection (inverter.undervoltage_trip_pu)
         first = f", first at {uv['first_trip_s']:.3f} s, blocked {uv['blocked_s']:.3g} s" if uv["trips"] else ""
         print(f"undervoltage_trips: {uv['trips']}{first}")
+    sched = result.summary.get("schedule")
+    if sched:  # a schedule that may run late (controller.recovery_speed_error_m_s, supply_limit_from_pu)
+        print(f"schedule_delay_s: {sched['delay_s']:.2f} ({sched['recoveries']} recoveries)")
     if trip is False:
         reason = " ".join(str(result.summary.get("trip_reason") or "unknown").split())
         print(f"trip_reason: {reason}")

@@ -796,6 +796,21 @@ def undervoltage(channels: Mapping[str, np.ndarray]) -> dict | None:
             "blocked_at_end": bool(blocked[-1] > 0.5)}
 
 
+def schedule(channels: Mapping[str, np.ndarray]) -> dict | None:
+    """How the built-in controller kept to the trip's schedule, from ``schedule_delay_s`` and ``recoveries``
+    (:mod:`maglev_mj.control.recovery`): ``delay_s`` (at the last sample: how much later than planned the
+    reference, and so the vehicle, ran at the end; the arrival is that much late) and ``recoveries`` (the re-plans
+    so far at the last sample). None without the channels or with a foreign controller (NaN: its schedule is its
+    own)."""
+    t, delay, rec = channels.get("time_s"), channels.get("schedule_delay_s"), channels.get("recoveries")
+    if t is None or delay is None or rec is None or not len(t):
+        return None
+    delay, rec = np.asarray(delay, float), np.asarray(rec, float)
+    if not (math.isfinite(delay[-1]) and math.isfinite(rec[-1])):
+        return None
+    return {"delay_s": float(delay[-1]), "recoveries": int(rec[-1])}
+
+
 def line_power(trains: Sequence[Mapping[str, np.ndarray]], *, substation_spacing_m: float,
                substation_of=None) -> dict:
     """The wayside's power with several trains on the line (:mod:`maglev_mj.train.line`).

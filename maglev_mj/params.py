@@ -495,6 +495,19 @@ class ControllerParams:
     supply_limit_filter_hz: float = p(
         10.0, "low-pass corner of the DC-link reading that limit uses (16 ms): slow beside the bus's period-by-period "
         "response, quick beside the speed loop's 1 Hz", gt=0)
+    recovery_speed_error_m_s: float = p(
+        0.0, "the ATO's service recovery: once the filtered speed estimate is this far below the reference (or the "
+        "position estimate recovery_position_error_m behind it) the reference leaves the schedule, starts again from "
+        "the vehicle's estimated state, accelerates back to the schedule's speed at its place and rejoins the "
+        "schedule that much later (control/recovery.py); 0.5 is half the trip verdict's 1 m/s; 0 = never (the "
+        "reference is the schedule, late only by the supply limit's waits)", ge=0)
+    recovery_position_error_m: float = p(
+        2.0, "with the recovery on, how far behind the reference the position estimate may fall before the reference "
+        "starts again from it; the position loop's catch-up speed is about pi f_v times the error (6 m/s at 1 Hz "
+        "for 2 m), so a smaller one keeps a late vehicle from being chased past the line's speed", gt=0)
+    recovery_accel_m_s2: float = p(
+        0.0, "the recovery reference's acceleration back to the schedule, reached at the profile's jerk limit; "
+        "0 = the profile's a_max_m_s2", ge=0)
 
 
 @dataclass
@@ -1101,6 +1114,10 @@ def _check_wayside(pr: Params, bad) -> None:
         raise bad("controller.supply_limit_to_pu", c.supply_limit_to_pu,
                   f"must be below controller.supply_limit_from_pu = {c.supply_limit_from_pu:g} (the limit falls from "
                   f"there to none here)")
+    if c.recovery_speed_error_m_s > 0 and pr.train.cars > 1:
+        raise bad("controller.recovery_speed_error_m_s", c.recovery_speed_error_m_s,
+                  f"not with train.cars = {pr.train.cars}: each car's controller would re-plan its own reference (one "
+                  f"ATO for the whole train is not modelled); 0 (off) for a train")
     inv = pr.inverter
     if inv.undervoltage_trip_pu > 0 and inv.undervoltage_restart_pu <= inv.undervoltage_trip_pu:
         raise bad("inverter.undervoltage_restart_pu", inv.undervoltage_restart_pu,

@@ -310,7 +310,8 @@ def summarize(params: Params, channels: Mapping[str, np.ndarray], *, completed: 
     :func:`maglev_mj.metrics.girder_metrics` (``girder_f1_hz``, ``girder_max_deflection_m``,
     ``girder_span_to_deflection``, ``girder_dynamic_amplification``, ``girder_accel_max_m_s2``), with the inverters'
     undervoltage protection on ``undervoltage`` (:func:`maglev_mj.metrics.undervoltage`: trips, the first's time, the
-    time blocked), for a trip (``mode = "run"``) the trip report
+    time blocked), with the service recovery or the supply limit on ``schedule`` (:func:`maglev_mj.metrics.schedule`:
+    the delay at the end, the recoveries), for a trip (``mode = "run"``) the trip report
     of :func:`maglev_mj.metrics.trip_report` (``trip_time_s``, ``trip_distance_m``, ``legs``,
     ``energy_*_kwh``, ``energy_kwh_per_km``, ``energy_kwh_per_pax_km``,
     ``lateral_accel_max_m_s2``, ``lateral_jerk_max_m_s3``, ``guidance_per_curve``), then the
@@ -389,6 +390,9 @@ def summarize(params: Params, channels: Mapping[str, np.ndarray], *, completed: 
     out.update(mx.girder_metrics(params, ch))  # a flexible guideway's keys (none for a rigid one)
     if params.inverter.undervoltage_trip_pu > 0:  # only with the protection: the summary's keys stay as they were
         out["undervoltage"] = mx.undervoltage(ch)
+    c = params.controller
+    if c.recovery_speed_error_m_s > 0 or c.supply_limit_from_pu > 0:  # a schedule that may run late: its delay
+        out["schedule"] = mx.schedule(ch)
     if params.scenario.mode == "run":
         out.update(mx.trip_report(params, ch, sample_rate_hz=sample_rate_hz, curves=curves))
         stop = mx.emergency_stop(params, ch)

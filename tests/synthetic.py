@@ -28,6 +28,10 @@ from maglev_mj.results import Result, summarize
 
 N = 2000
 RATE_HZ = 1000.0
+#: the channels recorded since the golden recordings of tests/data were made (the substation bus's link, the
+#: undervoltage protection's two, the schedule's delay and recovery), which those recordings lack
+RECORDED_SINCE_GOLDENS = frozenset({"dc_link_v", "gates_blocked", "undervoltage_trips", "schedule_delay_s",
+                                    "recoveries"})
 SEGMENTS = ("left_0", "left_1", "right_0", "right_1")
 LIFTOFF_INDEX = 500
 TOUCHDOWN_INDEX = 1500
@@ -106,6 +110,8 @@ def synthetic_channels(params: Params) -> dict[str, np.ndarray]:
     ch["pos_ref_m"] = station
     ch["speed_ref_m_s"] = speed_ref
     ch["accel_ref_m_s2"] = np.gradient(speed_ref, t)
+    ch["schedule_delay_s"] = np.zeros(N)  # on time, no recovery
+    ch["recoveries"] = np.zeros(N)
     ch["thrust_cmd_n"] = ch["thrust_n"] * 1.01
     ch["iq_cmd_a"] = ch["iq_a"] * 1.01
     ch["id_cmd_a"] = ch["id_a"] * 1.01

@@ -18,6 +18,7 @@ from maglev_mj.channels import car_channels
 from maglev_mj.control.emergency import EmergencyStop, emergency_rows
 from maglev_mj.control.profile import Profile
 from maglev_mj.params import STANDARD_GRAVITY_M_S2, ScenarioError, load_scenario
+from synthetic import RECORDED_SINCE_GOLDENS
 
 ROOT = Path(__file__).resolve().parent.parent
 BASELINE = ROOT / "scenarios" / "baseline.toml"
@@ -71,8 +72,8 @@ def test_a_train_without_a_trigger_is_the_train_before_the_brake():
     for extra in ({}, {"brake.emergency_at_s": 0.5}):
         ch, completed, reason = TrainSimulation(load_scenario(BASELINE, {**base, **extra})).run()
         assert completed, reason
-        since = ("dc_link_v", "gates_blocked", "undervoltage_trips")  # recorded since
-        assert set(ch) - set(ref.files) == {f"{car}{name}" for car in ("", "car1/", "car2/") for name in since}
+        assert set(ch) - set(ref.files) == {f"{car}{name}" for car in ("", "car1/", "car2/")
+                                            for name in RECORDED_SINCE_GOLDENS}
         assert set(ref.files) <= set(ch)
         for name in ref.files:
             scale = float(np.nanmax(np.abs(ref[name]))) or 1.0

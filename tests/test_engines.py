@@ -396,6 +396,10 @@ FAULT_SETS = {
     # a 0.1 s dip to half the link on the vehicle-following drives: the protection blocks, the link returns, restart
     "dip_ridden_through": {"faults.dc_sag_s": 0.1, "faults.dc_sag_fraction": 0.5, "faults.dc_sag_duration_s": 0.1,
                            "inverter.undervoltage_trip_pu": 0.67, "inverter.undervoltage_restart_s": 0.05},
+    # the power lost as the trip starts, the service recovery's triggers tight: its reference re-planned from the
+    # vehicle left behind (control/recovery.py)
+    "recovery_replans": {"profile.start_delay_s": 0.0, "faults.power_off_s": 0.2,
+                         "controller.recovery_speed_error_m_s": 0.02, "controller.recovery_position_error_m": 0.005},
 }
 
 
@@ -421,6 +425,10 @@ def test_engines_agree_bit_for_bit_under_faults(name):
             assert np.max(a["dc_link_v"][a["time_s"] >= 0.3]) <= 0.8 * nominal
     if name == "undervoltage_trips_and_restarts":  # it tripped and restarted several times
         assert a["undervoltage_trips"][-1] >= 3 and 0.2 < np.mean(a["gates_blocked"]) < 0.9
+    if name == "recovery_replans":  # it re-planned: once, the reference kept within the triggers of the vehicle
+        assert a["recoveries"][-1] == 1 and a["recoveries"][a["time_s"] < 0.2].max() == 0
+        late = a["time_s"] > 0.3
+        assert np.max(a["speed_ref_m_s"][late] - a["speed_est_m_s"][late]) < 0.1
     if name == "dip_ridden_through":  # blocked through the dip and the 50 ms after it, once
         t = a["time_s"]
         assert a["undervoltage_trips"][-1] == 1

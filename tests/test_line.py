@@ -18,6 +18,7 @@ from maglev_mj.guideway.stator import NOT_HELD, section_dead, stator_map
 from maglev_mj.params import load_scenario
 from maglev_mj.sim import Simulation, run_scenario
 from maglev_mj.train.line import Blocks, LineSimulation, plan_line, shortest_headway_s, train_params
+from synthetic import RECORDED_SINCE_GOLDENS
 
 BASELINE = "scenarios/baseline.toml"
 URBAN = "scenarios/urban_line_two_trains.toml"
@@ -139,8 +140,7 @@ def test_one_vehicle_over_sections_is_the_vehicle_before_lines():
     ch, completed, reason = Simulation(p).run()
     assert completed, reason
     names = {k.replace("|", "/") for k in ref.files}
-    # the channels recorded since (the bus's link, the undervoltage protection's two) and no other
-    assert set(ch) - names == {"dc_link_v", "gates_blocked", "undervoltage_trips"} and names <= set(ch)
+    assert set(ch) - names == RECORDED_SINCE_GOLDENS and names <= set(ch)  # the channels recorded since, no other
     for key in ref.files:
         name = key.replace("|", "/")
         scale = float(np.nanmax(np.abs(ref[key]))) or 1.0

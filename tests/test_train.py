@@ -17,6 +17,7 @@ from maglev_mj.params import load_scenario
 from maglev_mj.sim import Simulation
 from maglev_mj.train import TrainSimulation, car_offsets_m, car_params
 from maglev_mj.train.coupler import CarLink, Couplers, coupler_forces
+from synthetic import RECORDED_SINCE_GOLDENS
 
 ROOT = Path(__file__).resolve().parent.parent
 BASELINE = ROOT / "scenarios" / "baseline.toml"
@@ -32,8 +33,7 @@ def test_one_car_is_the_vehicle_before_trains():
     ref = np.load(ROOT / "tests" / "data" / "baseline_before_trains.npz")
     ch, completed, reason = Simulation(load_scenario(BASELINE, {"sim.duration_s": 0.3})).run()
     assert completed, reason
-    # the channels recorded since (the bus's link, the undervoltage protection's two) and no other
-    assert set(ch) - set(ref.files) == {"dc_link_v", "gates_blocked", "undervoltage_trips"}
+    assert set(ch) - set(ref.files) == RECORDED_SINCE_GOLDENS  # the channels recorded since, no other
     assert set(ref.files) <= set(ch)
     for name in ref.files:
         scale = float(np.nanmax(np.abs(ref[name]))) or 1.0

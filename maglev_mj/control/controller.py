@@ -45,6 +45,7 @@ from .loops import VS_INT, CurrentLoop, VelocityLoop, VerticalKernel, VerticalLo
 from .motion_table import sample_profile
 from .sections import SectionControl, SectionInputs, SectionOutputs, section_control, section_currents
 from .profile import Profile
+from .recovery import RC, REC_STATE, RS, recovery_reference
 
 _SQRT3 = math.sqrt(3.0)
 #: with the supply limit on (``controller.supply_limit_from_pu``): the profile's clock stops while the limit holds
@@ -63,7 +64,7 @@ OUTPUTS = ("v_mag_v", "angle_rad", "id_cmd_a", "iq_cmd_a", "lift_cmd_n")
 #: VectorController.status: its internal signals of the last period (what the recorder shows)
 STATUS = ("accel_model_m_s2", "x_hat_m", "v_hat_m_s", "theta_hat_rad", "x_ref_m", "v_ref_m_s", "a_ref_m_s2",
           "thrust_cmd_n", "lift_active_cmd_n", "iq_applied_pu", "v_filtered_m_s", "yaw_filtered_rad",
-          "yaw_moment_cmd_n_m", "dc_link_filtered_v", "profile_delay_s")
+          "yaw_moment_cmd_n_m", "dc_link_filtered_v", "profile_delay_s", "recoveries")
 CC = index_map("VectorConfig", CONFIG)
 RD = index_map("ScalarReadings", SCALAR_READINGS)
 OUT = index_map("VectorOutputs", OUTPUTS)
@@ -92,7 +93,8 @@ class VectorKernel(NamedTuple):
     reading out of range replaced by the vertical loop's estimate of that segment's gap); ``sections``
     (:class:`~maglev_mj.control.sections.SectionControl`): with guideway-fixed stator sections the
     drives are the wayside inverters, the vertical loop and the yaw damper work per segment and
-    :func:`~maglev_mj.control.sections.section_currents` allocates.
+    :func:`~maglev_mj.control.sections.section_currents` allocates; ``recovery_config`` and ``recovery_state``
+    (:data:`~maglev_mj.control.recovery.RC`, :data:`~maglev_mj.control.recovery.RS`): the ATO's service recovery.
     """
 
     config: float64[:]
@@ -119,6 +121,8 @@ class VectorKernel(NamedTuple):
     segment_xy_m: float64[:, :]
     gap_used_m: float64[:]
     sections: SectionControl
+    recovery_config: float64[:]
+    recovery_state: float64[:]
 
 
 @inlined
@@ -200,6 +204,13 @@ def controller_step(vk, rd, lev_gap_m, lateral_m, line_current_a):
     x_ref, v_ref, a_ref, _ = sample_profile(vk.profile_table, cc[CC.start_station_m], time_s - delay)
     v_filt = cs[CS.v_filtered_m_s] + cc[CC.speed_filter_gain] * (v_hat - cs[CS.v_filtered_m_s])
     cs[CS.v_filtered_m_s] = v_filt
+    rc = vk.recovery_config
+    if rc[RC.speed_error_m_s] > 0.0:  # the ATO's service recovery (control/recovery.py): behind, it re-plans
+        x_ref, v_ref, a_ref, delay = recovery_reference(vk.profile_table, cc[CC.start_station_m], rc,
+                                                        vk.recovery_state, time_s, delay, x_ref, v_ref, a_ref, x_hat,
+                                                        v_hat, v_filt)
+        cs[CS.profile_delay_s] = delay
+        cs[CS.recoveries] = vk.recovery_state[RS.count]
     f_mean = segment_forces(laws_c, g1_mean, g3_mean, 0.0, v_hat, 0.0, 1.0)
     drag_hat = f_mean[1]
     th_pu_total = f_mean[2]
@@ -211,7 +222,8 @@ def controller_step(vk, rd, lev_gap_m, lateral_m, line_current_a):
         if abs(iq_pu) > cap:
             iq_pu = math.copysign(cap, iq_pu)
             f_cmd = iq_pu * th_pu_total
-            if x_ref - x_hat > PROFILE_WAIT_M:  # held back and behind: the profile waits (its clock stops)
+            if x_ref - x_hat > PROFILE_WAIT_M and vk.recovery_state[RS.recovering] == 0.0:  # held back, behind:
+                # the profile waits (its clock stops); a recovery's reference is the vehicle's own already
                 cs[CS.profile_delay_s] = delay + T
 
     # vertical loop; yaw damper
@@ -449,6 +461,11 @@ class VectorController:
                                    "sections" else params.inverter.dc_link_v,
                                    supply_limit_from_pu=c.supply_limit_from_pu, supply_limit_to_pu=c.supply_limit_to_pu,
                                    supply_filter_gain=1.0 - math.exp(-2.0 * math.pi * c.supply_limit_filter_hz * T))
+        pr = params.profile
+        self.recovery_config = named_vector(
+            RC, speed_error_m_s=c.recovery_speed_error_m_s, position_error_m=c.recovery_position_error_m,
+            accel_m_s2=c.recovery_accel_m_s2 if c.recovery_accel_m_s2 > 0 else pr.a_max_m_s2,
+            jerk_m_s3=pr.jerk_m_s3, period_s=T)
         self.status = np.zeros(len(STATUS))
         self.status[CS.dc_link_filtered_v] = self.config[CC.dc_link_nominal_v]  # the supply limit's filter, at rest
         self._rd = np.zeros(len(SCALAR_READINGS))  # the scalar readings, as the kernel takes them
@@ -472,7 +489,8 @@ class VectorController:
             yaw_fit=self.yaw_fit, yaw_alloc=self.yaw_alloc, out=self.out, out_vdq_v=self.v_dq,
             out_saturated=self.saturated, segment_xy_m=_read_only(segment_xy_m),
             gap_used_m=np.zeros(self.n_seg),
-            sections=section_control(self.stator, position_m=initial_position_m))
+            sections=section_control(self.stator, position_m=initial_position_m),
+            recovery_config=self.recovery_config, recovery_state=np.zeros(len(REC_STATE)))
 
     @property
     def state(self) -> ControllerState:

@@ -1,0 +1,177 @@
+"""The ATO's service recovery (``controller.recovery_*``, :mod:`maglev_mj.control.recovery`): the schedule's inverse,
+the recovery reference's anchor, ramp and rejoin, a voltage dip ridden through late instead of chased, off by default
+and bit for bit unchanged while it never acts, the summary, the CLI line and the refusal."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from maglev_mj import metrics as mx
+from maglev_mj.control.motion_table import sample_profile
+from maglev_mj.control.profile import Profile
+from maglev_mj.control.recovery import RC, REC_CONFIG, REC_STATE, RS, recovery_reference, schedule_time_at
+from maglev_mj.control.trip import plan_trip
+from maglev_mj.errors import ScenarioError
+from maglev_mj.params import load_scenario
+from maglev_mj.sim import Simulation, run_scenario
+
+BASELINE = "scenarios/baseline.toml"
+#: a 100 ms dip to half the link at cruise, the undervoltage protection restarting the drives 0.5 s after the link
+#: returns: the vehicle sets down on its wheels and loses 2-4 m/s (docs/guide/faults.md's table)
+DIP_SLOW_RESTART = {"faults.dc_sag_s": 7.45, "faults.dc_sag_fraction": 0.5, "faults.dc_sag_duration_s": 0.1,
+                    "inverter.undervoltage_trip_pu": 0.67, "inverter.undervoltage_restart_s": 0.5}
+RECOVERY = {"controller.recovery_speed_error_m_s": 0.5}
+
+
+def _trip_with_a_dwell():
+    return plan_trip(start_station_m=3.0, end_station_m=200.0, stops=[(100.0, 5.0)], v_max_m_s=10.0, a_max_m_s2=1.6,
+                     jerk_m_s3=1.6, start_time_s=0.5)
+
+
+@pytest.mark.parametrize("motion", ["s_curve", "trip_with_a_dwell"])
+def test_the_schedules_inverse_gives_the_first_time_at_each_station(motion):
+    """``schedule_time_at`` inverts the table's station: at 400 times of the motion its station gives back the time
+    (to 1e-9 s where the vehicle moves), the start before the first station, the end past the last, and at a
+    dwell's station the arrival there, not a time in the dwell."""
+    m = (Profile.plan(distance_m=114.0, v_max_m_s=10.0, a_max_m_s2=1.6, jerk_m_s3=1.6, start_time_s=0.5,
+                      start_station_m=3.0) if motion == "s_curve" else _trip_with_a_dwell())
+    table = m.table
+    for t in np.linspace(m.start_time_s, m.end_time_s, 400):
+        x, v, _, _ = sample_profile(table, m.start_station_m, t)
+        if v > 1e-3:
+            assert schedule_time_at(table, x) == pytest.approx(t, abs=1e-9)
+    assert schedule_time_at(table, m.start_station_m - 1.0) == m.start_time_s
+    assert schedule_time_at(table, m.end_station_m + 1.0) == m.end_time_s
+    if motion == "trip_with_a_dwell":
+        # the braking curve meets the stop as (t_end - t)^3: the station is 100.0 to the last bit a little before
+        t_stop = schedule_time_at(table, 100.0)
+        assert t_stop == pytest.approx(m.legs[0].end_time_s, abs=1e-3) and t_stop <= m.legs[0].end_time_s
+        assert sample_profile(table, 3.0, t_stop)[0] == pytest.approx(100.0, abs=1e-9)
+
+
+def _config(speed_error=0.5, position_error=2.0, accel=1.6, jerk=1.6, period=2e-4):
+    rc = np.zeros(len(REC_CONFIG))
+    rc[RC.speed_error_m_s], rc[RC.position_error_m], rc[RC.accel_m_s2] = speed_error, position_error, accel
+    rc[RC.jerk_m_s3], rc[RC.period_s] = jerk, period
+    return rc
+
+
+def test_the_recovery_anchors_at_the_vehicle_ramps_at_the_jerk_limit_and_rejoins_later_by_the_time_lost():
+    """At cruise (10 m/s, 10 s) a vehicle 2 m/s slow is 0.6 m/s more than the trigger: the reference starts again from its
+    estimate, its acceleration rising 1.6 m/s^3 to 1.6 m/s^2, and a vehicle that follows it exactly reaches the
+    schedule's 10 m/s after 8/1.6 + 1/2 s; it is then on the schedule at its station, later by the time a vehicle on
+    the schedule would have been there less the time of the rejoin, and the reference is the schedule's."""
+    m = Profile.plan(distance_m=114.0, v_max_m_s=10.0, a_max_m_s2=1.6, jerk_m_s3=1.6, start_time_s=0.5,
+                     start_station_m=3.0)
+    table, rc, rs = m.table, _config(), np.zeros(len(REC_STATE))
+    T, t, delay = 2e-4, 10.0, 0.0
+    x_s, v_s, a_s, _ = sample_profile(table, 3.0, t)
+    assert v_s == pytest.approx(10.0, abs=1e-12)
+    x_hat, v_hat = x_s - 0.3, 8.0
+    out = recovery_reference(table, 3.0, rc, rs, t, delay, x_s, v_s, a_s, x_hat, v_hat, v_hat)
+    assert out == (x_hat, v_hat, 0.0, 0.0) and rs[RS.recovering] == 1.0 and rs[RS.count] == 1.0
+    accel = []
+    while rs[RS.recovering] == 1.0:  # the vehicle follows the recovery reference exactly
+        t += T
+        x_ref, v_ref, a_ref, _ = sample_profile(table, 3.0, t - delay)
+        x_hat, v_hat, a, delay = recovery_reference(table, 3.0, rc, rs, t, delay, x_ref, v_ref, a_ref, x_hat, v_hat,
+                                                    v_hat)
+        accel.append(a)
+        assert t < 20.0
+    assert np.max(np.diff(accel[:-1])) <= 1.6 * T * (1 + 1e-9) and max(accel[:-1]) == pytest.approx(1.6)
+    assert t - 10.0 == pytest.approx(2.0 / 1.6 + 0.5, abs=2 * T)  # 2 m/s at 1.6 m/s^2, plus half the jerk ramp
+    # rejoined: the schedule sampled `delay` late is where the vehicle is, at the schedule's speed
+    x_now, v_now, _, _ = sample_profile(table, 3.0, t - delay)
+    assert (x_now, v_now) == (x_hat, v_hat) and v_hat == pytest.approx(10.0, abs=1e-12)
+    assert delay == pytest.approx(t - schedule_time_at(table, x_hat), abs=1e-12)
+    # the time lost is the distance lost at 10 m/s: the 0.3 m behind, and the speed's deficit over the ramp, 2 - 0.8/3
+    # m over its first second (the jerk-limited rise to 0.8 m/s) and 1.2 m/s falling to 0 over the 0.75 s after
+    assert delay == pytest.approx((0.3 + 2.0 - 0.8 / 3.0 + 0.5 * 1.2 * 0.75) / 10.0, abs=2e-4)
+    assert rs[RS.count] == 1.0  # one recovery
+
+
+def test_on_schedule_the_recovery_changes_nothing_and_a_coasting_vehicle_keeps_the_reference_with_it():
+    m = Profile.plan(distance_m=114.0, v_max_m_s=10.0, a_max_m_s2=1.6, jerk_m_s3=1.6, start_time_s=0.5,
+                     start_station_m=3.0)
+    table, rc, rs = m.table, _config(), np.zeros(len(REC_STATE))
+    ref = sample_profile(table, 3.0, 7.0)[:3]
+    # within both triggers: the schedule's reference, untouched state
+    assert recovery_reference(table, 3.0, rc, rs, 7.0, 0.0, *ref, ref[0] - 1.9, ref[1] - 0.49, ref[1]) == (*ref, 0.0)
+    assert not rs.any()
+    # a vehicle coasting at -1 m/s^2 that the reference cannot pull along: it re-anchors, so the reference's speed is
+    # never more than the trigger (plus a period's ramp) above the vehicle's
+    T, t, x, v, delay = 2e-4, 7.0, ref[0] - 2.5, 9.0, 0.0
+    for _ in range(20000):
+        x_ref, v_ref, a_ref, _ = sample_profile(table, 3.0, t - delay)
+        x_ref, v_ref, a_ref, delay = recovery_reference(table, 3.0, rc, rs, t, delay, x_ref, v_ref, a_ref, x, v, v)
+        assert v_ref - v <= 0.5 + 1.6 * T + 1e-9 and x_ref - x <= 2.0 + 1e-9
+        t, v = t + T, max(v - T, 0.0)
+        x += v * T
+    assert rs[RS.count] == 1.0 and rs[RS.recovering] == 1.0 and delay == 0.0  # one recovery, still on it
+
+
+@pytest.fixture(scope="module")
+def dip_runs():
+    return {name: run_scenario(BASELINE, {**DIP_SLOW_RESTART, **extra})
+            for name, extra in (("chased", {}), ("recovered", RECOVERY))}
+
+
+def test_a_dip_with_a_slow_restart_is_recovered_late_instead_of_chased_past_the_lines_speed(dip_runs):
+    """Without the recovery the position loop chases the vehicle, set down and slowed by the dip, back onto its
+    schedule: 1.9 m/s past the line's 10 m/s, 4.3 m/s off the profile, not done. With it, the reference starts from
+    the vehicle and rejoins the schedule late: done, never faster than the line (5 cm/s for the speed loop's
+    overshoot), once recovered, arriving 0.5-1.5 s late (the vehicle lost 2-4 m/s over 0.6 s: about a second)."""
+    chased, rec = dip_runs["chased"], dip_runs["recovered"]
+    assert chased.summary["trip_completed"] is False and "did not follow the speed profile" in \
+        chased.summary["trip_reason"]
+    assert chased.summary["max_speed_m_s"] > 11.0
+    s = rec.summary
+    assert s["trip_completed"] is True, s["trip_reason"]
+    assert s["max_speed_m_s"] <= 10.05
+    sched = s["schedule"]
+    assert sched["recoveries"] == 1 and 0.5 < sched["delay_s"] < 1.5 and sched == mx.schedule(rec.channels)
+    # the channels: the delay only grows, from 0 before the dip; the recovery begins after the dip's start
+    ch = rec.channels
+    d, t = ch["schedule_delay_s"], ch["time_s"]
+    assert np.all(np.diff(d) >= 0) and np.all(d[t < 7.45] == 0.0)
+    assert t[np.argmax(ch["recoveries"] > 0.5)] > 7.45
+    # the end: at rest at the stop, the profile ended `delay` later than planned
+    assert ch["station_m"][-1] == pytest.approx(117.0, abs=mx.TRIP_STATION_TOL_M)
+    assert "schedule" not in run_scenario(BASELINE, {"sim.duration_s": 0.01}).summary  # off: the keys as before
+
+
+def test_a_recovery_that_never_acts_changes_no_bit():
+    """On the nominal trip the vehicle is never 0.5 m/s slow nor 2 m behind: with the recovery on every channel is
+    the same to the bit (the kernel's branch only reads the reference)."""
+    runs = []
+    for extra in ({}, RECOVERY):
+        ch, completed, reason = Simulation(load_scenario(BASELINE, {"sim.duration_s": 9.0, **extra})).run()
+        assert completed, reason
+        runs.append(ch)
+    for name in runs[0]:
+        np.testing.assert_array_equal(runs[0][name], runs[1][name], err_msg=name)
+    assert not runs[1]["recoveries"].any() and not runs[1]["schedule_delay_s"].any()
+
+
+def test_the_cli_prints_the_delay(tmp_path, capsys):
+    from maglev_mj.cli import main
+
+    over = [f"--set={k}={v}" for k, v in {**DIP_SLOW_RESTART, **RECOVERY}.items()]
+    assert main(["run", "baseline", *over, "--out", str(tmp_path / "run")]) == 0
+    out = capsys.readouterr().out
+    line = next(ln for ln in out.splitlines() if ln.startswith("schedule_delay_s:"))
+    assert line.endswith("(1 recoveries)") and 0.5 < float(line.split()[1]) < 1.5
+
+
+def test_a_train_is_refused_and_the_schedules_summary_reads_its_channels():
+    with pytest.raises(ScenarioError, match=r"controller\.recovery_speed_error_m_s.*train\.cars = 2"):
+        load_scenario(BASELINE, {**RECOVERY, "train.cars": 2, "profile.start_station_m": 14.0})
+    t = np.arange(1, 11) * 0.1
+    ch = {"time_s": t, "schedule_delay_s": np.r_[np.zeros(5), np.full(5, 0.25)],
+          "recoveries": np.array([0, 0, 1, 1, 1, 2, 2, 2, 3, 3], float)}
+    assert mx.schedule(ch) == {"delay_s": 0.25, "recoveries": 3}
+    assert mx.schedule({**ch, "schedule_delay_s": np.full(10, math.nan)}) is None  # a foreign controller's
+    assert mx.schedule({"time_s": t}) is None
