@@ -551,7 +551,9 @@ def fault_outcome(params: Params, channels: Mapping[str, np.ndarray], *, fault_t
     ``peak_guidance_wheel_n`` (the largest single wheel's force of each kind), ``peak_wheel_weights``
     (the largest of them over the vehicle's weight), ``peak_decel_along_g``,
     ``peak_accel_across_g``, ``least_lev_gap_m``, ``least_lsm_gap_m``, ``least_lateral_clearance_m``,
-    ``landing_speed_m_s``, ``speed_at_fault_m_s``, ``trip_completed``, ``trip_reason``.
+    ``landing_speed_m_s``, ``speed_at_fault_m_s``, ``trip_completed``, ``trip_reason``, ``schedule_delay_s`` (how
+    late the reference ran at the end: :func:`schedule`; 0 unless the service recovery or the supply limit made it
+    late; None with a foreign controller).
     """
     t = np.asarray(channels["time_s"], dtype=float)
     after = t >= fault_time_s
@@ -581,6 +583,8 @@ def fault_outcome(params: Params, channels: Mapping[str, np.ndarray], *, fault_t
     speed = np.asarray(channels["speed_m_s"], dtype=float)
     out["speed_at_fault_m_s"] = float(speed[after][0]) if after.any() else None
     out["trip_completed"], out["trip_reason"] = trip_verdict(params, channels, completed=completed, reason=reason)
+    sched = schedule(channels)
+    out["schedule_delay_s"] = None if sched is None else sched["delay_s"]
     return out
 
 

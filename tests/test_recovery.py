@@ -133,6 +133,8 @@ def test_a_dip_with_a_slow_restart_is_recovered_late_instead_of_chased_past_the_
     assert s["max_speed_m_s"] <= 10.05
     sched = s["schedule"]
     assert sched["recoveries"] == 1 and 0.5 < sched["delay_s"] < 1.5 and sched == mx.schedule(rec.channels)
+    row = mx.fault_outcome(rec.params, rec.channels, fault_time_s=7.45, completed=True, reason=None)
+    assert row["schedule_delay_s"] == sched["delay_s"] and row["trip_completed"] is True  # the catalogue's row
     # the channels: the delay only grows, from 0 before the dip; the recovery begins after the dip's start
     ch = rec.channels
     d, t = ch["schedule_delay_s"], ch["time_s"]
