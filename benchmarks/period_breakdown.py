@@ -160,7 +160,7 @@ def _record_n(rec, mj, pk, db, signals, sc, t, n):
             time_s=t, station_m=1.0, speed_m_s=10.0, theta_e_rad=0.5, position_reading_m=1.0,
             gap_reading_m=sc.gap_reading_m, i_mean_a=sc.i_mean_a, v_mean_v=sc.v_mean_v, power_w=1.0,
             copper_loss_w=1.0, feeder_loss_w=0.0, inverter_loss_w=0.0, substation_power_w=1.0,
-            braking_resistor_w=0.0, accel_x_m_s2=0.0, accel_y_m_s2=0.0, accel_z_m_s2=0.0))
+            braking_resistor_w=0.0, dc_link_v=db.dc_link_v, accel_x_m_s2=0.0, accel_y_m_s2=0.0, accel_z_m_s2=0.0))
 
 
 def _best_us(fn, args, n, repeat):
