@@ -508,6 +508,10 @@ class ControllerParams:
     recovery_accel_m_s2: float = p(
         0.0, "the recovery reference's acceleration back to the schedule, reached at the profile's jerk limit; "
         "0 = the profile's a_max_m_s2", ge=0)
+    dwell_fraction: float = p(
+        1.0, "a late vehicle (schedule_delay_s > 0) at a stop makes up its delay from the dwell, down to this "
+        "fraction of the planned dwell (dwell-time regulation; 0.75 keeps three quarters for the passengers' "
+        "exchange); 1 = every dwell as planned", gt=0, le=1)
 
 
 @dataclass

@@ -391,7 +391,8 @@ def summarize(params: Params, channels: Mapping[str, np.ndarray], *, completed: 
     if params.inverter.undervoltage_trip_pu > 0:  # only with the protection: the summary's keys stay as they were
         out["undervoltage"] = mx.undervoltage(ch)
     c = params.controller
-    if c.recovery_speed_error_m_s > 0 or c.supply_limit_from_pu > 0:  # a schedule that may run late: its delay
+    if c.recovery_speed_error_m_s > 0 or c.supply_limit_from_pu > 0 or c.dwell_fraction < 1:  # a schedule that may
+        # run late (or make a delay up at its stops): its delay
         out["schedule"] = mx.schedule(ch)
     if params.scenario.mode == "run":
         out.update(mx.trip_report(params, ch, sample_rate_hz=sample_rate_hz, curves=curves))

@@ -38,7 +38,8 @@ def test_every_field_is_documented_and_si_named():
     unitless = {"description", "mode", "turn", "grade", "connection", "levels", "model", "segments_per_side",
                 "damping_ratio", "gap_damping_ratio", "lateral_damping_ratio", "yaw_damping_ratio", "physics_substeps",
                 "record_every", "seed", "drives", "current_delay_compensation", "roll_damping_ratio",
-                "position_gain", "elements", "vertical", "allow_curvature_step",  # track: lists of tables
+                "position_gain", "dwell_fraction",  # controller: a gain, a fraction of each planned dwell
+                "elements", "vertical", "allow_curvature_step",  # track: lists of tables
                 "stops", "speed_limits", "curve_limits",  # route: lists of tables with SI fields
                 "irregularity", "enabled", "spectrum", "fra_class", "power_exponent", "side_correlation",
                 "drive_off_index", "gap_sensor_index", "gap_sensor_mode", "dc_sag_fraction",

@@ -177,3 +177,43 @@ def test_a_train_is_refused_and_the_schedules_summary_reads_its_channels():
     assert mx.schedule(ch) == {"delay_s": 0.25, "recoveries": 3}
     assert mx.schedule({**ch, "schedule_delay_s": np.full(10, math.nan)}) is None  # a foreign controller's
     assert mx.schedule({"time_s": t}) is None
+
+
+def test_dwell_regulation_runs_the_schedule_faster_only_at_rest_at_a_stop():
+    """With ``dwell_fraction`` 0.5 the schedule sampled late runs at twice the clock while it is in a dwell: the
+    delay falls a period a period, never below 0; moving, before the start, after the end or at 1 it stays."""
+    from maglev_mj.control.recovery import dwell_regulation
+
+    m = _trip_with_a_dwell()
+    table, T = m.table, 2e-4
+    rc = _config()
+    rc[RC.dwell_fraction] = 0.5
+    arrive = m.legs[0].end_time_s  # at rest at 100 m from here for 5 s
+    assert dwell_regulation(table, rc, arrive + 1.0 + 0.3, 0.3) == pytest.approx(0.3 - T)  # in the dwell, 0.3 s late
+    assert dwell_regulation(table, rc, arrive + 1.0 + 1e-5, 1e-5) == 0.0  # not below 0
+    assert dwell_regulation(table, rc, arrive - 2.0 + 0.3, 0.3) == 0.3  # braking into the stop
+    assert dwell_regulation(table, rc, 0.2 + 0.1, 0.1) == 0.1  # before the start (0.5 s): its departure as planned
+    assert dwell_regulation(table, rc, m.end_time_s + 5.0, 0.3) == 0.3  # after the end
+    rc[RC.dwell_fraction] = 1.0
+    assert dwell_regulation(table, rc, arrive + 1.3, 0.3) == 0.3
+
+
+def test_a_late_vehicle_makes_its_delay_up_from_its_next_dwell():
+    """A stop at 60 m (4 s dwell) on the test track, a dip at 5 s with a 1 s restart: about half a second late at
+    the stop. Dwelling as planned it stays late to the end; keeping half of each dwell (``dwell_fraction`` 0.5) it
+    leaves the stop that much sooner and ends its trip on time, as the fault-free trip does."""
+    over = {"route.stops": [{"station_m": 60.0, "dwell_s": 4.0}], "sim.duration_s": 33.0}
+    dip = {"faults.dc_sag_s": 5.0, "faults.dc_sag_fraction": 0.5, "faults.dc_sag_duration_s": 0.1,
+           "inverter.undervoltage_trip_pu": 0.67, "inverter.undervoltage_restart_s": 1.0, **RECOVERY}
+    runs = {f: run_scenario(BASELINE, {**over, **dip, "controller.dwell_fraction": f}).summary for f in (1.0, 0.5)}
+    nominal = run_scenario(BASELINE, over).summary
+    late, made_up = runs[1.0], runs[0.5]
+    assert late["trip_completed"] and made_up["trip_completed"]
+    assert late["schedule"]["delay_s"] > 0.3 and made_up["schedule"]["delay_s"] == 0.0
+    assert made_up["trip_time_s"] == pytest.approx(nominal["trip_time_s"], abs=0.01)
+    assert late["trip_time_s"] == pytest.approx(nominal["trip_time_s"] + late["schedule"]["delay_s"], abs=0.02)
+
+    def dwell(s):
+        return s["legs"][1]["departure_s"] - s["legs"][0]["arrival_s"]
+    assert dwell(made_up) == pytest.approx(dwell(late) - late["schedule"]["delay_s"], abs=0.02)
+    assert dwell(made_up) >= 0.5 * 4.0

@@ -45,7 +45,7 @@ from .loops import VS_INT, CurrentLoop, VelocityLoop, VerticalKernel, VerticalLo
 from .motion_table import sample_profile
 from .sections import SectionControl, SectionInputs, SectionOutputs, section_control, section_currents
 from .profile import Profile
-from .recovery import RC, REC_STATE, RS, recovery_reference
+from .recovery import RC, REC_STATE, RS, dwell_regulation, recovery_reference
 
 _SQRT3 = math.sqrt(3.0)
 #: with the supply limit on (``controller.supply_limit_from_pu``): the profile's clock stops while the limit holds
@@ -201,10 +201,13 @@ def controller_step(vk, rd, lev_gap_m, lateral_m, line_current_a):
 
     # profile and velocity loop, on the low-passed speed estimate (VelocityLoop: the mark-phase ripple)
     delay = cs[CS.profile_delay_s]  # how long the profile has waited for a supply-limited vehicle (0: never)
+    rc = vk.recovery_config
+    if rc[RC.dwell_fraction] < 1.0 and delay > 0.0:  # a late vehicle at a stop makes its delay up from the dwell
+        delay = dwell_regulation(vk.profile_table, rc, time_s, delay)
+        cs[CS.profile_delay_s] = delay
     x_ref, v_ref, a_ref, _ = sample_profile(vk.profile_table, cc[CC.start_station_m], time_s - delay)
     v_filt = cs[CS.v_filtered_m_s] + cc[CC.speed_filter_gain] * (v_hat - cs[CS.v_filtered_m_s])
     cs[CS.v_filtered_m_s] = v_filt
-    rc = vk.recovery_config
     if rc[RC.speed_error_m_s] > 0.0:  # the ATO's service recovery (control/recovery.py): behind, it re-plans
         x_ref, v_ref, a_ref, delay = recovery_reference(vk.profile_table, cc[CC.start_station_m], rc,
                                                         vk.recovery_state, time_s, delay, x_ref, v_ref, a_ref, x_hat,
@@ -465,7 +468,7 @@ class VectorController:
         self.recovery_config = named_vector(
             RC, speed_error_m_s=c.recovery_speed_error_m_s, position_error_m=c.recovery_position_error_m,
             accel_m_s2=c.recovery_accel_m_s2 if c.recovery_accel_m_s2 > 0 else pr.a_max_m_s2,
-            jerk_m_s3=pr.jerk_m_s3, period_s=T)
+            jerk_m_s3=pr.jerk_m_s3, period_s=T, dwell_fraction=c.dwell_fraction)
         self.status = np.zeros(len(STATUS))
         self.status[CS.dc_link_filtered_v] = self.config[CC.dc_link_nominal_v]  # the supply limit's filter, at rest
         self._rd = np.zeros(len(SCALAR_READINGS))  # the scalar readings, as the kernel takes them

@@ -23,7 +23,8 @@ With ``controller.recovery_speed_error_m_s`` > 0 (0, the default, is off and cha
    ``x += (v_before + v) T / 2``.
 3. *Rejoined.* Once its speed has reached the schedule's speed at its station -- the schedule's state at ``t_s``, the
    first time the schedule passes that station (:func:`schedule_time_at`) -- the reference is the schedule again,
-   sampled ``t - t_s`` later than planned from then on (the controller's ``profile_delay_s``, which only grows).
+   sampled ``t - t_s`` later than planned from then on (the controller's ``profile_delay_s``; only the dwell-time
+   regulation below shortens it).
 4. *Braking.* If the schedule is braking where the reference is, and is slower there (a vehicle that coasted, its
    drives dead, into the approach of a stop or a lower limit faster than the schedule would be there), rejoining it
    would leave the vehicle above its braking curve, to overrun the stop. The reference brakes instead, at the
@@ -40,6 +41,11 @@ A recovery is counted when the reference leaves the schedule; a vehicle held mor
 behind it but at its speed is anchored and rejoined in the same period, period after period (the schedule waits for
 it, as with the supply limit), and that run of periods counts as one.
 
+*Dwell-time regulation* (``controller.dwell_fraction`` < 1, with or without the recovery): a late vehicle makes
+up its delay at its stops, keeping at least that fraction of each planned dwell, as an ATO shortens a late train's
+dwell down to the passengers' exchange (:func:`dwell_regulation`). So a delay only grows while moving and falls
+only at rest at a stop.
+
 Recorded as ``schedule_delay_s`` and ``recoveries`` (:mod:`maglev_mj.channels`), summarised by
 :func:`maglev_mj.metrics.schedule` (the delay at the end, the recoveries); the trip verdict
 (:func:`maglev_mj.metrics.trip_verdict`) then judges the vehicle against the reference it followed, re-planned.
@@ -54,11 +60,12 @@ import numpy as np
 from ..bundles import index_map
 from .motion_table import sample_profile
 
-__all__ = ["REC_CONFIG", "RC", "REC_STATE", "RS", "schedule_time_at", "braking_end", "recovery_reference"]
+__all__ = ["REC_CONFIG", "RC", "REC_STATE", "RS", "schedule_time_at", "braking_end", "recovery_reference",
+           "dwell_regulation"]
 
 #: the recovery's configuration vector: the triggers (m/s, m; speed 0 = off), the recovery acceleration and jerk
-#: (m/s^2, m/s^3), the control period (s)
-REC_CONFIG = ("speed_error_m_s", "position_error_m", "accel_m_s2", "jerk_m_s3", "period_s")
+#: (m/s^2, m/s^3), the control period (s), the least fraction of a planned dwell kept to make up a delay (1: none)
+REC_CONFIG = ("speed_error_m_s", "position_error_m", "accel_m_s2", "jerk_m_s3", "period_s", "dwell_fraction")
 RC = index_map("RecoveryConfig", REC_CONFIG)
 #: its state: 1.0 while the reference is the recovery's (else 0.0), the recovery reference's station (m), speed
 #: (m/s) and acceleration (m/s^2), the recoveries begun so far, 1.0 if the last period anchored (else 0.0), 1.0 while
@@ -157,3 +164,23 @@ def recovery_reference(table, start_station_m, rc, rs, t, delay_s, x_ref, v_ref,
     rs[RS.recovering], rs[RS.x_m], rs[RS.v_m_s], rs[RS.a_m_s2] = 1.0, x_ref, v_ref, a_ref
     rs[RS.braking] = 1.0 if braking else 0.0
     return x_ref, v_ref, a_ref, delay_s
+
+
+@numba.njit(cache=True)
+def dwell_regulation(table, rc, t, delay_s):
+    """The delay (s) after this period's share of the dwell-time regulation (module docstring): while the schedule
+    sampled ``delay_s`` late (at ``t - delay_s``) is at rest inside the trip (a dwell), it runs ``1 / f`` times as
+    fast as the clock, ``f`` = ``rc[RC.dwell_fraction]``, so each planned dwell is kept for at least ``f`` of it
+    and the delay falls by ``(1 / f - 1)`` a second, to 0 at the least. ``delay_s`` itself with ``f`` = 1, on time,
+    or moving."""
+    f = rc[RC.dwell_fraction]
+    if f >= 1.0 or delay_s <= 0.0:
+        return delay_s
+    tau = t - delay_s
+    n = table.shape[0] - 1
+    if not table[0, 0] < tau < table[n, 0]:
+        return delay_s  # before the trip's start (its departure is the plan's) or after its end
+    k = np.searchsorted(table[:n, 0], tau, side="right") - 1
+    if table[k, 2] != 0.0 or table[k, 3] != 0.0 or table[k, 4] != 0.0:
+        return delay_s  # moving
+    return max(0.0, delay_s - rc[RC.period_s] * (1.0 / f - 1.0))
