@@ -60,10 +60,10 @@ def _config(speed_error=0.5, position_error=2.0, accel=1.6, jerk=1.6, period=2e-
 
 
 def test_the_recovery_anchors_at_the_vehicle_ramps_at_the_jerk_limit_and_rejoins_later_by_the_time_lost():
-    """At cruise (10 m/s, 10 s) a vehicle 2 m/s slow is 0.6 m/s more than the trigger: the reference starts again from its
-    estimate, its acceleration rising 1.6 m/s^3 to 1.6 m/s^2, and a vehicle that follows it exactly reaches the
-    schedule's 10 m/s after 8/1.6 + 1/2 s; it is then on the schedule at its station, later by the time a vehicle on
-    the schedule would have been there less the time of the rejoin, and the reference is the schedule's."""
+    """At cruise (10 m/s, 10 s) a vehicle 2 m/s slow and 0.3 m behind is 1.5 m/s past the trigger: the reference
+    starts again from its estimate, its acceleration rising at 1.6 m/s^3 to 1.6 m/s^2, and a vehicle that follows it
+    exactly is back at the schedule's 10 m/s after 2/1.6 + 1/2 s; it is then on the schedule at its station, later
+    by the time it lost (the distance it fell behind at 10 m/s), and the reference is the schedule's."""
     m = Profile.plan(distance_m=114.0, v_max_m_s=10.0, a_max_m_s2=1.6, jerk_m_s3=1.6, start_time_s=0.5,
                      start_station_m=3.0)
     table, rc, rs = m.table, _config(), np.zeros(len(REC_STATE))
@@ -135,7 +135,8 @@ def test_a_dip_with_a_slow_restart_is_recovered_late_instead_of_chased_past_the_
     assert sched["recoveries"] == 1 and 0.5 < sched["delay_s"] < 1.5 and sched == mx.schedule(rec.channels)
     row = mx.fault_outcome(rec.params, rec.channels, fault_time_s=7.45, completed=True, reason=None)
     assert row["schedule_delay_s"] == sched["delay_s"] and row["trip_completed"] is True  # the catalogue's row
-    # the channels: the delay only grows, from 0 before the dip; the recovery begins after the dip's start
+    # the channels: the delay only grows (no stop to make it up at), from 0 before the dip; the recovery begins
+    # after the dip's start
     ch = rec.channels
     d, t = ch["schedule_delay_s"], ch["time_s"]
     assert np.all(np.diff(d) >= 0) and np.all(d[t < 7.45] == 0.0)

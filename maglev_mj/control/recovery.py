@@ -12,12 +12,11 @@ With ``controller.recovery_speed_error_m_s`` > 0 (0, the default, is off and cha
 
 1. *Fallen behind.* If the speed estimate is more than ``recovery_speed_error_m_s`` below the reference (the
    vehicle not ahead of it), or the position estimate more than ``recovery_position_error_m`` behind it, the
-   reference starts again from the
-   vehicle's estimated state with zero acceleration (its *anchor*): at ``x_hat`` and the low-passed speed the
-   velocity loop acts on, so that the loop's command goes on from there without a step. The trigger reads the
-   observer's speed itself, not that 3 Hz low-pass, which lags a vehicle braked by its wheels by half a m/s. A recovery in progress
-   whose reference the vehicle cannot follow (the drives still blocked) is anchored again in the same way, so the
-   reference stays within those errors of a coasting vehicle.
+   reference starts again from the vehicle's estimated state with zero acceleration (its *anchor*): at ``x_hat``
+   and the low-passed speed the velocity loop acts on, so that the loop's command goes on from there without a
+   step. The trigger reads the observer's speed itself, not that 3 Hz low-pass, which lags a vehicle braked by its
+   wheels by half a m/s. A recovery in progress whose reference the vehicle cannot follow (the drives still
+   blocked) is anchored again in the same way, so the reference stays within those errors of a coasting vehicle.
 2. *Recovering.* The reference accelerates from its anchor, its acceleration rising at the profile's jerk limit to
    ``recovery_accel_m_s2`` (0: the profile's ``a_max_m_s2``): ``a += J T`` (at most ``A``), ``v += a T``,
    ``x += (v_before + v) T / 2``.

@@ -31,8 +31,8 @@ the preset mass), corrected by the position marks:
   later mark and coast on the model for good. Once readings have been rejected for ``reacquire_s``
   (0.1 s: twice the paper's 50 ms position fault, which stays rejected whole), the next mark crossing
   or count jump is believed: the estimate is put on it (and, if none comes while the estimate is at
-  rest, the reading's cell: a vehicle come to rest just after a crossing that was rejected). At a crossing its speed is corrected too:
-  kept, the speed the model had run up carries the estimate off again at once, and the marks are
+  rest, the reading's cell: a vehicle come to rest just after a crossing that was rejected). At a
+  crossing its speed is corrected too: kept, the speed the model had run up carries the estimate off again at once, and the marks are
   re-acquired every 0.1 s beside a vehicle going ever slower than its estimate (measured: 47 m/s
   estimated beside a vehicle braked to rest by it on a 15 % grade the model knows nothing of; 14 m/s
   beside 9.6 after a drop to the wheels in a voltage dip). Marks at least :data:`INTERVAL_PERIODS`
