@@ -262,7 +262,7 @@ def test_a_reacquired_estimate_takes_the_speed_the_marks_show_and_a_standing_one
     apart, the model runs the estimate past the 4.5 mm gate between them, the marks are rejected, and after 0.1 s
     the next crossing is believed: the estimate on the mark and its speed less its drift over the rejected time. So
     it stays with the vehicle over 3 s, within 10 cm and 1 m/s (keeping the model's speed, as before, it ran
-    1 m ahead and 3.7 m/s fast). A vehicle come to rest just after a rejected crossing crosses no mark again: the reading's cell is
+    1 m ahead and 9 m/s fast). A vehicle come to rest just after a rejected crossing crosses no mark again: the reading's cell is
     believed 0.1 s on (the estimate had been stuck one cell behind for good)."""
     dt, mark = 2e-4, 0.018
     est = PositionEstimator(period_s=dt, bandwidth_hz=8.0, initial_position_m=10.0, gate_fraction=0.25)
