@@ -169,6 +169,19 @@ CASES: tuple[FaultCase, ...] = (
               known_broken=(("peak_decel_along_g", "0.15 s without active forces sets the vehicle down on its "
                              "start-off wheels at 9.3 m/s: the landing brakes the secondary at 0.66 g before the "
                              "restarted drives lift it again"),)),
+    # the same dip with a slow restart (0.5 s), which sets the vehicle down on its wheels for 0.6 s: the ATO's service
+    # recovery (control/recovery.py) re-plans the trip from the slowed vehicle instead of chasing it past the line's
+    # speed, so the trip is done, late (docs/guide/faults.md)
+    FaultCase("dc_dip_slow_restart_cruise", "the dip with a 0.5 s restart, the service recovery on", "cruise",
+              "faults.dc_sag_s",
+              (("faults.dc_sag_fraction", 0.5), ("faults.dc_sag_duration_s", 0.1),
+               ("inverter.undervoltage_trip_pu", 0.67), ("inverter.undervoltage_restart_s", 0.5),
+               ("controller.recovery_speed_error_m_s", 0.5)),
+              _common() + (_LANDS_AT_ONCE,),
+              known_broken=(("peak_decel_along_g", "0.6 s without active forces: the vehicle sets down on its start-off "
+                             "wheels and they brake it at over 0.35 g until the restarted drives lift it again"),
+                            ("peak_wheel_weights", "the landing: for a moment one start-off wheel carries more than "
+                             "the weight (1.26 of it)"))),
     FaultCase("inverter_level_top_speed", "inverter top level failed", "top_speed", "faults.inverter_level_fault_s",
               (("faults.inverter_failed_level", -1),), _common(),
               known_broken=(("peak_decel_along_g", _LANDING_BRAKES),)),
