@@ -496,7 +496,7 @@ class ControllerParams:
         10.0, "low-pass corner of the DC-link reading that limit uses (16 ms): slow beside the bus's period-by-period "
         "response, quick beside the speed loop's 1 Hz", gt=0)
     recovery_speed_error_m_s: float = p(
-        0.0, "the ATO's service recovery: once the filtered speed estimate is this far below the reference (or the "
+        0.0, "the ATO's service recovery: once the speed estimate is this far below the reference (or the "
         "position estimate recovery_position_error_m behind it) the reference leaves the schedule, starts again from "
         "the vehicle's estimated state, accelerates back to the schedule's speed at its place and rejoins the "
         "schedule that much later (control/recovery.py); 0.5 is half the trip verdict's 1 m/s; 0 = never (the "
