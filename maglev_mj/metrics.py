@@ -97,7 +97,7 @@ __all__ = [
     "acceleration_end_index",
     "boundary_thrust_ripple",
     "energy_closure",
-    "section_energy_kwh", "substation_power_peak_w", "dc_link_min_pu", "undervoltage",
+    "section_energy_kwh", "substation_power_peak_w", "dc_link_min_pu", "undervoltage", "schedule",
     "line_power", "substation_duty", "trailing_mean",
     "closest_approach", "train_wayside", "trip_unchanged", "LINE_TRIP_TIME_TOL_S", "LINE_ENERGY_TOL",
     "cruise_mask",
