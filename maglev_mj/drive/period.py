@@ -21,7 +21,8 @@ __all__ = ["drive_period"]
 @inlined
 def drive_period(db, sc, j, r_ohm, l_h, psi, theta, omega, vdc, failed, t, T):
     """Drive ``j`` over one period: its inverter (the applied command; gates off by a fault or blocked by the
-    undervoltage protection: the diodes) and the exact dq step of its winding (``r_ohm``, ``l_h``, back-EMF constant ``psi`` Wb, DC link ``vdc`` V).
+    undervoltage protection: the diodes) and the exact dq step of its winding (``r_ohm``, ``l_h``, back-EMF
+    constant ``psi`` Wb, DC link ``vdc`` V).
 
     ``sc``: the loop's :class:`~maglev_mj.engine.loop_state.LoopScratch` (its interval work arrays).
     Advances ``db.i_dq_a[j]``; writes the period-mean winding current ``sc.i_mean_a[j]`` and pole voltage
