@@ -61,10 +61,12 @@ def _config(speed_error=0.5, position_error=2.0, accel=1.6, jerk=1.6, period=2e-
 
 def test_the_recovery_anchors_at_the_vehicle_ramps_at_the_jerk_limit_and_rejoins_later_by_the_time_lost():
     """At cruise (10 m/s, 10 s) a vehicle 2 m/s slow and 0.3 m behind is 1.5 m/s past the trigger: the reference
-    starts again from its estimate, its acceleration rising at 1.6 m/s^3 to 1.6 m/s^2, and a vehicle that follows it
-    exactly is back at the schedule's 10 m/s after 2/1.6 + 1/2 s; it is then on the schedule at its station, later
-    by the time it lost (the distance it fell behind at 10 m/s), and the reference is the schedule's."""
-    m = Profile.plan(distance_m=114.0, v_max_m_s=10.0, a_max_m_s2=1.6, jerk_m_s3=1.6, start_time_s=0.5,
+    starts again from its estimate, its acceleration rising at 1.6 m/s^3 to 1.6 m/s^2, held, and eased off at
+    1.6 m/s^3 onto the schedule's zero as its speed reaches the schedule's (1 s up, 0.8 m/s; 0.25 s held, 0.4 m/s;
+    1 s down, 0.8 m/s), so a vehicle that follows it exactly is back at the schedule's 10 m/s after 2.25 s with its
+    acceleration never stepping by more than two periods' jerk; it is then on the schedule at its station, later by
+    the time it lost (the distance it fell behind at 10 m/s), and the reference is the schedule's."""
+    m = Profile.plan(distance_m=200.0, v_max_m_s=10.0, a_max_m_s2=1.6, jerk_m_s3=1.6, start_time_s=0.5,
                      start_station_m=3.0)
     table, rc, rs = m.table, _config(), np.zeros(len(REC_STATE))
     T, t, delay = 2e-4, 10.0, 0.0
@@ -82,15 +84,48 @@ def test_the_recovery_anchors_at_the_vehicle_ramps_at_the_jerk_limit_and_rejoins
         accel.append(a)
         assert t < 20.0
     assert np.max(np.diff(accel[:-1])) <= 1.6 * T * (1 + 1e-9) and max(accel[:-1]) == pytest.approx(1.6)
-    assert t - 10.0 == pytest.approx(2.0 / 1.6 + 0.5, abs=2 * T)  # 2 m/s at 1.6 m/s^2, plus half the jerk ramp
+    # the ease: down at the jerk limit (two periods' worth where it turns), into the schedule's zero without a step
+    assert np.max(np.abs(np.diff([0.0] + accel))) <= 2 * 1.6 * T * (1 + 1e-9) and accel[-1] == 0.0
+    assert t - 10.0 == pytest.approx(2.25, abs=2 * T)
     # rejoined: the schedule sampled `delay` late is where the vehicle is, at the schedule's speed
     x_now, v_now, _, _ = sample_profile(table, 3.0, t - delay)
     assert (x_now, v_now) == (x_hat, v_hat) and v_hat == pytest.approx(10.0, abs=1e-12)
     assert delay == pytest.approx(t - schedule_time_at(table, x_hat), abs=1e-12)
-    # the time lost is the distance lost at 10 m/s: the 0.3 m behind, and the speed's deficit over the ramp, 2 - 0.8/3
-    # m over its first second (the jerk-limited rise to 0.8 m/s) and 1.2 m/s falling to 0 over the 0.75 s after
-    assert delay == pytest.approx((0.3 + 2.0 - 0.8 / 3.0 + 0.5 * 1.2 * 0.75) / 10.0, abs=2e-4)
+    # the time lost is the distance lost at 10 m/s: the 0.3 m behind, and the speed's deficit over the recovery,
+    # 2 - 0.8/3 m over its rise (to 0.8 m/s faster), 1.2 * 0.25 - 0.8 * 0.25^2 over the hold, 0.8 - 0.8 + 0.8/3 over
+    # the ease
+    assert delay == pytest.approx((0.3 + 2.0 - 0.8 / 3.0 + 0.3 - 0.05 + 0.8 / 3.0) / 10.0, abs=2e-4)
     assert rs[RS.count] == 1.0  # one recovery
+
+
+def test_a_recovery_into_the_schedules_braking_brakes_to_its_stop_jerk_limited():
+    """The same vehicle on a 114 m trip reaches the schedule's 10 m/s past where the schedule begins to brake for
+    its stop at 117 m (80.75 m): it brakes instead to the stop, its deceleration built up at the jerk limit to the
+    rate whose hold and release end there (1.66 m/s^2, a little above the schedule's 1.6: it is faster there), held,
+    released at the jerk limit, and it rejoins the schedule at rest at the stop, its acceleration at most one
+    period's jerk from the last period's until the schedule's own last 0.1 m/s^2 at the rejoin (the schedule ends
+    its brake as (t_end - t)^3); later than planned by what the ramps cost (0.1-0.3 s)."""
+    m = Profile.plan(distance_m=114.0, v_max_m_s=10.0, a_max_m_s2=1.6, jerk_m_s3=1.6, start_time_s=0.5,
+                     start_station_m=3.0)
+    table, rc, rs = m.table, _config(), np.zeros(len(REC_STATE))
+    T, t, delay = 2e-4, 10.0, 0.0
+    x_s, v_s, a_s, _ = sample_profile(table, 3.0, t)
+    x_hat, v_hat = x_s - 0.3, 8.0
+    recovery_reference(table, 3.0, rc, rs, t, delay, x_s, v_s, a_s, x_hat, v_hat, v_hat)
+    accel, braked = [0.0], False
+    while rs[RS.recovering] == 1.0:
+        t += T
+        x_ref, v_ref, a_ref, _ = sample_profile(table, 3.0, t - delay)
+        x_hat, v_hat, a, delay = recovery_reference(table, 3.0, rc, rs, t, delay, x_ref, v_ref, a_ref, x_hat, v_hat,
+                                                    v_hat)
+        accel.append(a)
+        braked |= rs[RS.braking] != 0.0
+        assert t < 25.0
+    accel = np.array(accel)
+    assert braked and max(accel) <= 1.6 and -min(accel) == pytest.approx(1.66, abs=0.01)
+    assert np.max(np.abs(np.diff(accel[:-1]))) <= 1.6 * T * (1 + 1e-9) and abs(accel[-1] - accel[-2]) < 0.1
+    assert x_hat == pytest.approx(117.0, abs=1e-3) and v_hat < 0.01 and 0.1 < delay < 0.3
+    assert t == pytest.approx(m.end_time_s + delay, abs=0.1)
 
 
 def test_on_schedule_the_recovery_changes_nothing_and_a_coasting_vehicle_keeps_the_reference_with_it():

@@ -19,18 +19,27 @@ With ``controller.recovery_speed_error_m_s`` > 0 (0, the default, is off and cha
    blocked) is anchored again in the same way, so the reference stays within those errors of a coasting vehicle.
 2. *Recovering.* The reference accelerates from its anchor, its acceleration rising at the profile's jerk limit to
    ``recovery_accel_m_s2`` (0: the profile's ``a_max_m_s2``): ``a += J T`` (at most ``A``), ``v += a T``,
-   ``x += (v_before + v) T / 2``.
-3. *Rejoined.* Once its speed has reached the schedule's speed at its station -- the schedule's state at ``t_s``, the
-   first time the schedule passes that station (:func:`schedule_time_at`) -- the reference is the schedule again,
-   sampled ``t - t_s`` later than planned from then on (the controller's ``profile_delay_s``; only the dwell-time
-   regulation below shortens it).
+   ``x += (v_before + v) T / 2``. As its speed nears the schedule's speed ``v_s`` at its station -- the schedule's
+   state at ``t_s``, the first time the schedule passes that station (:func:`schedule_time_at`) -- the acceleration
+   eases at ``J`` onto the schedule's there, ``a_s`` (0 where the schedule brakes): from the period in which
+   ``v + (a^2 - a_s^2) / (2 J) >= v_s``, ``a -= J T`` (to ``a_s`` at the least).
+3. *Rejoined.* Once its speed has reached ``v_s``, the reference is the schedule again, sampled ``t - t_s`` later
+   than planned from then on (the controller's ``profile_delay_s``; only the dwell-time regulation below shortens
+   it). The ease makes the rejoin smooth: the reference's acceleration meets the schedule's within a few ``J T``
+   instead of stepping from ``A`` (a step of the thrust's feed-forward by ``m A``).
 4. *Braking.* If the schedule is braking where the reference is, and is slower there (a vehicle that coasted, its
    drives dead, into the approach of a stop or a lower limit faster than the schedule would be there), rejoining it
-   would leave the vehicle above its braking curve, to overrun the stop. The reference brakes instead, at the
-   constant rate that ends at the braking's end (:func:`braking_end`: the stop, or the lower limit's start) at its
-   speed, ``(v^2 - v_e^2) / (2 (x_e - x))``, and rejoins there. Once recovering, the reference is the vehicle's own
-   plan, so it is started again from the vehicle whenever the vehicle leaves it by either trigger, ahead as well as
-   behind (a vehicle that cannot brake as hard gets a harder plan from where it is).
+   would leave the vehicle above its braking curve, to overrun the stop. The reference brakes instead, to the
+   braking's end (:func:`braking_end`: the stop, or the lower limit's start) at its speed ``v_e``, jerk-limited as
+   the schedule's own brakes are: its acceleration ramps at ``J`` to the rate :func:`braking_rate` gives from where
+   it is (the rate whose ramp from the present acceleration, hold and release at ``J`` end there at ``v_e``;
+   re-planned every period), holds it, and once ``v - v_e <= a^2 / (2 J)`` releases at ``J``, and the reference
+   rejoins at the braking's end. It begins to brake as soon as that rate reaches the schedule's own (so a reference
+   still below the schedule's braking curve, still accelerating, brakes in time rather than on meeting the curve),
+   or on meeting the curve, whichever is first. Once
+   recovering, the reference is the vehicle's own plan, so it is started again from the vehicle whenever the vehicle
+   leaves it by either trigger, ahead as well as behind (a vehicle that cannot brake as hard gets a harder plan from
+   where it is).
 
 The schedule's speed at a station is the speed limit there (or less, on a braking curve into a stop), so a recovery
 never runs faster than the trip planner allowed at any place. Trips run forward (stations increasing), so each
@@ -59,16 +68,16 @@ import numpy as np
 from ..bundles import index_map
 from .motion_table import sample_profile
 
-__all__ = ["REC_CONFIG", "RC", "REC_STATE", "RS", "schedule_time_at", "braking_end", "recovery_reference",
-           "dwell_regulation"]
+__all__ = ["REC_CONFIG", "RC", "REC_STATE", "RS", "schedule_time_at", "braking_end", "braking_rate",
+           "recovery_reference", "dwell_regulation"]
 
 #: the recovery's configuration vector: the triggers (m/s, m; speed 0 = off), the recovery acceleration and jerk
 #: (m/s^2, m/s^3), the control period (s), the least fraction of a planned dwell kept to make up a delay (1: none)
 REC_CONFIG = ("speed_error_m_s", "position_error_m", "accel_m_s2", "jerk_m_s3", "period_s", "dwell_fraction")
 RC = index_map("RecoveryConfig", REC_CONFIG)
 #: its state: 1.0 while the reference is the recovery's (else 0.0), the recovery reference's station (m), speed
-#: (m/s) and acceleration (m/s^2), the recoveries begun so far, 1.0 if the last period anchored (else 0.0), 1.0 while
-#: the recovery brakes to the end of a braking of the schedule (else 0.0)
+#: (m/s) and the acceleration (m/s^2) planned for its next period, the recoveries begun so far, 1.0 if the last period
+#: anchored (else 0.0), 1.0 while the recovery's brake builds up or holds, 2.0 while it releases (else 0.0)
 REC_STATE = ("recovering", "x_m", "v_m_s", "a_m_s2", "count", "anchored", "braking")
 RS = index_map("RecoveryState", REC_STATE)
 
@@ -99,14 +108,60 @@ def schedule_time_at(table, x):
 
 @numba.njit(cache=True)
 def braking_end(table, t):
-    """``(station_m, speed_m_s)`` where the braking of the motion ``table`` under way at ``t`` ends: the start of its
-    first later row at zero acceleration (a cruise under a lower limit, or rest at a stop or the end)."""
+    """``(station_m, speed_m_s, rate_m_s2)`` of the braking of the motion ``table`` under way at ``t``: where it ends
+    (the start of its first later row at zero acceleration: a cruise under a lower limit, or rest at a stop or the
+    end), the speed there, and its deceleration (> 0: the most its rows reach)."""
     n = table.shape[0] - 1
     k = max(np.searchsorted(table[:n, 0], t, side="right") - 1, 0)
+    rate = 0.0
     for j in range(k + 1, n + 1):
         if abs(table[j, 3]) < 1e-9:
-            return table[j, 1], table[j, 2]
-    return table[n, 1], table[n, 2]
+            return table[j, 1], table[j, 2], rate
+        rate = max(rate, -table[j, 3])
+    return table[n, 1], table[n, 2], rate
+
+
+@numba.njit(cache=True)
+def _brake_path(b, v, a, v_e, jerk):
+    """``(distance_m, speed_margin_m_s)`` of a brake from speed ``v`` and acceleration ``a`` to ``v_e`` at rate ``b``:
+    the acceleration ramped at ``jerk`` to ``-b``, held, and released at ``jerk`` to zero as the speed reaches ``v_e``;
+    the margin is the speed at the end of the ramp less the speed the release begins at (< 0: no hold fits)."""
+    j1 = -jerk if a > -b else jerk
+    t1 = abs(a + b) / jerk
+    v1 = v + t1 * (a + 0.5 * j1 * t1)
+    d1 = t1 * (v + t1 * (0.5 * a + t1 * j1 / 6.0))
+    v_r = v_e + 0.5 * b * b / jerk
+    return d1 + (v1 * v1 - v_r * v_r) / (2.0 * b) + v_e * b / jerk + b * b * b / (6.0 * jerk * jerk), v1 - v_r
+
+
+@numba.njit(cache=True)
+def braking_rate(v, a, v_e, gap_m, jerk):
+    """The deceleration ``b`` (m/s^2, > 0) of the jerk-limited brake from speed ``v`` and acceleration ``a`` that ends
+    ``gap_m`` on at speed ``v_e`` < ``v`` with zero acceleration: ``a`` ramped at ``jerk`` to ``-b``, held, and
+    released at ``jerk`` (the release from ``-b`` begins at ``v_e + b^2 / (2 J)`` and covers ``v_e b / J + b^3 /
+    (6 J^2)``). By bisection, first for the largest rate whose ramp leaves a hold, then for the rate whose path is the
+    gap (the path shortens as the rate grows). A gap too short for any of them gives the constant rate
+    ``(v^2 - v_e^2) / (2 gap_m)``, with no ramps."""
+    lo, hi = 0.0, 1.0
+    while _brake_path(hi, v, a, v_e, jerk)[1] > 0.0 and hi < 1e3:
+        hi *= 2.0
+    for _ in range(_BISECT_IT):  # the largest rate whose ramp leaves a hold
+        mid = 0.5 * (lo + hi)
+        if _brake_path(mid, v, a, v_e, jerk)[1] > 0.0:
+            lo = mid
+        else:
+            hi = mid
+    b_hi = lo
+    if b_hi <= 0.0 or _brake_path(b_hi, v, a, v_e, jerk)[0] > gap_m:
+        return (v * v - v_e * v_e) / (2.0 * gap_m)
+    lo, hi = 0.0, b_hi
+    for _ in range(_BISECT_IT):
+        mid = 0.5 * (lo + hi)
+        if _brake_path(mid, v, a, v_e, jerk)[0] > gap_m:
+            lo = mid
+        else:
+            hi = mid
+    return hi
 
 
 @numba.njit(cache=True)
@@ -119,10 +174,10 @@ def recovery_reference(table, start_station_m, rc, rs, t, delay_s, x_ref, v_ref,
     ``v_est`` (m/s) the low-passed speed its velocity loop uses. The returned delay is ``delay_s`` or, at a rejoin,
     larger.
     """
-    T = rc[RC.period_s]
+    T, J = rc[RC.period_s], rc[RC.jerk_m_s3]
     recovering = rs[RS.recovering] != 0.0
-    if recovering:  # the recovery reference, one period on: ramping up, or braking at its constant rate
-        a = rs[RS.a_m_s2] if rs[RS.braking] != 0.0 else min(rs[RS.a_m_s2] + rc[RC.jerk_m_s3] * T, rc[RC.accel_m_s2])
+    if recovering:  # the recovery reference, one period on at the acceleration the last period planned for this one
+        a = rs[RS.a_m_s2]
         v = max(rs[RS.v_m_s] + a * T, 0.0)
         x_ref, v_ref, a_ref = rs[RS.x_m] + 0.5 * (rs[RS.v_m_s] + v) * T, v, a
     behind_m = x_ref - x_hat
@@ -141,27 +196,41 @@ def recovery_reference(table, start_station_m, rc, rs, t, delay_s, x_ref, v_ref,
         return x_ref, v_ref, a_ref, delay_s
     t_s = schedule_time_at(table, x_ref)
     _, v_s, a_s, _ = sample_profile(table, start_station_m, t_s)
-    braking = rs[RS.braking] != 0.0
+    braking = rs[RS.braking]
     rejoin = False
-    if not braking and v_ref >= v_s:
-        if a_s < 0.0:  # the schedule brakes here, slower than the reference: brake to where its braking ends
-            braking = True
-        else:  # back at the schedule's speed at this station
+    x_e, v_e, b_s = 0.0, 0.0, 0.0
+    if a_s < 0.0 or braking != 0.0:
+        x_e, v_e, b_s = braking_end(table, t_s)
+    if braking == 0.0:
+        if a_s < 0.0:  # the schedule brakes here: brake to where its braking ends once reaching it asks its rate
+            if v_ref >= v_s or (v_ref > v_e and braking_rate(v_ref, a_ref, v_e, x_e - x_ref, J) >= b_s):
+                braking = 1.0
+        elif v_ref >= v_s:  # back at the schedule's speed at this station
             rejoin = True
-    if braking:
-        x_e, v_e = braking_end(table, t_s)
+    a_next = a_ref
+    if braking != 0.0:
         gap_m = x_e - x_ref
         if gap_m <= v_ref * T or v_ref <= v_e:  # at the braking's end
             rejoin = True
-        else:  # the constant deceleration that ends there at its speed
-            a_ref = -(v_ref * v_ref - v_e * v_e) / (2.0 * gap_m)
+        elif braking == 2.0 or (a_ref < 0.0 and v_ref - v_e <= 0.5 * a_ref * a_ref / J):  # the release
+            braking = 2.0
+            a_next = min(a_ref + J * T, 0.0)
+        else:  # the ramp to, or the hold of, the rate whose ramps end there at its speed
+            b = braking_rate(v_ref, a_ref, v_e, gap_m, J)
+            a_next = max(a_ref - J * T, -b) if a_ref > -b else min(a_ref + J * T, -b)
+    elif not rejoin:  # ramping: eased onto the schedule's acceleration here as the speed reaches the schedule's
+        a_to = max(a_s, 0.0)
+        if a_ref > a_to and v_ref + 0.5 * (a_ref * a_ref - a_to * a_to) / J >= v_s:
+            a_next = max(a_ref - J * T, a_to)
+        else:
+            a_next = min(a_ref + J * T, rc[RC.accel_m_s2])
     if rejoin:  # on the schedule again, t - t_s later
         delay_s = max(delay_s, t - t_s)
         rs[RS.recovering], rs[RS.braking] = 0.0, 0.0
         x_ref, v_ref, a_ref, _ = sample_profile(table, start_station_m, t - delay_s)
         return x_ref, v_ref, a_ref, delay_s
-    rs[RS.recovering], rs[RS.x_m], rs[RS.v_m_s], rs[RS.a_m_s2] = 1.0, x_ref, v_ref, a_ref
-    rs[RS.braking] = 1.0 if braking else 0.0
+    rs[RS.recovering], rs[RS.x_m], rs[RS.v_m_s], rs[RS.a_m_s2] = 1.0, x_ref, v_ref, a_next
+    rs[RS.braking] = braking
     return x_ref, v_ref, a_ref, delay_s
 
 
