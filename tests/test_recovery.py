@@ -235,8 +235,8 @@ def test_dwell_regulation_runs_the_schedule_faster_only_at_rest_at_a_stop():
 
 
 def test_a_late_vehicle_makes_its_delay_up_from_its_next_dwell():
-    """A stop at 60 m (4 s dwell) on the test track, a dip at 5 s with a 1 s restart: about half a second late at
-    the stop. Dwelling as planned it stays late to the end; keeping half of each dwell (``dwell_fraction`` 0.5) it
+    """A stop at 60 m (4 s dwell) on the test track, a dip at 5 s with a 1 s restart: about a second late at the
+    stop (half of it the recovery's jerk-limited brake into the stop). Dwelling as planned it stays late to the end; keeping half of each dwell (``dwell_fraction`` 0.5) it
     leaves the stop that much sooner and ends its trip on time, as the fault-free trip does."""
     over = {"route.stops": [{"station_m": 60.0, "dwell_s": 4.0}], "sim.duration_s": 33.0}
     dip = {"faults.dc_sag_s": 5.0, "faults.dc_sag_fraction": 0.5, "faults.dc_sag_duration_s": 0.1,
@@ -253,3 +253,31 @@ def test_a_late_vehicle_makes_its_delay_up_from_its_next_dwell():
         return s["legs"][1]["departure_s"] - s["legs"][0]["arrival_s"]
     assert dwell(made_up) == pytest.approx(dwell(late) - late["schedule"]["delay_s"], abs=0.02)
     assert dwell(made_up) >= 0.5 * 4.0
+
+
+def test_a_brake_the_vehicle_cannot_follow_is_started_again_harder_not_released():
+    """The braking recovery above with a vehicle that decelerates at most 0.8 m/s^2 (its drives at their limit):
+    it runs ahead of the reference's brake and is anchored again (some ten times); each anchor keeps the brake's
+    deceleration and re-plans harder from where the vehicle is, so once the reference has reached the vehicle's 0.8
+    it never eases above it before the release near rest (an anchor that started again from zero acceleration
+    released the brake at every anchor: the urban line's car, off its dead stretch, overran station B by 12.9 m)."""
+    m = Profile.plan(distance_m=114.0, v_max_m_s=10.0, a_max_m_s2=1.6, jerk_m_s3=1.6, start_time_s=0.5,
+                     start_station_m=3.0)
+    table, rc, rs = m.table, _config(), np.zeros(len(REC_STATE))
+    T, t, delay = 2e-4, 10.0, 0.0
+    x_s, v_s, a_s, _ = sample_profile(table, 3.0, t)
+    x, v = x_s - 0.3, 8.0
+    x_ref, v_ref, a_ref, delay = recovery_reference(table, 3.0, rc, rs, t, delay, x_s, v_s, a_s, x, v, v)
+    reached, anchors, worst = False, 0, -np.inf
+    while rs[RS.recovering] == 1.0 and v > 1.0:  # until the rejoin at the stop (overrun: it cannot brake enough)
+        a = max(a_ref, -0.8)  # the vehicle: the reference's acceleration, its braking at most 0.8 m/s^2
+        x, v, t = x + (v + 0.5 * a * T) * T, v + a * T, t + T
+        s_x, s_v, s_a, _ = sample_profile(table, 3.0, t - delay)
+        x_ref, v_ref, a_ref, delay = recovery_reference(table, 3.0, rc, rs, t, delay, s_x, s_v, s_a, x, v, v)
+        anchors += int(rs[RS.anchored])
+        if reached:
+            worst = max(worst, a_ref)
+        reached |= a_ref <= -0.8
+        assert t < 30.0
+    assert reached and anchors >= 5 and rs[RS.count] == 1.0  # anchored again and again, within one recovery
+    assert worst <= -0.8 + 1e-12

@@ -188,9 +188,12 @@ def recovery_reference(table, start_station_m, rc, rs, t, delay_s, x_ref, v_ref,
     if anchored:  # the reference starts again from the vehicle
         if not recovering and rs[RS.anchored] == 0.0:  # a new recovery (not the next period of one rejoined at once)
             rs[RS.count] += 1.0
+        if recovering and rs[RS.braking] != 0.0 and v_hat > v_ref:  # a brake the vehicle cannot follow: harder from
+            x_ref, v_ref, a_ref = x_hat, max(v_est, 0.0), min(a_ref, 0.0)  # where it is, its deceleration kept
+        else:
+            x_ref, v_ref, a_ref = x_hat, max(v_est, 0.0), 0.0
+            rs[RS.braking] = 0.0
         recovering = True
-        x_ref, v_ref, a_ref = x_hat, max(v_est, 0.0), 0.0
-        rs[RS.braking] = 0.0
     rs[RS.anchored] = 1.0 if anchored else 0.0
     if not recovering:
         return x_ref, v_ref, a_ref, delay_s
