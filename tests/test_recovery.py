@@ -236,8 +236,9 @@ def test_dwell_regulation_runs_the_schedule_faster_only_at_rest_at_a_stop():
 
 def test_a_late_vehicle_makes_its_delay_up_from_its_next_dwell():
     """A stop at 60 m (4 s dwell) on the test track, a dip at 5 s with a 1 s restart: about a second late at the
-    stop (half of it the recovery's jerk-limited brake into the stop). Dwelling as planned it stays late to the end; keeping half of each dwell (``dwell_fraction`` 0.5) it
-    leaves the stop that much sooner and ends its trip on time, as the fault-free trip does."""
+    stop (half of it the recovery's jerk-limited brake into the stop). Dwelling as planned it stays late to the
+    end; keeping half of each dwell (``dwell_fraction`` 0.5) it leaves the stop that much sooner and ends its trip on
+    time, as the fault-free trip does."""
     over = {"route.stops": [{"station_m": 60.0, "dwell_s": 4.0}], "sim.duration_s": 33.0}
     dip = {"faults.dc_sag_s": 5.0, "faults.dc_sag_fraction": 0.5, "faults.dc_sag_duration_s": 0.1,
            "inverter.undervoltage_trip_pu": 0.67, "inverter.undervoltage_restart_s": 1.0, **RECOVERY}

@@ -36,10 +36,10 @@ With ``controller.recovery_speed_error_m_s`` > 0 (0, the default, is off and cha
    re-planned every period), holds it, and once ``v - v_e <= a^2 / (2 J)`` releases at ``J``, and the reference
    rejoins at the braking's end. It begins to brake as soon as that rate reaches the schedule's own (so a reference
    still below the schedule's braking curve, still accelerating, brakes in time rather than on meeting the curve),
-   or on meeting the curve, whichever is first. Once
-   recovering, the reference is the vehicle's own plan, so it is started again from the vehicle whenever the vehicle
-   leaves it by either trigger, ahead as well as behind (a vehicle that cannot brake as hard gets a harder plan from
-   where it is).
+   or on meeting the curve, whichever is first. Once recovering, the reference is the vehicle's own plan, so it is
+   started again from the vehicle whenever the vehicle leaves it by either trigger, ahead as well as behind: a vehicle
+   that cannot brake as hard (faster than the brake's reference) is anchored with the brake's deceleration kept, and
+   gets a harder plan from where it is (anchored at zero acceleration, the brake would be released at every anchor).
 
 The schedule's speed at a station is the speed limit there (or less, on a braking curve into a stop), so a recovery
 never runs faster than the trip planner allowed at any place. Trips run forward (stations increasing), so each
@@ -206,7 +206,8 @@ def recovery_reference(table, start_station_m, rc, rs, t, delay_s, x_ref, v_ref,
         x_e, v_e, b_s = braking_end(table, t_s)
     if braking == 0.0:
         if a_s < 0.0:  # the schedule brakes here: brake to where its braking ends once reaching it asks its rate
-            if v_ref >= v_s or (v_ref > v_e and braking_rate(v_ref, a_ref, v_e, x_e - x_ref, J) >= b_s):
+            gap_m = x_e - x_ref
+            if v_ref >= v_s or (v_ref > v_e and gap_m > v_ref * T and braking_rate(v_ref, a_ref, v_e, gap_m, J) >= b_s):
                 braking = 1.0
         elif v_ref >= v_s:  # back at the schedule's speed at this station
             rejoin = True
