@@ -174,13 +174,13 @@ def _best_us(fn, args, n, repeat):
     return best
 
 
-def main() -> None:
+def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--scenario", default=str(ROOT / "scenarios" / "baseline.toml"))
     ap.add_argument("--at-s", type=float, default=8.0, help="simulated time of the state the kernels are timed on")
     ap.add_argument("--n", type=int, default=20000, help="calls per timing")
     ap.add_argument("--repeat", type=int, default=3)
-    a = ap.parse_args()
+    a = ap.parse_args(argv)
 
     params = load_scenario(a.scenario)
     if not 0.0 < a.at_s < params.sim.duration_s:
