@@ -1118,10 +1118,6 @@ def _check_wayside(pr: Params, bad) -> None:
         raise bad("controller.supply_limit_to_pu", c.supply_limit_to_pu,
                   f"must be below controller.supply_limit_from_pu = {c.supply_limit_from_pu:g} (the limit falls from "
                   f"there to none here)")
-    if c.recovery_speed_error_m_s > 0 and pr.train.cars > 1:
-        raise bad("controller.recovery_speed_error_m_s", c.recovery_speed_error_m_s,
-                  f"not with train.cars = {pr.train.cars}: each car's controller would re-plan its own reference (one "
-                  f"ATO for the whole train is not modelled); 0 (off) for a train")
     inv = pr.inverter
     if inv.undervoltage_trip_pu > 0 and inv.undervoltage_restart_pu <= inv.undervoltage_trip_pu:
         raise bad("inverter.undervoltage_restart_pu", inv.undervoltage_restart_pu,

@@ -1,6 +1,6 @@
 """The ATO's service recovery (``controller.recovery_*``, :mod:`maglev_mj.control.recovery`): the schedule's inverse,
 the recovery reference's anchor, ramp and rejoin, a voltage dip ridden through late instead of chased, off by default
-and bit for bit unchanged while it never acts, the summary, the CLI line and the refusal."""
+and bit for bit unchanged while it never acts, the summary, the CLI line, and a train's one ATO."""
 
 from __future__ import annotations
 
@@ -14,9 +14,9 @@ from maglev_mj.control.motion_table import sample_profile
 from maglev_mj.control.profile import Profile
 from maglev_mj.control.recovery import RC, REC_CONFIG, REC_STATE, RS, recovery_reference, schedule_time_at
 from maglev_mj.control.trip import plan_trip
-from maglev_mj.errors import ScenarioError
 from maglev_mj.params import load_scenario
 from maglev_mj.sim import Simulation, run_scenario
+from maglev_mj.train import car_offsets_m
 
 BASELINE = "scenarios/baseline.toml"
 #: a 100 ms dip to half the link at cruise, the undervoltage protection restarting the drives 0.5 s after the link
@@ -204,9 +204,47 @@ def test_the_cli_prints_the_delay(tmp_path, capsys):
     assert line.endswith("(1 recoveries)") and 0.5 < float(line.split()[1]) < 1.5
 
 
-def test_a_train_is_refused_and_the_schedules_summary_reads_its_channels():
-    with pytest.raises(ScenarioError, match=r"controller\.recovery_speed_error_m_s.*train\.cars = 2"):
-        load_scenario(BASELINE, {**RECOVERY, "train.cars": 2, "profile.start_station_m": 14.0})
+@pytest.fixture(scope="module")
+def train_dip_runs():
+    """A 2-car train (4.6 m apart) through a 300 ms dip with the slow restart, without and with the recovery."""
+    from maglev_mj.train import run_train
+
+    over = {**DIP_SLOW_RESTART, "faults.dc_sag_duration_s": 0.3, "train.cars": 2, "profile.start_station_m": 14.0}
+    return {name: run_train(load_scenario(BASELINE, {**over, **extra}))
+            for name, extra in (("chased", {}), ("recovered", RECOVERY))}
+
+
+def test_a_train_recovers_as_one_under_its_lead_cars_ato(train_dip_runs):
+    """A train has one ATO, the lead car's: without the recovery each car's position loop chases the train 0.8 m/s
+    past the line's speed, not done; with it the lead re-plans and the car behind follows the lead's reference, its
+    4.6 m behind to rounding at every sample, with the same delay and count: done, never 0.3 m/s past the line (10.22),
+    about 0.3 s late (the 300 ms dip's ride on the wheels)."""
+    chased, rec = train_dip_runs["chased"], train_dip_runs["recovered"]
+    assert chased.summary["trip_completed"] is False and chased.summary["max_speed_m_s"] > 10.5
+    s, ch = rec.summary, rec.channels
+    assert s["trip_completed"] is True, s["trip_reason"]
+    assert s["max_speed_m_s"] < 10.3 and s["schedule"]["recoveries"] == 1 and 0.1 < s["schedule"]["delay_s"] < 0.6
+    pitch = car_offsets_m(rec.params)[1]
+    np.testing.assert_allclose(ch["pos_ref_m"] - ch["car1/pos_ref_m"], pitch, atol=1e-9)
+    for name in ("speed_ref_m_s", "accel_ref_m_s2", "schedule_delay_s", "recoveries"):
+        np.testing.assert_array_equal(ch[name], ch[f"car1/{name}"], err_msg=name)
+    assert np.any(ch["recoveries"] > 0) and np.max(ch["schedule_delay_s"]) == s["schedule"]["delay_s"]
+
+
+def test_a_trains_ato_runs_the_same_in_the_compiled_and_the_reference_loops():
+    """The lead's recovery re-plans, the car behind follows it: both train loops, the same channels to the bit."""
+    from maglev_mj.train import TrainSimulation
+
+    p = load_scenario(BASELINE, {**DIP_SLOW_RESTART, **RECOVERY, "train.cars": 2, "profile.start_station_m": 14.0,
+                                 "sim.duration_s": 8.2})
+    a = TrainSimulation(p).run()[0]
+    b = TrainSimulation(p, engine="python").run()[0]
+    assert a["recoveries"][-1] == 1.0 and a["car1/recoveries"][-1] == 1.0  # it re-planned within the run
+    for name in a:
+        assert np.array_equal(a[name], b[name], equal_nan=True), name
+
+
+def test_the_schedules_summary_reads_its_channels():
     t = np.arange(1, 11) * 0.1
     ch = {"time_s": t, "schedule_delay_s": np.r_[np.zeros(5), np.full(5, 0.25)],
           "recoveries": np.array([0, 0, 1, 1, 1, 2, 2, 2, 3, 3], float)}

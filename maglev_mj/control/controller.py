@@ -45,7 +45,7 @@ from .loops import VS_INT, CurrentLoop, VelocityLoop, VerticalKernel, VerticalLo
 from .motion_table import sample_profile
 from .sections import SectionControl, SectionInputs, SectionOutputs, section_control, section_currents
 from .profile import Profile
-from .recovery import RC, REC_STATE, RS, dwell_regulation, recovery_reference
+from .recovery import RC, REC_STATE, RS, dwell_regulation, follow_lead, recovery_reference
 
 _SQRT3 = math.sqrt(3.0)
 #: with the supply limit on (``controller.supply_limit_from_pu``): the profile's clock stops while the limit holds
@@ -209,9 +209,13 @@ def controller_step(vk, rd, lev_gap_m, lateral_m, line_current_a):
     v_filt = cs[CS.v_filtered_m_s] + cc[CC.speed_filter_gain] * (v_hat - cs[CS.v_filtered_m_s])
     cs[CS.v_filtered_m_s] = v_filt
     if rc[RC.speed_error_m_s] > 0.0:  # the ATO's service recovery (control/recovery.py): behind, it re-plans
-        x_ref, v_ref, a_ref, delay = recovery_reference(vk.profile_table, cc[CC.start_station_m], rc,
-                                                        vk.recovery_state, time_s, delay, x_ref, v_ref, a_ref, x_hat,
-                                                        v_hat, v_filt)
+        rs = vk.recovery_state
+        if rc[RC.follows_lead] != 0.0:  # a train's car behind the lead: the lead's reference, the train's one ATO
+            x_ref, v_ref, a_ref, delay = follow_lead(vk.profile_table, cc[CC.start_station_m], rc, rs, time_s)
+        else:
+            x_ref, v_ref, a_ref, delay = recovery_reference(vk.profile_table, cc[CC.start_station_m], rc, rs, time_s,
+                                                            delay, x_ref, v_ref, a_ref, x_hat, v_hat, v_filt)
+            rs[RS.x_out_m], rs[RS.v_out_m_s], rs[RS.a_out_m_s2], rs[RS.delay_out_s] = x_ref, v_ref, a_ref, delay
         cs[CS.profile_delay_s] = delay
         cs[CS.recoveries] = vk.recovery_state[RS.count]
     f_mean = segment_forces(laws_c, g1_mean, g3_mean, 0.0, v_hat, 0.0, 1.0)
@@ -387,6 +391,17 @@ class VectorController:
         x0 = initial_station_m(params) if o["initial_position_m"] is None else o["initial_position_m"]
         self._build(params, np.asarray(dos, int), np.asarray(xy, float), tuple(modal), float(x0))
 
+    def follow_train_ato(self, lead: "VectorController", offset_m: float) -> None:
+        """Make this controller, of a train's car ``offset_m`` (m) behind the lead car, follow the reference of
+        ``lead``'s service recovery, the train's one ATO (:func:`~maglev_mj.control.recovery.follow_lead`): the two
+        share the lead's recovery state from here on (until the next :meth:`reset`). A no-op with the recovery
+        off."""
+        if self.recovery_config[RC.speed_error_m_s] <= 0.0:
+            return
+        self.recovery_config[RC.follows_lead], self.recovery_config[RC.lead_offset_m] = 1.0, offset_m
+        self.kernel = self.kernel._replace(recovery_state=lead.kernel.recovery_state)
+        self._stepper = None
+
     def _build(self, params: Params, dos: np.ndarray, segment_xy_m: np.ndarray,
                modal_mass: tuple[float, ...], initial_position_m: float) -> None:
         c, lsm = params.controller, params.lsm
@@ -468,7 +483,8 @@ class VectorController:
         self.recovery_config = named_vector(
             RC, speed_error_m_s=c.recovery_speed_error_m_s, position_error_m=c.recovery_position_error_m,
             accel_m_s2=c.recovery_accel_m_s2 if c.recovery_accel_m_s2 > 0 else pr.a_max_m_s2,
-            jerk_m_s3=pr.jerk_m_s3, period_s=T, dwell_fraction=c.dwell_fraction)
+            jerk_m_s3=pr.jerk_m_s3, period_s=T, dwell_fraction=c.dwell_fraction, follows_lead=0.0,
+            lead_offset_m=0.0)  # a train's cars behind the lead: set by follow_train_ato
         self.status = np.zeros(len(STATUS))
         self.status[CS.dc_link_filtered_v] = self.config[CC.dc_link_nominal_v]  # the supply limit's filter, at rest
         self._rd = np.zeros(len(SCALAR_READINGS))  # the scalar readings, as the kernel takes them

@@ -49,6 +49,11 @@ A recovery is counted when the reference leaves the schedule; a vehicle held mor
 behind it but at its speed is anchored and rejoined in the same period, period after period (the schedule waits for
 it, as with the supply limit), and that run of periods counts as one.
 
+*A train* has one ATO, the lead car's controller: it alone runs the triggers and the re-planning above, on its own
+estimates, and every car behind it follows its reference, that car's offset behind (:func:`follow_lead`: the cars
+share the lead's state vector, which the lead updates first in each period), so the train re-plans as one and its
+cars stay at their places in it; on the schedule each car follows its own, as late as the lead's.
+
 *Dwell-time regulation* (``controller.dwell_fraction`` < 1, with or without the recovery): a late vehicle makes
 up its delay at its stops, keeping at least that fraction of each planned dwell, as an ATO shortens a late train's
 dwell down to the passengers' exchange (:func:`dwell_regulation`). So a delay only grows while moving and falls
@@ -69,16 +74,22 @@ from ..bundles import index_map
 from .motion_table import sample_profile
 
 __all__ = ["REC_CONFIG", "RC", "REC_STATE", "RS", "schedule_time_at", "braking_end", "braking_rate",
-           "recovery_reference", "dwell_regulation"]
+           "recovery_reference", "follow_lead", "dwell_regulation"]
 
 #: the recovery's configuration vector: the triggers (m/s, m; speed 0 = off), the recovery acceleration and jerk
-#: (m/s^2, m/s^3), the control period (s), the least fraction of a planned dwell kept to make up a delay (1: none)
-REC_CONFIG = ("speed_error_m_s", "position_error_m", "accel_m_s2", "jerk_m_s3", "period_s", "dwell_fraction")
+#: (m/s^2, m/s^3), the control period (s), the least fraction of a planned dwell kept to make up a delay (1: none);
+#: in a train, 1.0 for a car behind the lead (else 0.0) and how far behind the lead its schedule runs (m): such a
+#: car's reference is the lead's, the train's one ATO (:func:`follow_lead`)
+REC_CONFIG = ("speed_error_m_s", "position_error_m", "accel_m_s2", "jerk_m_s3", "period_s", "dwell_fraction",
+              "follows_lead", "lead_offset_m")
 RC = index_map("RecoveryConfig", REC_CONFIG)
 #: its state: 1.0 while the reference is the recovery's (else 0.0), the recovery reference's station (m), speed
 #: (m/s) and the acceleration (m/s^2) planned for its next period, the recoveries begun so far, 1.0 if the last period
-#: anchored (else 0.0), 1.0 while the recovery's brake builds up or holds, 2.0 while it releases (else 0.0)
-REC_STATE = ("recovering", "x_m", "v_m_s", "a_m_s2", "count", "anchored", "braking")
+#: anchored (else 0.0), 1.0 while the recovery's brake builds up or holds, 2.0 while it releases (else 0.0); and the
+#: reference given this period (station m, speed m/s, acceleration m/s^2) with the delay (s), which a train's other
+#: cars follow
+REC_STATE = ("recovering", "x_m", "v_m_s", "a_m_s2", "count", "anchored", "braking", "x_out_m", "v_out_m_s",
+             "a_out_m_s2", "delay_out_s")
 RS = index_map("RecoveryState", REC_STATE)
 
 _BISECT_IT = 60  # halvings of one table row's duration: below a nanosecond on a row of an hour
@@ -235,6 +246,19 @@ def recovery_reference(table, start_station_m, rc, rs, t, delay_s, x_ref, v_ref,
         return x_ref, v_ref, a_ref, delay_s
     rs[RS.recovering], rs[RS.x_m], rs[RS.v_m_s], rs[RS.a_m_s2] = 1.0, x_ref, v_ref, a_next
     rs[RS.braking] = braking
+    return x_ref, v_ref, a_ref, delay_s
+
+
+@numba.njit(cache=True)
+def follow_lead(table, start_station_m, rc, rs, t):
+    """The reference of this period of a train's car behind the lead (``rc[RC.follows_lead]``), whose ``rs`` is the
+    lead's, updated by the lead's controller earlier in the same period: ``(x_ref, v_ref, a_ref, delay_s)``. One ATO
+    drives the train: while the lead recovers, the car's reference is the lead's ``rc[RC.lead_offset_m]`` behind it;
+    on the schedule, the car's own schedule (the lead's, that far behind) sampled as late as the lead's."""
+    delay_s = rs[RS.delay_out_s]
+    if rs[RS.recovering] != 0.0:
+        return rs[RS.x_out_m] - rc[RC.lead_offset_m], rs[RS.v_out_m_s], rs[RS.a_out_m_s2], delay_s
+    x_ref, v_ref, a_ref, _ = sample_profile(table, start_station_m, t - delay_s)
     return x_ref, v_ref, a_ref, delay_s
 
 

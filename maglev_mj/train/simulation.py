@@ -18,13 +18,14 @@ import mujoco
 import numpy as np
 
 from ..bundles import bundle
+from ..control.controller import VectorController
 from ..engine.chunks import run_in_chunks
 from ..engine.mujoco_api import mujoco_timers_off
 from ..engine.mujoco_warnings import mujoco_warnings_counted
 from ..model import COUPLER_MOUNTS
 from ..params import Params
 from ..sim import Simulation
-from .consist import car_params, check_consist
+from .consist import car_offsets_m, car_params, check_consist
 from .coupler import CarLink, Couplers, coupler_forces, coupler_record
 from .loop import run_train_periods
 
@@ -74,6 +75,11 @@ class TrainSimulation:
         for s in self.cars:
             if s.k:
                 s.reset()
+        lead_ctrl = self.cars[0].controller
+        if isinstance(lead_ctrl, VectorController):  # the train's one ATO: the lead's service recovery, if on
+            for s, off in zip(self.cars[1:], car_offsets_m(self.params)[1:]):
+                if isinstance(s.controller, VectorController):
+                    s.controller.follow_train_ato(lead_ctrl, off)
         bus = np.zeros(2)  # the cars' inverter sets on one substation's bus: each adds its draw, the last closes the sum
         for i, s in enumerate(self.cars):
             s._drives = s._drives._replace(bus_w=bus, bus_roll=i == len(self.cars) - 1)
