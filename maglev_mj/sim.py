@@ -210,8 +210,8 @@ class Simulation:
         if self._user_compiled:
             return self._user.readings(self)
         rd, cs, ur = self._scratch.readings, self.controller.status, np.empty(len(USER_READINGS))
-        ur[[UR.time_s, UR.position_m, UR.position_mark_m, UR.dc_link_v]] = rd[[RD.time_s, RD.position_m,
-                                                                             RD.position_mark_m, RD.dc_link_v]]
+        ur[[UR.time_s, UR.position_m, UR.position_mark_m, UR.dc_link_v, UR.gates_blocked]] = rd[
+            [RD.time_s, RD.position_m, RD.position_mark_m, RD.dc_link_v, RD.gates_blocked]]
         ur[[UR.pos_ref_m, UR.speed_ref_m_s, UR.accel_ref_m_s2]] = cs[[CS.x_ref_m, CS.v_ref_m_s, CS.a_ref_m_s2]]
         return loop_readings(self, ur)  # the scalars as the Python engine holds them, the arrays from the scratch
 

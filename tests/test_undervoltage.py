@@ -139,3 +139,30 @@ def test_a_fast_restart_rides_a_voltage_dip_through_and_a_slow_one_lands_the_veh
     assert slow["undervoltage"]["blocked_s"] == pytest.approx(0.6, abs=2e-3)
     assert 0.0 < fast["vertical_limit_contact_time_s"] < 0.3 and fast["max_abs_speed_error_m_s"] < 1.0
     assert slow["vertical_limit_contact_time_s"] > 0.4 and slow["max_abs_speed_error_m_s"] > 2.0
+
+
+@pytest.mark.parametrize("engine", ["python", "reference"])
+def test_a_controller_reads_the_inverters_status_period_by_period(engine):
+    """``Readings.gates_blocked`` is the protection's state of the period being read: a controller (the built-in
+    one, wrapped) that logs it sees True in exactly the periods the record marks blocked (a 20 ms dip, a 50 ms
+    restart), in the Python engine and the reference loop; and a compiled controller's ``UR.gates_blocked`` is the
+    same reading (the compiled loop fills the vector from the one sensing kernel)."""
+    from maglev_mj.control import VectorController
+    from maglev_mj.control.compiled import UR, USER_READINGS
+
+    p = load_scenario(BASELINE, {**PROTECTED, "faults.dc_sag_s": 0.1, "faults.dc_sag_fraction": 0.5,
+                                 "faults.dc_sag_duration_s": 0.02, "inverter.undervoltage_restart_s": 0.05,
+                                 "sim.duration_s": 0.25, "sim.record_every": 1})
+    seen = []
+
+    class Logging(VectorController):
+        def step(self, readings):
+            seen.append(readings.gates_blocked)
+            return super().step(readings)
+
+    ch, completed, reason = Simulation(p, controller=Logging(p), engine=engine).run()
+    assert completed, reason
+    blocked = np.asarray(ch["gates_blocked"]) != 0.0
+    assert blocked.sum() == pytest.approx((0.02 + 0.05) / p.pwm_period_s, abs=2)  # the dip and the restart time
+    np.testing.assert_array_equal(np.array(seen[:len(blocked)]), blocked)
+    assert USER_READINGS.index("gates_blocked") == UR.gates_blocked < UR.pos_ref_m

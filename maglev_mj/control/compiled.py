@@ -44,9 +44,10 @@ warnings.filterwarnings("ignore", message="First-class function type feature is 
 
 __all__ = ["STEP_SIGNATURE", "USER_READINGS", "UR", "compiled_step", "CompiledController", "is_compiled"]
 
-#: the scalar readings of the compiled step, in order (SI: s, m, m, V, m, m/s, m/s^2)
-USER_READINGS = ("time_s", "position_m", "position_mark_m", "dc_link_v", "pos_ref_m", "speed_ref_m_s",
-                 "accel_ref_m_s2")
+#: the scalar readings of the compiled step, in order (SI: s, m, m, V, 1.0 while the inverters' gates are blocked
+#: else 0.0, m, m/s, m/s^2)
+USER_READINGS = ("time_s", "position_m", "position_mark_m", "dc_link_v", "gates_blocked", "pos_ref_m",
+                 "speed_ref_m_s", "accel_ref_m_s2")
 UR = index_map("UserReadings", USER_READINGS)
 #: ``step(readings, lev_gap_m, lateral_m, line_current_a, state, command) -> None`` (module docstring)
 STEP_SIGNATURE = types.void(types.float64[::1], types.float64[::1], types.float64[::1], types.complex128[::1],
@@ -115,6 +116,7 @@ class CompiledController:
         ur = self._ur
         ur[UR.time_s], ur[UR.position_m], ur[UR.position_mark_m], ur[UR.dc_link_v] = (
             r.time_s, r.position_m, r.position_mark_m, r.dc_link_v)
+        ur[UR.gates_blocked] = 1.0 if r.gates_blocked else 0.0
         ur[UR.pos_ref_m], ur[UR.speed_ref_m_s], ur[UR.accel_ref_m_s2] = r.pos_ref_m, r.speed_ref_m_s, r.accel_ref_m_s2
         self.kernel.python_step(ur, np.ascontiguousarray(r.lev_gap_m, np.float64),
                                 np.ascontiguousarray(r.lateral_m, np.float64),

@@ -58,7 +58,7 @@ CONFIG = ("period_s", "gap_sum_m", "i_ref_a", "current_limit_pu", "mass_kg", "kv
           "speed_filter_gain", "yaw_damping_n_m_s", "yaw_rate_filter_gain", "yaw_rate_filter_rad_s",
           "dc_link_nominal_v", "supply_limit_from_pu", "supply_limit_to_pu", "supply_filter_gain")
 #: the scalar readings the kernel takes (the arrays come separately)
-SCALAR_READINGS = ("time_s", "position_m", "position_mark_m", "dc_link_v")
+SCALAR_READINGS = ("time_s", "position_m", "position_mark_m", "dc_link_v", "gates_blocked")
 #: rows of VectorController.out, per drive: the command for the next period and the current commands
 OUTPUTS = ("v_mag_v", "angle_rad", "id_cmd_a", "iq_cmd_a", "lift_cmd_n")
 #: VectorController.status: its internal signals of the last period (what the recorder shows)
@@ -535,6 +535,7 @@ class VectorController:
         rd = self._rd
         rd[RD.time_s], rd[RD.position_m], rd[RD.position_mark_m], rd[RD.dc_link_v] = (
             r.time_s, r.position_m, r.position_mark_m, r.dc_link_v)
+        rd[RD.gates_blocked] = 1.0 if r.gates_blocked else 0.0
         self._gap_in[:] = r.lev_gap_m
         self._lat_in[:] = r.lateral_m
         self._cur_in[:] = r.line_current_a

@@ -55,6 +55,9 @@ class Readings:
     * ``line_current_a`` (n_drives,) complex: measured line-current space vector per drive
       at the inverter terminals, stationary frame (A).
     * ``dc_link_v``: measured DC-link voltage of the full drive (V; each drive has its share).
+    * ``gates_blocked``: the inverters' status: True while their undervoltage protection holds every gate
+      blocked over this period (``inverter.undervoltage_trip_pu``; no voltage reaches the windings, the
+      currents freewheel through the diodes), so the command of the last period is not being applied.
 
     Reference (the trip profile at ``time_s``): ``pos_ref_m``, ``speed_ref_m_s``,
     ``accel_ref_m_s2``. Static layout: ``layout`` (:class:`~maglev_mj.vehicle_design.DriveLayout`:
@@ -71,6 +74,7 @@ class Readings:
     pos_ref_m: float = math.nan
     speed_ref_m_s: float = math.nan
     accel_ref_m_s2: float = math.nan
+    gates_blocked: bool = False
     layout: DriveLayout | None = field(default=None, repr=False)
 
     @property

@@ -34,7 +34,7 @@ from ..control.motion_table import sample_profile
 from ..drive.bank import APPLIED
 from ..drive.faults import dc_link_now_v, failed_level_now
 from ..drive.period import drive_period
-from ..drive.protection import undervoltage_update
+from ..drive.protection import gates_blocked, undervoltage_update
 from ..drive.sections import bus_now_v, section_drives_period
 from ..magnetics import WAVENUMBER_PER_M
 from ..plant import FAIL_NONE, SEG, TOT, plant_failure, plant_forces, plant_guideway_step, plant_sense
@@ -82,6 +82,7 @@ def period_sense(mj, pk, sk, db, sc, k, noise_base, t):
     dc = sample_sensors(sk, k - noise_base, k, t, pk.seg[SEG.lev_gap_m], pk.seg[SEG.lateral_m], lines, vdc,
                         sc.gap_reading_m, sc.lateral_reading_m, sc.line_current_reading_a)
     rd[RD.time_s], rd[RD.position_m], rd[RD.position_mark_m], rd[RD.dc_link_v] = t, reading, sk.position_mark_m, dc
+    rd[RD.gates_blocked] = 1.0 if gates_blocked(db) else 0.0  # the inverters' status word: pulses blocked
     return x_c, v_c, theta, omega, vdc, failed, reading
 
 

@@ -31,8 +31,8 @@ from .reference import ControllerFailed, controller_command
 
 __all__ = ["PythonLoop", "PythonStep", "foreign_signals", "loop_readings"]
 
-assert USER_READINGS == ("time_s", "position_m", "position_mark_m", "dc_link_v", "pos_ref_m", "speed_ref_m_s",
-                         "accel_ref_m_s2"), "loop_readings unpacks the UR vector in this order"
+assert USER_READINGS == ("time_s", "position_m", "position_mark_m", "dc_link_v", "gates_blocked", "pos_ref_m",
+                         "speed_ref_m_s", "accel_ref_m_s2"), "loop_readings unpacks the UR vector in this order"
 
 
 def foreign_signals(n_drives: int) -> ControllerSignals:
@@ -46,11 +46,11 @@ def loop_readings(sim, ur: np.ndarray) -> Readings:
     """The :class:`~maglev_mj.control.protocol.Readings` of the period whose scalars are ``ur``
     (:data:`~maglev_mj.control.compiled.UR`) and whose array readings are in ``sim``'s scratch (copied)."""
     sc = sim._scratch
-    time_s, position_m, mark_m, dc_link_v, pos_ref_m, speed_ref_m_s, accel_ref_m_s2 = ur.tolist()  # UR order
+    time_s, position_m, mark_m, dc_link_v, blocked, pos_ref_m, speed_ref_m_s, accel_ref_m_s2 = ur.tolist()  # UR order
     return Readings(time_s=time_s, position_m=position_m, position_mark_m=mark_m, lev_gap_m=sc.gap_reading_m.copy(),
                     lateral_m=sc.lateral_reading_m.copy(), line_current_a=sc.line_current_reading_a.copy(),
                     dc_link_v=dc_link_v, pos_ref_m=pos_ref_m, speed_ref_m_s=speed_ref_m_s,
-                    accel_ref_m_s2=accel_ref_m_s2, layout=sim.layout)
+                    accel_ref_m_s2=accel_ref_m_s2, gates_blocked=blocked != 0.0, layout=sim.layout)
 
 
 class PythonStep(types.WrapperAddressProtocol):

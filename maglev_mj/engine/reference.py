@@ -116,7 +116,7 @@ class ReferenceLoop:
         x_ref, v_ref, a_ref, _ = self.profile.sample(t)
         r = sens.read(time_s=t, station_m=x_c, lev_gap_m=st.lev_gap_m, lateral_m=st.lateral_m,
                       line_current_a=lines, dc_link_v=self._vdc, reference=(x_ref, v_ref, a_ref),
-                      layout=sim.layout)
+                      gates_blocked=bool(gates_blocked.py_func(sim._drives)), layout=sim.layout)
         self.readings = r
         v_mag, angle = controller_command(ctrl, r, sim.n_drives, k, t)
         if sim.stator.enabled:

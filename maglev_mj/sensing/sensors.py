@@ -183,11 +183,12 @@ class Sensors:
 
     def read(self, *, time_s: float, station_m: float, lev_gap_m: np.ndarray, lateral_m: np.ndarray,
              line_current_a, dc_link_v: float, reference: tuple[float, float, float] = (math.nan,) * 3,
-             layout=None) -> Readings:
+             gates_blocked: bool = False, layout=None) -> Readings:
         """Sample every sensor for the true quantities of this period.
 
-        ``reference`` (position m, speed m/s, acceleration m/s^2 of the profile) and
-        ``layout`` are passed through into the :class:`Readings` (the sensors know neither).
+        ``reference`` (position m, speed m/s, acceleration m/s^2 of the profile), the inverters' status
+        ``gates_blocked`` and ``layout`` are passed through into the :class:`Readings` (no sensor of this
+        module measures them)).
         """
         if self._i >= self._n_periods:
             self._draw()
@@ -201,7 +202,8 @@ class Sensors:
         return Readings(time_s=time_s, position_m=self.position_reading(station_m, time_s),
                         position_mark_m=self.p.position_step_m, lev_gap_m=gap, lateral_m=lat,
                         line_current_a=cur, dc_link_v=float(dc), pos_ref_m=reference[0],
-                        speed_ref_m_s=reference[1], accel_ref_m_s2=reference[2], layout=layout)
+                        speed_ref_m_s=reference[1], accel_ref_m_s2=reference[2], gates_blocked=bool(gates_blocked),
+                        layout=layout)
 
 
 @inlined
