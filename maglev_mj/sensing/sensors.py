@@ -188,7 +188,7 @@ class Sensors:
 
         ``reference`` (position m, speed m/s, acceleration m/s^2 of the profile), the inverters' status
         ``gates_blocked`` and ``layout`` are passed through into the :class:`Readings` (no sensor of this
-        module measures them)).
+        module measures them).
         """
         if self._i >= self._n_periods:
             self._draw()
