@@ -320,3 +320,25 @@ def test_a_brake_the_vehicle_cannot_follow_is_started_again_harder_not_released(
         assert t < 30.0
     assert reached and anchors >= 5 and rs[RS.count] == 1.0  # anchored again and again, within one recovery
     assert worst <= -0.8 + 1e-12
+
+
+def test_a_trains_cars_wait_with_their_lead_on_a_weak_supply():
+    """Without the recovery too, a train keeps one schedule: three cars over sections on a weak substation with
+    the drives' supply limit, whose profile waits while the limit holds a car back (``controller.PROFILE_WAIT_M``).
+    Each car used to wait on its own (the delays of a 3-car urban train 8.8 ms apart); now every car's reference is
+    the lead's, its offset behind, to rounding, and the waits happened (the delay grows). The recorded delays agree
+    to a period: the lead's record holds the wait it decided in the period for the next, the others' the delay they
+    ran the period with."""
+    from maglev_mj.train import run_train
+
+    p = load_scenario(BASELINE, {"train.cars": 3, "coupler.length_m": 3.7, "profile.start_station_m": 18.0,
+                                 "lsm.stator": "sections", "wayside.substation_rating_w": 3.0e4,
+                                 "wayside.substation_regulation_pu": 0.2, "controller.supply_limit_from_pu": 0.9,
+                                 "sim.duration_s": 4.0})
+    ch = run_train(p).channels
+    delay = np.asarray(ch["schedule_delay_s"])
+    assert delay[-1] > 0.05
+    for c in (1, 2):
+        np.testing.assert_allclose(ch[f"car{c}/schedule_delay_s"], delay, atol=p.pwm_period_s * (1 + 1e-9),
+                                   rtol=0, err_msg=f"car {c}")
+        np.testing.assert_allclose(ch["pos_ref_m"] - ch[f"car{c}/pos_ref_m"], car_offsets_m(p)[c], atol=1e-9)

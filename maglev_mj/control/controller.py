@@ -208,16 +208,19 @@ def controller_step(vk, rd, lev_gap_m, lateral_m, line_current_a):
     x_ref, v_ref, a_ref, _ = sample_profile(vk.profile_table, cc[CC.start_station_m], time_s - delay)
     v_filt = cs[CS.v_filtered_m_s] + cc[CC.speed_filter_gain] * (v_hat - cs[CS.v_filtered_m_s])
     cs[CS.v_filtered_m_s] = v_filt
-    if rc[RC.speed_error_m_s] > 0.0:  # the ATO's service recovery (control/recovery.py): behind, it re-plans
-        rs = vk.recovery_state
-        if rc[RC.follows_lead] != 0.0:  # a train's car behind the lead: the lead's reference, the train's one ATO
-            x_ref, v_ref, a_ref, delay = follow_lead(vk.profile_table, cc[CC.start_station_m], rc, rs, time_s)
-        else:
+    rs = vk.recovery_state
+    if rc[RC.follows_lead] != 0.0:  # a train's car behind the lead: the lead's reference and delay, one ATO
+        x_ref, v_ref, a_ref, delay = follow_lead(vk.profile_table, cc[CC.start_station_m], rc, rs, time_s)
+        cs[CS.profile_delay_s] = delay
+        cs[CS.recoveries] = rs[RS.count]
+    else:
+        if rc[RC.speed_error_m_s] > 0.0:  # the ATO's service recovery (control/recovery.py): behind, it re-plans
             x_ref, v_ref, a_ref, delay = recovery_reference(vk.profile_table, cc[CC.start_station_m], rc, rs, time_s,
                                                             delay, x_ref, v_ref, a_ref, x_hat, v_hat, v_filt)
-            rs[RS.x_out_m], rs[RS.v_out_m_s], rs[RS.a_out_m_s2], rs[RS.delay_out_s] = x_ref, v_ref, a_ref, delay
-        cs[CS.profile_delay_s] = delay
-        cs[CS.recoveries] = vk.recovery_state[RS.count]
+            rs[RS.x_out_m], rs[RS.v_out_m_s], rs[RS.a_out_m_s2] = x_ref, v_ref, a_ref
+            cs[CS.profile_delay_s] = delay
+            cs[CS.recoveries] = rs[RS.count]
+        rs[RS.delay_out_s] = delay  # what a train's other cars follow
     f_mean = segment_forces(laws_c, g1_mean, g3_mean, 0.0, v_hat, 0.0, 1.0)
     drag_hat = f_mean[1]
     th_pu_total = f_mean[2]
@@ -392,12 +395,10 @@ class VectorController:
         self._build(params, np.asarray(dos, int), np.asarray(xy, float), tuple(modal), float(x0))
 
     def follow_train_ato(self, lead: "VectorController", offset_m: float) -> None:
-        """Make this controller, of a train's car ``offset_m`` (m) behind the lead car, follow the reference of
-        ``lead``'s service recovery, the train's one ATO (:func:`~maglev_mj.control.recovery.follow_lead`): the two
-        share the lead's recovery state from here on (until the next :meth:`reset`). A no-op with the recovery
-        off."""
-        if self.recovery_config[RC.speed_error_m_s] <= 0.0:
-            return
+        """Make this controller, of a train's car ``offset_m`` (m) behind the lead car, follow ``lead``'s reference,
+        the train's one ATO (:func:`~maglev_mj.control.recovery.follow_lead`): its schedule as late as the lead's
+        (the supply limit's waits, the dwell regulation: the lead's), and the lead's service recovery while that
+        re-plans. The two share the lead's recovery state from here on (until the next :meth:`reset`)."""
         self.recovery_config[RC.follows_lead], self.recovery_config[RC.lead_offset_m] = 1.0, offset_m
         self.kernel = self.kernel._replace(recovery_state=lead.kernel.recovery_state)
         self._stepper = None

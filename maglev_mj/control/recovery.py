@@ -52,7 +52,9 @@ it, as with the supply limit), and that run of periods counts as one.
 *A train* has one ATO, the lead car's controller: it alone runs the triggers and the re-planning above, on its own
 estimates, and every car behind it follows its reference, that car's offset behind (:func:`follow_lead`: the cars
 share the lead's state vector, which the lead updates first in each period), so the train re-plans as one and its
-cars stay at their places in it; on the schedule each car follows its own, as late as the lead's.
+cars stay at their places in it; on the schedule each car follows its own, as late as the lead's (so the supply
+limit's waits and the dwell regulation are the lead's too: one schedule for the train, with or without the
+recovery).
 
 *Dwell-time regulation* (``controller.dwell_fraction`` < 1, with or without the recovery): a late vehicle makes
 up its delay at its stops, keeping at least that fraction of each planned dwell, as an ATO shortens a late train's

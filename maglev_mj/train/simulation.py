@@ -76,7 +76,7 @@ class TrainSimulation:
             if s.k:
                 s.reset()
         lead_ctrl = self.cars[0].controller
-        if isinstance(lead_ctrl, VectorController):  # the train's one ATO: the lead's service recovery, if on
+        if isinstance(lead_ctrl, VectorController):  # the train's one ATO: the lead's schedule delay and recovery
             for s, off in zip(self.cars[1:], car_offsets_m(self.params)[1:]):
                 if isinstance(s.controller, VectorController):
                     s.controller.follow_train_ato(lead_ctrl, off)
