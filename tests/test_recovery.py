@@ -59,6 +59,19 @@ def _config(speed_error=0.5, position_error=2.0, accel=1.6, jerk=1.6, period=2e-
     return rc
 
 
+def _anchored_at_cruise(distance_m):
+    """A trip of ``distance_m`` at 10 m/s (1.6 m/s^2, 1.6 m/s^3) and, at cruise (10 s), a vehicle 2 m/s slow and
+    0.3 m behind: the recovery's first period, which anchors the reference at the vehicle. Returns the plan, the
+    recovery's config and state, the period, the time, the vehicle's station and speed, and that period's output."""
+    m = Profile.plan(distance_m=distance_m, v_max_m_s=10.0, a_max_m_s2=1.6, jerk_m_s3=1.6, start_time_s=0.5,
+                     start_station_m=3.0)
+    rc, rs, T, t = _config(), np.zeros(len(REC_STATE)), 2e-4, 10.0
+    x_s, v_s, a_s, _ = sample_profile(m.table, 3.0, t)
+    assert v_s == pytest.approx(10.0, abs=1e-12)
+    x, v = x_s - 0.3, 8.0
+    return m, rc, rs, T, t, x, v, recovery_reference(m.table, 3.0, rc, rs, t, 0.0, x_s, v_s, a_s, x, v, v)
+
+
 def test_the_recovery_anchors_at_the_vehicle_ramps_at_the_jerk_limit_and_rejoins_later_by_the_time_lost():
     """At cruise (10 m/s, 10 s) a vehicle 2 m/s slow and 0.3 m behind is 1.5 m/s past the trigger: the reference
     starts again from its estimate, its acceleration rising at 1.6 m/s^3 to 1.6 m/s^2, held, and eased off at
@@ -66,14 +79,8 @@ def test_the_recovery_anchors_at_the_vehicle_ramps_at_the_jerk_limit_and_rejoins
     1 s down, 0.8 m/s), so a vehicle that follows it exactly is back at the schedule's 10 m/s after 2.25 s with its
     acceleration never stepping by more than two periods' jerk; it is then on the schedule at its station, later by
     the time it lost (the distance it fell behind at 10 m/s), and the reference is the schedule's."""
-    m = Profile.plan(distance_m=200.0, v_max_m_s=10.0, a_max_m_s2=1.6, jerk_m_s3=1.6, start_time_s=0.5,
-                     start_station_m=3.0)
-    table, rc, rs = m.table, _config(), np.zeros(len(REC_STATE))
-    T, t, delay = 2e-4, 10.0, 0.0
-    x_s, v_s, a_s, _ = sample_profile(table, 3.0, t)
-    assert v_s == pytest.approx(10.0, abs=1e-12)
-    x_hat, v_hat = x_s - 0.3, 8.0
-    out = recovery_reference(table, 3.0, rc, rs, t, delay, x_s, v_s, a_s, x_hat, v_hat, v_hat)
+    m, rc, rs, T, t, x_hat, v_hat, out = _anchored_at_cruise(200.0)
+    table, delay = m.table, 0.0
     assert out == (x_hat, v_hat, 0.0, 0.0) and rs[RS.recovering] == 1.0 and rs[RS.count] == 1.0
     accel = []
     while rs[RS.recovering] == 1.0:  # the vehicle follows the recovery reference exactly
@@ -105,13 +112,8 @@ def test_a_recovery_into_the_schedules_braking_brakes_to_its_stop_jerk_limited()
     released at the jerk limit, and it rejoins the schedule at rest at the stop, its acceleration at most one
     period's jerk from the last period's until the schedule's own last 0.1 m/s^2 at the rejoin (the schedule ends
     its brake as (t_end - t)^3); later than planned by what the ramps cost (0.1-0.3 s)."""
-    m = Profile.plan(distance_m=114.0, v_max_m_s=10.0, a_max_m_s2=1.6, jerk_m_s3=1.6, start_time_s=0.5,
-                     start_station_m=3.0)
-    table, rc, rs = m.table, _config(), np.zeros(len(REC_STATE))
-    T, t, delay = 2e-4, 10.0, 0.0
-    x_s, v_s, a_s, _ = sample_profile(table, 3.0, t)
-    x_hat, v_hat = x_s - 0.3, 8.0
-    recovery_reference(table, 3.0, rc, rs, t, delay, x_s, v_s, a_s, x_hat, v_hat, v_hat)
+    m, rc, rs, T, t, x_hat, v_hat, _ = _anchored_at_cruise(114.0)
+    table, delay = m.table, 0.0
     accel, braked = [0.0], False
     while rs[RS.recovering] == 1.0:
         t += T
@@ -300,13 +302,8 @@ def test_a_brake_the_vehicle_cannot_follow_is_started_again_harder_not_released(
     deceleration and re-plans harder from where the vehicle is, so once the reference has reached the vehicle's 0.8
     it never eases above it before the release near rest (an anchor that started again from zero acceleration
     released the brake at every anchor: the urban line's car, off its dead stretch, overran station B by 12.9 m)."""
-    m = Profile.plan(distance_m=114.0, v_max_m_s=10.0, a_max_m_s2=1.6, jerk_m_s3=1.6, start_time_s=0.5,
-                     start_station_m=3.0)
-    table, rc, rs = m.table, _config(), np.zeros(len(REC_STATE))
-    T, t, delay = 2e-4, 10.0, 0.0
-    x_s, v_s, a_s, _ = sample_profile(table, 3.0, t)
-    x, v = x_s - 0.3, 8.0
-    x_ref, v_ref, a_ref, delay = recovery_reference(table, 3.0, rc, rs, t, delay, x_s, v_s, a_s, x, v, v)
+    m, rc, rs, T, t, x, v, (x_ref, v_ref, a_ref, delay) = _anchored_at_cruise(114.0)
+    table = m.table
     reached, anchors, worst = False, 0, -np.inf
     while rs[RS.recovering] == 1.0 and v > 1.0:  # until the rejoin at the stop (overrun: it cannot brake enough)
         a = max(a_ref, -0.8)  # the vehicle: the reference's acceleration, its braking at most 0.8 m/s^2
