@@ -200,19 +200,22 @@ def controller_step(vk, rd, lev_gap_m, lateral_m, line_current_a):
     g3_mean = gap_sum - g1_mean
 
     # profile and velocity loop, on the low-passed speed estimate (VelocityLoop: the mark-phase ripple)
+    delay = cs[CS.profile_delay_s]  # how long the profile has waited for a supply-limited vehicle (0: never)
+    rc = vk.recovery_config
+    if rc[RC.dwell_fraction] < 1.0 and delay > 0.0:  # a late vehicle at a stop makes its delay up from the dwell
+        delay = dwell_regulation(vk.profile_table, rc, time_s, delay)
+        cs[CS.profile_delay_s] = delay
+    x_ref, v_ref, a_ref, _ = sample_profile(vk.profile_table, cc[CC.start_station_m], time_s - delay)
     v_filt = cs[CS.v_filtered_m_s] + cc[CC.speed_filter_gain] * (v_hat - cs[CS.v_filtered_m_s])
     cs[CS.v_filtered_m_s] = v_filt
-    rc, rs = vk.recovery_config, vk.recovery_state
+    rs = vk.recovery_state
+    # (a follower's sample and dwell regulation above are replaced here; skipping them for it, with the sample moved
+    # into the else, measured 2 % slower a period on the single car: the layout LLVM gives the branch)
     if rc[RC.follows_lead] != 0.0:  # a train's car behind the lead: the lead's reference and delay, one ATO
         x_ref, v_ref, a_ref, delay = follow_lead(vk.profile_table, cc[CC.start_station_m], rc, rs, time_s)
         cs[CS.profile_delay_s] = delay
         cs[CS.recoveries] = rs[RS.count]
     else:
-        delay = cs[CS.profile_delay_s]  # how long the profile has waited for a supply-limited vehicle (0: never)
-        if rc[RC.dwell_fraction] < 1.0 and delay > 0.0:  # a late vehicle at a stop makes its delay up at the dwell
-            delay = dwell_regulation(vk.profile_table, rc, time_s, delay)
-            cs[CS.profile_delay_s] = delay
-        x_ref, v_ref, a_ref, _ = sample_profile(vk.profile_table, cc[CC.start_station_m], time_s - delay)
         if rc[RC.speed_error_m_s] > 0.0:  # the ATO's service recovery (control/recovery.py): behind, it re-plans
             x_ref, v_ref, a_ref, delay = recovery_reference(vk.profile_table, cc[CC.start_station_m], rc, rs, time_s,
                                                             delay, x_ref, v_ref, a_ref, x_hat, v_hat, v_filt)
