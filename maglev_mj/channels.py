@@ -82,6 +82,16 @@ SCALAR: dict[str, Channel] = {
                              "(inverter.undervoltage_trip_pu; the currents freewheel into the link), else 0"),
     "undervoltage_trips": Channel("1", "drive", "the undervoltage protection's trips so far (each a fall of the DC link "
                                   "below the trip level with the gates running)"),
+    "feeding_substation": Channel("1", "drive", "the substation feeding the vehicle's sections at its position reading "
+                                  "(0 at station 0, guideway.substations; a tripped one's live neighbour while it "
+                                  "back-feeds; -1 while none does); 0 with vehicle-following drives"),
+    "substation_load_w": Channel("W", "drive", "that substation's load as its overload protection measures it: |P| "
+                                 "averaged over the trailing wayside.substation_overload_s (the load before the start "
+                                 "counting 0; every train's car's share); 0 with vehicle-following drives"),
+    "substation_trips": Channel("1", "drive", "the substations' overload protection's trips so far "
+                                "(wayside.substation_overload_trip)"),
+    "substations_out": Channel("1", "drive", "how many substations are out (a scheduled trip, faults.substation_trip_*, "
+                               "and the protection's trips)"),
     # sensors and estimator (what the controller sees)
     "pos_reading_m": Channel("m", "sensors", "forward position sensor reading (18 mm steps, faults included)"),
     "pos_est_m": Channel("m", "sensors", "estimated position (observer)"),

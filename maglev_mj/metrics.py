@@ -97,7 +97,7 @@ __all__ = [
     "acceleration_end_index",
     "boundary_thrust_ripple",
     "energy_closure",
-    "section_energy_kwh", "substation_power_peak_w", "dc_link_min_pu", "undervoltage", "schedule",
+    "section_energy_kwh", "substation_power_peak_w", "dc_link_min_pu", "undervoltage", "substation_trips", "schedule",
     "line_power", "substation_duty", "trailing_mean",
     "closest_approach", "train_wayside", "trip_unchanged", "LINE_TRIP_TIME_TOL_S", "LINE_ENERGY_TOL",
     "cruise_mask",
@@ -800,6 +800,16 @@ def undervoltage(channels: Mapping[str, np.ndarray]) -> dict | None:
             "blocked_at_end": bool(blocked[-1] > 0.5)}
 
 
+def substation_trips(trip_s: Sequence[float]) -> dict:
+    """What the substations' overload protection did (:mod:`maglev_mj.guideway.substations`), from each substation's
+    trip time ``trip_s`` (n_sub,; inf: it did not trip; the relays' own record, exact to the period): ``trips`` (how
+    many tripped), ``tripped`` (each as ``{"substation": k, "time_s": t}``, 0 the one at station 0, in the order
+    they tripped) and ``first_trip_s`` (None without a trip)."""
+    done = sorted((float(t), k) for k, t in enumerate(trip_s) if math.isfinite(float(t)))
+    return {"trips": len(done), "tripped": [{"substation": k, "time_s": t} for t, k in done],
+            "first_trip_s": done[0][0] if done else None}
+
+
 def schedule(channels: Mapping[str, np.ndarray]) -> dict | None:
     """How the built-in controller kept to the trip's schedule, from ``schedule_delay_s`` and ``recoveries``
     (:mod:`maglev_mj.control.recovery`): ``delay_s`` (at the last sample: how much later than planned the
@@ -823,7 +833,8 @@ def line_power(trains: Sequence[Mapping[str, np.ndarray]], *, substation_spacing
     ``station_m`` and ``substation_power_w`` (its recorded samples). On the union of their sample times (each
     train's power interpolated, zero where it is not running) the line's total and each substation's share (a
     train's power to the substation of the stretch its centre is in, ``substation_spacing_m`` each, the first
-    from station 0; or to ``substation_of(station_m, time_s)``'s, an index array, where another feeds it).
+    from station 0; or to ``substation_of(station_m, time_s)``'s, an index array, where another feeds it; or, where a
+    train's record has it, to its ``feeding_substation``, the loop's own booking).
     Returns ``time_s`` (n,), ``substation_power_w`` (n,) the total, ``per_substation_w`` (n_sub, n), and the
     peaks, each :func:`substation_power_peak_w` of its series: ``line_power_peak_w`` (all trains together),
     ``substation_power_peaks_w`` (per substation, a list) and ``train_power_peaks_w`` (each train alone)."""
@@ -837,6 +848,11 @@ def line_power(trains: Sequence[Mapping[str, np.ndarray]], *, substation_spacing
         pw = np.interp(grid, t, np.asarray(tr["substation_power_w"], float)[ok], left=0.0, right=0.0)
         x = np.interp(grid, t, np.asarray(tr["station_m"], float)[ok])
         total += pw
+        if "feeding_substation" in tr:  # the loop's own booking (guideway.substations), at the sample before
+            feed = np.asarray(tr["feeding_substation"], float)[ok]
+            k = feed[np.clip(np.searchsorted(t, grid, side="right") - 1, 0, max(t.size - 1, 0))] if t.size else feed
+            shares.append((np.maximum(k, 0).astype(np.int64), pw))  # -1: none feeds, and nothing is drawn
+            continue
         shares.append((np.floor(x / substation_spacing_m).astype(np.int64) if substation_of is None
                        else np.asarray(substation_of(x, grid), np.int64), pw))
     n_sub = 1 + max([int(k.max()) for k, _ in shares if k.size] or [0])

@@ -408,6 +408,11 @@ class WaysideParams:
     substation_overload_s: float = p(
         60.0, "how long that overload may last: the window a substation's load is averaged over against it "
         "(class VI: 1 min)", gt=0)
+    substation_overload_trip: bool = p(
+        False, "true: each substation's overload protection trips its breaker (locked out to the run's end) once its "
+        "load averaged over substation_overload_s exceeds substation_overload_pu times its rating (the rating "
+        "enforced, as a thermal relay does; its stretch then dead, or back-fed with faults.substation_trip_backfeed); "
+        "false: the summary's verdict only. Needs substation_rating_w (docs/guide/sections.md)")
     substation_regulation_pu: float = p(
         0.0, "how far each substation's DC bus falls at its rated current, per unit of its no-load voltage (a rectifier "
         "group's inherent regulation: its transformer's short-circuit impedance; about 0.06 for a 12-pulse diode "
@@ -1124,6 +1129,16 @@ def _check_wayside(pr: Params, bad) -> None:
                   f"must be above inverter.undervoltage_trip_pu = {inv.undervoltage_trip_pu:g} (the link must recover "
                   f"past the trip level before the gates are released)")
     w = pr.wayside
+    if w.substation_overload_trip:
+        if pr.lsm.stator != "sections":
+            raise bad("wayside.substation_overload_trip", True,
+                      'needs lsm.stator = "sections": the vehicle-following drives have no substations')
+        if not w.substation_rating_w > 0:
+            raise bad("wayside.substation_overload_trip", True,
+                      "needs wayside.substation_rating_w (the load it protects against), not 0")
+        if pr.line.trains > 1:
+            raise bad("wayside.substation_overload_trip", True, "is for one vehicle or train: on a line each train's "
+                      "loop books its own load, and a relay sees every train's (not modelled)")
     if w.substation_regulation_pu > 0:
         if pr.lsm.stator != "sections":
             raise bad("wayside.substation_regulation_pu", w.substation_regulation_pu,
@@ -1157,7 +1172,7 @@ def _check_faults(pr: Params, bad) -> None:
     if f.substation_trip_station_m >= pr.track.length_m:
         raise bad("faults.substation_trip_station_m", f.substation_trip_station_m,
                   f"must be on the track (before its end at {pr.track.length_m:g} m)")
-    if f.substation_trip_backfeed and f.substation_trip_s > 0:
+    if f.substation_trip_backfeed and (f.substation_trip_s > 0 or pr.wayside.substation_overload_trip):
         if pr.n_substations < 2:
             raise bad("faults.substation_trip_backfeed", True, f"needs a neighbouring substation: the "
                       f"{pr.track.length_m:g} m track has one (wayside.substation_spacing_m = "

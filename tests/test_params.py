@@ -48,7 +48,8 @@ def test_every_field_is_documented_and_si_named():
                 "modules", "drag_coefficient",  # vehicle: a count, Cd
                 "eds_model",  # magnets: circuit or static
                 "support", "modes_per_span",  # guideway: a choice, a count
-                "stator", "switching", "inverters_per_side", "receptive", "substation_trip_backfeed",  # long stator: choices, a count, a switch
+                "stator", "switching", "inverters_per_side", "receptive", "substation_trip_backfeed",  # long stator: choices, a count, switches
+                "substation_overload_trip",
                 "cars", "fault_car",  # train: counts
                 "trains", "follower_stops", "inverter_sets", "supervision"}  # line: counts, a list of tables, a choice
     tables = [(sec, getattr(Params(), sec)) for sec in SECTIONS]

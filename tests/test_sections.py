@@ -200,14 +200,15 @@ def test_neighbours_back_feed_a_tripped_stretch_over_their_longer_feeders():
     """With ``substation_trip_backfeed`` no section of the tripped stretch is dead; while it is out each is fed
     from the nearer neighbouring substation (the middle of its own stretch), its feeder that far long; before,
     after and outside it, the feeders are the usual ones. The first substation has one neighbour."""
-    from maglev_mj.guideway.stator import feeder_ohm, section_dead, substation_backfeed
+    from maglev_mj.guideway.stator import feeder_ohm, feeding_substation, section_dead
 
     over = {"wayside.substation_spacing_m": 40.0, "faults.substation_trip_s": 2.0,
             "faults.substation_trip_duration_s": 0.5, "faults.substation_trip_backfeed": True}
     p = _params(**over, **{"faults.substation_trip_station_m": 55.0})
-    assert substation_backfeed(p) == (20.0, 100.0)
-    assert substation_backfeed(_params(**over, **{"faults.substation_trip_station_m": 10.0})) == (math.inf, 60.0)
     sm = stator_map(p)
+    np.testing.assert_array_equal(feeding_substation(sm, [45.0, 60.0, 75.0], 2.1), [0, 0, 2])  # the lower on the tie
+    first = stator_map(_params(**over, **{"faults.substation_trip_station_m": 10.0}))
+    np.testing.assert_array_equal(feeding_substation(first, [5.0, 30.0], 2.1), [1, 1])  # its one neighbour
     per_m, ls = sm.feeder_ohm_per_m, sm.section_length_m
     for side in (0, 1):
         for n in range(int(120.0 // ls)):
@@ -437,12 +438,20 @@ def test_ringdown_gives_the_eigenvalue_of_the_least_damped_mode():
 
 def test_a_back_fed_stretchs_power_is_booked_to_the_substation_feeding_it():
     """While the tripped first substation's neighbour back-feeds its stretch, the vehicle's power there is the
-    second substation's load, not the dead one's (guideway.stator.feeding_substation); before, its own's."""
+    second substation's load, not the dead one's (guideway.substations.feeding_index); before, its own's. Without
+    the back-feed none feeds it (-1: nothing is drawn there)."""
     from maglev_mj.guideway.stator import feeding_substation
 
     p = _params(**{"wayside.substation_spacing_m": 40.0, "faults.substation_trip_s": 3.0,
                    "faults.substation_trip_station_m": 10.0, "faults.substation_trip_backfeed": True})
     x, t = np.array([7.0, 7.0, 7.0, 45.0, 100.0]), np.array([2.9, 3.0, 9.0, 3.5, 3.5])
-    assert feeding_substation(p, x, t).tolist() == [0, 1, 1, 1, 2]
-    no_feed = p.replace({"faults.substation_trip_backfeed": False})
-    assert feeding_substation(no_feed, x, t).tolist() == [0, 0, 0, 1, 2]  # dead: nothing drawn, booked to its own
+    assert feeding_substation(stator_map(p), x, t).tolist() == [0, 1, 1, 1, 2]
+    no_feed = stator_map(p.replace({"faults.substation_trip_backfeed": False}))
+    assert feeding_substation(no_feed, x, t).tolist() == [0, -1, -1, 1, 2]
+    # the loop books the run's power as it fed it: the recorded channel, and the summary's loads from it
+    from maglev_mj.guideway.report import run_substation_power
+
+    ch = {"time_s": t[:3], "station_m": x[:3], "substation_power_w": np.array([1.0, 2.0, 4.0]),
+          "feeding_substation": feeding_substation(stator_map(p), x[:3], t[:3]).astype(float)}
+    per = run_substation_power(p, ch)["per_substation_w"]
+    np.testing.assert_array_equal(per[:, np.argsort(t[:3])], [[1.0, 0.0, 0.0], [0.0, 2.0, 4.0]])

@@ -13,7 +13,7 @@ import numpy as np
 from numba.types import boolean, complex128, float64, int64  # noqa: F401  (the bundle's field types)
 
 from ..bundles import bundle, index_map
-from ..guideway.stator import NO_SECTION, NOT_HELD, StatorMap, initial_sections
+from ..guideway.stator import StatorMap, initial_sections, placeholder_map
 from ..params import FaultParams, InverterParams
 from .faults import DriveFaults, drive_faults
 from .lsm import DELTA_CURRENT_FACTOR, LSM
@@ -118,10 +118,4 @@ def bus_droop_per_w(params) -> float:
 
 def _placeholder_map(n_seg: int) -> StatorMap:
     """A disabled :class:`~maglev_mj.guideway.stator.StatorMap` (the vehicle-following drives)."""
-    return bundle(StatorMap, enabled=False, section_length_m=1.0, offset_m=np.zeros(2), n_inverters=0, span_lo_m=0.0,
-                  span_hi_m=0.0, segment_half_m=1.0, segment_side=np.zeros(n_seg, np.int64),
-                  segment_x_m=np.zeros(n_seg), r_section_ohm=0.0, l_section_h=0.0, feeder_ohm_per_m=0.0,
-                  substation_spacing_m=1.0, dc_link_v=0.0, inverter_on_ohm=0.0, inverter_threshold_v=0.0,
-                  receptive=True, fault_section=NO_SECTION, feeder_fault_s=0.0, switch_late_m=0.0,
-                  held_m=np.array(NOT_HELD), outage_m=np.array(NOT_HELD), outage_s=np.array(NOT_HELD),
-                  backfeed_m=np.array(NOT_HELD))
+    return placeholder_map(np.zeros(n_seg, np.int64), np.zeros(n_seg), 1.0)

@@ -13,7 +13,8 @@ and the losses: :mod:`maglev_mj.guideway.stator`). Per period, in this order:
 4. the losses (section copper, feeder, inverter) and the DC-link power: the inverters of the
    vehicle share their substation's DC bus, so the period's net is drawn from the supply, or,
    when negative (braking), returned to it (``wayside.receptive``) or burnt in the braking resistor;
-   the draw is the bus's load, under which its voltage falls the next period (:func:`bus_now_v`);
+   the draw is the bus's load, under which its voltage falls the next period (:func:`bus_now_v`), and the
+   substation's, which its overload protection measures (:func:`~maglev_mj.guideway.substations.relay_period`);
 5. the per-unit currents each segment sees, ``sum_j w_ji i_j / i_ref``.
 
 A section a wayside fault leaves dead (:func:`~maglev_mj.guideway.stator.section_dead`: its feeder
@@ -30,6 +31,7 @@ import numba
 
 from ..bundles import inlined
 from ..guideway.stator import feeder_ohm, overlap_weights, section_dead, switch_sections, wayside_losses
+from ..guideway.substations import relay_period
 from ..magnetics import WAVENUMBER_PER_M
 from .bank import APPLIED
 from .period import drive_period
@@ -144,6 +146,7 @@ def section_drives_period(db, sc, seg_station_m, seg_thrust_law_per_pu_n, positi
         applied[APPLIED.angle_rad, j] = out_angle[j]
     e_supply, e_regen, e_res, p_sub = supply_split(sm.receptive, dc, T)
     bus_add(db, p_sub, vdc)
+    relay_period(sm, db.bus_roll, position_m, p_sub, t, T)  # the substations' overload protection
     for i in range(n_seg):
         d = 0.0
         q = 0.0

@@ -26,6 +26,7 @@ from ..channels import (DRIVE_FAMILIES, MODULE_POSE_FAMILY, SCALAR, SEGMENT_FAMI
 from ..control.controller import CS, OUT
 from ..drive.protection import UV
 from ..guideway.spans import girder_record
+from ..guideway.substations import RELAY, feeding_index, relay_load_w, substations_out
 from ..plant import SEG, TOT
 from ..track import project_point_near
 
@@ -219,6 +220,15 @@ def record_row(rec, i_row, mj, pk, db, signals, sample):
     r[COL.substation_power_w], r[COL.braking_resistor_w] = sample.substation_power_w, sample.braking_resistor_w
     r[COL.dc_link_v] = sample.dc_link_v
     r[COL.gates_blocked], r[COL.undervoltage_trips] = db.uv_state[UV.blocked], db.uv_state[UV.trips]
+    sm = db.stator
+    if sm.enabled:  # the wayside's substations (guideway.substations)
+        feed = feeding_index(sm, sample.position_reading_m, sample.time_s)
+        r[COL.feeding_substation] = feed
+        r[COL.substation_load_w] = relay_load_w(sm, feed) if feed >= 0 else 0.0
+        r[COL.substation_trips] = sm.relay.state[RELAY.trips]
+        r[COL.substations_out] = substations_out(sm, sample.time_s)
+    else:
+        r[COL.feeding_substation] = r[COL.substation_load_w] = r[COL.substation_trips] = r[COL.substations_out] = 0.0
     r[COL.pos_reading_m] = sample.position_reading_m
     r[COL.pos_est_m], r[COL.speed_est_m_s] = cs[CS.x_hat_m], cs[CS.v_hat_m_s]
     err = cs[CS.theta_hat_rad] - sample.theta_e_rad

@@ -28,6 +28,7 @@ from ..drive.protection import gates_blocked, undervoltage_update
 from ..drive.lsm import interval_memo, lsm_step
 from ..drive import sections as _sections
 from ..guideway import stator as _stator
+from ..guideway import substations as _substations
 from ..magnetics import WAVENUMBER_PER_M
 from ..plant import FAIL_NONE, SEG
 from .failure import FAIL_POWER, failure_reason
@@ -267,6 +268,7 @@ class ReferenceLoop:
             dc += e_in + e_inv
         e_sup, e_reg, e_res, sub_w = supply_split(sm.receptive, dc, T)
         _sections.bus_add.py_func(db, sub_w, self._vdc)
+        _substations.relay_period.py_func(sm, db.bus_roll, position_m, sub_w, self._t, T)
         for name, e in (("energy_in_j", power), ("copper_loss_j", loss), ("airgap_j", gap), ("feeder_loss_j", feeder),
                         ("inverter_loss_j", inverter), ("switching_loss_j", switching), ("supply_j", e_sup),
                         ("regenerated_j", e_reg), ("braking_resistor_j", e_res)):

@@ -9,18 +9,19 @@ import numpy as np
 
 from .. import metrics as mx
 from ..params import Params
-from .stator import boundary_crossings_m, feeding_substation, stator_map, substation_spacing_m
+from .stator import boundary_crossings_m, stator_map, substation_spacing_m
 
 __all__ = ["section_summary", "substation_loads", "run_substation_power"]
 
 
 def run_substation_power(params: Params, *channels: Mapping[str, np.ndarray]) -> dict:
-    """:func:`~maglev_mj.metrics.line_power` of one run: its power to the substation feeding the stretch its centre is
-    in (:func:`~maglev_mj.guideway.stator.feeding_substation`: a tripped one's neighbour while it back-feeds). Several
+    """:func:`~maglev_mj.metrics.line_power` of one run: its power to the substation that fed it, as the loop booked it
+    (its ``feeding_substation``: :func:`~maglev_mj.guideway.substations.feeding_index` at its position reading, a
+    tripped one's neighbour while it back-feeds). Several
     ``channels``: a train's cars (each its own inverters, booked by its own centre), summed per substation."""
-    return mx.line_power([{k: ch[k] for k in ("time_s", "station_m", "substation_power_w")} for ch in channels],
-                         substation_spacing_m=substation_spacing_m(params),
-                         substation_of=lambda x, t: feeding_substation(params, x, t))
+    keys = ("time_s", "station_m", "substation_power_w", "feeding_substation")
+    return mx.line_power([{k: ch[k] for k in keys if k in ch} for ch in channels],
+                         substation_spacing_m=substation_spacing_m(params))
 
 
 def substation_loads(params: Params, power: Mapping[str, np.ndarray], *, trains: int = 1,
@@ -35,7 +36,7 @@ def substation_loads(params: Params, power: Mapping[str, np.ndarray], *, trains:
 
 
 def section_summary(params: Params, cars: Sequence[Mapping[str, np.ndarray]],
-                    energies: Sequence[Mapping[str, float]]) -> dict:
+                    energies: Sequence[Mapping[str, float]], *, trip_s: Sequence[float] | None = None) -> dict:
     """The ``sections`` key of a run's summary (``lsm.stator = "sections"``): ``cars`` each car's channels under
     their one-car names, lead first (one for a single vehicle), ``energies`` their loops' totals.
 
@@ -47,8 +48,9 @@ def section_summary(params: Params, cars: Sequence[Mapping[str, np.ndarray]],
     the least of any car's :func:`~maglev_mj.metrics.dc_link_min_pu` (the bus's fall,
     ``wayside.substation_regulation_pu``; a train's cars share one); ``substations``: each substation's load
     (:func:`substation_loads`; each car's power to the substation feeding the stretch its centre is in,
-    :func:`~maglev_mj.guideway.stator.feeding_substation`, from the first substation to the last drawn from), no
-    headway (a single run).
+    the loop's booking, from the first substation to the last drawn from), no headway (a single run); with the
+    substations' overload protection on (``wayside.substation_overload_trip``) ``protection``, what it did
+    (:func:`~maglev_mj.metrics.substation_trips` of the relays' ``trip_s``, each substation's trip time).
     """
     sm = stator_map(params)
     lead = cars[0]
@@ -67,4 +69,6 @@ def section_summary(params: Params, cars: Sequence[Mapping[str, np.ndarray]],
             if all(e is not None for e in per_car) else None,
             "substation_power_peak_w": power["line_power_peak_w"],
             "dc_link_min_pu": min(lows) if all(low is not None for low in lows) else None,
-            "substations": substation_loads(params, power)}
+            "substations": substation_loads(params, power),
+            **({"protection": mx.substation_trips(trip_s)}
+               if params.wayside.substation_overload_trip and trip_s is not None else {})}

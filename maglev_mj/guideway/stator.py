@@ -51,10 +51,11 @@ from numba.types import boolean, float64, int64  # noqa: F401  (the bundle's fie
 from ..bundles import bundle, inlined
 from ..model import Layout
 from ..params import Params
+from .substations import SubstationRelay, feeding_index, substation_out, substation_relay
 
 __all__ = ["StatorMap", "StatorSections", "stator_map", "section_span_m", "switch_sections", "overlap_weights",
            "feeder_ohm", "wayside_losses", "section_length_m", "inverters_per_side", "substation_spacing_m",
-           "substation_outage", "substation_backfeed", "feeding_substation", "initial_sections",
+           "substation_outage", "feeding_substation", "initial_sections", "placeholder_map",
            "boundary_crossings_m", "section_dead", "NO_SECTION", "NOT_HELD"]
 
 _SIX_OVER_PI = 6.0 / math.pi
@@ -77,11 +78,12 @@ class StatorMap(NamedTuple):
     open from ``feeder_fault_s`` (0: never), its switching ``switch_late_m`` of travel late (0: on time).
     ``held_m`` (2,): the stations ``[lo, hi)`` where another train holds the wayside (:mod:`maglev_mj.train.line`):
     a section whose centre lies there is not energised for this vehicle (:data:`NOT_HELD`, an empty interval: none).
-    ``outage_m`` (2,), ``outage_s`` (2,): a substation out (``[faults] substation_trip_*``): every section
-    whose centre lies in its stretch ``[lo, hi)`` is dead over the times ``[from, to)`` (:data:`NOT_HELD`: none),
-    unless ``backfeed_m`` (2,) holds the stations of the neighbouring substations that feed that stretch through
-    their tie switches meanwhile (``faults.substation_trip_backfeed``; inf: none), each section from the nearer
-    over a feeder that much longer (:func:`feeder_ohm`).
+    The substations (:mod:`maglev_mj.guideway.substations`): ``out_from_s``, ``out_to_s`` (n_sub,) when each is
+    out, ``[from, to)`` (inf, inf: never; a scheduled trip, ``[faults] substation_trip_*``, written at the build, the
+    overload protection's trips as the run goes): every section whose centre lies in its stretch is dead then,
+    unless ``backfeed`` (``faults.substation_trip_backfeed``): the nearer live neighbour feeds it through the tie
+    switches, over a feeder that much longer (:func:`feeder_ohm`); ``relay`` their overload protection
+    (:class:`~maglev_mj.guideway.substations.SubstationRelay`).
     """
 
     enabled: boolean
@@ -105,9 +107,10 @@ class StatorMap(NamedTuple):
     feeder_fault_s: float64
     switch_late_m: float64
     held_m: float64[:]
-    outage_m: float64[:]
-    outage_s: float64[:]
-    backfeed_m: float64[:]
+    out_from_s: float64[:]
+    out_to_s: float64[:]
+    backfeed: boolean
+    relay: SubstationRelay
 
 
 #: ``StatorMap.held_m`` of a vehicle alone on the line: an empty interval (no section held by another train)
@@ -134,32 +137,12 @@ def substation_spacing_m(params: Params) -> float:
     return params.track.length_m / params.n_substations
 
 
-def substation_backfeed(params: Params) -> tuple[float, float]:
-    """The stations (m) of the substations either side of the one ``[faults] substation_trip_*`` takes out,
-    which feed its stretch meanwhile with ``faults.substation_trip_backfeed`` (inf where there is none: the
-    line's end; both inf without the back-feed or the trip)."""
-    f = params.faults
-    if not (f.substation_trip_s > 0.0 and f.substation_trip_backfeed):
-        return math.inf, math.inf
-    spacing = substation_spacing_m(params)
-    i = math.floor(f.substation_trip_station_m / spacing)
-    return ((i - 0.5) * spacing if i > 0 else math.inf,
-            (i + 1.5) * spacing if i + 1 < params.n_substations else math.inf)
-
-
-def feeding_substation(params: Params, station_m: np.ndarray, time_s: np.ndarray) -> np.ndarray:
-    """The index (from 0 at station 0) of the substation feeding the sections at ``station_m`` at ``time_s`` (both
-    (n,)): its stretch's, or while that one is out and back-fed, the nearer neighbour's (:func:`feeder_ohm`)."""
-    spacing = substation_spacing_m(params)
-    x, t = np.asarray(station_m, float), np.asarray(time_s, float)
-    k = np.floor(x / spacing).astype(np.int64)
-    (lo, hi), (t0, t1) = substation_outage(params)
-    feed = np.array(substation_backfeed(params))
-    if np.isfinite(feed).any():
-        on = (t >= t0) & (t < t1) & (x >= lo) & (x < hi)
-        nearer = np.where(np.abs(x - feed[0]) <= np.abs(x - feed[1]), feed[0], feed[1])
-        k = np.where(on, np.floor(np.where(on, nearer, 0.0) / spacing).astype(np.int64), k)
-    return k
+def feeding_substation(sm: StatorMap, station_m: np.ndarray, time_s: np.ndarray) -> np.ndarray:
+    """:func:`~maglev_mj.guideway.substations.feeding_index` of ``sm`` at each of ``station_m``, ``time_s`` (both (n,),
+    broadcast): (n,) int64, -1 where none feeds."""
+    x, t = np.broadcast_arrays(np.asarray(station_m, float), np.asarray(time_s, float))
+    return np.array([feeding_index(sm, float(a), float(b)) for a, b in zip(x.ravel(), t.ravel())],
+                    np.int64).reshape(x.shape)
 
 
 def substation_outage(params: Params) -> tuple[tuple[float, float], tuple[float, float]]:
@@ -190,13 +173,7 @@ def stator_map(params: Params, *, enabled: bool | None = None) -> StatorMap:
     lsm, w, f = params.lsm, params.wayside, params.faults
     side, x, h = _segment_geometry(params)
     if not (lsm.stator == "sections" if enabled is None else enabled):
-        return bundle(StatorMap, enabled=False, section_length_m=1.0, offset_m=np.zeros(2), n_inverters=0,
-                      span_lo_m=0.0, span_hi_m=0.0, segment_half_m=h, segment_side=side, segment_x_m=x,
-                      r_section_ohm=0.0, l_section_h=0.0, feeder_ohm_per_m=0.0, substation_spacing_m=1.0,
-                      dc_link_v=0.0, inverter_on_ohm=0.0, inverter_threshold_v=0.0, receptive=True,
-                      fault_section=NO_SECTION, feeder_fault_s=0.0, switch_late_m=0.0,
-                      held_m=np.array(NOT_HELD), outage_m=np.array(NOT_HELD), outage_s=np.array(NOT_HELD),
-                      backfeed_m=np.array(NOT_HELD))
+        return placeholder_map(side, x, h)
     ls = section_length_m(params)
     stator_m = 2.0 * params.magnets.array_length_m * params.vehicle.modules  # under all arrays, both sides
     spacing = substation_spacing_m(params)
@@ -207,7 +184,13 @@ def stator_map(params: Params, *, enabled: bool | None = None) -> StatorMap:
         i_max = params.controller.current_limit_pu * lsm.i_ref_a
         vdc = params.inverter.dc_link_v * ls / stator_m + math.sqrt(3.0) * feeder * 0.5 * (spacing + ls) * i_max
     offset = np.array([0.0, 0.5 * ls if lsm.switching == "alternate" else 0.0])
-    outage_m, outage_s = substation_outage(params)
+    n_sub = params.n_substations
+    out_from, out_to = np.full(n_sub, math.inf), np.full(n_sub, math.inf)
+    (lo, _), (t0, t1) = substation_outage(params)
+    if math.isfinite(lo):
+        out_from[int(round(lo / spacing))], out_to[int(round(lo / spacing))] = t0, t1
+    relay = substation_relay(n_sub, trip=bool(w.substation_overload_trip),
+                             limit_w=w.substation_overload_pu * w.substation_rating_w, window_s=w.substation_overload_s)
     return bundle(StatorMap, enabled=True, section_length_m=ls, offset_m=offset,
                   n_inverters=inverters_per_side(params), span_lo_m=float(x.min()) - h - lsm.switch_lead_m,
                   span_hi_m=float(x.max()) + h + lsm.switch_lead_m, segment_half_m=h, segment_side=side,
@@ -217,8 +200,21 @@ def stator_map(params: Params, *, enabled: bool | None = None) -> StatorMap:
                   inverter_threshold_v=w.inverter_threshold_v, receptive=bool(w.receptive),
                   fault_section=int(math.floor(f.wayside_fault_station_m / ls)) if f.wayside_fault_station_m > 0
                   else NO_SECTION, feeder_fault_s=f.feeder_fault_s, switch_late_m=f.switch_late_m,
-                  held_m=np.array(NOT_HELD), outage_m=np.array(outage_m), outage_s=np.array(outage_s),
-                  backfeed_m=np.array(substation_backfeed(params)))
+                  held_m=np.array(NOT_HELD), out_from_s=out_from, out_to_s=out_to,
+                  backfeed=bool(f.substation_trip_backfeed), relay=relay)
+
+
+def placeholder_map(segment_side: np.ndarray, segment_x_m: np.ndarray, segment_half_m: float) -> StatorMap:
+    """A disabled :class:`StatorMap` (the vehicle-following drives) of segments on ``segment_side`` (n_seg,) at
+    ``segment_x_m`` (n_seg,), each ``2 segment_half_m`` long: one substation, never out, its relay idle."""
+    return bundle(StatorMap, enabled=False, section_length_m=1.0, offset_m=np.zeros(2), n_inverters=0,
+                  span_lo_m=0.0, span_hi_m=0.0, segment_half_m=float(segment_half_m),
+                  segment_side=np.asarray(segment_side, np.int64), segment_x_m=np.asarray(segment_x_m, float),
+                  r_section_ohm=0.0, l_section_h=0.0, feeder_ohm_per_m=0.0, substation_spacing_m=1.0,
+                  dc_link_v=0.0, inverter_on_ohm=0.0, inverter_threshold_v=0.0, receptive=True,
+                  fault_section=NO_SECTION, feeder_fault_s=0.0, switch_late_m=0.0,
+                  held_m=np.array(NOT_HELD), out_from_s=np.full(1, math.inf), out_to_s=np.full(1, math.inf),
+                  backfeed=False, relay=substation_relay(1))
 
 
 @inlined
@@ -288,13 +284,17 @@ def overlap_weights(sm, segment_station_m, section, weights):
 def feeder_ohm(sm, side, n, time_s):
     """Feeder resistance (ohm per phase) of section ``n`` of ``side`` in the period starting at ``time_s``: from
     the substation of its stretch (at the middle of it) to the section's centre; while that substation is out and
-    its neighbours back-feed the stretch (``sm.backfeed_m``), from the nearer of them."""
+    a neighbour back-feeds the stretch (``sm.backfeed``: :func:`~maglev_mj.guideway.substations.feeding_index`),
+    from that one."""
     a = n * sm.section_length_m + sm.offset_m[side]  # section_span_m, written out (as in overlap_weights)
     c = 0.5 * (a + (a + sm.section_length_m))
-    if sm.outage_s[0] <= time_s < sm.outage_s[1] and sm.outage_m[0] <= c < sm.outage_m[1]:
-        return sm.feeder_ohm_per_m * min(abs(c - sm.backfeed_m[0]), abs(c - sm.backfeed_m[1]))
     d = sm.substation_spacing_m
     k = math.floor(c / d)
+    own = min(max(k, 0), sm.out_from_s.shape[0] - 1)
+    if substation_out(sm, own, time_s):
+        f = feeding_index(sm, c, time_s)
+        if f >= 0:
+            return sm.feeder_ohm_per_m * abs(c - (f + 0.5) * d)
     return sm.feeder_ohm_per_m * abs(c - (k + 0.5) * d)
 
 
@@ -304,14 +304,13 @@ def section_dead(sm, side, n, position_m, time_s):
     reading ``position_m``): the faulty left section with its feeder open, or not yet switched on by a late
     switch (its switch-on, due when the switched-on stretch reaches its start, comes ``switch_late_m`` later); or
     held by another train (its centre in ``sm.held_m``: the interlock does not switch it to this vehicle's inverter);
-    or fed by a substation that is out (its centre in ``sm.outage_m`` while ``time_s`` is in ``sm.outage_s``) and
-    not back-fed by a neighbour (``sm.backfeed_m``)."""
+    or fed by no substation (its own out, and not back-fed by a live neighbour:
+    :func:`~maglev_mj.guideway.substations.feeding_index`)."""
     centre = (n + 0.5) * sm.section_length_m + sm.offset_m[side]
     if sm.held_m[0] <= centre < sm.held_m[1]:
         return True
-    if sm.outage_s[0] <= time_s < sm.outage_s[1] and sm.outage_m[0] <= centre < sm.outage_m[1]:
-        if not (math.isfinite(sm.backfeed_m[0]) or math.isfinite(sm.backfeed_m[1])):
-            return True  # its substation is out, and no neighbour feeds it
+    if feeding_index(sm, centre, time_s) < 0:
+        return True  # its substation is out, and no neighbour feeds it
     if side != 0 or n != sm.fault_section:
         return False
     if sm.feeder_fault_s > 0.0 and time_s >= sm.feeder_fault_s:

@@ -52,7 +52,8 @@ def train_summary(sim, channels, *, completed: bool, reason: str | None) -> dict
         from ..guideway.report import section_summary
 
         out["sections"] = section_summary(params, [car_channels(channels, i) for i in range(len(cars))],
-                                          [dict(s.energy) for s in sim.cars])
+                                          [dict(s.energy) for s in sim.cars],
+                                          trip_s=sim.cars[0]._drives.stator.relay.trip_s)
     out["engine"] = sim.engine
     out["params"] = params.to_dict()
     return json_ready(out)

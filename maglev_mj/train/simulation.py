@@ -81,8 +81,10 @@ class TrainSimulation:
                 if isinstance(s.controller, VectorController):
                     s.controller.follow_train_ato(lead_ctrl, off)
         bus = np.zeros(2)  # the cars' inverter sets on one substation's bus: each adds its draw, the last closes the sum
+        sub = self.cars[0]._drives.stator  # and on the line's substations: one outage table, one overload protection
         for i, s in enumerate(self.cars):
-            s._drives = s._drives._replace(bus_w=bus, bus_roll=i == len(self.cars) - 1)
+            stator = s._drives.stator._replace(out_from_s=sub.out_from_s, out_to_s=sub.out_to_s, relay=sub.relay)
+            s._drives = s._drives._replace(bus_w=bus, bus_roll=i == len(self.cars) - 1, stator=stator)
         self.links = tuple(_car_link(s) for s in self.cars)
         self.couplers.kernel.rows[:] = np.nan
         coupler_forces(self.links, self.couplers.kernel, self._dt)
