@@ -228,6 +228,14 @@ def cmd_run(args) -> int:
         print(f"rrd: {rrd}")
     print(f"completed: {'true' if result.completed else 'false'}")
     _report_mujoco_warnings(result.summary)
+    prot = (result.summary.get("sections") or {}).get("protection")
+    if prot:  # the substations' overload protection (wayside.substation_overload_trip): also why a run stopped
+        from .guideway.stator import substation_spacing_m
+
+        d = substation_spacing_m(result.params)  # each named by its stretch: unambiguous, whatever one counts from
+        tripped = ", ".join(f"the {t['substation'] * d:g}-{(t['substation'] + 1) * d:g} m one at {t['time_s']:.2f} s"
+                            for t in prot["tripped"])
+        print(f"substation_trips: {prot['trips']}" + (f" ({tripped})" if tripped else ""))
     if not result.completed:
         reason = " ".join(str(result.summary.get("reason") or "unknown").split())  # one line
         print(f"reason: {reason}")
@@ -239,10 +247,6 @@ def cmd_run(args) -> int:
              or (result.summary.get("sections") or {}).get("substations") or {})
     if loads.get("within_rating") is not None:  # rated substations (wayside.substation_rating_w): a verdict, not a stop
         print(f"substations_within_rating: {'true' if loads['within_rating'] else 'false'}")
-    prot = (result.summary.get("sections") or {}).get("protection")
-    if prot:  # the substations' overload protection (wayside.substation_overload_trip)
-        tripped = ", ".join(f"{t['substation']} at {t['time_s']:.2f} s" for t in prot["tripped"])
-        print(f"substation_trips: {prot['trips']}" + (f" ({tripped})" if tripped else ""))
     low = (result.summary.get("sections") or {}).get("dc_link_min_pu")
     if result.params.wayside.substation_regulation_pu > 0 and low is not None:  # the bus fell with the load
         print(f"dc_link_min_pu: {low:.3g}")

@@ -892,7 +892,7 @@ def trailing_mean(time_s: np.ndarray, values: np.ndarray, window_s: float) -> np
 
 def substation_duty(time_s: np.ndarray, per_substation_w: np.ndarray, *, rating_w: float, overload_pu: float,
                     overload_s: float, trains: int = 1, headway_s: float | None = None,
-                    link_floor_pu: float = 0.0) -> dict:
+                    link_floor_pu: float = 0.0, tripped: Sequence[int] = ()) -> dict:
     """Each substation's load against its rating, from :func:`line_power`'s ``time_s`` (n,) and
     ``per_substation_w`` (n_sub, n) (W, > 0 drawn from the substation, < 0 fed back into it).
 
@@ -906,7 +906,10 @@ def substation_duty(time_s: np.ndarray, per_substation_w: np.ndarray, *, rating_
     which a service repeating the record's trains keeps the substation's mean load within ``rating_w`` (the energy
     per train over the rating). And ``short_time_within_rating`` (every ``short_time_w <= overload_pu rating_w``),
     ``continuous_within_rating`` (given ``headway_s``: every ``rated_headway_s <= headway_s``; None without),
-    ``within_rating`` (the verdicts that apply); and ``required_rating_w``, per substation the least continuous
+    ``within_rating`` (the verdicts that apply; ``tripped``, the substations whose overload protection tripped
+    them, :mod:`~maglev_mj.guideway.substations`, are not within their short-time rating: their load reached the
+    limit, though the record's sampling may put its mean a hair under it, and their ``required_rating_w`` is
+    the load the trip cut short: a lower bound); and ``required_rating_w``, per substation the least continuous
     rating within both (``required_rating_max_w`` the largest: a sweep's table keeps scalars) (the short-time load over ``overload_pu``; the energy per train over ``headway_s``, given
     one). The voltage's side (``wayside.substation_regulation_pu``, :func:`~maglev_mj.drive.sections.bus_now_v`):
     ``peak_draw_w`` the largest power drawn (``P`` > 0) and ``regulation_limit_pu`` the largest inherent regulation
@@ -938,7 +941,7 @@ def substation_duty(time_s: np.ndarray, per_substation_w: np.ndarray, *, rating_
     rated = rating_w > 0
     headways = [e / rating_w for e in energy] if rated else None
     required = [max(x / overload_pu, e / headway_s if headway_s else 0.0) for x, e in zip(short, energy)]
-    st_ok = all(x <= overload_pu * rating_w for x in short) if rated else None
+    st_ok = all(x <= overload_pu * rating_w for x in short) and not len(tripped) if rated else None
     cont_ok = (all(h <= headway_s for h in headways) if headway_s is not None else None) if rated else None
     verdicts = [v for v in (st_ok, cont_ok) if v is not None]
     carried = link_floor_pu * (1.0 - link_floor_pu) if link_floor_pu > 0.5 else 0.25  # P_max R / V_0^2

@@ -159,6 +159,11 @@ def wayside(result: Result, path: str | Path) -> Path:
         ax_t.axhline(rating * w, color="0.3", lw=0.8, ls="--", label=f"rating {rating * w:.3g} {w_unit}")
         ax_t.axhline(loads["overload_pu"] * rating * w, color="tab:red", lw=0.8, ls="--",
                      label=f"{loads['overload_pu']:g} pu for {window:g} s")
+    for n_trip, trip in enumerate((sections.get("protection") or {}).get("tripped", [])):  # its overload protection
+        ax_t.axvline(trip["time_s"], color="tab:red", lw=1.0, ls="-.",
+                     label="a substation's protection trips" if n_trip == 0 else None)
+        ax_t.annotate(f"{trip['substation'] + 1}", (trip["time_s"], 1.0), xycoords=("data", "axes fraction"),
+                      xytext=(2, -10), textcoords="offset points", color="tab:red", fontsize=8)
     for i, ax in enumerate(axes):
         _legend(ax, x=legend_x.get(i, 1.01))
     s = result.summary

@@ -716,12 +716,12 @@ def blueprint(result: Result, *, guideway_points_m: np.ndarray | None = None):
         name="Sensors vs truth")
     drive = rrb.Grid(
         ts("Currents [A]", "/drive/id_a", "/drive/iq_a", "/control/id_cmd_a", "/control/iq_cmd_a"),
-        ts("Current [pu]; gates blocked (1)", "/drive/current_pu",
-           "/reference/rated_current_pu", "/drive/gates_blocked"),
+        ts("Current [pu]; gates blocked, substations out (1)", "/drive/current_pu",
+           "/reference/rated_current_pu", "/drive/gates_blocked", "/drive/substations_out"),
         ts("Voltage [V]: winding, and the inverters' DC link", "/drive/vd_v", "/drive/vq_v", "/drive/voltage_v",
            "/drive/dc_link_v"),
-        ts("Power [W]: windings, copper, from the supply", "/drive/power_w", "/drive/copper_loss_w",
-           "/drive/substation_power_w"),
+        ts("Power [W]: windings, copper, from the supply, the feeding substation's load", "/drive/power_w",
+           "/drive/copper_loss_w", "/drive/substation_power_w", "/drive/substation_load_w"),
         ts("Per drive", "/drive/drive_id_a/**", "/drive/drive_iq_a/**"),
         ts("Per drive voltage [V]", "/drive/drive_voltage_v/**"),
         grid_columns=2, name="Drive")

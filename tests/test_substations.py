@@ -176,6 +176,7 @@ def test_an_overloaded_substation_trips_and_the_vehicle_loses_its_thrust(tripped
     # the stretch dead: the EDS drag and the wheels stop the vehicle short of its trip, and the run says so
     assert a["speed_m_s"][-1] < 0.5 * b["speed_m_s"][-1]
     assert "protection" not in off.summary["sections"]
+    assert on.summary["sections"]["substations"]["short_time_within_rating"] is False  # tripped: not within it
     assert off.summary["sections"]["substations"]["short_time_w"][0] > 0.99 * limit
 
 
@@ -217,3 +218,19 @@ def test_vehicle_following_drives_record_no_substation():
     assert ok, reason
     for name in ("feeding_substation", "substation_load_w", "substation_trips", "substations_out"):
         assert np.all(ch[name] == 0.0), name
+
+
+def test_maglev_run_names_the_tripped_substation_by_its_stretch(tmp_path, capsys):
+    """The run's output line: how many tripped, each by the stretch it feeds and when (the test track's one
+    substation feeds 0-120 m); the trip not done, exit 1; the wayside plot marks the trip."""
+    from maglev_mj.cli import main
+
+    args = ["run", BASELINE, "--set", 'lsm.stator="sections"', "--set", "sim.duration_s=3.0", "--set",
+            "wayside.substation_rating_w=5e4", "--set", "wayside.substation_overload_s=1.0", "--set",
+            "wayside.substation_overload_trip=true", "--out", str(tmp_path / "a")]
+    assert main(args) == 1
+    out = capsys.readouterr().out
+    line = [x for x in out.splitlines() if x.startswith("substation_trips: ")]
+    assert len(line) == 1 and line[0].startswith("substation_trips: 1 (the 0-120 m one at 2.7"), out
+    assert "trip_completed: false" in out and "substations_within_rating: false" in out
+    assert (tmp_path / "a" / "wayside.png").is_file()

@@ -25,14 +25,16 @@ def run_substation_power(params: Params, *channels: Mapping[str, np.ndarray]) ->
 
 
 def substation_loads(params: Params, power: Mapping[str, np.ndarray], *, trains: int = 1,
-                     headway_s: float | None = None) -> dict:
+                     headway_s: float | None = None, tripped: Sequence[int] = ()) -> dict:
     """:func:`~maglev_mj.metrics.substation_duty` of :func:`~maglev_mj.metrics.line_power`'s ``power`` (its
     ``time_s`` and ``per_substation_w``) against the ``wayside`` rating of ``params``; ``trains`` the trains the
-    record holds, ``headway_s`` the service's (None: no continuous verdict)."""
+    record holds, ``headway_s`` the service's (None: no continuous verdict), ``tripped`` the substations the overload
+    protection tripped."""
     w = params.wayside
     return mx.substation_duty(power["time_s"], power["per_substation_w"], rating_w=w.substation_rating_w,
                               overload_pu=w.substation_overload_pu, overload_s=w.substation_overload_s,
-                              trains=trains, headway_s=headway_s, link_floor_pu=params.inverter.undervoltage_trip_pu)
+                              trains=trains, headway_s=headway_s, link_floor_pu=params.inverter.undervoltage_trip_pu,
+                              tripped=tripped)
 
 
 def section_summary(params: Params, cars: Sequence[Mapping[str, np.ndarray]],
@@ -60,6 +62,7 @@ def section_summary(params: Params, cars: Sequence[Mapping[str, np.ndarray]],
     ripple = mx.boundary_thrust_ripple(lead, crossings)
     per_car = [mx.section_energy_kwh(e) for e in energies]
     power = run_substation_power(params, *cars)
+    prot = mx.substation_trips(trip_s if trip_s is not None else ())
     lows = [mx.dc_link_min_pu(ch, float(sm.dc_link_v)) for ch in cars]
     return {"section_length_m": float(sm.section_length_m), "inverters_per_side": int(sm.n_inverters),
             "switching": params.lsm.switching, "switch_lead_m": params.lsm.switch_lead_m,
@@ -69,6 +72,5 @@ def section_summary(params: Params, cars: Sequence[Mapping[str, np.ndarray]],
             if all(e is not None for e in per_car) else None,
             "substation_power_peak_w": power["line_power_peak_w"],
             "dc_link_min_pu": min(lows) if all(low is not None for low in lows) else None,
-            "substations": substation_loads(params, power),
-            **({"protection": mx.substation_trips(trip_s)}
-               if params.wayside.substation_overload_trip and trip_s is not None else {})}
+            "substations": substation_loads(params, power, tripped=[t["substation"] for t in prot["tripped"]]),
+            **({"protection": prot} if params.wayside.substation_overload_trip and trip_s is not None else {})}
