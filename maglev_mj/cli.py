@@ -228,7 +228,8 @@ def cmd_run(args) -> int:
         print(f"rrd: {rrd}")
     print(f"completed: {'true' if result.completed else 'false'}")
     _report_mujoco_warnings(result.summary)
-    prot = (result.summary.get("sections") or {}).get("protection")
+    prot = ((result.summary.get("line") or {}).get("protection")
+            or (result.summary.get("sections") or {}).get("protection"))
     if prot:  # the substations' overload protection (wayside.substation_overload_trip): also why a run stopped
         from .guideway.stator import substation_spacing_m
 

@@ -412,7 +412,8 @@ class WaysideParams:
         False, "true: each substation's overload protection trips its breaker (locked out to the run's end) once its "
         "load averaged over substation_overload_s exceeds substation_overload_pu times its rating (the rating "
         "enforced, as a thermal relay does; its stretch then dead, or back-fed with faults.substation_trip_backfeed); "
-        "false: the summary's verdict only. Needs substation_rating_w (docs/guide/sections.md)")
+        "false: the summary's verdict only. Needs substation_rating_w; on a line of several trains it acts on their "
+        "load together, at the lockstep's 0.1 s steps (docs/guide/sections.md)")
     substation_regulation_pu: float = p(
         0.0, "how far each substation's DC bus falls at its rated current, per unit of its no-load voltage (a rectifier "
         "group's inherent regulation: its transformer's short-circuit impedance; about 0.06 for a 12-pulse diode "
@@ -1136,9 +1137,6 @@ def _check_wayside(pr: Params, bad) -> None:
         if not w.substation_rating_w > 0:
             raise bad("wayside.substation_overload_trip", True,
                       "needs wayside.substation_rating_w (the load it protects against), not 0")
-        if pr.line.trains > 1:
-            raise bad("wayside.substation_overload_trip", True, "is for one vehicle or train: on a line each train's "
-                      "loop books its own load, and a relay sees every train's (not modelled)")
     if w.substation_regulation_pu > 0:
         if pr.lsm.stator != "sections":
             raise bad("wayside.substation_regulation_pu", w.substation_regulation_pu,

@@ -352,3 +352,39 @@ def test_follower_consist_runs_its_own_train_bit_for_bit(consist_line):
 
     p, line, _, _ = consist_line
     _alone_is_in_line(TrainSimulation, p, line)
+
+
+def test_a_lines_substation_protection_trips_on_both_trains_load(short_line):
+    """The short line's one substation, rated so that one train alone stays within its short-time limit (2 pu of
+    100 kW for 4 s: the leader's most is 137 kW) but the two together do not (272 kW): the line's protection, summing
+    the trains' relays, trips it where the line's record's trailing mean crosses the limit (to the lockstep's 0.1 s
+    and the record's sampling), for both trains: neither has thrust after it, and the line's trip is not done."""
+    p, line, _, _ = short_line
+    per_train = [s.channels() for s in line.sims]
+    power = mx.line_power([{"time_s": ch["time_s"] + line.offset_s(i), "station_m": ch["station_m"],
+                            "substation_power_w": ch["substation_power_w"]} for i, ch in enumerate(per_train)],
+                          substation_spacing_m=line.blocks.spacing_m)
+    limit = 2 * 1e5
+    mean = mx.trailing_mean(power["time_s"], np.abs(power["per_substation_w"][0]), 4.0)
+    alone = mx.trailing_mean(per_train[0]["time_s"], np.abs(per_train[0]["substation_power_w"]), 4.0)
+    assert np.nanmax(alone) < limit < np.nanmax(mean)
+    crossing = float(power["time_s"][np.argmax(np.nan_to_num(mean) > limit)])
+    rated = p.replace({"wayside.substation_rating_w": 1e5, "wayside.substation_overload_pu": 2.0,
+                       "wayside.substation_overload_s": 4.0, "wayside.substation_overload_trip": True})
+    protected = LineSimulation(rated)
+    done, reason = protected.run()
+    assert done, reason
+    t_trip = float(protected.trip_s[0])
+    assert crossing - 2.5e-3 <= t_trip <= crossing + 0.1 + 2.5e-3
+    for i, sim in enumerate(protected.sims):
+        ch = sim.channels()
+        t = ch["time_s"] + protected.offset_s(i)
+        before, after = t < t_trip - 0.1, t > t_trip + 2e-4
+        np.testing.assert_array_equal(ch["thrust_n"][before], per_train[i]["thrust_n"][before])  # the same till then
+        assert np.all(ch["thrust_n"][after] == 0.0) and np.all(ch["substations_out"][after] == 1)
+    from maglev_mj.train.line_report import line_summary
+
+    s = line_summary(protected, [sim.channels() for sim in protected.sims], completed=done, reason=reason,
+                     shortest=shortest_headway_s(rated))
+    assert s["line"]["protection"]["tripped"] == [{"substation": 0, "time_s": t_trip}]
+    assert s["trip_completed"] is False and s["line"]["substations"]["short_time_within_rating"] is False

@@ -198,14 +198,11 @@ def test_a_trains_cars_share_one_relay_and_one_outage():
         assert np.max(ch[f"{prefix}thrust_n"][~after]) > 0.0
 
 
-def test_the_protection_needs_sections_a_rating_and_one_train():
+def test_the_protection_needs_sections_and_a_rating():
     with pytest.raises(ScenarioError, match=r"wayside\.substation_overload_trip\W+true: needs lsm\.stator"):
         load_scenario(BASELINE, {"wayside.substation_overload_trip": True})
     with pytest.raises(ScenarioError, match=r"wayside\.substation_overload_trip\W+true: needs wayside\.substation_rat"):
         load_scenario(BASELINE, {"lsm.stator": "sections", "wayside.substation_overload_trip": True})
-    with pytest.raises(ScenarioError, match=r"wayside\.substation_overload_trip\W+true: is for one vehicle or train"):
-        load_scenario(BASELINE, {"lsm.stator": "sections", "wayside.substation_overload_trip": True,
-                                 "wayside.substation_rating_w": 1e5, "line.trains": 2})
     # the back-feed of the protection's trips needs a neighbour, as the scheduled trip's does
     with pytest.raises(ScenarioError, match=r"faults\.substation_trip_backfeed\W+true: needs a neighbouring"):
         load_scenario(BASELINE, {"lsm.stator": "sections", "wayside.substation_overload_trip": True,

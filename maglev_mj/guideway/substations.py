@@ -38,7 +38,7 @@ from numba.types import boolean, float64  # noqa: F401  (the bundle's field type
 from ..bundles import bundle, index_map, inlined
 
 __all__ = ["SubstationRelay", "RELAY", "RELAY_BINS", "substation_relay", "substation_out", "feeding_index",
-           "relay_period", "relay_load_w", "substations_out"]
+           "relay_period", "relay_load_w", "substations_out", "window_energy_j"]
 
 #: bins of the relay's trailing window: 600, a bin of 0.1 s for the duty class's 1 min window (its thermal time
 #: resolution: the window is known to a bin)
@@ -168,3 +168,21 @@ def relay_period(sm, closes, position_m, substation_power_w, t, T):
             sm.out_to_s[i] = math.inf
             rl.trip_s[i] = t + T
             rl.state[RELAY.trips] += 1.0
+
+
+def window_energy_j(relay: SubstationRelay, time_s: float) -> np.ndarray:
+    """Each substation's energy (J, (n_sub,)) that ``relay`` booked over the window ending at ``time_s`` (its own
+    clock), as :func:`relay_period` measures it (the oldest bin's part interpolated), also for a relay that stopped
+    booking before ``time_s`` (a train that ended its trip: the bins it booked still in the window count, the
+    time since nothing) or has booked nothing yet. What a line's protection sums over its trains
+    (:class:`~maglev_mj.train.line.LineSimulation`)."""
+    bins, nb = relay.bins_j, relay.bins_j.shape[1]
+    if time_s <= 0.0:
+        return np.zeros(bins.shape[0])
+    b = math.floor(time_s / relay.bin_s)
+    last = int(relay.state[RELAY.bin])
+    phase = time_s / relay.bin_s - b
+    total = np.zeros(bins.shape[0])
+    for bb in range(max(b - nb + 1, 0), min(b, last) + 1):  # the ring holds bins last - nb + 1 .. last
+        total += bins[:, bb % nb] * ((1.0 - phase) if bb == b - nb + 1 else 1.0)
+    return total

@@ -46,6 +46,7 @@ import numpy as np
 from ..control.trip import Trip
 from ..errors import ScenarioError
 from ..guideway.stator import NOT_HELD, stator_map, substation_spacing_m
+from ..guideway.substations import window_energy_j
 from ..params import Params, StopParams
 from ..plant import TOT
 from .consist import car_offsets_m, check_consist
@@ -284,7 +285,13 @@ class LineSimulation:
         self.plans = plan_line(params)
         self.period_s = params.pwm_period_s
         self.start_periods = [int(round(p.offset_s / self.period_s)) for p in self.plans]
-        self.train_params = [train_params(params, p, i) for i, p in enumerate(self.plans)]
+        # the substations' overload protection sees every train's load: the line's (each train's relays only measure)
+        self.protected = bool(params.wayside.substation_overload_trip)
+        quiet = {"wayside.substation_overload_trip": False}
+        self.train_params = [train_params(params, p, i).replace(quiet, source=params.source) if self.protected
+                             else train_params(params, p, i) for i, p in enumerate(self.plans)]
+        #: when each substation's protection tripped (s, the line's clock; inf: not)
+        self.trip_s = np.full(params.n_substations, math.inf)
         train = TrainSimulation if params.train.cars > 1 else Simulation
         self.sims = [train(tp, engine=engine) for tp in self.train_params]
         self.engine = self.sims[0].engine
@@ -304,6 +311,23 @@ class LineSimulation:
             return NOT_HELD
         lo, hi = self.blocks.held_m(xs[i - 1])
         return float(lo), float(hi)
+
+    def _protect(self, k: int) -> None:
+        """The substations' overload protection at line period ``k`` (a chunk's end): each substation's load, summed
+        over the trains' relays (:func:`~maglev_mj.guideway.substations.window_energy_j` on each train's clock),
+        against its limit; one past it trips for every train from there on (locked out)."""
+        t = k * self.period_s
+        w = self.params.wayside
+        total = np.zeros(len(self.trip_s))
+        for i, sim in enumerate(self.sims):
+            total += window_energy_j(_stators(sim)[0].relay, t - self.offset_s(i))  # a train's cars share theirs
+        over = (total > w.substation_overload_pu * w.substation_rating_w * w.substation_overload_s) & np.isinf(
+            self.trip_s)
+        for j in np.flatnonzero(over):
+            self.trip_s[j] = t
+            for i, sim in enumerate(self.sims):
+                for stator in _stators(sim):
+                    stator.out_from_s[j], stator.out_to_s[j] = t - self.offset_s(i), math.inf
 
     def run(self, *, progress=None, chunk_s: float = 0.1) -> tuple[bool, str | None]:
         """Every train to its end (``completed``, ``reason``: the first train's failure, naming it)."""
@@ -332,6 +356,8 @@ class LineSimulation:
                         reason = f"train {i}: {why}"
                         break
                 self.k = k1
+                if self.protected and reason is None:
+                    self._protect(k1)
                 if progress is not None:
                     progress(self.k * self.period_s, end * self.period_s)
         except KeyboardInterrupt:

@@ -35,7 +35,9 @@ def line_summary(line, per_train: list[dict], *, completed: bool, reason: str | 
     to the train ahead, ``unchanged`` against the first train's trip (None on another route), and
     :data:`TRAIN_KEYS`), and the power:
     :func:`~maglev_mj.metrics.line_power`'s peaks, and ``substations``: each substation's load against its rating
-    (:func:`~maglev_mj.guideway.report.substation_loads`, at the line's headway)."""
+    (:func:`~maglev_mj.guideway.report.substation_loads`, at the line's headway); with the substations' overload
+    protection (``wayside.substation_overload_trip``) ``protection``, its trips on the line's clock
+    (:func:`~maglev_mj.metrics.substation_trips`)."""
     params = line.params
     lead = line.sims[0].cars[0] if params.train.cars > 1 else line.sims[0]
     curves = lead.alignment.curves()
@@ -79,6 +81,7 @@ def line_summary(line, per_train: list[dict], *, completed: bool, reason: str | 
         rows.append(row)
     b = line.blocks
     ln = params.line
+    prot = mx.substation_trips(line.trip_s)  # the substations' overload protection, on every train's load
     out["line"] = {
         "trains": ln.trains, "headway_s": ln.headway_s, "inverter_sets": ln.inverter_sets,
         "supervision": ln.supervision, "margin_m": ln.margin_m, "terminal_clear_s": ln.terminal_clear_s,
@@ -91,7 +94,9 @@ def line_summary(line, per_train: list[dict], *, completed: bool, reason: str | 
                                    if r.get("closest_time_gap_s") is not None), default=None),
         "line_power_peak_w": power["line_power_peak_w"],
         "substation_power_peaks_w": power["substation_power_peaks_w"],
-        "substations": substation_loads(params, power, trains=ln.trains, headway_s=ln.headway_s),
+        "substations": substation_loads(params, power, trains=ln.trains, headway_s=ln.headway_s,
+                                        tripped=[t["substation"] for t in prot["tripped"]]),
+        **({"protection": prot} if line.protected else {}),
         "train_power_peaks_w": train_peaks,
         "cars": params.train.cars, "train_length_m": train_length_m(params),
         "per_train": rows,
