@@ -249,6 +249,23 @@ TRAIN_CASES: tuple[FaultCase, ...] = (
               _train_common() + (_HOLDS, _TRAIN_HOLDS)),
     FaultCase("train_power_off_cruise", "every car's drives off (the train's power lost)", "cruise",
               "faults.power_off_s", (("train.fault_car", -1),), _train_common() + (_TRAIN_LANDS_AT_ONCE,)),
+    # the single car's slow-restart dip (dc_dip_slow_restart_cruise) on the whole train: every car's inverters block
+    # and restart 0.5 s after, every car sets down; the train's one ATO (the lead's schedule and service recovery,
+    # control/recovery.py) re-plans every car's reference from the slowed train, so the trip is done, late
+    FaultCase("train_dc_dip_slow_restart_cruise", "every car's DC link dips to half for 100 ms, the protection "
+              "blocks and restarts after 0.5 s; the service recovery on", "cruise", "faults.dc_sag_s",
+              (("train.fault_car", -1), ("faults.dc_sag_fraction", 0.5), ("faults.dc_sag_duration_s", 0.1),
+               ("inverter.undervoltage_trip_pu", 0.67), ("inverter.undervoltage_restart_s", 0.5),
+               ("controller.recovery_speed_error_m_s", 0.5)),
+              _train_common() + (_TRAIN_LANDS_AT_ONCE,),
+              known_broken=(("peak_decel_along_g", "0.6 s without active forces: every car sets down on its start-off "
+                             "wheels and they brake the train at over 0.35 g until the restarted drives lift it again"),
+                            ("peak_wheel_weights", "the landing: for a moment one start-off wheel carries more than its "
+                             "car's weight (1.27 of it)"),
+                            ("least_lateral_clearance_m", "restarted on its wheels in the 50 m curve, the middle car's "
+                             "front swings out in yaw (0.013 rad) for 0.2 s: its front arrays 29.5 mm off centre, past "
+                             "the guidance wheels' 20 mm travel, before the guidance holds it again"),
+                            ("peak_accel_across_g", "the same swing: 0.353 g across, at the limit"))),
 )
 
 
