@@ -74,6 +74,9 @@ def line_plot(result: Result, path: str | Path) -> Path:
         ax_s.axhline(rating / 1e6, color="0.3", lw=0.8, ls="--", label=f"rating {rating / 1e6:.3g} MW")
         ax_s.axhline(loads["overload_pu"] * rating / 1e6, color="tab:red", lw=0.8, ls="--",
                      label=f"{loads['overload_pu']:g} pu for {window:g} s")
+        for n_trip, trip in enumerate((ln.get("protection") or {}).get("tripped", [])):  # its overload protection
+            ax_s.axvline(trip["time_s"], color="tab:red", lw=1.0, ls="-.",
+                         label=f"substation {trip['substation'] + 1} trips" if n_trip < 4 else None)
         verdict = "within their rating" if loads["within_rating"] else "OVER THEIR RATING"
         ax_s.set_ylabel(f"|P|, {window:g} s mean [MW]")
         ax_s.set_title(f"substations {verdict} at the {ln['headway_s']:g} s headway (continuously rated for a train "
