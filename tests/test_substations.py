@@ -231,3 +231,25 @@ def test_maglev_run_names_the_tripped_substation_by_its_stretch(tmp_path, capsys
     assert len(line) == 1 and line[0].startswith("substation_trips: 1 (the 0-120 m one at 2.7"), out
     assert "trip_completed: false" in out and "substations_within_rating: false" in out
     assert (tmp_path / "a" / "wayside.png").is_file()
+
+
+def test_a_sweep_over_the_rating_with_the_protection_on(tmp_path):
+    """``--set wayside.substation_overload_trip=true`` with the rating on the grid: the base alone (unrated) is
+    refused, so the sweep takes the grid's first rating for its base, and each case runs with its own. The protection's
+    outcome is a column (the summary's scalars): on the baseline's 3 s over sections (1 s window), 40 kW (a 120 kW
+    limit) trips and 60 kW (180 kW) does not; a --set that no grid value makes valid is still its one line."""
+    from maglev_mj.sweep import sweep
+
+    over = {"lsm.stator": "sections", "sim.duration_s": 3.0, "wayside.substation_overload_s": 1.0,
+            "wayside.substation_overload_trip": True}
+    sweep(BASELINE, {"wayside.substation_rating_w": "4e4,6e4"}, overrides=over, out=tmp_path / "s", workers=1,
+          progress=False, summaries_only=True)
+    import pyarrow.parquet as pq
+
+    rows = pq.read_table(tmp_path / "s" / "cases.parquet").to_pylist()
+    assert [r["wayside.substation_rating_w"] for r in rows] == [4e4, 6e4]
+    assert [r["sections.protection.trips"] for r in rows] == [1, 0]
+    assert rows[0]["sections.protection.first_trip_s"] < 3.0 and rows[1]["sections.protection.first_trip_s"] is None
+    with pytest.raises(ScenarioError, match=r"wayside\.substation_overload_trip\W+true: needs lsm\.stator"):
+        sweep(BASELINE, {"wayside.substation_rating_w": "4e4"}, overrides={"wayside.substation_overload_trip": True},
+              out=tmp_path / "t", workers=1, progress=False)

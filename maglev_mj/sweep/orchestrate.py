@@ -32,6 +32,22 @@ def _base(scenario: str | Path | Params, overrides: Mapping[str, Any] | None) ->
     return load_scenario(scenario, overrides)
 
 
+def _base_with(scenario: str | Path | Params, overrides: Mapping[str, Any] | None, axes) -> Params:
+    """The sweep's base: ``scenario`` with ``overrides``; where that alone is refused only for want of a swept key's
+    value (``--set wayside.substation_overload_trip=true`` needs the rating a ``--grid wayside.substation_rating_w``
+    gives), with the first value of every axis too: every case replaces them with its own, and is checked with them.
+    A base that no axis value makes valid is refused with its own one-line error."""
+    try:
+        return _base(scenario, overrides)
+    except ScenarioError as refused:
+        if not axes:
+            raise
+        try:
+            return _base(scenario, {**dict(overrides or {}), **{a.key: a.values[0] for a in axes}})
+        except ScenarioError:
+            raise refused from None
+
+
 def _check_engine(workers: int | None, scheduler: Any) -> None:
     if scheduler is not None and workers is not None:
         raise ScenarioError(f"--workers {workers}: not with --scheduler (the cluster has its own workers)")
@@ -244,8 +260,8 @@ def sweep(scenario: str | Path | Params, grid: Mapping[str, Any] | Sequence[str]
     Raises :class:`ScenarioError` (one line) for bad input before anything runs, and
     :class:`SweepInterrupted` on Ctrl-C after writing the table of the finished cases.
     """
-    base = _base(scenario, overrides)
     axes = _grid.axes_from(grid)
+    base = _base_with(scenario, overrides, axes)
     _grid.check_axes(base, axes, overrides, sample=sample)
     seed = _grid.check_design(axes, sample=sample, seed=seed)
     _check_engine(workers, scheduler)
