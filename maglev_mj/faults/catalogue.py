@@ -133,6 +133,10 @@ _RIDES_THROUGH = Limit("landing_speed_m_s", "<=", 5.5,
 _DEAD_SECTION_LANDS = ("a whole dead section (0.6 of an array) leaves the left segments over it without id, and the "
                        "sections are sized for pitch authority, not redundancy: the left side touches its wheels "
                        "at speed (9.93 m/s on the baseline; least LSM gap 11.8 mm, 0.11 g along)")
+#: a dip below the back-EMF: measured on the baseline, the deceleration peaks inside the dip, before any wheel touches
+_DIODES_BRAKE = ("through the dip the blocked inverters' diodes rectify the LSM's back-EMF (850 V line peak at 10 m/s) "
+                 "into the halved 600 V link: their current brakes the vehicle (about -46 kN) beyond the drag's 0.35 g; "
+                 "the wheels touch only after it")
 #: a changeover 100 ms late: a vacuum contactor's closing time is 30-100 ms (so "late" is a second one's
 #: worth, or a relay of the switchgear's logic a cycle behind)
 _LATE_S = 0.1
@@ -166,9 +170,7 @@ CASES: tuple[FaultCase, ...] = (
               (("faults.dc_sag_fraction", 0.5), ("faults.dc_sag_duration_s", 0.1),
                ("inverter.undervoltage_trip_pu", 0.67), ("inverter.undervoltage_restart_s", 0.05)),
               _common() + (_LANDS_AT_ONCE,),
-              known_broken=(("peak_decel_along_g", "0.15 s without active forces sets the vehicle down on its "
-                             "start-off wheels at 9.3 m/s: the landing brakes the secondary at 0.66 g before the "
-                             "restarted drives lift it again"),)),
+              known_broken=(("peak_decel_along_g", _DIODES_BRAKE),)),
     # the same dip with a slow restart (0.5 s), which sets the vehicle down on its wheels for 0.6 s: the ATO's service
     # recovery (control/recovery.py) re-plans the trip from the slowed vehicle instead of chasing it past the line's
     # speed, so the trip is done, late (docs/guide/faults.md)
@@ -178,8 +180,7 @@ CASES: tuple[FaultCase, ...] = (
                ("inverter.undervoltage_trip_pu", 0.67), ("inverter.undervoltage_restart_s", 0.5),
                ("controller.recovery_speed_error_m_s", 0.5)),
               _common() + (_LANDS_AT_ONCE,),
-              known_broken=(("peak_decel_along_g", "0.6 s without active forces: the vehicle sets down on its start-off "
-                             "wheels and they brake it at over 0.35 g until the restarted drives lift it again"),
+              known_broken=(("peak_decel_along_g", _DIODES_BRAKE),
                             ("peak_wheel_weights", "the landing: for a moment one start-off wheel carries more than "
                              "the weight (1.26 of it)"))),
     FaultCase("inverter_level_top_speed", "inverter top level failed", "top_speed", "faults.inverter_level_fault_s",
@@ -258,8 +259,7 @@ TRAIN_CASES: tuple[FaultCase, ...] = (
                ("inverter.undervoltage_trip_pu", 0.67), ("inverter.undervoltage_restart_s", 0.5),
                ("controller.recovery_speed_error_m_s", 0.5)),
               _train_common() + (_TRAIN_LANDS_AT_ONCE,),
-              known_broken=(("peak_decel_along_g", "0.6 s without active forces: every car sets down on its start-off "
-                             "wheels and they brake the train at over 0.35 g until the restarted drives lift it again"),
+              known_broken=(("peak_decel_along_g", _DIODES_BRAKE),
                             ("peak_wheel_weights", "the landing: for a moment one start-off wheel carries more than its "
                              "car's weight (1.27 of it)"),
                             ("least_lateral_clearance_m", "restarted on its wheels in the 50 m curve, the middle car's "
