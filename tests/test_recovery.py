@@ -219,7 +219,7 @@ def train_dip_runs():
 def test_a_train_recovers_as_one_under_its_lead_cars_ato(train_dip_runs):
     """A train has one ATO, the lead car's: without the recovery each car's position loop chases the train 0.8 m/s
     past the line's speed, not done; with it the lead re-plans and the car behind follows the lead's reference, its
-    4.6 m behind to rounding at every sample, with the same delay and count: done, never 0.3 m/s past the line (10.22),
+    4.6 m behind to rounding at every sample, with the same delay and count: done, never 0.3 m/s past the line (10.23),
     about 0.3 s late (the 300 ms dip's ride on the wheels)."""
     chased, rec = train_dip_runs["chased"], train_dip_runs["recovered"]
     assert chased.summary["trip_completed"] is False and chased.summary["max_speed_m_s"] > 10.5

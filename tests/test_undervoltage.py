@@ -56,12 +56,24 @@ def test_a_latched_trip_stays_blocked_through_the_links_return():
 def test_a_latched_trip_in_a_supply_sag_is_the_gates_switched_off_then():
     """A 40 % sag at 2 s takes the link to 0.6 pu, below the 0.67 trip: a latched protection blocks the gates in that
     period for good, which is what switching every drive's gates off at 2 s does (``faults.power_off_s``). Every
-    channel agrees to the bit, but the protection's own two (and it tripped once, at the sag)."""
+    channel of the plant agrees to the bit (it tripped once, at the sag). The controller's differ from the trip on:
+    the protection's status tells it the gates are blocked, so its motion observer models the measured current's
+    thrust, and its speed estimate stays nearer the truth than with gates switched off unannounced."""
+    from maglev_mj.channels import SCALAR
+
     run = {"sim.duration_s": 3.0, "faults.dc_sag_s": 2.0, "faults.dc_sag_fraction": 0.4}
     a = Simulation(load_scenario(BASELINE, {**run, **PROTECTED, "inverter.undervoltage_restart_s": 0.0})).run()[0]
     b = Simulation(load_scenario(BASELINE, {**run, "faults.power_off_s": 2.0})).run()[0]
+    told = {n for n, c in SCALAR.items() if c.group == "control"} | {"pos_est_m", "speed_est_m_s", "angle_error_rad",
+                                                                     "vd_v", "vq_v"}  # (the loops' voltage command)
+    before = a["time_s"] < 2.0
     for name in set(a) - NEW:
-        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+        if name in told:
+            np.testing.assert_array_equal(a[name][before], b[name][before], err_msg=name)
+        else:
+            np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+    err = {k: np.max(np.abs(x["speed_est_m_s"] - x["speed_m_s"])[~before]) for k, x in (("told", a), ("not", b))}
+    assert err["told"] < err["not"]
     assert np.array_equal(a["gates_blocked"], (a["time_s"] >= 2.0).astype(float))
     assert a["undervoltage_trips"][-1] == 1 and not b["gates_blocked"].any()
     assert np.max(np.abs(a["drive_iq_a/left_0"][a["time_s"] > 2.1])) == 0.0  # the currents freewheeled down to zero
@@ -88,10 +100,11 @@ def test_on_a_weak_substation_the_protection_holds_the_bus_up_and_blocks_the_dri
     steady[starts] = False  # the first sample of a block: the link that tripped it
     assert np.all(ch["substation_power_w"][steady] <= 0.0)
     # the currents freewheel into the link for about a millisecond, the diodes' loss drawn beside: the next sample
-    # (a millisecond on) may still see a period's drop, within 1 %; from then on the bus stands at its no-load voltage
+    # (a millisecond on) may still see a period's drop, 1-1.5 % with the current the block caught; from then on the
+    # bus stands at its no-load voltage
     settling = np.zeros_like(blocked)
     settling[np.minimum(starts + 1, len(t) - 1)] = True
-    assert np.all(link[steady & settling] > 0.99) and np.all(link[steady & ~settling] == 1.0)
+    assert np.all(link[steady & settling] > 0.985) and np.all(link[steady & ~settling] == 1.0)
     for s, e in zip(starts, ends):  # each block ended after the restart time (within a recorded sample)
         assert t[e] - t[s] == pytest.approx(p.inverter.undervoltage_restart_s, abs=2e-3)
     # the summary's figures from the same channels
@@ -166,3 +179,24 @@ def test_a_controller_reads_the_inverters_status_period_by_period(engine):
     assert blocked.sum() == pytest.approx((0.02 + 0.05) / p.pwm_period_s, abs=2)  # the dip and the restart time
     np.testing.assert_array_equal(np.array(seen[:len(blocked)]), blocked)
     assert USER_READINGS.index("gates_blocked") == UR.gates_blocked < UR.pos_ref_m
+
+
+@pytest.mark.parametrize("stator", ["vehicle", "sections"])
+def test_the_motion_observer_sees_the_diodes_braking_while_the_gates_are_blocked(stator):
+    """A 100 ms dip to half the link at cruise, protected, restarted 0.5 s after: while blocked the inverters' diodes
+    rectify the back-EMF (850 V line peak at 10 m/s) into the halved link and brake the vehicle (about 46 kN). The
+    motion observer's model takes the measured current's thrust while the status says blocked, so its speed estimate
+    stays within 0.17 m/s of the truth through the block (measured 0.13-0.14); modelling the commanded current there
+    (none reaches the windings) it lagged by 0.21-0.27 m/s. Before the dip nothing differs (0.02 m/s)."""
+    p = load_scenario(BASELINE, {"faults.dc_sag_s": 7.45, "faults.dc_sag_fraction": 0.5, "faults.dc_sag_duration_s": 0.1,
+                                 "inverter.undervoltage_trip_pu": 0.67, "inverter.undervoltage_restart_s": 0.5,
+                                 "sim.duration_s": 8.2, "lsm.stator": stator})
+    ch, ok, reason = Simulation(p).run()
+    assert ok, reason
+    t = ch["time_s"]
+    blocked = ch["gates_blocked"] > 0.5
+    assert 0.55 < np.sum(blocked) * 1e-3 < 0.7  # blocked through the dip and the 0.5 s after it (1 kHz record)
+    assert np.min(ch["thrust_n"][blocked & (t < 7.55)]) < -3e4  # the diodes brake inside the dip
+    err = np.abs(ch["speed_est_m_s"] - ch["speed_m_s"])
+    assert np.max(err[(t >= 7.45) & (t < 8.1)]) < 0.17
+    assert np.max(err[(t > 6.5) & (t < 7.45)]) < 0.03

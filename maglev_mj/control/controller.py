@@ -245,13 +245,14 @@ def controller_step(vk, rd, lev_gap_m, lateral_m, line_current_a):
 
     n_drives = out_vmag.shape[0]
     iq_applied = 0.0
+    iq_measured = 0.0  # the q current the drives' sensors give, pu (the observer's model while the gates are blocked)
     lift_total = 0.0
     to_rotor = complex(math.cos(theta), -math.sin(theta)) / i_fac  # line current -> winding, rotor frame
     ahead = theta + 1.5 * omega * T  # mean rotor angle over the period the command will be applied in
     to_pole = complex(math.cos(ahead), math.sin(ahead)) / v_fac
     v_fac_abs = abs(v_fac)
     if sx.stator.enabled:
-        iq_applied, lift_total = section_currents(
+        iq_applied, lift_total, iq_measured = section_currents(
             vk, sx, lev_gap_m, line_current_a,
             SectionInputs(position_m, x_hat, v_hat, iq_pu, yaw_moment, omega, dc_link_v, to_rotor, to_pole, gap_sum,
                           i_ref, T, cc[CC.current_limit_pu]),
@@ -285,6 +286,7 @@ def controller_step(vk, rd, lev_gap_m, lateral_m, line_current_a):
         out_id[k], out_iq[k] = i_cmd.real, i_cmd.imag
         # measured current in the estimated rotor frame (winding quantity)
         i_w = line_current_a[k] * to_rotor
+        iq_measured += i_w.imag / i_ref * share
         psi = th_pu_k * share / (1.5 * WAVENUMBER_PER_M * i_ref)
         v_max = dc_link_v * share / _SQRT3 * v_fac_abs
         if cur[4, k] > 0.5 and not (cur[3, k] == a_r and cur[2, k] == a_l):
@@ -300,9 +302,13 @@ def controller_step(vk, rd, lev_gap_m, lateral_m, line_current_a):
         out_vmag[k] = math.sqrt(v_pole.real * v_pole.real + v_pole.imag * v_pole.imag)
         out_angle[k] = cmath.phase(v_pole)
 
-    # observer's model acceleration: the thrust actually commanded, less the drag estimate
+    # observer's model acceleration: the thrust actually commanded, less the drag estimate; while the inverters' status
+    # says their gates are blocked, the thrust of the current measured instead (none was commanded into the windings,
+    # but their diodes conduct into a link below the back-EMF's peak and brake: 46 kN on the test vehicle in a dip
+    # to half its link at 10 m/s, 170 kN on a full-size car at 44 m/s)
     drag_signed = drag_hat if v_hat >= 0 else -drag_hat
-    cs[CS.accel_model_m_s2] = (iq_applied * th_pu_total - drag_signed) / cc[CC.mass_kg]
+    iq_model = iq_measured if rd[RD.gates_blocked] > 0.5 else iq_applied
+    cs[CS.accel_model_m_s2] = (iq_model * th_pu_total - drag_signed) / cc[CC.mass_kg]
     cs[CS.x_hat_m], cs[CS.v_hat_m_s], cs[CS.theta_hat_rad] = x_hat, v_hat, theta
     cs[CS.x_ref_m], cs[CS.v_ref_m_s], cs[CS.a_ref_m_s2] = x_ref, v_ref, a_ref
     cs[CS.thrust_cmd_n], cs[CS.lift_active_cmd_n], cs[CS.iq_applied_pu] = f_cmd, lift_total, iq_applied

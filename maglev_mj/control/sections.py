@@ -140,8 +140,9 @@ def section_currents(vk, sx, lev_gap_m, line_current_a, inp, outs):
     :class:`SectionControl`; ``lev_gap_m`` (n_seg,) the gaps the loops use, ``line_current_a`` (2N,)
     complex the inverters' line currents; ``inp``: :class:`SectionInputs`. Writes ``outs``
     (:class:`SectionOutputs`), ``vk.out_vdq_v``, ``vk.out_saturated``. Returns ``(iq_applied_pu,
-    lift_total_n)``: the mean q current the segments see (for the observer's model) and the commanded
-    active force.
+    lift_total_n, iq_measured_pu)``: the mean q current the segments see as commanded (for the observer's model)
+    and the commanded active force, and the same mean q current as the inverters' sensors measure it (the
+    observer's model while the gates are blocked).
     """
     position_m, x_hat_m, v_hat_m_s, iq_pu = inp.position_m, inp.x_hat_m, inp.v_hat_m_s, inp.iq_pu
     yaw_moment, omega, dc_link_v, to_rotor, to_pole = (inp.yaw_moment_n_m, inp.omega_rad_s, inp.dc_link_v,
@@ -226,10 +227,12 @@ def section_currents(vk, sx, lev_gap_m, line_current_a, inp, outs):
         v_pole = v_dq * to_pole
         out_vmag[j] = math.sqrt(v_pole.real * v_pole.real + v_pole.imag * v_pole.imag)
         out_angle[j] = cmath.phase(v_pole)
-    iq_applied = 0.0
+    iq_applied = iq_measured = 0.0
     for i in range(n_seg):
-        q = 0.0
+        q = qm = 0.0
         for j in range(nd):
             q += w[j, i] * b[j].imag
+            qm += w[j, i] * (line_current_a[j] * to_rotor).imag
         iq_applied += q * share
-    return iq_applied, lift_total
+        iq_measured += qm / i_ref * share
+    return iq_applied, lift_total, iq_measured

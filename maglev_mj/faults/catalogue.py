@@ -261,11 +261,11 @@ TRAIN_CASES: tuple[FaultCase, ...] = (
               _train_common() + (_TRAIN_LANDS_AT_ONCE,),
               known_broken=(("peak_decel_along_g", _DIODES_BRAKE),
                             ("peak_wheel_weights", "the landing: for a moment one start-off wheel carries more than its "
-                             "car's weight (1.27 of it)"),
+                             "car's weight (1.26 of it)"),
                             ("least_lateral_clearance_m", "restarted on its wheels in the 50 m curve, the middle car's "
-                             "front swings out in yaw (0.013 rad) for 0.2 s: its front arrays 29.5 mm off centre, past "
+                             "front swings out in yaw (0.013 rad) for 0.2 s: its front arrays 29.6 mm off centre, past "
                              "the guidance wheels' 20 mm travel, before the guidance holds it again"),
-                            ("peak_accel_across_g", "the same swing: 0.353 g across, at the limit"))),
+                            ("peak_accel_across_g", "the same swing: 0.352 g across, at the limit"))),
 )
 
 
