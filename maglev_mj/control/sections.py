@@ -198,7 +198,7 @@ def section_currents(vk, sx, lev_gap_m, line_current_a, inp, outs):
     _solve_spd(a, b, nd)
     v_fac_abs = abs(vk.connection[0])
     v_max = dc_link_v / _SQRT3 * v_fac_abs
-    lift_total = 0.0
+    lift_total = iq_measured = 0.0
     for j in range(nd):
         id_pu, iq_j = b[j].real, b[j].imag
         given = vk.current_command_a[j]
@@ -210,15 +210,18 @@ def section_currents(vk, sx, lev_gap_m, line_current_a, inp, outs):
         out_id[j], out_iq[j] = i_cmd.real, i_cmd.imag
         lj = 0.0
         psi = 0.0
+        wj = 0.0
         for i in range(n_seg):
             lj += w[j, i] * lift[i]
             psi += w[j, i] * th[i]
+            wj += w[j, i]
         out_lift[j] = lj
         lift_total += lj
         psi /= 1.5 * WAVENUMBER_PER_M * i_ref
         if sx.changed[j]:  # a new section: its loop starts afresh
             cur_int[j] = 0j
         i_w = line_current_a[j] * to_rotor
+        iq_measured += wj * i_w.imag  # the segments' mean measured q current, summed by inverter (below)
         v_dq, cur_int[j], sat = current_update(cur[0, j], cur[1, j], cur[2, j], cur[3, j], T, cur[4, j], cur_int[j],
                                                vk.current_last_v[j], i_cmd, i_w, omega, psi, v_max)
         vk.current_last_v[j] = v_dq
@@ -227,12 +230,10 @@ def section_currents(vk, sx, lev_gap_m, line_current_a, inp, outs):
         v_pole = v_dq * to_pole
         out_vmag[j] = math.sqrt(v_pole.real * v_pole.real + v_pole.imag * v_pole.imag)
         out_angle[j] = cmath.phase(v_pole)
-    iq_applied = iq_measured = 0.0
+    iq_applied = 0.0
     for i in range(n_seg):
-        q = qm = 0.0
+        q = 0.0
         for j in range(nd):
             q += w[j, i] * b[j].imag
-            qm += w[j, i] * (line_current_a[j] * to_rotor).imag
         iq_applied += q * share
-        iq_measured += qm / i_ref * share
-    return iq_applied, lift_total, iq_measured
+    return iq_applied, lift_total, iq_measured * share / i_ref
