@@ -88,8 +88,10 @@ SCALAR: dict[str, Channel] = {
     "substation_load_w": Channel("W", "drive", "that substation's load as its overload protection measures it: |P| "
                                  "averaged over the trailing wayside.substation_overload_s (the load before the start "
                                  "counting 0; every train's car's share); 0 with vehicle-following drives"),
-    "substation_trips": Channel("1", "drive", "the substations' overload protection's trips so far "
-                                "(wayside.substation_overload_trip)"),
+    "substation_trips": Channel("1", "drive", "the substations' protection's trips so far, by either element (the "
+                                "overload, wayside.substation_overload_trip; the instantaneous, "
+                                "wayside.substation_instantaneous_pu), each counted when its relay operates: its "
+                                "breaker opens wayside.substation_breaker_s later"),
     "substations_out": Channel("1", "drive", "how many substations are out (a scheduled trip, faults.substation_trip_*, "
                                "and the protection's trips)"),
     # sensors and estimator (what the controller sees)

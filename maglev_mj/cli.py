@@ -235,6 +235,7 @@ def cmd_run(args) -> int:
 
         d = substation_spacing_m(result.params)  # each named by its stretch: unambiguous, whatever one counts from
         tripped = ", ".join(f"the {t['substation'] * d:g}-{(t['substation'] + 1) * d:g} m one at {t['time_s']:.2f} s"
+                            + (", instantaneous" if t.get("element") == "instantaneous" else "")
                             for t in prot["tripped"])
         print(f"substation_trips: {prot['trips']}" + (f" ({tripped})" if tripped else ""))
     if not result.completed:

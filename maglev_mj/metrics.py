@@ -800,13 +800,23 @@ def undervoltage(channels: Mapping[str, np.ndarray]) -> dict | None:
             "blocked_at_end": bool(blocked[-1] > 0.5)}
 
 
-def substation_trips(trip_s: Sequence[float]) -> dict:
-    """What the substations' overload protection did (:mod:`maglev_mj.guideway.substations`), from each substation's
-    trip time ``trip_s`` (n_sub,; inf: it did not trip; the relays' own record, exact to the period): ``trips`` (how
-    many tripped), ``tripped`` (each as ``{"substation": k, "time_s": t}``, 0 the one at station 0, in the order
-    they tripped) and ``first_trip_s`` (None without a trip)."""
+#: the substations' protection's elements, by the relay's ``cause`` (1, 2: :mod:`maglev_mj.guideway.substations`)
+TRIP_ELEMENTS = ("overload", "instantaneous")
+
+
+def substation_trips(trip_s: Sequence[float], cause: Sequence[float] | None = None, *,
+                     breaker_s: float = 0.0) -> dict:
+    """What the substations' protection did (:mod:`maglev_mj.guideway.substations`), from each substation's trip
+    time ``trip_s`` (n_sub,; inf: it did not trip; the relays' own record, exact to the period), the ``cause`` of
+    each (n_sub,; 1 its overload, 2 its instantaneous element; None: overloads) and the breakers' opening time
+    ``breaker_s`` (s): ``trips`` (how many tripped), ``tripped`` (each as ``{"substation": k, "time_s": t,
+    "element": "overload" | "instantaneous", "open_s": t + breaker_s}``, 0 the one at station 0, in the order they
+    tripped) and ``first_trip_s`` (None without a trip)."""
     done = sorted((float(t), k) for k, t in enumerate(trip_s) if math.isfinite(float(t)))
-    return {"trips": len(done), "tripped": [{"substation": k, "time_s": t} for t, k in done],
+    why = [TRIP_ELEMENTS[int(cause[k]) - 1] if cause is not None and int(cause[k]) in (1, 2) else TRIP_ELEMENTS[0]
+           for _, k in done]
+    return {"trips": len(done), "tripped": [{"substation": k, "time_s": t, "element": e, "open_s": t + breaker_s}
+                                            for (t, k), e in zip(done, why)],
             "first_trip_s": done[0][0] if done else None}
 
 

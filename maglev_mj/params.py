@@ -413,7 +413,21 @@ class WaysideParams:
         "load averaged over substation_overload_s exceeds substation_overload_pu times its rating (the rating "
         "enforced, as a thermal relay does; its stretch then dead, or back-fed with faults.substation_trip_backfeed); "
         "false: the summary's verdict only. Needs substation_rating_w; on a line of several trains it acts on their "
-        "load together, at the lockstep's 0.1 s steps (docs/guide/sections.md)")
+        "load together, at the lockstep's 0.1 s steps; the instantaneous element and the breaker below are part of it "
+        "(docs/guide/sections.md)")
+    substation_instantaneous_pu: float = p(
+        0.0, "the substation feeder breaker's direct-acting overcurrent release, per unit of substation_rating_w: "
+        "with substation_overload_trip it also trips the substation once its load filtered over "
+        "substation_instantaneous_s exceeds this; 0 = none. Its setting is a coordination with the largest load "
+        "the substation must carry (a train's start), so it has no default: about 4-5 pu of a class VI rating is "
+        "usual (docs/guide/sections.md)", ge=0)
+    substation_instantaneous_s: float = p(
+        0.02, "time constant of that release's measuring filter: a DC high-speed breaker's release acts on the "
+        "current's rise within tens of ms, so a load peak shorter than this (a PWM period's) does not trip it", ge=0)
+    substation_breaker_s: float = p(
+        0.05, "the breaker's opening time, from its protection's trip to the substation out: a medium-voltage "
+        "vacuum circuit breaker's 3 cycles at 50 Hz with its relay (a DC high-speed breaker opens in 15-30 ms); "
+        "the load flows on until it opens", ge=0, le=1)
     substation_regulation_pu: float = p(
         0.0, "how far each substation's DC bus falls at its rated current, per unit of its no-load voltage (a rectifier "
         "group's inherent regulation: its transformer's short-circuit impedance; about 0.06 for a 12-pulse diode "
@@ -1137,6 +1151,14 @@ def _check_wayside(pr: Params, bad) -> None:
         if not w.substation_rating_w > 0:
             raise bad("wayside.substation_overload_trip", True,
                       "needs wayside.substation_rating_w (the load it protects against), not 0")
+    if w.substation_instantaneous_pu > 0:
+        if not w.substation_overload_trip:
+            raise bad("wayside.substation_instantaneous_pu", w.substation_instantaneous_pu,
+                      "needs wayside.substation_overload_trip = true (the substations' protection it is part of)")
+        if w.substation_instantaneous_pu <= w.substation_overload_pu:
+            raise bad("wayside.substation_instantaneous_pu", w.substation_instantaneous_pu,
+                      f"must be above wayside.substation_overload_pu = {w.substation_overload_pu:g} (an instantaneous "
+                      f"release below the short-time overload would trip on a load the rating allows)")
     if w.substation_regulation_pu > 0:
         if pr.lsm.stator != "sections":
             raise bad("wayside.substation_regulation_pu", w.substation_regulation_pu,

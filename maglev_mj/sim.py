@@ -407,7 +407,7 @@ def run_scenario(path_or_params: str | Path | Params, overrides: Mapping | None 
     if sim.stator.enabled:  # the section map, the boundary ripple and the wayside's exact energy totals
         from .guideway.report import section_summary
 
-        ran["sections"] = section_summary(params, [channels], [energy], trip_s=sim._drives.stator.relay.trip_s)
+        ran["sections"] = section_summary(params, [channels], [energy], relay=sim._drives.stator.relay)
     del sim  # its recording buffer: the channels are copies, so the summary's peak memory is theirs alone
     summary = summarize(params, channels, completed=completed, reason=reason, wall_time_s=wall_time_s,
                         extra={"energy": energy, **ran, "mujoco_warnings": warned,

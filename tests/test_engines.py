@@ -386,12 +386,14 @@ FAULT_SETS = {
     "substation_regulation_and_sag": {"lsm.stator": "sections", "wayside.substation_rating_w": 500.0,
                                       "wayside.substation_regulation_pu": 0.06, "faults.dc_sag_s": 0.3,
                                       "faults.dc_sag_fraction": 0.2},
-    # the substations' overload protection (guideway/substations.py) in a cascade: the vehicle's own substation trips on
-    # its load at rest (60 W against a 20 W rating, 3 pu for 0.1 s), its neighbour back-feeds the stretch and trips too
-    # as the start draws more, and the stretch goes dead
+    # the substations' protection (guideway/substations.py) in a cascade: the vehicle's own substation's instantaneous
+    # element trips on its load at rest (over 4 pu of a 20 W rating through the 20 ms filter), its breaker opens 50 ms
+    # later, its neighbour back-feeds the stretch and its overload (3 pu for 0.1 s) trips as the start draws more, and
+    # the stretch goes dead
     "substation_overload_cascade": {"lsm.stator": "sections", "wayside.substation_spacing_m": 40.0,
                                     "faults.substation_trip_backfeed": True, "wayside.substation_rating_w": 20.0,
-                                    "wayside.substation_overload_s": 0.1, "wayside.substation_overload_trip": True},
+                                    "wayside.substation_overload_s": 0.1, "wayside.substation_overload_trip": True,
+                                    "wayside.substation_instantaneous_pu": 4.0},
     # the drives' current limit falls with the link (the profile waits meanwhile)
     "supply_limited": {"lsm.stator": "sections", "wayside.substation_rating_w": 500.0,
                        "wayside.substation_regulation_pu": 0.06, "controller.supply_limit_from_pu": 0.9,
@@ -443,7 +445,9 @@ def test_engines_agree_bit_for_bit_under_faults(name):
         assert len(blocked) == blocked[-1] - blocked[0] + 1  # one block
         assert t[blocked[0]] == pytest.approx(0.1, abs=5e-4) and t[blocked[-1]] == pytest.approx(0.25, abs=5e-4)
     if name == "substation_overload_cascade":  # the vehicle's substation, then the neighbour back-feeding it
-        assert [t["substation"] for t in mx.substation_trips(sim_c._drives.stator.relay.trip_s)["tripped"]] == [0, 1]
+        rl = sim_c._drives.stator.relay
+        assert [(t["substation"], t["element"]) for t in mx.substation_trips(rl.trip_s, rl.cause)["tripped"]] == [
+            (0, "instantaneous"), (1, "overload")]
         assert a["substation_trips"][-1] == 2 and a["substations_out"][-1] == 2 and a["feeding_substation"][-1] == -1
         assert a["feeding_substation"][0] == 0 and 1.0 in a["feeding_substation"]
     if "faults.power_off_s" in FAULT_SETS[name]:  # the faults acted: the currents fell to zero after the gates went off

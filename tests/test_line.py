@@ -22,6 +22,7 @@ from synthetic import RECORDED_SINCE_GOLDENS
 
 BASELINE = "scenarios/baseline.toml"
 URBAN = "scenarios/urban_line_two_trains.toml"
+BREAKER_S = 0.05  # wayside.substation_breaker_s's default
 
 # a short line for the closed loop: 40 m, rest to rest at up to 4 m/s with one stop at 20 m (1 s dwell)
 SHORT = {"lsm.stator": "sections", "line.trains": 2, "line.inverter_sets": 2, "line.margin_m": 1.0,
@@ -379,12 +380,60 @@ def test_a_lines_substation_protection_trips_on_both_trains_load(short_line):
     for i, sim in enumerate(protected.sims):
         ch = sim.channels()
         t = ch["time_s"] + protected.offset_s(i)
-        before, after = t < t_trip - 0.1, t > t_trip + 2e-4
-        np.testing.assert_array_equal(ch["thrust_n"][before], per_train[i]["thrust_n"][before])  # the same till then
+        # the same till the breaker opens (wayside.substation_breaker_s after the trip), no thrust from then
+        before, after = t < t_trip - 0.1 + BREAKER_S, t > t_trip + BREAKER_S + 2e-4
+        np.testing.assert_array_equal(ch["thrust_n"][before], per_train[i]["thrust_n"][before])
         assert np.all(ch["thrust_n"][after] == 0.0) and np.all(ch["substations_out"][after] == 1)
     from maglev_mj.train.line_report import line_summary
 
     s = line_summary(protected, [sim.channels() for sim in protected.sims], completed=done, reason=reason,
                      shortest=shortest_headway_s(rated))
-    assert s["line"]["protection"]["tripped"] == [{"substation": 0, "time_s": t_trip}]
+    assert s["line"]["protection"]["tripped"] == [{"substation": 0, "time_s": t_trip, "element": "overload",
+                                                   "open_s": t_trip + BREAKER_S}]
+
+
+def _filtered(t, x, tau_s=0.02):
+    """``x`` sampled at ``t`` through the instantaneous element's first-order filter."""
+    out, acc = np.empty_like(x), 0.0
+    gain = 1.0 - math.exp(-float(t[1] - t[0]) / tau_s)
+    for k in range(x.size):
+        acc += gain * (x[k] - acc)
+        out[k] = acc
+    return out
+
+
+def test_a_lines_instantaneous_element_trips_on_both_trains_filtered_load(short_line):
+    """Each train alone draws at most 2.2 pu of a 100 kW substation through the release's 20 ms filter; the two
+    together reach 4.3 pu as the follower starts under the leader's braking. At 3.5 pu (the 3 pu overload for the
+    default minute far off: the line is 36 s long) the line's protection trips the substation on their sum, at the first lockstep step (0.1 s) where the record's
+    filtered sum is past it (to 5 % of the limit: the record holds one period of five), and both trains lose their
+    thrust once the breaker has opened."""
+    p, line, _, _ = short_line
+    per_train = [s.channels() for s in line.sims]
+    power = mx.line_power([{"time_s": ch["time_s"] + line.offset_s(i), "station_m": ch["station_m"],
+                            "substation_power_w": ch["substation_power_w"]} for i, ch in enumerate(per_train)],
+                          substation_spacing_m=line.blocks.spacing_m)
+    limit = 3.5 * 1e5
+    for ch in per_train:
+        assert np.max(_filtered(ch["time_s"], np.abs(ch["substation_power_w"]))) < 0.8 * limit
+    t_line = power["time_s"]
+    both = _filtered(t_line, np.abs(power["per_substation_w"][0]))
+    steps = np.isclose(np.round(t_line / 0.1) * 0.1, t_line, atol=1e-6)  # the lockstep's steps on the line's clock
+    earliest = float(t_line[steps & (both > 0.95 * limit)][0])
+    latest = float(t_line[steps & (both > 1.05 * limit)][0])
+    rated = p.replace({"wayside.substation_rating_w": 1e5, "wayside.substation_overload_trip": True,
+                       "wayside.substation_instantaneous_pu": 3.5})
+    protected = LineSimulation(rated)
+    protected.run()
+    t_trip = float(protected.trip_s[0])
+    assert earliest - 1e-6 <= t_trip <= latest + 1e-6, (earliest, t_trip, latest)
+    for i, sim in enumerate(protected.sims):
+        ch = sim.channels()
+        t = ch["time_s"] + protected.offset_s(i)
+        assert np.all(ch["thrust_n"][t > t_trip + BREAKER_S + 2e-4] == 0.0)
+    from maglev_mj.train.line_report import line_summary
+
+    s = line_summary(protected, [sim.channels() for sim in protected.sims], completed=False, reason=None,
+                     shortest=shortest_headway_s(rated))
+    assert [t["element"] for t in s["line"]["protection"]["tripped"]] == ["instantaneous"]
     assert s["trip_completed"] is False and s["line"]["substations"]["short_time_within_rating"] is False

@@ -15,13 +15,14 @@ import pytest
 from maglev_mj import metrics as mx
 from maglev_mj.errors import ScenarioError
 from maglev_mj.guideway.stator import feeder_ohm, feeding_substation, section_dead, stator_map
-from maglev_mj.guideway.substations import RELAY, relay_period
+from maglev_mj.guideway.substations import CAUSE_INSTANTANEOUS, CAUSE_OVERLOAD, RELAY, feeding_index, relay_period
 from maglev_mj.params import load_scenario
 from maglev_mj.sim import Simulation, run_scenario
 from maglev_mj.train.simulation import run_train
 
 BASELINE = "scenarios/baseline.toml"
 PERIOD_S = 2e-4
+BREAKER_S = 0.05  # wayside.substation_breaker_s's default
 
 
 def _params(**overrides):
@@ -65,9 +66,9 @@ def test_an_out_substations_stretch_is_fed_by_its_nearer_live_neighbour_or_is_de
 # --------------------------------------------------------------------------- the relay, on made-up loads
 
 
-def _relay_map(window_s=1.0, rating_w=1e5, trip=True):
+def _relay_map(window_s=1.0, rating_w=1e5, trip=True, **more):
     return stator_map(_params(**{"wayside.substation_rating_w": rating_w, "wayside.substation_overload_s": window_s,
-                                 "wayside.substation_overload_trip": trip}))
+                                 "wayside.substation_overload_trip": trip, **more}))
 
 
 def _drive(sm, load_w, until_s, *, station_m=5.0):
@@ -89,7 +90,9 @@ def test_the_relay_trips_once_the_windows_mean_passes_the_short_time_limit():
     sm = _relay_map()
     seen = _drive(sm, lambda t: 4e5, 2.0)
     assert sm.relay.trip_s[0] == pytest.approx(0.75, abs=1.5 * PERIOD_S)
-    assert sm.out_from_s[0] == sm.relay.trip_s[0] and sm.out_to_s[0] == math.inf
+    # out once the breaker has opened (wayside.substation_breaker_s after the trip), and for good
+    assert sm.out_from_s[0] == sm.relay.trip_s[0] + BREAKER_S and sm.out_to_s[0] == math.inf
+    assert sm.relay.cause[0] == CAUSE_OVERLOAD
     assert sm.relay.state[RELAY.trips] == 1
     k = int(round(0.5 / PERIOD_S))
     assert seen[k - 1] == pytest.approx(4e5 * 0.5, rel=1e-9)  # the mean over the window, the idle part counting 0
@@ -118,6 +121,39 @@ def test_the_window_forgets_what_it_has_left_behind():
     seen = _drive(quiet, load, 4.0)
     assert np.all(np.isinf(quiet.out_from_s)) and quiet.relay.state[RELAY.trips] == 0
     assert seen.max() == pytest.approx(3.5e5, rel=1e-9)
+
+
+def test_the_instantaneous_element_trips_on_the_filtered_load_and_the_breaker_opens_later():
+    """At 4.5 pu with a 20 ms filter: a step to 6 pu at 1 s (idle before) passes it ``-0.02 ln(1 - 4.5/6)`` = 27.7 ms
+    later, to a period, long before the window's mean could (0.5 pu at most there); a 6 pu burst of 20 ms (its
+    filtered peak ``6 (1 - 1/e)`` = 3.79 pu) and 4 pu for ever never trip it (the second trips the overload, as
+    without the element). Until the breaker opens, 50 ms on, the substation still feeds its stretch (its load
+    flows and is booked); from then it is out."""
+    inst = {"wayside.substation_instantaneous_pu": 4.5, "wayside.substation_instantaneous_s": 0.02}
+    sm = _relay_map(**inst)
+    _drive(sm, lambda t: 6e5 if t >= 1.0 else 0.0, 1.2)
+    t_trip = sm.relay.trip_s[0]
+    assert t_trip == pytest.approx(1.0 - 0.02 * math.log(0.25), abs=1.5 * PERIOD_S)
+    assert sm.relay.cause[0] == CAUSE_INSTANTANEOUS and sm.relay.state[RELAY.trips] == 1
+    assert sm.out_from_s[0] == pytest.approx(t_trip + BREAKER_S, abs=1e-12)
+    assert feeding_index(sm, 5.0, t_trip + BREAKER_S - PERIOD_S) == 0 and feeding_index(sm, 5.0, t_trip + BREAKER_S) == -1
+    sm = _relay_map(**inst)
+    _drive(sm, lambda t: 6e5 if 1.0 <= t < 1.02 else 0.0, 1.5)
+    assert math.isinf(sm.relay.trip_s[0])
+    assert sm.relay.instant_w[0] < 1e5  # it has decayed again
+    sm = _relay_map(**inst)
+    _drive(sm, lambda t: 4e5, 1.0)
+    assert sm.relay.trip_s[0] == pytest.approx(0.75, abs=1.5 * PERIOD_S) and sm.relay.cause[0] == CAUSE_OVERLOAD
+    # without the element (the default) the step trips the overload only, once the window's mean passes 3 pu
+    sm = _relay_map()
+    _drive(sm, lambda t: 6e5 if t >= 1.0 else 0.0, 2.0)
+    assert sm.relay.trip_s[0] == pytest.approx(1.5, abs=1.5 * PERIOD_S) and sm.relay.cause[0] == CAUSE_OVERLOAD
+
+
+def test_a_breaker_that_opens_at_once_puts_the_substation_out_from_the_next_period():
+    sm = _relay_map(**{"wayside.substation_breaker_s": 0.0})
+    _drive(sm, lambda t: 4e5, 1.0)
+    assert sm.out_from_s[0] == sm.relay.trip_s[0]
 
 
 def test_a_trains_cars_net_their_power_before_the_relay_books_it():
@@ -151,8 +187,14 @@ def test_an_overloaded_substation_trips_and_the_vehicle_loses_its_thrust(tripped
     assert prot["trips"] == 1 and prot["tripped"][0]["substation"] == 0
     t_trip = prot["first_trip_s"]
     assert 2.0 < t_trip < 3.5
+    assert prot["tripped"][0]["element"] == "overload" and prot["tripped"][0]["open_s"] == t_trip + BREAKER_S
     t = a["time_s"]
     before = t < t_trip - PERIOD_S
+    # nothing differs before the breaker opens: the trip alone changes nothing, the load flows on until then
+    for name in ("thrust_n", "substation_power_w", "lev_gap_mean_m"):
+        np.testing.assert_array_equal(a[name][t < t_trip + BREAKER_S - PERIOD_S], b[name][t < t_trip + BREAKER_S - PERIOD_S],
+                                      err_msg=name)
+    assert np.max(np.abs(a["thrust_n"][(t > t_trip + PERIOD_S) & (t < t_trip + BREAKER_S - PERIOD_S)])) > 0.0
     for name in ("thrust_n", "substation_power_w", "lev_gap_mean_m"):  # nothing differs before the trip
         np.testing.assert_array_equal(a[name][before], b[name][before], err_msg=name)
     # the relay's measure, recorded, is the record's trailing mean (the verdict's quantity) to the record's sampling
@@ -169,7 +211,7 @@ def test_an_overloaded_substation_trips_and_the_vehicle_loses_its_thrust(tripped
     assert np.max(untripped) > limit and t_trip == pytest.approx(b["time_s"][np.argmax(untripped > limit)], abs=1.2e-3)
     if crossing is not None:
         assert t_trip == pytest.approx(crossing, abs=2.5e-3)
-    after = t > t_trip + PERIOD_S
+    after = t > t_trip + BREAKER_S + PERIOD_S
     assert np.all(a["thrust_n"][after] == 0.0) and np.all(a["substation_power_w"][after] == 0.0)
     assert np.all(a["feeding_substation"][after] == -1) and np.all(a["substations_out"][after] == 1)
     assert a["substation_trips"][-1] == 1 and a["substation_trips"][before].max() == 0
@@ -191,11 +233,36 @@ def test_a_trains_cars_share_one_relay_and_one_outage():
     assert prot["trips"] == 1, prot
     ch = r.channels
     t = ch["time_s"]
-    after = t > prot["first_trip_s"] + PERIOD_S
+    after = t > prot["first_trip_s"] + BREAKER_S + PERIOD_S
     for prefix in ("", "car1/"):  # the lead's channels under their own names
         assert ch[f"{prefix}substation_trips"][-1] == 1
         assert np.all(ch[f"{prefix}thrust_n"][after] == 0.0)
         assert np.max(ch[f"{prefix}thrust_n"][~after]) > 0.0
+
+
+def test_the_instantaneous_element_trips_the_start_before_the_overload_would(tripped_start):
+    """The same start with the instantaneous element at 3.5 pu (20 ms filter): it trips first, where the untripped
+    record's |P| through the same filter passes 3.5 pu (to 5 ms: the record holds one period of five, and the
+    drive's power ripples from period to period), well before the overload's trip."""
+    overload, off = tripped_start
+    over = {"sim.duration_s": 3.0, "wayside.substation_rating_w": 5e4, "wayside.substation_overload_s": 1.0,
+            "lsm.stator": "sections", "wayside.substation_overload_trip": True,
+            "wayside.substation_instantaneous_pu": 3.5}
+    on = run_scenario(BASELINE, over)
+    prot = on.summary["sections"]["protection"]
+    assert prot["trips"] == 1 and prot["tripped"][0]["element"] == "instantaneous", prot
+    t, p = off.channels["time_s"], np.abs(off.channels["substation_power_w"])
+    dt = float(t[1] - t[0])
+    f = np.empty_like(p)
+    acc = 0.0
+    for k in range(p.size):  # the release's filter on the record
+        acc += (1.0 - math.exp(-dt / 0.02)) * (p[k] - acc)
+        f[k] = acc
+    crossing = float(t[np.argmax(f > 3.5 * 5e4)])
+    assert prot["first_trip_s"] == pytest.approx(crossing, abs=5e-3)
+    assert prot["first_trip_s"] < overload.summary["sections"]["protection"]["first_trip_s"] - 0.1
+    after = on.channels["time_s"] > prot["first_trip_s"] + BREAKER_S + PERIOD_S
+    assert np.all(on.channels["thrust_n"][after] == 0.0)
 
 
 def test_the_protection_needs_sections_and_a_rating():
@@ -207,6 +274,12 @@ def test_the_protection_needs_sections_and_a_rating():
     with pytest.raises(ScenarioError, match=r"faults\.substation_trip_backfeed\W+true: needs a neighbouring"):
         load_scenario(BASELINE, {"lsm.stator": "sections", "wayside.substation_overload_trip": True,
                                  "wayside.substation_rating_w": 1e5, "faults.substation_trip_backfeed": True})
+    # the instantaneous element is part of the protection, and above the short-time overload
+    with pytest.raises(ScenarioError, match=r"wayside\.substation_instantaneous_pu\W+4\.5: needs wayside\.substation_o"):
+        load_scenario(BASELINE, {"lsm.stator": "sections", "wayside.substation_instantaneous_pu": 4.5})
+    with pytest.raises(ScenarioError, match=r"wayside\.substation_instantaneous_pu\W+2\.5: must be above"):
+        load_scenario(BASELINE, {"lsm.stator": "sections", "wayside.substation_overload_trip": True,
+                                 "wayside.substation_rating_w": 1e5, "wayside.substation_instantaneous_pu": 2.5})
 
 
 def test_vehicle_following_drives_record_no_substation():
@@ -218,17 +291,19 @@ def test_vehicle_following_drives_record_no_substation():
 
 
 def test_maglev_run_names_the_tripped_substation_by_its_stretch(tmp_path, capsys):
-    """The run's output line: how many tripped, each by the stretch it feeds and when (the test track's one
-    substation feeds 0-120 m); the trip not done, exit 1; the wayside plot marks the trip."""
+    """The run's output line: how many tripped, each by the stretch it feeds, when and (not the overload) by which
+    element (the test track's one substation feeds 0-120 m; here its instantaneous element at 3.5 pu, 2.50 s); the
+    trip not done, exit 1; the wayside plot marks the trip."""
     from maglev_mj.cli import main
 
     args = ["run", BASELINE, "--set", 'lsm.stator="sections"', "--set", "sim.duration_s=3.0", "--set",
             "wayside.substation_rating_w=5e4", "--set", "wayside.substation_overload_s=1.0", "--set",
-            "wayside.substation_overload_trip=true", "--out", str(tmp_path / "a")]
+            "wayside.substation_overload_trip=true", "--set", "wayside.substation_instantaneous_pu=3.5",
+            "--out", str(tmp_path / "a")]
     assert main(args) == 1
     out = capsys.readouterr().out
     line = [x for x in out.splitlines() if x.startswith("substation_trips: ")]
-    assert len(line) == 1 and line[0].startswith("substation_trips: 1 (the 0-120 m one at 2.7"), out
+    assert line == ["substation_trips: 1 (the 0-120 m one at 2.50 s, instantaneous)"], out
     assert "trip_completed: false" in out and "substations_within_rating: false" in out
     assert (tmp_path / "a" / "wayside.png").is_file()
 

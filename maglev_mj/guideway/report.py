@@ -38,7 +38,7 @@ def substation_loads(params: Params, power: Mapping[str, np.ndarray], *, trains:
 
 
 def section_summary(params: Params, cars: Sequence[Mapping[str, np.ndarray]],
-                    energies: Sequence[Mapping[str, float]], *, trip_s: Sequence[float] | None = None) -> dict:
+                    energies: Sequence[Mapping[str, float]], *, relay=None) -> dict:
     """The ``sections`` key of a run's summary (``lsm.stator = "sections"``): ``cars`` each car's channels under
     their one-car names, lead first (one for a single vehicle), ``energies`` their loops' totals.
 
@@ -52,7 +52,8 @@ def section_summary(params: Params, cars: Sequence[Mapping[str, np.ndarray]],
     (:func:`substation_loads`; each car's power to the substation feeding the stretch its centre is in,
     the loop's booking, from the first substation to the last drawn from), no headway (a single run); with the
     substations' overload protection on (``wayside.substation_overload_trip``) ``protection``, what it did
-    (:func:`~maglev_mj.metrics.substation_trips` of the relays' ``trip_s``, each substation's trip time).
+    (:func:`~maglev_mj.metrics.substation_trips` of ``relay``, the run's
+    :class:`~maglev_mj.guideway.substations.SubstationRelay`: each substation's trip time and element).
     """
     sm = stator_map(params)
     lead = cars[0]
@@ -62,7 +63,8 @@ def section_summary(params: Params, cars: Sequence[Mapping[str, np.ndarray]],
     ripple = mx.boundary_thrust_ripple(lead, crossings)
     per_car = [mx.section_energy_kwh(e) for e in energies]
     power = run_substation_power(params, *cars)
-    prot = mx.substation_trips(trip_s if trip_s is not None else ())
+    prot = mx.substation_trips(relay.trip_s, relay.cause, breaker_s=relay.breaker_s) if relay is not None else \
+        mx.substation_trips(())
     lows = [mx.dc_link_min_pu(ch, float(sm.dc_link_v)) for ch in cars]
     return {"section_length_m": float(sm.section_length_m), "inverters_per_side": int(sm.n_inverters),
             "switching": params.lsm.switching, "switch_lead_m": params.lsm.switch_lead_m,
@@ -73,4 +75,4 @@ def section_summary(params: Params, cars: Sequence[Mapping[str, np.ndarray]],
             "substation_power_peak_w": power["line_power_peak_w"],
             "dc_link_min_pu": min(lows) if all(low is not None for low in lows) else None,
             "substations": substation_loads(params, power, tripped=[t["substation"] for t in prot["tripped"]]),
-            **({"protection": prot} if params.wayside.substation_overload_trip and trip_s is not None else {})}
+            **({"protection": prot} if params.wayside.substation_overload_trip and relay is not None else {})}

@@ -190,7 +190,11 @@ def stator_map(params: Params, *, enabled: bool | None = None) -> StatorMap:
     if math.isfinite(lo):
         out_from[int(round(lo / spacing))], out_to[int(round(lo / spacing))] = t0, t1
     relay = substation_relay(n_sub, trip=bool(w.substation_overload_trip),
-                             limit_w=w.substation_overload_pu * w.substation_rating_w, window_s=w.substation_overload_s)
+                             limit_w=w.substation_overload_pu * w.substation_rating_w, window_s=w.substation_overload_s,
+                             instant_limit_w=w.substation_instantaneous_pu * w.substation_rating_w
+                             if w.substation_instantaneous_pu > 0 else math.inf,
+                             instant_tau_s=w.substation_instantaneous_s, period_s=params.pwm_period_s,
+                             breaker_s=w.substation_breaker_s)
     return bundle(StatorMap, enabled=True, section_length_m=ls, offset_m=offset,
                   n_inverters=inverters_per_side(params), span_lo_m=float(x.min()) - h - lsm.switch_lead_m,
                   span_hi_m=float(x.max()) + h + lsm.switch_lead_m, segment_half_m=h, segment_side=side,

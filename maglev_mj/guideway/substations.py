@@ -22,8 +22,19 @@ bin and the ``RELAY_BINS - 1`` before it, plus the part of the one before those 
 spread evenly over its bin), over ``overload_s``; the load before the run's start counts zero (the substation was
 idle). That is the record's verdict (:func:`~maglev_mj.metrics.substation_duty`'s ``short_time_w``) enforced: on a
 record longer than the window the two differ only by how the load varied within the one bin at the window's start
-and by the record's sampling; on a shorter one the verdict, which means over the record, is stricter. A trip takes effect from the next period (the breaker opens within the protection's cycle of 0.2 ms:
-its opening time of 20-60 ms is not modelled).
+and by the record's sampling; on a shorter one the verdict, which means over the record, is stricter.
+
+**The instantaneous element** (``wayside.substation_instantaneous_pu``, 0 = none): the feeder breaker's
+direct-acting overcurrent release. It trips the substation once its load ``|P|`` (each closed period's, as booked
+above) through a first-order filter of ``wayside.substation_instantaneous_s`` exceeds ``instantaneous_pu *
+rating``: the short-circuit and start-current element beside the thermal one. The quantity is power, not
+current: the bus is near its nominal voltage while the substation carries its rating (the regulation's few per
+cent), so one is the other times a constant, and the rating is the project's in watts.
+
+**The breaker.** Either element's trip (``trip_s``: when the relay operated, the end of the period whose measure
+passed its limit) opens the breaker ``wayside.substation_breaker_s`` later: the substation is out from then
+(``out_from_s``), and until then its load flows and is booked as before. Each substation trips once (``cause``:
+1 the overload, 2 the instantaneous element).
 """
 
 from __future__ import annotations
@@ -37,15 +48,23 @@ from numba.types import boolean, float64  # noqa: F401  (the bundle's field type
 
 from ..bundles import bundle, index_map, inlined
 
-__all__ = ["SubstationRelay", "RELAY", "RELAY_BINS", "substation_relay", "substation_out", "feeding_index",
+__all__ = ["SubstationRelay", "RELAY", "RELAY_BINS", "CAUSE_OVERLOAD", "CAUSE_INSTANTANEOUS", "CAUSE_NAMES",
+           "substation_relay", "substation_out", "feeding_index",
            "relay_period", "relay_load_w", "substations_out", "window_energy_j"]
 
 #: bins of the relay's trailing window: 600, a bin of 0.1 s for the duty class's 1 min window (its thermal time
 #: resolution: the window is known to a bin)
 RELAY_BINS = 600
 
-#: entries of ``SubstationRelay.state``: the current bin's number (from t = 0), the trips so far
-RELAY = index_map("RelayState", ("bin", "trips"))
+#: entries of ``SubstationRelay.state``: the current bin's number (from t = 0), the trips so far, the end of the last
+#: period booked (s; -inf: none yet)
+RELAY = index_map("RelayState", ("bin", "trips", "booked_to_s"))
+
+#: ``SubstationRelay.cause`` of a substation that tripped: its overload (the trailing window's mean), its
+#: instantaneous element (the filtered load); 0: not tripped
+CAUSE_OVERLOAD, CAUSE_INSTANTANEOUS = 1.0, 2.0
+#: the cause's name in the summary (:func:`~maglev_mj.metrics.substation_trips`)
+CAUSE_NAMES = {CAUSE_OVERLOAD: "overload", CAUSE_INSTANTANEOUS: "instantaneous"}
 
 
 class SubstationRelay(NamedTuple):
@@ -55,8 +74,11 @@ class SubstationRelay(NamedTuple):
     trailing window; ``bin_s`` a bin (``window_s / RELAY_BINS``); per substation (rows) ``bins_j`` (n_sub,
     RELAY_BINS + 1) the energy of each bin, a ring; ``sum_j`` (n_sub,) theirs together (the current bin
     included); ``load_w`` (n_sub,) the window's mean at the end of the last period; ``pending_j`` (n_sub,) this period's net energy so far (a train's cars each add theirs; the bank
-    that closes the period books it); ``trip_s`` (n_sub,) when each tripped (inf: not); ``state`` :data:`RELAY`.
-    A train's cars share one (the substations are the line's)."""
+    that closes the period books it); ``trip_s`` (n_sub,) when each tripped (its relay operated; inf: not);
+    ``instant_limit_w`` the instantaneous element's limit (W; inf: none), ``instant_alpha`` its filter's gain per
+    period (``1 - exp(-T / tau)``), ``instant_w`` (n_sub,) its filtered load (W); ``breaker_s`` the breakers'
+    opening time; ``cause`` (n_sub,) why each tripped (:data:`CAUSE_OVERLOAD`, :data:`CAUSE_INSTANTANEOUS`; 0: not);
+    ``state`` :data:`RELAY`. A train's cars share one (the substations are the line's)."""
 
     trip: boolean
     limit_w: float64
@@ -67,17 +89,30 @@ class SubstationRelay(NamedTuple):
     load_w: float64[:]
     pending_j: float64[:]
     trip_s: float64[:]
+    instant_limit_w: float64
+    instant_alpha: float64
+    instant_w: float64[:]
+    breaker_s: float64
+    cause: float64[:]
     state: float64[:]
 
 
-def substation_relay(n_substations: int, *, trip: bool = False, limit_w: float = 0.0,
-                     window_s: float = 60.0) -> SubstationRelay:
+def substation_relay(n_substations: int, *, trip: bool = False, limit_w: float = 0.0, window_s: float = 60.0,
+                     instant_limit_w: float = math.inf, instant_tau_s: float = 0.0, period_s: float = 1.0,
+                     breaker_s: float = 0.0) -> SubstationRelay:
     """The relays of ``n_substations``, idle (nothing booked, none tripped): tripping over ``limit_w`` (W) averaged
-    over ``window_s`` (s) with ``trip``, else measuring only."""
+    over ``window_s`` (s), or over ``instant_limit_w`` (W; inf: no such element) filtered with ``instant_tau_s``
+    (s; 0: the period's own load) at the loop's ``period_s``, with ``trip``, else measuring only; each breaker
+    opening ``breaker_s`` (s) after its trip."""
     n = max(int(n_substations), 1)
+    alpha = 1.0 - math.exp(-float(period_s) / instant_tau_s) if instant_tau_s > 0 else 1.0
+    state = np.zeros(len(RELAY))
+    state[RELAY.booked_to_s] = -math.inf
     return bundle(SubstationRelay, trip=bool(trip), limit_w=float(limit_w), window_s=float(window_s),
-                  bin_s=float(window_s) / RELAY_BINS, bins_j=np.zeros((n, RELAY_BINS + 1)), sum_j=np.zeros(n), load_w=np.zeros(n),
-                  pending_j=np.zeros(n), trip_s=np.full(n, math.inf), state=np.zeros(len(RELAY)))
+                  bin_s=float(window_s) / RELAY_BINS, bins_j=np.zeros((n, RELAY_BINS + 1)), sum_j=np.zeros(n),
+                  load_w=np.zeros(n), pending_j=np.zeros(n), trip_s=np.full(n, math.inf),
+                  instant_limit_w=float(instant_limit_w), instant_alpha=alpha, instant_w=np.zeros(n),
+                  breaker_s=float(breaker_s), cause=np.zeros(n), state=state)
 
 
 @inlined
@@ -131,8 +166,10 @@ def relay_period(sm, closes, position_m, substation_power_w, t, T):
     """Book one bank's period (starting at ``t``, ``T`` long) to the relays of ``sm``: ``substation_power_w`` (W,
     signed: its inverters' net draw from the bus) to the substation feeding the vehicle at ``position_m`` (its
     position reading: the switching's). ``closes``: this bank closes the period (the lone vehicle, a train's last
-    car): the period's net energy per substation goes into its bin, the window rolls on, and a substation whose
-    window's mean now exceeds the limit trips from ``t + T`` (with ``trip``; locked out). Nothing on a disabled map."""
+    car): the period's net energy per substation goes into its bin, the window rolls on, the instantaneous filter
+    steps, and a substation whose window's mean now exceeds the limit, or whose filtered load exceeds the
+    instantaneous limit, trips at ``t + T`` (with ``trip``; locked out), out once its breaker has opened. Nothing on
+    a disabled map."""
     if not sm.enabled:
         return
     rl = sm.relay
@@ -157,17 +194,30 @@ def relay_period(sm, closes, position_m, substation_power_w, t, T):
     slot = int(b % nb)
     oldest = int((b + 1) % nb)  # bin b - RELAY_BINS: the part of it the window has left behind is phase of it
     phase = (t + T) / rl.bin_s - b
+    end = t + T
     for i in range(n):
         e = abs(rl.pending_j[i])
         rl.pending_j[i] = 0.0
         rl.bins_j[i, slot] += e
         rl.sum_j[i] += e
         rl.load_w[i] = (rl.sum_j[i] - phase * rl.bins_j[i, oldest]) / rl.window_s
-        if rl.trip and e > 0.0 and rl.load_w[i] > rl.limit_w and not substation_out(sm, i, t + T):
-            sm.out_from_s[i] = t + T
-            sm.out_to_s[i] = math.inf
-            rl.trip_s[i] = t + T
-            rl.state[RELAY.trips] += 1.0
+        rl.instant_w[i] += rl.instant_alpha * (e / T - rl.instant_w[i])
+        if rl.trip and rl.trip_s[i] == math.inf and not substation_out(sm, i, end):
+            cause = 0.0
+            if rl.instant_w[i] > rl.instant_limit_w:
+                cause = CAUSE_INSTANTANEOUS
+            elif e > 0.0 and rl.load_w[i] > rl.limit_w:
+                cause = CAUSE_OVERLOAD
+            if cause > 0.0:
+                opens = end + rl.breaker_s
+                if end < sm.out_from_s[i] < opens:  # a scheduled outage would begin while the breaker opens
+                    opens = sm.out_from_s[i]
+                sm.out_from_s[i] = opens
+                sm.out_to_s[i] = math.inf
+                rl.trip_s[i] = end
+                rl.cause[i] = cause
+                rl.state[RELAY.trips] += 1.0
+    rl.state[RELAY.booked_to_s] = end
 
 
 def window_energy_j(relay: SubstationRelay, time_s: float) -> np.ndarray:

@@ -46,7 +46,7 @@ import numpy as np
 from ..control.trip import Trip
 from ..errors import ScenarioError
 from ..guideway.stator import NOT_HELD, stator_map, substation_spacing_m
-from ..guideway.substations import window_energy_j
+from ..guideway.substations import CAUSE_INSTANTANEOUS, CAUSE_OVERLOAD, RELAY, window_energy_j
 from ..params import Params, StopParams
 from ..plant import TOT
 from .consist import car_offsets_m, check_consist
@@ -287,11 +287,13 @@ class LineSimulation:
         self.start_periods = [int(round(p.offset_s / self.period_s)) for p in self.plans]
         # the substations' overload protection sees every train's load: the line's (each train's relays only measure)
         self.protected = bool(params.wayside.substation_overload_trip)
-        quiet = {"wayside.substation_overload_trip": False}
+        quiet = {"wayside.substation_overload_trip": False, "wayside.substation_instantaneous_pu": 0.0}
         self.train_params = [train_params(params, p, i).replace(quiet, source=params.source) if self.protected
                              else train_params(params, p, i) for i, p in enumerate(self.plans)]
         #: when each substation's protection tripped (s, the line's clock; inf: not)
         self.trip_s = np.full(params.n_substations, math.inf)
+        #: why each tripped (guideway.substations' CAUSE_OVERLOAD, CAUSE_INSTANTANEOUS; 0: not)
+        self.cause = np.zeros(params.n_substations)
         train = TrainSimulation if params.train.cars > 1 else Simulation
         self.sims = [train(tp, engine=engine) for tp in self.train_params]
         self.engine = self.sims[0].engine
@@ -313,21 +315,30 @@ class LineSimulation:
         return float(lo), float(hi)
 
     def _protect(self, k: int) -> None:
-        """The substations' overload protection at line period ``k`` (a chunk's end): each substation's load, summed
-        over the trains' relays (:func:`~maglev_mj.guideway.substations.window_energy_j` on each train's clock),
-        against its limit; one past it trips for every train from there on (locked out)."""
+        """The substations' protection at line period ``k`` (a chunk's end): each substation's load, summed over the
+        trains' relays (:func:`~maglev_mj.guideway.substations.window_energy_j` on each train's clock), against its
+        overload limit, and the trains' filtered loads summed (the filter is linear: the sum's filter; a train
+        whose relay booked nothing in the last period counts 0) against its instantaneous limit; one past either
+        trips, its breaker opening ``wayside.substation_breaker_s`` later for every train (locked out)."""
         t = k * self.period_s
         w = self.params.wayside
         total = np.zeros(len(self.trip_s))
+        instant = np.zeros(len(self.trip_s))
         for i, sim in enumerate(self.sims):
-            total += window_energy_j(_stators(sim)[0].relay, t - self.offset_s(i))  # a train's cars share theirs
-        over = (total > w.substation_overload_pu * w.substation_rating_w * w.substation_overload_s) & np.isinf(
-            self.trip_s)
-        for j in np.flatnonzero(over):
+            relay, t_i = _stators(sim)[0].relay, t - self.offset_s(i)  # a train's cars share theirs
+            total += window_energy_j(relay, t_i)
+            if relay.state[RELAY.booked_to_s] >= t_i - 1.5 * self.period_s:
+                instant += relay.instant_w
+        over = total > w.substation_overload_pu * w.substation_rating_w * w.substation_overload_s
+        fast = instant > w.substation_instantaneous_pu * w.substation_rating_w if w.substation_instantaneous_pu > 0 \
+            else np.zeros(len(self.trip_s), bool)
+        for j in np.flatnonzero((over | fast) & np.isinf(self.trip_s)):
             self.trip_s[j] = t
+            self.cause[j] = CAUSE_INSTANTANEOUS if fast[j] else CAUSE_OVERLOAD
             for i, sim in enumerate(self.sims):
                 for stator in _stators(sim):
-                    stator.out_from_s[j], stator.out_to_s[j] = t - self.offset_s(i), math.inf
+                    stator.out_from_s[j] = t - self.offset_s(i) + w.substation_breaker_s
+                    stator.out_to_s[j] = math.inf
 
     def run(self, *, progress=None, chunk_s: float = 0.1) -> tuple[bool, str | None]:
         """Every train to its end (``completed``, ``reason``: the first train's failure, naming it)."""

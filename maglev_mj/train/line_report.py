@@ -81,7 +81,7 @@ def line_summary(line, per_train: list[dict], *, completed: bool, reason: str | 
         rows.append(row)
     b = line.blocks
     ln = params.line
-    prot = mx.substation_trips(line.trip_s)  # the substations' overload protection, on every train's load
+    prot = mx.substation_trips(line.trip_s, line.cause, breaker_s=params.wayside.substation_breaker_s)  # the substations' overload protection, on every train's load
     out["line"] = {
         "trains": ln.trains, "headway_s": ln.headway_s, "inverter_sets": ln.inverter_sets,
         "supervision": ln.supervision, "margin_m": ln.margin_m, "terminal_clear_s": ln.terminal_clear_s,

@@ -53,7 +53,7 @@ def train_summary(sim, channels, *, completed: bool, reason: str | None) -> dict
 
         out["sections"] = section_summary(params, [car_channels(channels, i) for i in range(len(cars))],
                                           [dict(s.energy) for s in sim.cars],
-                                          trip_s=sim.cars[0]._drives.stator.relay.trip_s)
+                                          relay=sim.cars[0]._drives.stator.relay)
     out["engine"] = sim.engine
     out["params"] = params.to_dict()
     return json_ready(out)
