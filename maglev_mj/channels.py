@@ -88,6 +88,9 @@ SCALAR: dict[str, Channel] = {
     "substation_load_w": Channel("W", "drive", "that substation's load as its overload protection measures it: |P| "
                                  "averaged over the trailing wayside.substation_overload_s (the load before the start "
                                  "counting 0; every train's car's share); 0 with vehicle-following drives"),
+    "substation_release_w": Channel("W", "drive", "that substation's load as its instantaneous release measures it: "
+                                    "|P| through the wayside.substation_instantaneous_s filter (every train's car's "
+                                    "share); 0 with vehicle-following drives"),
     "substation_trips": Channel("1", "drive", "the substations' protection's trips so far, by either element (the "
                                 "overload, wayside.substation_overload_trip; the instantaneous, "
                                 "wayside.substation_instantaneous_pu), each counted when its relay operates: its "

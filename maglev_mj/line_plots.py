@@ -76,7 +76,8 @@ def line_plot(result: Result, path: str | Path) -> Path:
                      label=f"{loads['overload_pu']:g} pu for {window:g} s")
         for n_trip, trip in enumerate((ln.get("protection") or {}).get("tripped", [])):  # its overload protection
             ax_s.axvline(trip["time_s"], color="tab:red", lw=1.0, ls="-.",
-                         label=f"substation {trip['substation'] + 1} trips" if n_trip < 4 else None)
+                         label=f"substation {trip['substation'] + 1} trips"
+                         + (" (instantaneous)" if trip.get("element") == "instantaneous" else "") if n_trip < 4 else None)
         verdict = "within their rating" if loads["within_rating"] else "OVER THEIR RATING"
         ax_s.set_ylabel(f"|P|, {window:g} s mean [MW]")
         ax_s.set_title(f"substations {verdict} at the {ln['headway_s']:g} s headway (continuously rated for a train "

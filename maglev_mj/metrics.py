@@ -900,9 +900,33 @@ def trailing_mean(time_s: np.ndarray, values: np.ndarray, window_s: float) -> np
     return out
 
 
+def release_filtered(time_s: np.ndarray, load: np.ndarray, tau_s: float) -> np.ndarray:
+    """``load`` (..., n) sampled at ``time_s`` (n,) through a first-order filter of time constant ``tau_s`` (s), the
+    substations' instantaneous release's (:mod:`~maglev_mj.guideway.substations`), from zero before the record: each
+    sample's value held over the interval up to it (the first over the record's median step), the filter's step
+    exact over each interval (``1 - exp(-dt / tau)``); ``tau_s = 0``: ``load`` itself."""
+    x = np.asarray(load, float)
+    t = np.asarray(time_s, float)
+    if tau_s <= 0.0 or t.size == 0:
+        return x.copy()
+    dt = np.diff(t, prepend=t[0] - (float(np.median(np.diff(t))) if t.size > 1 else 0.0))
+    gain = -np.expm1(-np.maximum(dt, 0.0) / tau_s)
+    out = np.empty_like(x)
+    acc = np.zeros(x.shape[:-1])
+    if np.allclose(dt, dt[0], rtol=1e-6, atol=0.0):  # a uniform record: the recursion as an IIR filter
+        from scipy.signal import lfilter
+
+        return lfilter([gain[0]], [1.0, gain[0] - 1.0], x, axis=-1)
+    for k in range(t.size):
+        acc = acc + gain[k] * (x[..., k] - acc)
+        out[..., k] = acc
+    return out
+
+
 def substation_duty(time_s: np.ndarray, per_substation_w: np.ndarray, *, rating_w: float, overload_pu: float,
                     overload_s: float, trains: int = 1, headway_s: float | None = None,
-                    link_floor_pu: float = 0.0, tripped: Sequence[int] = ()) -> dict:
+                    link_floor_pu: float = 0.0, tripped: Sequence[int] = (), instantaneous_pu: float = 0.0,
+                    instantaneous_s: float = 0.02) -> dict:
     """Each substation's load against its rating, from :func:`line_power`'s ``time_s`` (n,) and
     ``per_substation_w`` (n_sub, n) (W, > 0 drawn from the substation, < 0 fed back into it).
 
@@ -921,7 +945,12 @@ def substation_duty(time_s: np.ndarray, per_substation_w: np.ndarray, *, rating_
     limit, though the record's sampling may put its mean a hair under it, and their ``required_rating_w`` is
     the load the trip cut short: a lower bound); and ``required_rating_w``, per substation the least continuous
     rating within both (``required_rating_max_w`` the largest: a sweep's table keeps scalars) (the short-time load over ``overload_pu``; the energy per train over ``headway_s``, given
-    one). The voltage's side (``wayside.substation_regulation_pu``, :func:`~maglev_mj.drive.sections.bus_now_v`):
+    one, and with an instantaneous release the filtered peak over ``instantaneous_pu``). With an instantaneous release
+    (``instantaneous_pu`` > 0, its filter ``instantaneous_s``: ``wayside.substation_instantaneous_*``):
+    ``instantaneous_peak_w`` per substation, the largest ``|P|`` through its filter (:func:`release_filtered`), and
+    ``instantaneous_within_rating`` (every one ``<= instantaneous_pu rating_w``, none ``tripped``; part of
+    ``within_rating``); both None without one. The voltage's side (``wayside.substation_regulation_pu``,
+    :func:`~maglev_mj.drive.sections.bus_now_v`):
     ``peak_draw_w`` the largest power drawn (``P`` > 0) and ``regulation_limit_pu`` the largest inherent regulation
     at which the substation still carries it, ``rating / (4 peak_draw)`` (a source behind a resistance gives at most
     ``V_0^2 / 4R``; beyond, the bus collapses; a one-sample spike counts: conservative), ``regulation_limit_min_pu``
@@ -950,15 +979,22 @@ def substation_duty(time_s: np.ndarray, per_substation_w: np.ndarray, *, rating_
         short.append(float(np.max(np.interp(lo + window, edges, c) - np.interp(lo, edges, c))) / window)
     rated = rating_w > 0
     headways = [e / rating_w for e in energy] if rated else None
-    required = [max(x / overload_pu, e / headway_s if headway_s else 0.0) for x, e in zip(short, energy)]
+    inst = instantaneous_pu > 0
+    inst_peak = [float(np.max(row, initial=0.0)) for row in release_filtered(time_s, load, instantaneous_s)] \
+        if inst else None
+    required = [max(x / overload_pu, e / headway_s if headway_s else 0.0, ip / instantaneous_pu if inst else 0.0)
+                for x, e, ip in zip(short, energy, inst_peak or [0.0] * len(short))]
     st_ok = all(x <= overload_pu * rating_w for x in short) and not len(tripped) if rated else None
     cont_ok = (all(h <= headway_s for h in headways) if headway_s is not None else None) if rated else None
-    verdicts = [v for v in (st_ok, cont_ok) if v is not None]
+    inst_ok = (all(ip <= instantaneous_pu * rating_w for ip in inst_peak) and not len(tripped)) if rated and inst \
+        else None
+    verdicts = [v for v in (st_ok, cont_ok, inst_ok) if v is not None]
     carried = link_floor_pu * (1.0 - link_floor_pu) if link_floor_pu > 0.5 else 0.25  # P_max R / V_0^2
     reg_limit = [carried * rating_w / d if rated and d > 0.0 else None for d in peak_draw]
     return {"rating_w": float(rating_w), "overload_pu": float(overload_pu), "overload_s": float(overload_s),
             "peak_w": peak, "short_time_w": short, "energy_per_train_kwh": [e / 3.6e6 for e in energy],
             "rated_headway_s": headways, "short_time_within_rating": st_ok,
+            "instantaneous_peak_w": inst_peak, "instantaneous_within_rating": inst_ok,
             "continuous_within_rating": cont_ok, "within_rating": all(verdicts) if verdicts else None,
             "required_rating_w": required, "required_rating_max_w": max(required, default=0.0),
             "peak_draw_w": peak_draw, "regulation_limit_pu": reg_limit,

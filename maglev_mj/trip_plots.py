@@ -159,10 +159,19 @@ def wayside(result: Result, path: str | Path) -> Path:
         ax_t.axhline(rating * w, color="0.3", lw=0.8, ls="--", label=f"rating {rating * w:.3g} {w_unit}")
         ax_t.axhline(loads["overload_pu"] * rating * w, color="tab:red", lw=0.8, ls="--",
                      label=f"{loads['overload_pu']:g} pu for {window:g} s")
-    for n_trip, trip in enumerate((sections.get("protection") or {}).get("tripped", [])):  # its overload protection
+        inst = p.wayside.substation_instantaneous_pu
+        if p.wayside.substation_overload_trip and inst > 0:  # the instantaneous element: its measure and setting
+            tau = p.wayside.substation_instantaneous_s
+            if "substation_release_w" in cars[0]:  # the relay's own, of the substation feeding the (lead) vehicle
+                ax_t.plot(t, np.asarray(cars[0]["substation_release_w"], float) * w, color="tab:purple", lw=1.0,
+                          label=f"feeding substation: |P| through the release's {tau:g} s filter")
+            ax_t.axhline(inst * rating * w, color="tab:purple", lw=0.8, ls="--",
+                         label=f"instantaneous release {inst:g} pu")
+    for n_trip, trip in enumerate((sections.get("protection") or {}).get("tripped", [])):  # its protection
         ax_t.axvline(trip["time_s"], color="tab:red", lw=1.0, ls="-.",
-                     label="a substation's protection trips" if n_trip == 0 else None)
-        ax_t.annotate(f"{trip['substation'] + 1}", (trip["time_s"], 1.0), xycoords=("data", "axes fraction"),
+                     label="a substation's protection trips (its number; i: instantaneous)" if n_trip == 0 else None)
+        mark = f"{trip['substation'] + 1}" + ("i" if trip.get("element") == "instantaneous" else "")
+        ax_t.annotate(mark, (trip["time_s"], 1.0), xycoords=("data", "axes fraction"),
                       xytext=(2, -10), textcoords="offset points", color="tab:red", fontsize=8)
     for i, ax in enumerate(axes):
         _legend(ax, x=legend_x.get(i, 1.01))

@@ -720,8 +720,9 @@ def blueprint(result: Result, *, guideway_points_m: np.ndarray | None = None):
            "/reference/rated_current_pu", "/drive/gates_blocked", "/drive/substations_out"),
         ts("Voltage [V]: winding, and the inverters' DC link", "/drive/vd_v", "/drive/vq_v", "/drive/voltage_v",
            "/drive/dc_link_v"),
-        ts("Power [W]: windings, copper, from the supply, the feeding substation's load", "/drive/power_w",
-           "/drive/copper_loss_w", "/drive/substation_power_w", "/drive/substation_load_w"),
+        ts("Power [W]: windings, copper, from the supply, the feeding substation's load (its minute, its release)",
+           "/drive/power_w", "/drive/copper_loss_w", "/drive/substation_power_w", "/drive/substation_load_w",
+           "/drive/substation_release_w"),
         ts("Per drive", "/drive/drive_id_a/**", "/drive/drive_iq_a/**"),
         ts("Per drive voltage [V]", "/drive/drive_voltage_v/**"),
         grid_columns=2, name="Drive")

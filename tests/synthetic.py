@@ -29,10 +29,10 @@ from maglev_mj.results import Result, summarize
 N = 2000
 RATE_HZ = 1000.0
 #: the channels recorded since the golden recordings of tests/data were made (the substation bus's link, the
-#: undervoltage protection's two, the schedule's delay and recovery, the substations' four), which those recordings lack
+#: undervoltage protection's two, the schedule's delay and recovery, the substations' five), which those recordings lack
 RECORDED_SINCE_GOLDENS = frozenset({"dc_link_v", "gates_blocked", "undervoltage_trips", "schedule_delay_s",
                                     "recoveries", "feeding_substation", "substation_load_w", "substation_trips",
-                                    "substations_out"})
+                                    "substations_out", "substation_release_w"})
 SEGMENTS = ("left_0", "left_1", "right_0", "right_1")
 LIFTOFF_INDEX = 500
 TOUCHDOWN_INDEX = 1500
@@ -103,7 +103,8 @@ def synthetic_channels(params: Params) -> dict[str, np.ndarray]:
     ch["dc_link_v"] = np.full(N, params.inverter.dc_link_v)
     ch["gates_blocked"] = np.zeros(N)  # no undervoltage protection acted
     ch["undervoltage_trips"] = np.zeros(N)
-    for name in ("feeding_substation", "substation_load_w", "substation_trips", "substations_out"):
+    for name in ("feeding_substation", "substation_load_w", "substation_release_w", "substation_trips",
+                 "substations_out"):
         ch[name] = np.zeros(N)  # vehicle-following drives: no substations
     ch["pos_reading_m"] = np.floor(station / params.sensors.position_step_m) * params.sensors.position_step_m
     ch["pos_est_m"] = station + 0.002 * np.sin(2 * np.pi * 2.0 * t)

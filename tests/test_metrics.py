@@ -3,6 +3,8 @@ verdict on real runs that never move and that stall."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 import synthetic
@@ -341,6 +343,32 @@ def test_ripple_ratio_of_a_sine_on_a_mean_and_its_window():
     assert mx.ripple_ratio(ch, "iq_cmd_a", t0_s=1.0, t1_s=3.5) > 0.5  # the window's edge includes the drop
     assert mx.ripple_ratio(ch, "iq_cmd_a", t0_s=5.0, t1_s=6.0) is None  # no samples
     assert mx.ripple_ratio(ch, "iq_cmd_a", t0_s=3.5, t1_s=3.9) is None  # zero mean
+
+
+def test_the_instantaneous_releases_verdict_is_the_filtered_peak():
+    """A 6 pu step of 100 kW from 1 s and a 20 ms burst of 6 pu: through the 20 ms filter the step reaches 6 pu,
+    the burst ``6 (1 - 1/e)`` = 3.79 pu (to the record's 1 ms sampling: 1e-9 here, exact steps); at 4.5 pu the step's
+    substation is over, the burst's within; the required rating is the filtered peak over 4.5 pu where it exceeds the
+    short-time load's; a non-uniform record gives the same filter; without a release, no verdict."""
+    dt = 1e-3
+    t = (np.arange(3000) + 1) * dt
+    p = np.vstack([np.where(t > 1.0, 6e5, 0.0), np.where((t > 1.0) & (t <= 1.02 + 1e-9), 6e5, 0.0)])
+    d = mx.substation_duty(t, p, rating_w=1e5, overload_pu=3.0, overload_s=60.0, instantaneous_pu=4.5,
+                           instantaneous_s=0.02)
+    assert d["instantaneous_peak_w"][0] == pytest.approx(6e5 * (1 - math.exp(-2000 * dt / 0.02)), rel=1e-9)
+    assert d["instantaneous_peak_w"][1] == pytest.approx(6e5 * (1 - math.exp(-1.0)), rel=1e-9)
+    assert d["instantaneous_within_rating"] is False and d["within_rating"] is False
+    assert d["required_rating_w"][0] == pytest.approx(d["instantaneous_peak_w"][0] / 4.5, rel=1e-12)
+    assert d["required_rating_w"][1] == pytest.approx(max(d["short_time_w"][1] / 3.0, 3.79e5 / 4.5), rel=1e-3)
+    one = mx.substation_duty(t, p[1:], rating_w=1e5, overload_pu=3.0, overload_s=60.0, instantaneous_pu=4.5)
+    assert one["instantaneous_within_rating"] is True and one["within_rating"] is True
+    uneven = np.sort(np.concatenate([t, t[:-1] + 0.3 * dt]))  # the same load, sampled twice as often in places
+    q = np.vstack([np.interp(uneven, t, row, left=0.0) for row in p])
+    q[:, np.searchsorted(uneven, 1.0, side="right")] = 6e5  # the step's first interval, held at the sample ending it
+    f = mx.release_filtered(uneven, q, 0.02)
+    assert f[0].max() == pytest.approx(d["instantaneous_peak_w"][0], rel=1e-9)
+    none = mx.substation_duty(t, p, rating_w=1e5, overload_pu=3.0, overload_s=60.0)
+    assert none["instantaneous_peak_w"] is None and none["instantaneous_within_rating"] is None
 
 
 def test_substation_duty_against_brute_force_windows_and_its_verdicts():

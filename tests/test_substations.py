@@ -150,6 +150,21 @@ def test_the_instantaneous_element_trips_on_the_filtered_load_and_the_breaker_op
     assert sm.relay.trip_s[0] == pytest.approx(1.5, abs=1.5 * PERIOD_S) and sm.relay.cause[0] == CAUSE_OVERLOAD
 
 
+def test_the_relays_filter_is_the_summarys():
+    """The relay's filtered load, period by period, on a random load of either sign, is the summary's
+    (:func:`~maglev_mj.metrics.release_filtered` of the same samples, each the period ending at it), to rounding."""
+    sm = _relay_map(trip=False)
+    rng = np.random.default_rng(5)
+    n = 4000
+    load = rng.normal(0.0, 3e5, n)
+    seen = np.empty(n)
+    for k in range(n):
+        relay_period(sm, True, 5.0, load[k], k * PERIOD_S, PERIOD_S)
+        seen[k] = sm.relay.instant_w[0]
+    np.testing.assert_allclose(seen, mx.release_filtered((np.arange(n) + 1) * PERIOD_S, np.abs(load), 0.02),
+                               rtol=1e-9, atol=1e-6)
+
+
 def test_a_breaker_that_opens_at_once_puts_the_substation_out_from_the_next_period():
     sm = _relay_map(**{"wayside.substation_breaker_s": 0.0})
     _drive(sm, lambda t: 4e5, 1.0)
@@ -261,6 +276,12 @@ def test_the_instantaneous_element_trips_the_start_before_the_overload_would(tri
     crossing = float(t[np.argmax(f > 3.5 * 5e4)])
     assert prot["first_trip_s"] == pytest.approx(crossing, abs=5e-3)
     assert prot["first_trip_s"] < overload.summary["sections"]["protection"]["first_trip_s"] - 0.1
+    # the recorded release (substation_release_w, the relay's own filtered load) passes the setting at the trip,
+    # to the record's 1 ms; the summary's verdict on the untripped record says the same
+    released = on.channels["substation_release_w"]
+    assert on.channels["time_s"][np.argmax(released > 3.5 * 5e4)] == pytest.approx(prot["first_trip_s"], abs=1.2e-3)
+    # the record's filter (the summary's, from one period in five) peaks within 2 % of the relay's own (1 % measured)
+    assert np.max(off.channels["substation_release_w"]) == pytest.approx(np.max(f), rel=0.02)
     after = on.channels["time_s"] > prot["first_trip_s"] + BREAKER_S + PERIOD_S
     assert np.all(on.channels["thrust_n"][after] == 0.0)
 
@@ -286,7 +307,8 @@ def test_vehicle_following_drives_record_no_substation():
     sim = Simulation(load_scenario(BASELINE, {"sim.duration_s": 0.05}))
     ch, ok, reason = sim.run()
     assert ok, reason
-    for name in ("feeding_substation", "substation_load_w", "substation_trips", "substations_out"):
+    for name in ("feeding_substation", "substation_load_w", "substation_release_w", "substation_trips",
+                 "substations_out"):
         assert np.all(ch[name] == 0.0), name
 
 

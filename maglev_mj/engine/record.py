@@ -225,10 +225,12 @@ def record_row(rec, i_row, mj, pk, db, signals, sample):
         feed = feeding_index(sm, sample.position_reading_m, sample.time_s)
         r[COL.feeding_substation] = feed
         r[COL.substation_load_w] = relay_load_w(sm, feed) if feed >= 0 else 0.0
+        r[COL.substation_release_w] = sm.relay.instant_w[feed] if feed >= 0 else 0.0
         r[COL.substation_trips] = sm.relay.state[RELAY.trips]
         r[COL.substations_out] = substations_out(sm, sample.time_s)
     else:
         r[COL.feeding_substation] = r[COL.substation_load_w] = r[COL.substation_trips] = r[COL.substations_out] = 0.0
+        r[COL.substation_release_w] = 0.0
     r[COL.pos_reading_m] = sample.position_reading_m
     r[COL.pos_est_m], r[COL.speed_est_m_s] = cs[CS.x_hat_m], cs[CS.v_hat_m_s]
     err = cs[CS.theta_hat_rad] - sample.theta_e_rad

@@ -34,7 +34,8 @@ def substation_loads(params: Params, power: Mapping[str, np.ndarray], *, trains:
     return mx.substation_duty(power["time_s"], power["per_substation_w"], rating_w=w.substation_rating_w,
                               overload_pu=w.substation_overload_pu, overload_s=w.substation_overload_s,
                               trains=trains, headway_s=headway_s, link_floor_pu=params.inverter.undervoltage_trip_pu,
-                              tripped=tripped)
+                              tripped=tripped, instantaneous_s=w.substation_instantaneous_s,
+                              instantaneous_pu=w.substation_instantaneous_pu if w.substation_overload_trip else 0.0)
 
 
 def section_summary(params: Params, cars: Sequence[Mapping[str, np.ndarray]],
