@@ -911,12 +911,12 @@ def release_filtered(time_s: np.ndarray, load: np.ndarray, tau_s: float) -> np.n
         return x.copy()
     dt = np.diff(t, prepend=t[0] - (float(np.median(np.diff(t))) if t.size > 1 else 0.0))
     gain = -np.expm1(-np.maximum(dt, 0.0) / tau_s)
-    out = np.empty_like(x)
-    acc = np.zeros(x.shape[:-1])
     if np.allclose(dt, dt[0], rtol=1e-6, atol=0.0):  # a uniform record: the recursion as an IIR filter
         from scipy.signal import lfilter
 
         return lfilter([gain[0]], [1.0, gain[0] - 1.0], x, axis=-1)
+    out = np.empty_like(x)
+    acc = np.zeros(x.shape[:-1])
     for k in range(t.size):
         acc = acc + gain[k] * (x[..., k] - acc)
         out[..., k] = acc

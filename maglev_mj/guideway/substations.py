@@ -48,7 +48,7 @@ from numba.types import boolean, float64  # noqa: F401  (the bundle's field type
 
 from ..bundles import bundle, index_map, inlined
 
-__all__ = ["SubstationRelay", "RELAY", "RELAY_BINS", "CAUSE_OVERLOAD", "CAUSE_INSTANTANEOUS", "CAUSE_NAMES",
+__all__ = ["SubstationRelay", "RELAY", "RELAY_BINS", "CAUSE_OVERLOAD", "CAUSE_INSTANTANEOUS",
            "substation_relay", "substation_out", "feeding_index",
            "relay_period", "relay_load_w", "substations_out", "window_energy_j"]
 
@@ -61,10 +61,9 @@ RELAY_BINS = 600
 RELAY = index_map("RelayState", ("bin", "trips", "booked_to_s"))
 
 #: ``SubstationRelay.cause`` of a substation that tripped: its overload (the trailing window's mean), its
-#: instantaneous element (the filtered load); 0: not tripped
+#: instantaneous element (the filtered load); 0: not tripped (named in the summary by
+#: :data:`~maglev_mj.metrics.TRIP_ELEMENTS`, in this order)
 CAUSE_OVERLOAD, CAUSE_INSTANTANEOUS = 1.0, 2.0
-#: the cause's name in the summary (:func:`~maglev_mj.metrics.substation_trips`)
-CAUSE_NAMES = {CAUSE_OVERLOAD: "overload", CAUSE_INSTANTANEOUS: "instantaneous"}
 
 
 class SubstationRelay(NamedTuple):

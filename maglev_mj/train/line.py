@@ -318,7 +318,9 @@ class LineSimulation:
         """The substations' protection at line period ``k`` (a chunk's end): each substation's load, summed over the
         trains' relays (:func:`~maglev_mj.guideway.substations.window_energy_j` on each train's clock), against its
         overload limit, and the trains' filtered loads summed (the filter is linear: the sum's filter; a train
-        whose relay booked nothing in the last period counts 0) against its instantaneous limit; one past either
+        whose relay booked nothing in the last period counts 0) against its instantaneous limit (each train's |P|,
+        so one train's braking does not net against another's draw: conservative, as the window's sum is); one
+        past either
         trips, its breaker opening ``wayside.substation_breaker_s`` later for every train (locked out)."""
         t = k * self.period_s
         w = self.params.wayside
