@@ -487,6 +487,12 @@ class ControllerParams:
         "period late), first order without overshoot; none: on the measured current, 26 % overshoot at 400 Hz",
         choices=("predictor", "none"))
     estimator_bandwidth_hz: float = p(8.0, "position observer bandwidth; smooths the 18 mm steps", gt=0)
+    current_following_s: float = p(
+        0.01, "a drive whose current loop has been at its voltage limit this long is taken as not following its "
+        "command (a drive's current-following supervision): the motion observer's thrust model takes that drive's "
+        "measured current until it leaves the limit (a dead section, gates off, a link too low). 10 ms is 50 periods, "
+        "against the at most 6 the loop spends at its limit in a switchover or transient of any nominal run measured "
+        "(docs/guide/controllers.md)", gt=0)
     current_limit_pu: float = p(1.6, "current magnitude limit; inverter transient rating over the drag peak", gt=0)
     liftoff_speed_m_s: float = p(0.0, "speed above which the vertical loop engages; 0 = from the force laws", ge=0)
     lift_assist_pu: float = p(

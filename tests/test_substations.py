@@ -230,6 +230,12 @@ def test_an_overloaded_substation_trips_and_the_vehicle_loses_its_thrust(tripped
     assert np.all(a["thrust_n"][after] == 0.0) and np.all(a["substation_power_w"][after] == 0.0)
     assert np.all(a["feeding_substation"][after] == -1) and np.all(a["substations_out"][after] == 1)
     assert a["substation_trips"][-1] == 1 and a["substation_trips"][before].max() == 0
+    # the controller is not told, but its drives' current loops sit at their voltage limit from the opening on: after
+    # controller.current_following_s (10 ms) the motion observer takes their measured current (none), and its speed
+    # estimate follows the vehicle's coasting within 0.1 m/s (it had run on the commanded thrust, up to 1.03 m/s off,
+    # reset at each mark); nothing before the opening differs
+    late = t > t_trip + BREAKER_S + 0.02
+    assert np.max(np.abs(a["speed_est_m_s"][late] - a["speed_m_s"][late])) < 0.1
     # the stretch dead: the EDS drag and the wheels stop the vehicle short of its trip, and the run says so
     assert a["speed_m_s"][-1] < 0.5 * b["speed_m_s"][-1]
     assert "protection" not in off.summary["sections"]

@@ -200,3 +200,21 @@ def test_the_motion_observer_sees_the_diodes_braking_while_the_gates_are_blocked
     err = np.abs(ch["speed_est_m_s"] - ch["speed_m_s"])
     assert np.max(err[(t >= 7.45) & (t < 8.1)]) < 0.17
     assert np.max(err[(t > 6.5) & (t < 7.45)]) < 0.03
+
+
+@pytest.mark.parametrize("fault", ["power_off", "dc_sag"])
+def test_the_motion_observer_takes_the_measured_current_of_drives_at_their_voltage_limit(fault):
+    """A power loss at cruise (every drive's gates off, no status word says so) and a 30 % sag at top speed (no
+    protection: the drives go on, short of the back-EMF's voltage): the drives' current loops sit at their voltage
+    limit, and after controller.current_following_s the observer takes those drives' measured current. Its speed
+    estimate stays within 0.2 m/s of the truth (measured 0.13 and 0.12); modelling the commanded current it was up
+    to 1.27 and 0.29 m/s off. A check that waits longer than the fault lasts never acts: the old error returns."""
+    over = ({"faults.power_off_s": 7.45} if fault == "power_off"
+            else {"faults.dc_sag_s": 7.75, "faults.dc_sag_fraction": 0.3, "sim.duration_s": 10.5})
+    t0 = next(iter(over.values()))
+    errs = {}
+    for wait_s in (0.01, 100.0):
+        ch, ok, reason = Simulation(load_scenario(BASELINE, {**over, "controller.current_following_s": wait_s})).run()
+        t = ch["time_s"]
+        errs[wait_s] = np.max(np.abs(ch["speed_est_m_s"] - ch["speed_m_s"])[t > t0])
+    assert errs[0.01] < 0.2 and errs[100.0] > 0.25, errs

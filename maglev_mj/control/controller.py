@@ -56,7 +56,7 @@ PROFILE_WAIT_M = 0.25
 #: VectorController.config: the design constants of the kernel
 CONFIG = ("period_s", "gap_sum_m", "i_ref_a", "current_limit_pu", "mass_kg", "kv_1_s", "kx_1_s2", "start_station_m",
           "speed_filter_gain", "yaw_damping_n_m_s", "yaw_rate_filter_gain", "yaw_rate_filter_rad_s",
-          "dc_link_nominal_v", "supply_limit_from_pu", "supply_limit_to_pu", "supply_filter_gain")
+          "dc_link_nominal_v", "supply_limit_from_pu", "supply_limit_to_pu", "supply_filter_gain", "following_periods")
 #: the scalar readings the kernel takes (the arrays come separately)
 SCALAR_READINGS = ("time_s", "position_m", "position_mark_m", "dc_link_v", "gates_blocked")
 #: rows of VectorController.out, per drive: the command for the next period and the current commands
@@ -89,7 +89,8 @@ class VectorKernel(NamedTuple):
     fit the yaw (rad) to the lateral readings, ``yaw_alloc`` (n_drives,) the thrust (N) per drive
     per N m of yaw moment (least squares over the drives' mean lateral positions); outputs ``out``
     (:data:`OUT` rows, n_drives), ``out_vdq_v`` winding voltage dq (n_drives,) complex, ``out_saturated``
-    (n_drives,); ``segment_xy_m`` (n_seg, 2) and ``gap_used_m`` (n_seg,): the gaps the loops use (a
+    (n_drives,), ``saturated_periods`` (n_drives,) how many periods in a row each current loop has been at its voltage
+    limit (the observer's current-following supervision); ``segment_xy_m`` (n_seg, 2) and ``gap_used_m`` (n_seg,): the gaps the loops use (a
     reading out of range replaced by the vertical loop's estimate of that segment's gap); ``sections``
     (:class:`~maglev_mj.control.sections.SectionControl`): with guideway-fixed stator sections the
     drives are the wayside inverters, the vertical loop and the yaw damper work per segment and
@@ -118,6 +119,7 @@ class VectorKernel(NamedTuple):
     out: float64[:, :]
     out_vdq_v: complex128[:]
     out_saturated: boolean[:]
+    saturated_periods: float64[:]
     segment_xy_m: float64[:, :]
     gap_used_m: float64[:]
     sections: SectionControl
@@ -246,16 +248,17 @@ def controller_step(vk, rd, lev_gap_m, lateral_m, line_current_a):
     n_drives = out_vmag.shape[0]
     iq_applied = 0.0
     iq_measured = 0.0  # the q current the drives' sensors give, pu (the observer's model while the gates are blocked)
+    not_following = 0.0  # the measured less the commanded q current of the drives not following their command, pu
     lift_total = 0.0
     to_rotor = complex(math.cos(theta), -math.sin(theta)) / i_fac  # line current -> winding, rotor frame
     ahead = theta + 1.5 * omega * T  # mean rotor angle over the period the command will be applied in
     to_pole = complex(math.cos(ahead), math.sin(ahead)) / v_fac
     v_fac_abs = abs(v_fac)
     if sx.stator.enabled:
-        iq_applied, lift_total, iq_measured = section_currents(
+        iq_applied, lift_total, iq_measured, not_following = section_currents(
             vk, sx, lev_gap_m, line_current_a,
             SectionInputs(position_m, x_hat, v_hat, iq_pu, yaw_moment, omega, dc_link_v, to_rotor, to_pole, gap_sum,
-                          i_ref, T, cc[CC.current_limit_pu]),
+                          i_ref, T, cc[CC.current_limit_pu], cc[CC.following_periods]),
             SectionOutputs(out_vmag, out_angle, out_id, out_iq, out_lift))
         n_drives = 0  # the vehicle-following drives' loop below: none
     a_r = a_l = math.nan  # the winding design whose prediction factor `a` is held (drives of one design share it)
@@ -287,6 +290,8 @@ def controller_step(vk, rd, lev_gap_m, lateral_m, line_current_a):
         # measured current in the estimated rotor frame (winding quantity)
         i_w = line_current_a[k] * to_rotor
         iq_measured += i_w.imag / i_ref * share
+        if vk.saturated_periods[k] >= cc[CC.following_periods]:  # at its voltage limit for a while: not following
+            not_following += (i_w.imag / i_ref - iq_k) * share
         psi = th_pu_k * share / (1.5 * WAVENUMBER_PER_M * i_ref)
         v_max = dc_link_v * share / _SQRT3 * v_fac_abs
         if cur[4, k] > 0.5 and not (cur[3, k] == a_r and cur[2, k] == a_l):
@@ -298,6 +303,7 @@ def controller_step(vk, rd, lev_gap_m, lateral_m, line_current_a):
         vk.current_last_v[k] = v_dq
         vk.out_vdq_v[k] = v_dq
         vk.out_saturated[k] = sat
+        vk.saturated_periods[k] = vk.saturated_periods[k] + 1.0 if sat else 0.0
         v_pole = v_dq * to_pole
         out_vmag[k] = math.sqrt(v_pole.real * v_pole.real + v_pole.imag * v_pole.imag)
         out_angle[k] = cmath.phase(v_pole)
@@ -305,9 +311,12 @@ def controller_step(vk, rd, lev_gap_m, lateral_m, line_current_a):
     # observer's model acceleration: the thrust actually commanded, less the drag estimate; while the inverters' status
     # says their gates are blocked, the thrust of the current measured instead (none was commanded into the windings,
     # but their diodes conduct into a link below the back-EMF's peak and brake: 46 kN on the test vehicle in a dip
-    # to half its link at 10 m/s, 170 kN on a full-size car at 44 m/s)
+    # to half its link at 10 m/s, 170 kN on a full-size car at 44 m/s); and of each drive whose current loop has been
+    # at its voltage limit for controller.current_following_s, its measured current (a dead section, gates off, a link
+    # too low: the command no longer reaches the winding)
     drag_signed = drag_hat if v_hat >= 0 else -drag_hat
-    iq_model = iq_measured if rd[RD.gates_blocked] > 0.5 else iq_applied
+    iq_model = iq_measured if rd[RD.gates_blocked] > 0.5 else (
+        iq_applied + not_following if not_following != 0.0 else iq_applied)
     cs[CS.accel_model_m_s2] = (iq_model * th_pu_total - drag_signed) / cc[CC.mass_kg]
     cs[CS.x_hat_m], cs[CS.v_hat_m_s], cs[CS.theta_hat_rad] = x_hat, v_hat, theta
     cs[CS.x_ref_m], cs[CS.v_ref_m_s], cs[CS.a_ref_m_s2] = x_ref, v_ref, a_ref
@@ -487,7 +496,8 @@ class VectorController:
                                    dc_link_nominal_v=float(stator_map(params).dc_link_v) if params.lsm.stator ==
                                    "sections" else params.inverter.dc_link_v,
                                    supply_limit_from_pu=c.supply_limit_from_pu, supply_limit_to_pu=c.supply_limit_to_pu,
-                                   supply_filter_gain=1.0 - math.exp(-2.0 * math.pi * c.supply_limit_filter_hz * T))
+                                   supply_filter_gain=1.0 - math.exp(-2.0 * math.pi * c.supply_limit_filter_hz * T),
+                                   following_periods=float(max(1, round(c.current_following_s / T))))
         pr = params.profile
         self.recovery_config = named_vector(
             RC, speed_error_m_s=c.recovery_speed_error_m_s, position_error_m=c.recovery_position_error_m,
@@ -515,7 +525,7 @@ class VectorController:
             current_last_v=self.cur_last, current_command_a=self.current_command_a,
             current_offset_a=self.current_offset_a, connection=self.fac,
             yaw_fit=self.yaw_fit, yaw_alloc=self.yaw_alloc, out=self.out, out_vdq_v=self.v_dq,
-            out_saturated=self.saturated, segment_xy_m=_read_only(segment_xy_m),
+            out_saturated=self.saturated, saturated_periods=np.zeros(n_out), segment_xy_m=_read_only(segment_xy_m),
             gap_used_m=np.zeros(self.n_seg),
             sections=section_control(self.stator, position_m=initial_position_m),
             recovery_config=self.recovery_config, recovery_state=np.zeros(len(REC_STATE)))

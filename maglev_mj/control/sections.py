@@ -71,8 +71,8 @@ class SectionInputs(NamedTuple):
     motion observer's ``x_hat_m``, ``v_hat_m_s``; the velocity loop's ``iq_pu`` and the yaw damper's
     ``yaw_moment_n_m``; the angle observer's electrical speed ``omega_rad_s``; the ``dc_link_v`` reading;
     ``to_rotor`` (line current -> winding, rotor frame) and ``to_pole`` (winding voltage -> pole voltage,
-    at the period's mean rotor angle ahead); the design constants ``gap_sum_m``, ``i_ref_a``, ``period_s``
-    and the current limit ``limit_pu``."""
+    at the period's mean rotor angle ahead); the design constants ``gap_sum_m``, ``i_ref_a``, ``period_s``,
+    the current limit ``limit_pu`` and ``following_periods`` (``controller.current_following_s`` in periods)."""
 
     position_m: float64
     x_hat_m: float64
@@ -87,6 +87,7 @@ class SectionInputs(NamedTuple):
     i_ref_a: float64
     period_s: float64
     limit_pu: float64
+    following_periods: float64
 
 
 class SectionOutputs(NamedTuple):
@@ -139,10 +140,12 @@ def section_currents(vk, sx, lev_gap_m, line_current_a, inp, outs):
     ``vk``: :class:`~maglev_mj.control.controller.VectorKernel`; ``sx``: its
     :class:`SectionControl`; ``lev_gap_m`` (n_seg,) the gaps the loops use, ``line_current_a`` (2N,)
     complex the inverters' line currents; ``inp``: :class:`SectionInputs`. Writes ``outs``
-    (:class:`SectionOutputs`), ``vk.out_vdq_v``, ``vk.out_saturated``. Returns ``(iq_applied_pu,
-    lift_total_n, iq_measured_pu)``: the mean q current the segments see as commanded (for the observer's model)
-    and the commanded active force, and the same mean q current as the inverters' sensors measure it (the
-    observer's model while the gates are blocked).
+    (:class:`SectionOutputs`), ``vk.out_vdq_v``, ``vk.out_saturated``, ``vk.saturated_periods``. Returns
+    ``(iq_applied_pu, lift_total_n, iq_measured_pu, not_following_pu)``: the mean q current the segments see as
+    commanded (for the observer's model) and the commanded active force, the same mean q current as the inverters'
+    sensors measure it (the observer's model while the gates are blocked), and the measured less the commanded
+    share of the inverters whose loops have been at their voltage limit for ``controller.current_following_s``
+    (the observer's model takes their measured current).
     """
     position_m, x_hat_m, v_hat_m_s, iq_pu = inp.position_m, inp.x_hat_m, inp.v_hat_m_s, inp.iq_pu
     yaw_moment, omega, dc_link_v, to_rotor, to_pole = (inp.yaw_moment_n_m, inp.omega_rad_s, inp.dc_link_v,
@@ -198,7 +201,8 @@ def section_currents(vk, sx, lev_gap_m, line_current_a, inp, outs):
     _solve_spd(a, b, nd)
     v_fac_abs = abs(vk.connection[0])
     v_max = dc_link_v / _SQRT3 * v_fac_abs
-    lift_total = iq_measured = 0.0
+    lift_total = iq_measured = not_following = 0.0
+    n_following = inp.following_periods
     for j in range(nd):
         id_pu, iq_j = b[j].real, b[j].imag
         given = vk.current_command_a[j]
@@ -220,13 +224,17 @@ def section_currents(vk, sx, lev_gap_m, line_current_a, inp, outs):
         psi /= 1.5 * WAVENUMBER_PER_M * i_ref
         if sx.changed[j]:  # a new section: its loop starts afresh
             cur_int[j] = 0j
+            vk.saturated_periods[j] = 0.0
         i_w = line_current_a[j] * to_rotor
         iq_measured += wj * i_w.imag  # the segments' mean measured q current, summed by inverter (below)
+        if vk.saturated_periods[j] >= n_following:  # at its voltage limit for a while: not following its command
+            not_following += wj * (i_w.imag / i_ref - iq_j)
         v_dq, cur_int[j], sat = current_update(cur[0, j], cur[1, j], cur[2, j], cur[3, j], T, cur[4, j], cur_int[j],
                                                vk.current_last_v[j], i_cmd, i_w, omega, psi, v_max)
         vk.current_last_v[j] = v_dq
         vk.out_vdq_v[j] = v_dq
         vk.out_saturated[j] = sat
+        vk.saturated_periods[j] = vk.saturated_periods[j] + 1.0 if sat else 0.0
         v_pole = v_dq * to_pole
         out_vmag[j] = math.sqrt(v_pole.real * v_pole.real + v_pole.imag * v_pole.imag)
         out_angle[j] = cmath.phase(v_pole)
@@ -236,4 +244,4 @@ def section_currents(vk, sx, lev_gap_m, line_current_a, inp, outs):
         for j in range(nd):
             q += w[j, i] * b[j].imag
         iq_applied += q * share
-    return iq_applied, lift_total, iq_measured * share / i_ref
+    return iq_applied, lift_total, iq_measured * share / i_ref, not_following * share
