@@ -355,6 +355,13 @@ def test_follower_consist_runs_its_own_train_bit_for_bit(consist_line):
     _alone_is_in_line(TrainSimulation, p, line)
 
 
+def _line_power(line, per_train):
+    """:func:`~maglev_mj.metrics.line_power` of a line's trains' records (``per_train``), on the line's clock."""
+    return mx.line_power([{"time_s": ch["time_s"] + line.offset_s(i), "station_m": ch["station_m"],
+                           "substation_power_w": ch["substation_power_w"]} for i, ch in enumerate(per_train)],
+                         substation_spacing_m=line.blocks.spacing_m)
+
+
 def test_a_lines_substation_protection_trips_on_both_trains_load(short_line):
     """The short line's one substation, rated so that one train alone stays within its short-time limit (2 pu of
     100 kW for 4 s: the leader's most is 137 kW) but the two together do not (272 kW): the line's protection, summing
@@ -362,9 +369,7 @@ def test_a_lines_substation_protection_trips_on_both_trains_load(short_line):
     and the record's sampling), for both trains: neither has thrust after it, and the line's trip is not done."""
     p, line, _, _ = short_line
     per_train = [s.channels() for s in line.sims]
-    power = mx.line_power([{"time_s": ch["time_s"] + line.offset_s(i), "station_m": ch["station_m"],
-                            "substation_power_w": ch["substation_power_w"]} for i, ch in enumerate(per_train)],
-                          substation_spacing_m=line.blocks.spacing_m)
+    power = _line_power(line, per_train)
     limit = 2 * 1e5
     mean = mx.trailing_mean(power["time_s"], np.abs(power["per_substation_w"][0]), 4.0)
     alone = mx.trailing_mean(per_train[0]["time_s"], np.abs(per_train[0]["substation_power_w"]), 4.0)
@@ -392,16 +397,6 @@ def test_a_lines_substation_protection_trips_on_both_trains_load(short_line):
                                                    "open_s": t_trip + BREAKER_S}]
 
 
-def _filtered(t, x, tau_s=0.02):
-    """``x`` sampled at ``t`` through the instantaneous element's first-order filter."""
-    out, acc = np.empty_like(x), 0.0
-    gain = 1.0 - math.exp(-float(t[1] - t[0]) / tau_s)
-    for k in range(x.size):
-        acc += gain * (x[k] - acc)
-        out[k] = acc
-    return out
-
-
 def test_a_lines_instantaneous_element_trips_on_both_trains_filtered_load(short_line):
     """Each train alone draws at most 2.2 pu of a 100 kW substation through the release's 20 ms filter; the two
     together reach 4.3 pu as the follower starts under the leader's braking. At 3.5 pu (the 3 pu overload for the
@@ -410,14 +405,12 @@ def test_a_lines_instantaneous_element_trips_on_both_trains_filtered_load(short_
     thrust once the breaker has opened."""
     p, line, _, _ = short_line
     per_train = [s.channels() for s in line.sims]
-    power = mx.line_power([{"time_s": ch["time_s"] + line.offset_s(i), "station_m": ch["station_m"],
-                            "substation_power_w": ch["substation_power_w"]} for i, ch in enumerate(per_train)],
-                          substation_spacing_m=line.blocks.spacing_m)
+    power = _line_power(line, per_train)
     limit = 3.5 * 1e5
     for ch in per_train:
-        assert np.max(_filtered(ch["time_s"], np.abs(ch["substation_power_w"]))) < 0.8 * limit
+        assert np.max(mx.release_filtered(ch["time_s"], np.abs(ch["substation_power_w"]), 0.02)) < 0.8 * limit
     t_line = power["time_s"]
-    both = _filtered(t_line, np.abs(power["per_substation_w"][0]))
+    both = mx.release_filtered(t_line, np.abs(power["per_substation_w"][0]), 0.02)
     steps = np.isclose(np.round(t_line / 0.1) * 0.1, t_line, atol=1e-6)  # the lockstep's steps on the line's clock
     earliest = float(t_line[steps & (both > 0.95 * limit)][0])
     latest = float(t_line[steps & (both > 1.05 * limit)][0])

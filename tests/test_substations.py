@@ -272,13 +272,8 @@ def test_the_instantaneous_element_trips_the_start_before_the_overload_would(tri
     on = run_scenario(BASELINE, over)
     prot = on.summary["sections"]["protection"]
     assert prot["trips"] == 1 and prot["tripped"][0]["element"] == "instantaneous", prot
-    t, p = off.channels["time_s"], np.abs(off.channels["substation_power_w"])
-    dt = float(t[1] - t[0])
-    f = np.empty_like(p)
-    acc = 0.0
-    for k in range(p.size):  # the release's filter on the record
-        acc += (1.0 - math.exp(-dt / 0.02)) * (p[k] - acc)
-        f[k] = acc
+    t = off.channels["time_s"]
+    f = mx.release_filtered(t, np.abs(off.channels["substation_power_w"]), 0.02)  # the release's filter on the record
     crossing = float(t[np.argmax(f > 3.5 * 5e4)])
     assert prot["first_trip_s"] == pytest.approx(crossing, abs=5e-3)
     assert prot["first_trip_s"] < overload.summary["sections"]["protection"]["first_trip_s"] - 0.1
