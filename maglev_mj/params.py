@@ -456,6 +456,18 @@ class InverterParams:
         1.0, "how long the link must stand there before the automatic restart; traction converters restart 0.5-2 s "
         "after their supply returns; 0 = latched: the gates stay blocked to the end of the run (a trip that needs a "
         "reset)", ge=0)
+    safe_state: str = p(
+        "freewheel", "what a drive's terminals do while its gates are off (a fault, a power loss) or blocked by its "
+        "protection: freewheel: every switch off, the currents fall through the diodes into the link, which "
+        "rectify the back-EMF once its line peak exceeds the link (uncontrolled generation); short_circuit: the "
+        "lower three switches on (the active short circuit, the usual safe state of a PM drive at speed: no "
+        "power into the link, the current the back-EMF drives through the winding alone) (docs/guide/faults.md)",
+        choices=("freewheel", "short_circuit"))
+    short_circuit_above_m_s: float = p(
+        0.0, "with safe_state short_circuit: short only above this speed, freewheel below (the hybrid safe state: "
+        "the short's braking grows as the speed falls, to its peak at w = R / L, 2.3 m/s on the test vehicle, so "
+        "below some speed the diodes are the gentler state); the drive knows its electrical frequency (taken as "
+        "the true one); 0 = short at every speed", ge=0)
 
 
 @dataclass
@@ -648,6 +660,18 @@ class FaultParams:
         "diodes into the DC link until zero; 0 = never", ge=0)
     drive_off_s: float = p(0.0, "one drive's gates off from this time (its inverter trips); 0 = never", ge=0)
     drive_off_index: int = p(0, "which drive trips (0 = left front with segment drives)", ge=0)
+    short_circuit_s: float = p(
+        0.0, "one drive's terminals shorted, all three phases, from this time: a switch failed short, which the "
+        "drive's protection answers by turning on the two healthy switches of its side (the symmetrical active "
+        "short circuit); the winding's current is then the back-EMF's alone, braking and (id < 0) lifting; "
+        "0 = never (docs/guide/faults.md)", ge=0)
+    short_circuit_index: int = p(
+        0, "which drive is shorted (0 = left front with segment drives; with stator sections a wayside inverter, "
+        "shorting each section it is switched to); -1 = every drive", ge=-1)
+    short_circuit_duration_s: float = p(
+        0.0, "how long the short lasts: then the drive's output contactor opens (the winding open, no current, "
+        "its stored energy spent in the contactor's arc); a vacuum contactor opens in 30-100 ms after its trip "
+        "command; 0 = to the end of the run", ge=0)
     gap_sensor_fault_s: float = p(0.0, "one levitation gap sensor fails at this time; 0 = never", ge=0)
     gap_sensor_index: int = p(0, "which segment's gap sensor fails (0 = left front)", ge=0)
     gap_sensor_mode: str = p(
@@ -1247,6 +1271,13 @@ def _check_faults(pr: Params, bad) -> None:
         n_drives = 2 * max(pr.lsm.inverters_per_side, 2)
     if f.drive_off_index >= n_drives:
         raise bad("faults.drive_off_index", f.drive_off_index, f"must be below the number of drives ({n_drives})")
+    inv = pr.inverter
+    if inv.short_circuit_above_m_s > 0 and inv.safe_state != "short_circuit":
+        raise bad("inverter.short_circuit_above_m_s", inv.short_circuit_above_m_s,
+                  f'needs inverter.safe_state = "short_circuit", not "{inv.safe_state}"')
+    if f.short_circuit_index >= n_drives:
+        raise bad("faults.short_circuit_index", f.short_circuit_index,
+                  f"must be below the number of drives ({n_drives}), or -1 for every drive")
     if f.gap_sensor_index >= n_seg:
         raise bad("faults.gap_sensor_index", f.gap_sensor_index, f"must be below the number of segments ({n_seg})")
     if f.inverter_failed_level >= pr.inverter.levels:

@@ -414,6 +414,12 @@ FAULT_SETS = {
     "crosswind_gust": {"wind.speed_m_s": 5.0, "wind.gust_peak_m_s": -30.0, "wind.gust_start_s": 0.2,
                        "wind.gust_rise_s": 0.1, "wind.gust_hold_s": 0.1, "wind.pressure_centre_ahead_m": 0.5,
                        "wind.turbulence_intensity": 0.2},
+    # a drive shorted (drive/faults.py) and its contactor opened 0.2 s later; another drive's gates off with the
+    # active short circuit as its safe state from 0.04 m/s (the diodes below: reached at 0.27 s)
+    "short_circuit_and_safe_state": {"profile.start_delay_s": 0.0, "faults.short_circuit_s": 0.1,
+                                     "faults.short_circuit_index": 2, "faults.short_circuit_duration_s": 0.2,
+                                     "faults.drive_off_s": 0.2, "faults.drive_off_index": 1,
+                                     "inverter.safe_state": "short_circuit", "inverter.short_circuit_above_m_s": 0.04},
 }
 
 
@@ -462,6 +468,11 @@ def test_engines_agree_bit_for_bit_under_faults(name):
         np.testing.assert_allclose(a["wind_side_force_n"][hold], -0.5 * 1.225 * 12.0 * w ** 2, rtol=1e-6)
         before = a["time_s"] < 0.2
         assert np.min(a["lateral_mean_m"][hold]) < np.min(a["lateral_mean_m"][before]) - 1e-4  # pushed toward -n
+    if name == "short_circuit_and_safe_state":  # the back-EMF drove the shorted windings, the opened one carries none
+        t, shorted, opened = a["time_s"], a["drive_iq_a/right_0"], a["drive_iq_a/left_1"]
+        assert np.all(shorted[t > 0.3] == 0.0) and np.max(np.abs(shorted[(t > 0.15) & (t < 0.3)])) > 20.0
+        assert np.max(np.abs(opened[(t > 0.21) & (t < 0.25)])) == 0.0  # off, below 0.04 m/s: the diodes block
+        assert np.max(np.abs(opened[t > 0.3])) > 20.0  # off, shorted above it: its current is the back-EMF's
     if "faults.power_off_s" in FAULT_SETS[name]:  # the faults acted: the currents fell to zero after the gates went off
         after = a["time_s"] > 0.45
         assert np.max(np.abs(a["drive_iq_a/left_0"][after])) == 0.0

@@ -16,7 +16,7 @@ from ..bundles import bundle, index_map
 from ..guideway.stator import StatorMap, initial_sections, placeholder_map
 from ..params import FaultParams, InverterParams
 from .faults import DriveFaults, drive_faults
-from .lsm import DELTA_CURRENT_FACTOR, LSM
+from .lsm import DELTA_CURRENT_FACTOR, LSM, WAVENUMBER_PER_M
 from .protection import UV
 
 __all__ = ["DriveBank", "APPLIED", "drive_bank", "bus_droop_per_w"]
@@ -45,7 +45,9 @@ class DriveBank(NamedTuple):
 
     The undervoltage protection (``inverter.undervoltage_*``, :mod:`maglev_mj.drive.protection`): its trip and
     restart levels (pu of ``dc_link_v``; trip 0: none), its restart time (s; 0: latched) and ``uv_state``
-    (:data:`~maglev_mj.drive.protection.UV` entries, advanced in place).
+    (:data:`~maglev_mj.drive.protection.UV` entries, advanced in place). ``safe_short``: a drive whose gates are
+    off shorts its terminals (``inverter.safe_state = "short_circuit"``) rather than freewheeling, at electrical speeds
+    of ``safe_short_min_omega`` (rad/s) and above (``inverter.short_circuit_above_m_s``).
     """
 
     drive_of_segment: int64[:]
@@ -72,6 +74,8 @@ class DriveBank(NamedTuple):
     uv_restart_pu: float64
     uv_restart_s: float64
     uv_state: float64[:]
+    safe_short: boolean
+    safe_short_min_omega: float64
 
 
 def drive_bank(lsms: Sequence[LSM], inverter: InverterParams, *, drive_of_segment: np.ndarray,
@@ -106,7 +110,9 @@ def drive_bank(lsms: Sequence[LSM], inverter: InverterParams, *, drive_of_segmen
         changed=np.zeros(len(section), np.bool_), weights=np.zeros((len(section), n_seg)),
         bus_droop_per_w=float(bus_droop_per_w) if on else 0.0, bus_w=np.zeros(2), bus_roll=True,
         uv_trip_pu=float(inverter.undervoltage_trip_pu), uv_restart_pu=float(inverter.undervoltage_restart_pu),
-        uv_restart_s=float(inverter.undervoltage_restart_s), uv_state=np.zeros(len(UV)))
+        uv_restart_s=float(inverter.undervoltage_restart_s), uv_state=np.zeros(len(UV)),
+        safe_short=inverter.safe_state == "short_circuit",
+        safe_short_min_omega=float(WAVENUMBER_PER_M * inverter.short_circuit_above_m_s))
 
 
 def bus_droop_per_w(params) -> float:

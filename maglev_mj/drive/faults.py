@@ -28,6 +28,26 @@ DC-link reading.
 
 A failed level (``faults.inverter_level_fault_s``, ``inverter_failed_level``): passed to
 :func:`~maglev_mj.drive.inverter.inverter_period` of every drive from then on.
+
+A short circuit (``faults.short_circuit_s``, ``short_circuit_index``, -1 every drive; and, for a drive whose gates
+are off, ``inverter.safe_state = "short_circuit"``, above ``inverter.short_circuit_above_m_s``): the three terminals
+tied together, so the pole-voltage vector is zero, and the winding's in either connection. The back-EMF alone drives
+the winding current, ``L di/dt = -(R + j w L) i - j w psi``, integrated exactly like any period
+(:func:`short_circuit_period`). It tends to :func:`short_circuit_current`, ``C = -j w psi / (R + j w L)``:
+
+* at speed (``w L >> R``) nearly all d-axis, ``-psi / L``, the characteristic current (3.4 pu on the test vehicle
+  and the full-size car at their cruise gaps); it weakens the magnets' field, and id < 0 lifts by EQ5;
+* its q-axis part ``-w R psi / (R^2 + w^2 L^2)`` brakes, and steady the braking power is the copper loss; it peaks
+  at ``w = R / L`` (2.3 m/s on both vehicles) and falls as ``1/v`` above;
+* a sudden short overshoots: from no current, about ``|C| (1 + exp(-pi R / (w L)))`` just before half an
+  electrical period (1.5 of it at 10 m/s on the test vehicle, towards 2 as ``w L / R`` grows), decaying with
+  ``L / R`` (30 ms).
+
+No power flows into the DC link. This is the symmetrical three-phase short: a protection that turns one failed
+switch into it is assumed (the asymmetric one-leg short, and the magnets' demagnetisation under the d-axis current,
+are not modelled). After ``faults.short_circuit_duration_s`` the drive's output contactor opens
+(:func:`open_period`): no current from then on, its stored energy ``0.75 L |i|^2`` booked as copper loss (the
+contactor's arc), the terminals following the back-EMF.
 """
 
 from __future__ import annotations
@@ -38,12 +58,17 @@ from typing import NamedTuple
 import numba
 from numba.types import float64, int64  # noqa: F401  (the bundle's field types)
 
-from ..bundles import bundle, inlined
+from ..bundles import bundle, index_map, inlined
 from ..params import FaultParams
 from .inverter import _LEG_WEIGHT
 from .lsm import lsm_step
 
-__all__ = ["DriveFaults", "drive_faults", "drive_is_off", "dc_link_now_v", "failed_level_now", "freewheel_period"]
+__all__ = ["DriveFaults", "drive_faults", "drive_is_off", "dc_link_now_v", "failed_level_now", "freewheel_period",
+           "TERMINALS", "terminal_state", "short_circuit_period", "open_period", "short_circuit_current"]
+
+#: what a drive's terminals do over a period (:func:`terminal_state`): its inverter switches the controller's
+#: command; its gates off, the diodes; shorted, all three tied; its output contactor open, no current
+TERMINALS = index_map("Terminals", ("switching", "diodes", "shorted", "open"))
 
 _SQRT3 = math.sqrt(3.0)
 _A_CONJ = complex(-0.5, -0.5 * _SQRT3)  # exp(-j 2 pi/3)
@@ -60,6 +85,9 @@ class DriveFaults(NamedTuple):
     dc_sag_duration_s: float64
     level_fault_s: float64
     failed_level: int64
+    short_s: float64
+    short_index: int64
+    short_open_s: float64
 
 
 def drive_faults(f: FaultParams) -> DriveFaults:
@@ -67,7 +95,9 @@ def drive_faults(f: FaultParams) -> DriveFaults:
     return bundle(DriveFaults, power_off_s=f.power_off_s, drive_off_s=f.drive_off_s, drive_off_index=f.drive_off_index,
                   dc_sag_s=f.dc_sag_s, dc_sag_fraction=f.dc_sag_fraction, dc_sag_duration_s=f.dc_sag_duration_s,
                   level_fault_s=f.inverter_level_fault_s,
-                  failed_level=f.inverter_failed_level)
+                  failed_level=f.inverter_failed_level, short_s=f.short_circuit_s, short_index=f.short_circuit_index,
+                  short_open_s=(f.short_circuit_s + f.short_circuit_duration_s
+                                if f.short_circuit_s > 0 and f.short_circuit_duration_s > 0 else 0.0))
 
 
 @inlined
@@ -129,3 +159,45 @@ def freewheel_period(r, l, vfac, ifac, i0, theta_e, omega_e, psi_wb, dc_link_v, 
     if (i_end * i0.conjugate()).real <= 0.0 and emf_ll < dc_link_v:
         i_end = 0j  # the current reached zero within the period: the diodes block
     return i_end, i_mean, e_in, e_loss, e_gap, 1
+
+
+@inlined
+def terminal_state(df, safe_short, safe_short_min_omega, omega_e, blocked, j, time_s):
+    """What drive ``j``'s terminals do in the period starting at ``time_s`` (a :data:`TERMINALS` entry): shorted by
+    ``faults.short_circuit_*`` (open once its contactor has opened); gates off by a fault or ``blocked`` by the
+    protection: the diodes, or shorted with ``safe_short`` (``inverter.safe_state = "short_circuit"``) at an
+    electrical speed ``|omega_e|`` of ``safe_short_min_omega`` (rad/s) or more; else switching."""
+    if df.short_s > 0.0 and time_s >= df.short_s and (df.short_index < 0 or j == df.short_index):
+        if df.short_open_s > 0.0 and time_s >= df.short_open_s:
+            return TERMINALS.open
+        return TERMINALS.shorted
+    if blocked or drive_is_off(df, j, time_s):
+        return TERMINALS.shorted if safe_short and abs(omega_e) >= safe_short_min_omega else TERMINALS.diodes
+    return TERMINALS.switching
+
+
+@inlined
+def short_circuit_period(r, l, vfac, i0, theta_e, omega_e, psi_wb, period_s, dts, vs, memo):
+    """One period of a drive with its terminals shorted (model: module docstring): zero volts over the period, the
+    exact step of :func:`~maglev_mj.drive.lsm.lsm_step`. Arguments and returns as :func:`freewheel_period`."""
+    dts[0] = period_s
+    vs[0] = 0j
+    i_end, i_mean, e_in, e_loss, e_gap, _ = lsm_step(r, l, vfac, i0, theta_e, omega_e, psi_wb, dts, vs, 1, memo)
+    return i_end, i_mean, e_in, e_loss, e_gap, 1
+
+
+@inlined
+def open_period(l, vfac, i0, theta_e, omega_e, psi_wb, period_s, dts, vs):
+    """One period of a drive whose output contactor is open: no current; the stored energy ``0.75 L |i0|^2`` the
+    opening found is spent (returned as copper loss: the arc), the terminals follow the back-EMF. Returns as
+    :func:`freewheel_period`."""
+    dts[0] = period_s
+    vs[0] = 1j * omega_e * psi_wb * complex(math.cos(theta_e), math.sin(theta_e)) / vfac
+    return 0j, 0j, 0.0, 0.75 * l * (i0.real * i0.real + i0.imag * i0.imag), 0.0, 1
+
+
+def short_circuit_current(r_ohm: float, l_h: float, psi_wb: float, omega_e: float) -> complex:
+    """The steady current (A, rotor frame, ``id + j iq``) of a winding shorted at its terminals, at a constant
+    electrical speed ``omega_e`` (rad/s): ``-j w psi / (R + j w L)`` (module docstring; its braking thrust is
+    :func:`~maglev_mj.drive.lsm.thrust_n` of its imaginary part)."""
+    return -1j * omega_e * psi_wb / complex(r_ohm, omega_e * l_h)

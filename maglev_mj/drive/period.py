@@ -9,7 +9,7 @@ from __future__ import annotations
 
 
 from .bank import APPLIED
-from .faults import drive_is_off, freewheel_period
+from .faults import TERMINALS, freewheel_period, open_period, short_circuit_period, terminal_state
 from .inverter import inverter_period
 from .lsm import lsm_step
 from .protection import gates_blocked
@@ -21,7 +21,8 @@ __all__ = ["drive_period"]
 @inlined
 def drive_period(db, sc, j, r_ohm, l_h, psi, theta, omega, vdc, failed, t, T):
     """Drive ``j`` over one period: its inverter (the applied command; gates off by a fault or blocked by the
-    undervoltage protection: the diodes) and the exact dq step of its winding (``r_ohm``, ``l_h``, back-EMF
+    undervoltage protection: the diodes, or the short of ``inverter.safe_state``; shorted, or its contactor open:
+    :func:`~maglev_mj.drive.faults.terminal_state`) and the exact dq step of its winding (``r_ohm``, ``l_h``, back-EMF
     constant ``psi`` Wb, DC link ``vdc`` V).
 
     ``sc``: the loop's :class:`~maglev_mj.engine.loop_state.LoopScratch` (its interval work arrays).
@@ -31,14 +32,21 @@ def drive_period(db, sc, j, r_ohm, l_h, psi, theta, omega, vdc, failed, t, T):
     i_dq, applied = db.i_dq_a, db.applied
     dts, vs, poles, memo, i_mean, v_mean = sc.interval_s, sc.interval_v, sc.interval_levels, sc.interval_memo, \
         sc.i_mean_a, sc.v_mean_v
-    if gates_blocked(db) or drive_is_off(db.faults, j, t):
-        i_end, i_avg, e_in, e_loss, e_gap, n_iv = freewheel_period(
-            r_ohm, l_h, db.voltage_factor, db.current_factor, i_dq[j], theta, omega, psi, vdc, T, dts, vs, memo)
-    else:
+    terminals = terminal_state(db.faults, db.safe_short, db.safe_short_min_omega, omega, gates_blocked(db), j, t)
+    if terminals == TERMINALS.switching:
         n_iv, _, _ = inverter_period(db.switched, db.levels, applied[APPLIED.v_mag_v, j],
                                      applied[APPLIED.angle_rad, j], vdc, T, dts, vs, poles, failed)
         i_end, i_avg, e_in, e_loss, e_gap, _ = lsm_step(r_ohm, l_h, db.voltage_factor, i_dq[j], theta, omega, psi,
                                                         dts, vs, n_iv, memo)
+    elif terminals == TERMINALS.diodes:
+        i_end, i_avg, e_in, e_loss, e_gap, n_iv = freewheel_period(
+            r_ohm, l_h, db.voltage_factor, db.current_factor, i_dq[j], theta, omega, psi, vdc, T, dts, vs, memo)
+    elif terminals == TERMINALS.shorted:
+        i_end, i_avg, e_in, e_loss, e_gap, n_iv = short_circuit_period(
+            r_ohm, l_h, db.voltage_factor, i_dq[j], theta, omega, psi, T, dts, vs, memo)
+    else:
+        i_end, i_avg, e_in, e_loss, e_gap, n_iv = open_period(l_h, db.voltage_factor, i_dq[j], theta, omega, psi, T,
+                                                              dts, vs)
     i_dq[j] = i_end
     i_mean[j] = i_avg
     acc = 0j

@@ -23,7 +23,8 @@ from ..control.controller import CS, OUTPUTS, STATUS, VectorController
 from ..control.profile import Profile
 from ..control.protocol import CommandError, Readings, check_command
 from ..drive.bank import APPLIED
-from ..drive.faults import dc_link_now_v, drive_is_off, failed_level_now, freewheel_period
+from ..drive.faults import (TERMINALS, dc_link_now_v, failed_level_now, freewheel_period, open_period,
+                            short_circuit_period, terminal_state)
 from ..drive.protection import gates_blocked, undervoltage_update
 from ..drive.lsm import interval_memo, lsm_step
 from ..drive import sections as _sections
@@ -158,6 +159,25 @@ class ReferenceLoop:
         state[LS.time_s] = t
         return reason
 
+    def _terminals(self, db, j: int, omega: float) -> int:
+        """Drive ``j``'s :data:`~maglev_mj.drive.faults.TERMINALS` state this period (electrical speed ``omega``)."""
+        return terminal_state(db.faults, db.safe_short, db.safe_short_min_omega, omega, gates_blocked.py_func(db), j,
+                              self._t)
+
+    def _off_period(self, terminals: int, r_ohm: float, l_h: float, db, i0: complex, theta: float, omega: float,
+                    psi: float, vdc: float, T: float) -> tuple:
+        """A period of a drive not switching (the diodes, shorted, or its contactor open), the pole-voltage
+        interval into ``_fw_dts[0]``, ``_fw_vs[0]``; ``(i_end, i_mean, e_in, e_loss, e_gap)``."""
+        if terminals == TERMINALS.diodes:
+            res = freewheel_period(r_ohm, l_h, db.voltage_factor, db.current_factor, i0, theta, omega, psi, vdc, T,
+                                   self._fw_dts, self._fw_vs, self._fw_memo)
+        elif terminals == TERMINALS.shorted:
+            res = short_circuit_period(r_ohm, l_h, db.voltage_factor, i0, theta, omega, psi, T, self._fw_dts,
+                                       self._fw_vs, self._fw_memo)
+        else:
+            res = open_period(l_h, db.voltage_factor, i0, theta, omega, psi, T, self._fw_dts, self._fw_vs)
+        return res[:5]
+
     def _drives(self, sim, theta: float, omega: float, T: float) -> tuple[float, float]:
         """Every inverter and LSM over the period (the previous command); per-segment currents
         into ``_id_seg``, ``_iq_seg``; returns (power, copper loss) in W."""
@@ -172,11 +192,11 @@ class ReferenceLoop:
         applied = db.applied
         for j, (inv, lsm) in enumerate(zip(sim.inverters, sim.lsm)):
             psi = psi_d[j] / (1.5 * WAVENUMBER_PER_M * self._i_ref)
-            if gates_blocked.py_func(db) or drive_is_off(db.faults, j, self._t):  # gates off: the diodes
-                i_end, i_avg, e_in, e_loss, e_gap, _ = freewheel_period(
-                    lsm.params.resistance_ohm, lsm.params.inductance_h, db.voltage_factor, db.current_factor,
-                    lsm.i_dq, theta, omega, psi, self._vdc * sim.share[j], T, self._fw_dts, self._fw_vs,
-                    self._fw_memo)
+            terminals = self._terminals(db, j, omega)
+            if terminals != TERMINALS.switching:  # gates off (the diodes), shorted or open
+                i_end, i_avg, e_in, e_loss, e_gap = self._off_period(
+                    terminals, lsm.params.resistance_ohm, lsm.params.inductance_h, db, lsm.i_dq, theta, omega, psi,
+                    self._vdc * sim.share[j], T)
                 lsm.i_dq = complex(i_end)
                 intervals = [(float(self._fw_dts[0]), complex(self._fw_vs[0]))]
             else:
@@ -242,10 +262,10 @@ class ReferenceLoop:
             for i in range(n_seg):
                 psi += w[j, i] * seg[SEG.thrust_law_per_pu_n, i]
             psi = psi / (1.5 * WAVENUMBER_PER_M * self._i_ref)
-            if gates_blocked.py_func(db) or drive_is_off(db.faults, j, self._t):
-                i_end, i_avg, e_in, e_loss, e_gap, _ = freewheel_period(
-                    r_ohm, l_sec, db.voltage_factor, db.current_factor, lsm.i_dq, theta, omega, psi, self._vdc, T,
-                    self._fw_dts, self._fw_vs, self._fw_memo)
+            terminals = self._terminals(db, j, omega)
+            if terminals != TERMINALS.switching:
+                i_end, i_avg, e_in, e_loss, e_gap = self._off_period(terminals, r_ohm, l_sec, db, lsm.i_dq, theta,
+                                                                     omega, psi, self._vdc, T)
                 intervals = [(float(self._fw_dts[0]), complex(self._fw_vs[0]))]
             else:
                 intervals = inv.period(float(applied[APPLIED.v_mag_v, j]), float(applied[APPLIED.angle_rad, j]),
