@@ -667,11 +667,12 @@ def build_parser() -> argparse.ArgumentParser:
     p_faults = sub.add_parser(
         "faults", help="run the fault catalogue: each fault where it hurts most; table and figures",
         description="Run SCENARIO fault-free, then once per fault of the catalogue (power loss, one drive off, a "
-                    "gap sensor dead or stuck, position marks lost, a DC-link sag, a failed inverter level), "
-                    "each from where it hurts most (the drag peak, top speed, cruise, the curve), on a local "
-                    "process pool. Writes DIR/faults.parquet and DIR/faults.csv (a row per case: the fault, "
-                    "where, stayed on the guideway, peak wheel forces, peak decelerations in g, least "
-                    "clearances, landing speed, trip done, the limits broken), DIR/summary.png and "
+                    "gap sensor dead or stuck, position marks lost, a DC-link sag, a failed inverter level, a "
+                    "drive shorted), each from where it hurts most (the drag peak, top speed, cruise, the curve), "
+                    "on a local process pool. Writes DIR/faults.parquet and DIR/faults.csv (a row per case: the "
+                    "fault, where, stayed on the guideway, peak wheel forces, peak decelerations in g, least "
+                    "clearances, landing speed, peak current, distance to rest, trip done, the limits broken), "
+                    "DIR/summary.png and "
                     "DIR/cases/<case>.png. Exit code 0: written; 2: bad input.")
     p_faults.add_argument("scenario", help=SCENARIO_HELP)
     p_faults.add_argument("--out", required=True, metavar="DIR", help="output directory")

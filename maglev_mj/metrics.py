@@ -551,7 +551,10 @@ def fault_outcome(params: Params, channels: Mapping[str, np.ndarray], *, fault_t
     ``peak_guidance_wheel_n`` (the largest single wheel's force of each kind), ``peak_wheel_weights``
     (the largest of them over the vehicle's weight), ``peak_decel_along_g``,
     ``peak_accel_across_g``, ``least_lev_gap_m``, ``least_lsm_gap_m``, ``least_lateral_clearance_m``,
-    ``landing_speed_m_s``, ``speed_at_fault_m_s``, ``trip_completed``, ``trip_reason``, ``schedule_delay_s`` (how
+    ``landing_speed_m_s``, ``speed_at_fault_m_s``, ``peak_current_pu`` (the largest drive's current after the fault,
+    per unit: what its inverter and winding must carry), ``distance_to_rest_m`` (from the fault to the first
+    standstill, below :data:`ARRIVE_SPEED_M_S`, whatever brought it there; None if still moving at the end),
+    ``trip_completed``, ``trip_reason``, ``schedule_delay_s`` (how
     late the reference ran at the end: :func:`schedule`; 0 unless the service recovery or the supply limit made it
     late; None with a foreign controller).
     """
@@ -582,6 +585,15 @@ def fault_outcome(params: Params, channels: Mapping[str, np.ndarray], *, fault_t
     out["landing_speed_m_s"] = landing_speed_m_s(channels, fault_time_s)
     speed = np.asarray(channels["speed_m_s"], dtype=float)
     out["speed_at_fault_m_s"] = float(speed[after][0]) if after.any() else None
+    cur = channels.get("current_pu")
+    out["peak_current_pu"] = finite_max(np.asarray(cur, float)[after]) if cur is not None else None
+    out["distance_to_rest_m"] = None
+    if after.any() and "station_m" in channels:
+        i0 = int(np.argmax(after))
+        rest = np.flatnonzero(np.abs(speed[i0:]) < ARRIVE_SPEED_M_S)
+        if rest.size:
+            x = np.asarray(channels["station_m"], dtype=float)
+            out["distance_to_rest_m"] = float(x[i0 + int(rest[0])] - x[i0])
     out["trip_completed"], out["trip_reason"] = trip_verdict(params, channels, completed=completed, reason=reason)
     sched = schedule(channels)
     out["schedule_delay_s"] = None if sched is None else sched["delay_s"]
@@ -1563,7 +1575,7 @@ def train_fault_outcome(car_params: list[Params], channels: Mapping[str, np.ndar
     for key in ("least_lev_gap_m", "least_lsm_gap_m", "least_lateral_clearance_m"):
         vals = [r[key] for r in per if r[key] is not None]
         out[key] = min(vals) if vals else None
-    for key in ("peak_decel_along_g", "peak_accel_across_g", "peak_wheel_weights"):
+    for key in ("peak_decel_along_g", "peak_accel_across_g", "peak_wheel_weights", "peak_current_pu"):
         vals = [r[key] for r in per if r[key] is not None]
         out[key] = max(vals) if vals else None
     faulted = [per[i]["landing_speed_m_s"] for i in fault_cars if per[i]["landing_speed_m_s"] is not None]

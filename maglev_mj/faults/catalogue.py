@@ -137,6 +137,15 @@ _DEAD_SECTION_LANDS = ("a whole dead section (0.6 of an array) leaves the left s
 _DIODES_BRAKE = ("through the dip the blocked inverters' diodes rectify the LSM's back-EMF (850 V line peak at 10 m/s) "
                  "into the halved 600 V link: their current brakes the vehicle (about -46 kN) beyond the drag's 0.35 g; "
                  "the wheels touch only after it")
+#: a drive shorted to the end at 10 m/s (drive/faults.py): its winding carries the back-EMF's current, id about -4 pu
+#: and iq about -1.2 pu, so it brakes (and lifts its corner onto the vertical limiting wheels) until the landing
+_SHORT_BRAKES = ("the shorted drive's back-EMF current (id -4.4 pu, iq -1.2 pu at 10 m/s) brakes its corner and lifts "
+                 "it onto the vertical limiting wheels: 0.45 g along, the trip stalls")
+_ALL_SHORTED_BRAKE = ("every winding shorted at 10 m/s: their back-EMF currents (id -4.3 pu, iq -1.2 pu: w L / R "
+                      "is only 4.4 on the test vehicle) brake it at 1.3 g, to rest in 5 m (freewheeling: 0.25 g, 28 m)")
+_ALL_SHORTED_LIFT = ("the shorted windings' id of -4.3 pu lifts the vehicle by EQ5 (linear in current: an iron-cored "
+                     "stator would saturate) onto its vertical limiting wheels with 1.6 times its weight, 0.06 mm "
+                     "into their 5 mm")
 #: a changeover 100 ms late: a vacuum contactor's closing time is 30-100 ms (so "late" is a second one's
 #: worth, or a relay of the switchgear's logic a cycle behind)
 _LATE_S = 0.1
@@ -183,6 +192,20 @@ CASES: tuple[FaultCase, ...] = (
               known_broken=(("peak_decel_along_g", _DIODES_BRAKE),
                             ("peak_wheel_weights", "the landing: for a moment one start-off wheel carries more than "
                              "the weight (1.26 of it)"))),
+    # a drive shorted (drive/faults.py): a switch failed short, the protection's active short circuit, the output
+    # contactor opening 100 ms later (then as drive_off); held: the contactor does not open (docs/guide/faults.md)
+    FaultCase("short_circuit_cruise", "drive 0 shorted (left front), its contactor open 0.1 s later", "cruise",
+              "faults.short_circuit_s", (("faults.short_circuit_index", 0), ("faults.short_circuit_duration_s", 0.1)),
+              _common()),
+    FaultCase("short_circuit_held_cruise", "drive 0 shorted (left front) to the end", "cruise",
+              "faults.short_circuit_s", (("faults.short_circuit_index", 0),), _common(),
+              known_broken=(("peak_decel_along_g", _SHORT_BRAKES),)),
+    # the active short circuit as every drive's safe state, against power_off_cruise's freewheeling diodes
+    FaultCase("power_off_short_circuit_cruise", "every drive off, their terminals shorted (the active short circuit)",
+              "cruise", "faults.power_off_s", (("inverter.safe_state", "short_circuit"),), _common(),
+              known_broken=(("peak_decel_along_g", _ALL_SHORTED_BRAKE),
+                            ("least_lsm_gap_m", _ALL_SHORTED_LIFT),
+                            ("peak_wheel_weights", _ALL_SHORTED_LIFT))),
     FaultCase("inverter_level_top_speed", "inverter top level failed", "top_speed", "faults.inverter_level_fault_s",
               (("faults.inverter_failed_level", -1),), _common(),
               known_broken=(("peak_decel_along_g", _LANDING_BRAKES),)),
