@@ -146,6 +146,12 @@ _ALL_SHORTED_BRAKE = ("every winding shorted at 10 m/s: their back-EMF currents 
 _ALL_SHORTED_LIFT = ("the shorted windings' id of -4.3 pu lifts the vehicle by EQ5 (linear in current: an iron-cored "
                      "stator would saturate) onto its vertical limiting wheels with 1.6 times its weight, 0.06 mm "
                      "into their 5 mm")
+#: a wayside inverter shorted: each section it is switched to carries the back-EMF's current as the arrays pass
+_SHORTED_SECTION_LIFTS = ("each section the shorted inverter is switched to carries its back-EMF's current (up to 4.6 "
+                          "pu, id < 0) as the left arrays pass: it lifts them onto the vertical limiting wheels, one "
+                          "with 1.06 times the weight, 0.33 mm into their 5 mm")
+_SHORTED_SECTION_LANDS = ("lifted and braked at one corner, section after section, the vehicle loses its attitude and "
+                          "touches its start-off wheels at speed (9.96 m/s on the baseline)")
 #: a changeover 100 ms late: a vacuum contactor's closing time is 30-100 ms (so "late" is a second one's
 #: worth, or a relay of the switchgear's logic a cycle behind)
 _LATE_S = 0.1
@@ -213,6 +219,11 @@ CASES: tuple[FaultCase, ...] = (
     FaultCase("wayside_inverter_trip_top_speed", "wayside inverter 0 trips (every N-th left section dead)",
               "top_speed", "faults.drive_off_s", _SECTIONS + (("faults.drive_off_index", 0),),
               _common() + (_RIDES_THROUGH,), known_broken=(("landing_speed_m_s", _DEAD_SECTION_LANDS),)),
+    FaultCase("wayside_inverter_short_top_speed", "wayside inverter 0 shorted (every N-th left section shorted as "
+              "the vehicle passes)", "top_speed", "faults.short_circuit_s",
+              _SECTIONS + (("faults.short_circuit_index", 0),), _common() + (_RIDES_THROUGH,),
+              known_broken=(("landing_speed_m_s", _SHORTED_SECTION_LANDS), ("least_lsm_gap_m", _SHORTED_SECTION_LIFTS),
+                            ("peak_wheel_weights", _SHORTED_SECTION_LIFTS))),
     FaultCase("switch_late_top_speed", "a left section switched on 100 ms late", "top_speed", None,
               _SECTIONS, _common() + (_RIDES_THROUGH,), station_key="faults.wayside_fault_station_m",
               late_s=_LATE_S),
