@@ -402,8 +402,9 @@ def test_wayside_fault_cases_hit_the_section_the_vehicle_reaches_next():
     p = load_scenario(BASELINE)
     places = {"top_speed": (7.75, 39.27)}
     wayside = [c for c in catalogue_for(p) if "lsm.stator" in dict(c.overrides)]  # the test track's: no N-1 case
-    assert {c.name for c in wayside} == {"wayside_inverter_trip_top_speed", "switch_late_top_speed",
-                                          "feeder_fault_top_speed", "substation_trip_top_speed"}
+    assert {c.name for c in wayside} == {"wayside_inverter_trip_top_speed", "wayside_inverter_short_top_speed",
+                                          "switch_late_top_speed", "feeder_fault_top_speed",
+                                          "substation_trip_top_speed"}
     jobs = {case.name: q for case, q, _, _ in plan(p, places, settle_s=2.0, cases=wayside)}
     sm = stator_map(jobs["feeder_fault_top_speed"])
     front = 39.27 + sm.span_hi_m
@@ -415,6 +416,8 @@ def test_wayside_fault_cases_hit_the_section_the_vehicle_reaches_next():
     assert jobs["switch_late_top_speed"].faults.switch_late_m == pytest.approx(0.1 * p.profile.v_max_m_s)
     assert jobs["feeder_fault_top_speed"].faults.feeder_fault_s == 7.75
     assert jobs["wayside_inverter_trip_top_speed"].faults.drive_off_s == 7.75
+    short = jobs["wayside_inverter_short_top_speed"].faults
+    assert short.short_circuit_s == 7.75 and short.short_circuit_index == 0
     # the substation that trips is the one feeding the section ahead: on the test track the only one
     trip = jobs["substation_trip_top_speed"].faults
     assert trip.substation_trip_s == 7.75 and trip.substation_trip_station_m == section_ahead_m(q, 39.27)
