@@ -45,7 +45,7 @@ from .model import BEAM_HALF_WIDTH_M, ENDS, SIDES, Layout, module_body, module_p
 from .params import Params
 from .track import Alignment, project_axes_near
 from .vehicle_design import vehicle_force_laws
-from .wind import WD, turbulence_table, wind_constants, wind_forces, wind_speed_at
+from .wind import WD, WP, turbulence_table, wind_constants, wind_forces, wind_path_step, wind_speed_at
 
 WHEEL_KINDS = ("start_off", "vertical_limit", "guidance")
 WHEEL_NAMES = tuple(f"{kind}_{side}_{end}" for kind in WHEEL_KINDS for side in SIDES for end in ENDS)
@@ -96,8 +96,8 @@ class PlantKernel(NamedTuple):
     world frame); the failure limits. ``point_body`` (n_pts,) the MuJoCo body of each projected
     point, ``bodies`` the bodies the plant pushes (modules, car body), ``root_body`` the vehicle's
     root; ``aero_n_s2_m2`` 1/2 rho Cd A (N s^2/m^2) on ``aero_body`` (the car body), and the crosswind's
-    constants ``wind_c`` (:data:`maglev_mj.wind.WD`) and turbulence ``wind_table`` (its wind now in ``tot``, from
-    :func:`plant_wind`); the guideway
+    constants ``wind_c`` (:data:`maglev_mj.wind.WD`), turbulence ``wind_table`` and the car's path through it
+    ``wind_path`` (:data:`maglev_mj.wind.WP`; its wind now in ``tot``, from :func:`plant_wind`); the guideway
     irregularities ``irr_table`` (4, n) every ``irr_spacing_m``
     (:func:`maglev_mj.irregularity.plant_table`; n = 0: a perfect guideway). ``eds_circuit``:
     ``magnets.eds_model == "circuit"``, the EDS lift and drag from the ladder track's circuit state
@@ -134,6 +134,7 @@ class PlantKernel(NamedTuple):
     aero_body: int64
     wind_c: float64[:]
     wind_table: float64[:]
+    wind_path: float64[:]
     lateral_limit_m: float64
     station_min_m: float64
     station_max_m: float64
@@ -356,8 +357,12 @@ def _wind_wrench(pk, geo, n_seg, tot, wdc):
 def plant_wind(pk, t):
     """The crosswind at the period's time ``t`` (s) into ``pk.tot`` (:func:`maglev_mj.wind.wind_speed_at`; calm:
     nothing), for the :func:`plant_forces` of that period's physics steps."""
-    if pk.wind_c[WD.on] != 0.0:
-        pk.tot[TOT.wind_speed_m_s] = wind_speed_at(pk.wind_c, pk.wind_table, t)
+    c = pk.wind_c
+    if c[WD.on] != 0.0:
+        path = 0.0
+        if c[WD.turbulence_ds_m] > 0.0:  # the car's path through the frozen turbulence, to its station now
+            path = wind_path_step(c, pk.wind_path, pk.tot[TOT.centre_station_m], t)
+        pk.tot[TOT.wind_speed_m_s] = wind_speed_at(c, pk.wind_table, t, path)
 
 
 @inlined
@@ -486,6 +491,7 @@ class Plant:
         self.aero_n_s2_m2 = 0.5 * v.air_density_kg_m3 * v.drag_coefficient * v.aero_area_m2
         self.wind_c = wind_constants(params)
         self.wind_table = turbulence_table(params)
+        self.wind_path = np.zeros(len(WP))
         self._windy = bool(params.wind.active)
 
         w = params.wheels
@@ -527,7 +533,8 @@ class Plant:
             laws_c=self.laws_c, wheel_c=self.wheel_c, geo=self.geo, seg=self.seg, tot=self.tot,
             wheel_force_n=self.state.wheel_force_n, wrench=self.wrench, point_body=self.point_body,
             bodies=self.bodies, root_body=int(model.body_rootid[self.body_id]), aero_n_s2_m2=self.aero_n_s2_m2,
-            aero_body=self.secondary_id, wind_c=self.wind_c, wind_table=self.wind_table, lateral_limit_m=lateral_limit_m, station_min_m=station_min_m,
+            aero_body=self.secondary_id, wind_c=self.wind_c, wind_table=self.wind_table,
+            wind_path=self.wind_path, lateral_limit_m=lateral_limit_m, station_min_m=station_min_m,
             station_max_m=station_max_m, irr_table=self.irr_table, irr_spacing_m=irr_spacing_m,
             eds_circuit=params.magnets.eds_model == "circuit", ladder_c=self.ladder_track.constants,
             ladder=self.ladder_track.state, gw=self.spans.kernel, point_load_n=self.point_load_n)

@@ -9,8 +9,13 @@ The approach is EN 14067-6's (railway crosswind assessment), reduced to what the
   stand-in.) The wind is across the track, in the track's frame: its component along +n (the left of
   increasing station) is positive. It is the same along the car (one quasi-steady load, no spatial gust).
   With ``turbulence_intensity`` the mean carries a turbulence of that standard deviation over the mean wind, of the
-  von Karman spectrum with the integral length ``turbulence_length_m``, seeded (:func:`turbulence`): a fixed-point
-  record, the car's motion through the field not modelled.
+  von Karman spectrum with the integral length ``turbulence_length_m``, seeded (:func:`turbulence`). The car meets
+  it as it moves through the field (:func:`wind_path_step`): the turbulence is frozen (Taylor's hypothesis) and
+  carried across the track by the mean wind, so the car's path through it, in the field's frame, runs at
+  ``sqrt(v^2 + U^2)``; the record is read at the distance along that path. At rest that is ``U t``, the fixed
+  point's record; at 30 m/s in a 10 m/s wind the eddies pass 3.2 times as fast. The correlation along the path is
+  taken as the along-wind one at the same distance, whatever the path's direction (the across-wind one, which a
+  fast car's path is nearer, holds more of the variance at short distances: Cooper 1984).
 * **The relative wind** at the car travelling at ``v`` along the track: ``V^2 = v^2 + w^2`` and the yaw angle
   ``beta = atan(|w| / |v|)``, 90 deg at rest.
 * **The forces** (:func:`wind_forces`): ``F = 1/2 rho A V^2 C(beta)`` with ``A`` the side area (vehicle length x
@@ -26,8 +31,9 @@ The approach is EN 14067-6's (railway crosswind assessment), reduced to what the
 
 Recorded: ``wind_speed_m_s``, ``wind_side_force_n``, ``wind_lift_n`` (:mod:`maglev_mj.channels`). Not modelled:
 the head or tail component of an oblique wind (the drag is the calm drag), the aerodynamic moments of the
-body's own shape beyond the centre of pressure, unsteady aerodynamics, and the shielding of a train's middle
-cars.
+body's own shape beyond the centre of pressure, unsteady aerodynamics, the turbulence's variation along the car
+(one wind for the whole body), and the shielding of a train's middle cars (each car reads the record at its own
+path, so a train's cars meet nearly the same wind at once).
 """
 
 from __future__ import annotations
@@ -39,18 +45,25 @@ import numpy as np
 from .bundles import index_map, inlined, named_vector
 from .params import Params
 
-__all__ = ["WIND_CONSTANTS", "WD", "TURBULENCE_DT_S", "wind_constants", "wind_speed_at", "wind_forces",
-           "side_area_m2", "pressure_centre_height_m", "von_karman_psd", "turbulence", "turbulence_table",
-           "turbulence_band_fraction"]
+__all__ = ["WIND_CONSTANTS", "WD", "TURBULENCE_DT_S", "WP", "wind_constants", "wind_speed_at", "wind_path_step",
+           "wind_forces", "side_area_m2", "pressure_centre_height_m", "von_karman_psd", "turbulence",
+           "turbulence_table", "turbulence_band_fraction", "turbulence_path_m"]
 
 WIND_CONSTANTS = ("on", "mean_m_s", "gust_m_s", "start_s", "rise_s", "hold_s", "q_area_m2", "cy", "cz",
-                  "yaw_sat_rad", "cp_above_cg_m", "cp_ahead_m", "turbulence_dt_s")
+                  "yaw_sat_rad", "cp_above_cg_m", "cp_ahead_m", "turbulence_ds_m")
 #: wind constant -> index in :func:`wind_constants`' vector: ``on`` 1.0 when a wind blows; the mean and the gust
 #: above it (m/s); the gust's start, rise and hold (s); ``q_area_m2`` 1/2 rho A (kg/m, times V^2: N); the two
 #: coefficients at saturation; the saturation yaw (rad); the centre of pressure above the car body's centre of
-#: mass and ahead of it (m); the turbulence table's sample interval (s; 0: no turbulence)
+#: mass and ahead of it (m); the turbulence table's sample interval along the wind's path (m: ``|U|`` times
+#: :data:`TURBULENCE_DT_S`; 0: no turbulence)
 WD = index_map("WindConstants", WIND_CONSTANTS)
-TURBULENCE_DT_S = 0.01  #: the turbulence table's interval (s): 50 Hz Nyquist, beyond the car's 0.5-20 Hz modes
+#: entries of the plant's ``wind_path`` state (:func:`wind_path_step`): the distance along the car's path through
+#: the frozen field (m), the station and time it was last advanced at, whether it has started (1.0)
+WP = index_map("WindPath", ("path_m", "station_m", "time_s", "started"))
+TURBULENCE_DT_S = 0.01  #: the turbulence's interval at a fixed point (s): 50 Hz Nyquist, beyond the car's 0.5-20 Hz modes
+#: the most samples a turbulence record holds (32 MiB); a longer path reads it again from its start (the record is
+#: periodic: a sum of cosines over its length)
+TURBULENCE_MAX_SAMPLES = 1 << 22
 #: the turbulence's record is generated at least this many integral time scales long (L / U), so the low
 #: frequencies are resolved: the band then holds all but about 2 % of the variance (:func:`turbulence_band_fraction`)
 TURBULENCE_MIN_SCALES = 40.0
@@ -77,7 +90,7 @@ def wind_constants(params: Params) -> np.ndarray:
         q_area_m2=0.5 * v.air_density_kg_m3 * side_area_m2(params), cy=w.side_force_coefficient,
         cz=w.lift_coefficient, yaw_sat_rad=math.radians(w.saturation_yaw_deg),
         cp_above_cg_m=pressure_centre_height_m(params) - v.secondary_cg_height_m, cp_ahead_m=w.pressure_centre_ahead_m,
-        turbulence_dt_s=TURBULENCE_DT_S if w.turbulence_intensity > 0 else 0.0)
+        turbulence_ds_m=abs(w.speed_m_s) * TURBULENCE_DT_S if w.turbulence_intensity > 0 else 0.0)
 
 
 def von_karman_psd(f_hz, sigma_m_s: float, length_m: float, mean_m_s: float) -> np.ndarray:
@@ -88,64 +101,90 @@ def von_karman_psd(f_hz, sigma_m_s: float, length_m: float, mean_m_s: float) -> 
     return 4.0 * sigma_m_s ** 2 * (length_m / abs(mean_m_s)) / (1.0 + 70.8 * n * n) ** (5.0 / 6.0)
 
 
-def _turbulence_grid(params: Params, duration_s: float) -> tuple[int, int, float]:
+def turbulence_path_m(params: Params) -> float:
+    """How far the car's path through the frozen field may run in the run (m): ``sim.duration_s`` at
+    ``sqrt(v^2 + U^2)`` with ``v`` the profile's ``v_max_m_s`` (the record repeats beyond)."""
     w = params.wind
-    n_out = int(math.ceil(duration_s / TURBULENCE_DT_S)) + 2
-    scale_s = w.turbulence_length_m / abs(w.speed_m_s)
-    n_gen = 1 << max(1, math.ceil(math.log2(max(n_out, TURBULENCE_MIN_SCALES * scale_s / TURBULENCE_DT_S))))
-    return n_out, n_gen, 1.0 / (n_gen * TURBULENCE_DT_S)
+    return params.sim.duration_s * math.hypot(params.profile.v_max_m_s, w.speed_m_s)
 
 
-def turbulence_band_fraction(params: Params, duration_s: float) -> float:
-    """The share of the turbulence's variance the generated record holds: the spectrum over its band, the
-    frequency step to the Nyquist frequency, over ``sigma^2``."""
+def _turbulence_grid(params: Params, path_m: float) -> tuple[int, float]:
+    """The record's samples (a power of two: at least the path and :data:`TURBULENCE_MIN_SCALES` integral lengths,
+    at most :data:`TURBULENCE_MAX_SAMPLES`) and its frequency step at the fixed point (Hz)."""
     w = params.wind
-    _, n_gen, df = _turbulence_grid(params, duration_s)
+    ds = abs(w.speed_m_s) * TURBULENCE_DT_S
+    need = max(path_m / ds + 2.0, TURBULENCE_MIN_SCALES * w.turbulence_length_m / ds)
+    n_gen = min(1 << max(1, math.ceil(math.log2(need))), TURBULENCE_MAX_SAMPLES)
+    return n_gen, 1.0 / (n_gen * TURBULENCE_DT_S)
+
+
+def turbulence_band_fraction(params: Params, path_m: float) -> float:
+    """The share of the turbulence's variance the record generated for ``path_m`` holds: the spectrum over its
+    band, the frequency step to the Nyquist frequency, over ``sigma^2``."""
+    w = params.wind
+    n_gen, df = _turbulence_grid(params, path_m)
     f = np.arange(1, n_gen // 2 + 1) * df
     sigma = w.turbulence_intensity * abs(w.speed_m_s)
     return float(np.sum(von_karman_psd(f, sigma, w.turbulence_length_m, w.speed_m_s)) * df / sigma ** 2)
 
 
-def turbulence(params: Params, duration_s: float) -> np.ndarray:
-    """The across-track turbulence (m/s, mean zero) every :data:`TURBULENCE_DT_S` from t = 0 to ``duration_s``:
-    a sum of cosines at the record's frequencies, amplitudes from :func:`von_karman_psd` (sigma =
-    ``turbulence_intensity x |speed_m_s|``), phases from ``numpy.random.default_rng(wind.seed)``. A fixed-point
-    record: the car's own motion through the turbulent field (which shortens what it sees at speed) is not modelled.
-    Deterministic: the same parameters give the same wind."""
+def turbulence(params: Params, path_m: float) -> np.ndarray:
+    """The across-track turbulence (m/s, mean zero) along a path of at least ``path_m`` through the frozen field,
+    every ``|U|`` :data:`TURBULENCE_DT_S` (at a fixed point: every :data:`TURBULENCE_DT_S` s): a sum of cosines at
+    the record's frequencies, amplitudes from :func:`von_karman_psd` (sigma = ``turbulence_intensity x
+    |speed_m_s|``), phases from ``numpy.random.default_rng(wind.seed)``. Periodic over its length (a power of two
+    samples, :func:`_turbulence_grid`). Deterministic: the same parameters give the same wind."""
     w = params.wind
-    n_out, n_gen, df = _turbulence_grid(params, duration_s)
+    n_gen, df = _turbulence_grid(params, path_m)
     k = np.arange(n_gen // 2 + 1)
     amp = np.zeros(len(k))
     sigma = w.turbulence_intensity * abs(w.speed_m_s)
     amp[1:] = np.sqrt(2.0 * von_karman_psd(k[1:] * df, sigma, w.turbulence_length_m, w.speed_m_s) * df)
     phase = np.random.default_rng(w.seed).uniform(0.0, 2.0 * math.pi, size=len(k))
-    return np.fft.irfft(0.5 * n_gen * amp * np.exp(1j * phase), n=n_gen)[:n_out]
+    return np.fft.irfft(0.5 * n_gen * amp * np.exp(1j * phase), n=n_gen)
 
 
 def turbulence_table(params: Params) -> np.ndarray:
-    """The plant's turbulence table over ``sim.duration_s`` (:func:`turbulence`), or :data:`NO_TURBULENCE`."""
+    """The plant's turbulence table for the run's path (:func:`turbulence`, :func:`turbulence_path_m`), or
+    :data:`NO_TURBULENCE`."""
     if params.wind.turbulence_intensity <= 0:
         return NO_TURBULENCE
-    return np.ascontiguousarray(turbulence(params, params.sim.duration_s))
+    return np.ascontiguousarray(turbulence(params, turbulence_path_m(params)))
 
 
 @inlined
-def wind_speed_at(c, table, t):
-    """The crosswind at time ``t`` (s) from the :data:`WD` constants ``c``: the mean, its turbulence (``table``,
-    :func:`turbulence_table`, linear between its samples, held at its last beyond the run's duration) and the 1-cos
-    gust (m/s, + toward the track's +n)."""
+def wind_path_step(c, path, station_m, t):
+    """Advance the car's path through the frozen field (``path``: :data:`WP` entries) to station ``station_m`` (m)
+    at time ``t`` (s): the field moves across the track at the mean wind ``U``, so the step is
+    ``sqrt(dx^2 + (U dt)^2)``, its polyline period by period. Returns the path (m)."""
+    if path[WP.started] != 0.0:
+        dx = station_m - path[WP.station_m]
+        dy = c[WD.mean_m_s] * (t - path[WP.time_s])
+        path[WP.path_m] += math.sqrt(dx * dx + dy * dy)
+    else:
+        path[WP.started] = 1.0
+        path[WP.path_m] = abs(c[WD.mean_m_s]) * t
+    path[WP.station_m] = station_m
+    path[WP.time_s] = t
+    return path[WP.path_m]
+
+
+@inlined
+def wind_speed_at(c, table, t, path_m):
+    """The crosswind at time ``t`` (s) from the :data:`WD` constants ``c``: the mean, its turbulence at the distance
+    ``path_m`` (m) along the car's path through the field (``table``, :func:`turbulence_table`, linear between its
+    samples, periodic over its length) and the 1-cos gust in time (m/s, + toward the track's +n)."""
     w = c[WD.mean_m_s]
-    dt = c[WD.turbulence_dt_s]
-    if dt > 0.0:
-        x = t / dt
+    ds = c[WD.turbulence_ds_m]
+    if ds > 0.0:
         n = table.shape[0]
-        if x >= n - 1:
-            w += table[n - 1]
-        elif x > 0.0:
-            i = int(x)
-            w += table[i] + (x - i) * (table[i + 1] - table[i])
-        else:
-            w += table[0]
+        x = path_m / ds
+        x -= n * math.floor(x / n)
+        i = int(x)
+        if i >= n:  # x rounded up to n
+            i = n - 1
+        j = i + 1 if i + 1 < n else 0
+        w += table[i] + (x - i) * (table[j] - table[i])
     g = c[WD.gust_m_s]
     if g != 0.0:
         s = t - c[WD.start_s]

@@ -32,7 +32,7 @@ def test_the_gust_rises_holds_and_falls_along_its_1_cos_flanks():
     c = _c(speed_m_s=5.0, gust_peak_m_s=25.0, gust_start_s=2.0, gust_rise_s=1.0, gust_hold_s=0.5)
 
     def w(c, t):
-        return wind_speed_at.py_func(c, np.zeros(1), t)
+        return wind_speed_at.py_func(c, np.zeros(1), t, 0.0)
 
     assert w(c, 0.0) == w(c, 2.0) == 5.0 and w(c, 4.6) == 5.0  # the mean before and after (2 + 1 + 0.5 + 1 = 4.5)
     assert w(c, 2.5) == pytest.approx(15.0, abs=1e-12)  # half way up the flank: the mean + half the gust
@@ -72,9 +72,9 @@ def test_the_turbulence_has_its_spectrum_its_variance_and_its_seed():
 
     p = load_scenario(BASELINE, {"wind.speed_m_s": 10.0, "wind.turbulence_intensity": 0.15, "sim.duration_s": 600.0})
     sigma = 0.15 * 10.0
-    x = turbulence(p, 600.0)
-    assert len(x) == int(600.0 / TURBULENCE_DT_S) + 2
-    frac = turbulence_band_fraction(p, 600.0)
+    x = turbulence(p, 6000.0)  # 600 s at a fixed point: the field carried 6 km past it, a sample every 0.1 m
+    assert len(x) == 65536 >= 6000.0 / (10.0 * TURBULENCE_DT_S)  # a power of two, periodic
+    frac = turbulence_band_fraction(p, 6000.0)
     assert 0.97 < frac < 1.0  # the record's band holds all but the longest periods' share
     # the amplitudes are the spectrum's, only the phases random: the record's variance is the band's to a few %
     assert np.std(x) == pytest.approx(sigma * math.sqrt(frac), rel=0.03)
@@ -82,17 +82,46 @@ def test_the_turbulence_has_its_spectrum_its_variance_and_its_seed():
     band = (f > 0.02) & (f < 5.0)
     ratio = s[band] / von_karman_psd(f[band], sigma, 70.0, 10.0)
     assert math.exp(np.mean(np.log(ratio))) == pytest.approx(1.0, abs=0.1)  # Welch's estimate, averaged over the band
-    assert np.array_equal(turbulence(p, 600.0), x)  # the same seed, the same wind
-    other = turbulence(p.replace({"wind.seed": 1}), 600.0)
+    assert np.array_equal(turbulence(p, 6000.0), x)  # the same seed, the same wind
+    other = turbulence(p.replace({"wind.seed": 1}), 6000.0)
     assert not np.allclose(other, x) and np.std(other) == pytest.approx(np.std(x), rel=0.05)
     with pytest.raises(ScenarioError, match="wind.turbulence_intensity"):
         load_scenario(BASELINE, {"wind.turbulence_intensity": 0.1})  # a fraction of no mean wind
 
 
+def test_a_moving_car_meets_the_frozen_turbulence_at_its_relative_speed():
+    """At 30 m/s in a 10 m/s wind the car's path through the field runs at sqrt(30^2 + 10^2) = 31.6 m/s: the wind it
+    meets has the von Karman spectrum of that speed (the eddies pass 3.2 times as fast as at a fixed point), with the
+    same variance; at rest it is the fixed point's record."""
+    from scipy.signal import welch
+
+    from maglev_mj.wind import TURBULENCE_DT_S, WP, turbulence_table, von_karman_psd, wind_path_step
+
+    p = load_scenario(BASELINE, {"wind.speed_m_s": 10.0, "wind.turbulence_intensity": 0.15, "sim.duration_s": 600.0})
+    c, table = wind_constants(p), turbulence_table(p)
+    step, speed_at = wind_path_step.py_func, wind_speed_at.py_func
+    dt, n = 0.01, 60000
+    seen = {}
+    for v in (0.0, 30.0):
+        path = np.zeros(len(WP))
+        seen[v] = np.array([speed_at(c, table, k * dt, step(c, path, 5.0 + v * k * dt, k * dt)) for k in range(n)])
+        assert path[WP.path_m] == pytest.approx(math.hypot(v, 10.0) * (n - 1) * dt, rel=1e-9)
+    np.testing.assert_allclose(seen[0.0] - 10.0, table[:n], atol=1e-6)  # at rest: the record, sample by sample (the
+    # path summed period by period: its rounding)
+    sigma = 0.15 * 10.0
+    f, s = welch(seen[30.0] - 10.0, fs=1.0 / dt, nperseg=8192)
+    band = (f > 0.05) & (f < 10.0)
+    ratio = s[band] / von_karman_psd(f[band], sigma, 70.0, math.hypot(30.0, 10.0))
+    assert math.exp(np.mean(np.log(ratio))) == pytest.approx(1.0, abs=0.12)
+    at_rest = s[band] / von_karman_psd(f[band], sigma, 70.0, 10.0)  # the fixed point's spectrum does not fit it
+    assert math.exp(np.mean(np.log(at_rest))) > 1.5
+    assert TURBULENCE_DT_S == dt
+
+
 def test_a_turbulent_wind_roughens_the_lateral_ride():
     """The full-size car's 900 m trip at 30 m/s (scenarios/crosswind.toml, its gust off) in a 10 m/s crosswind,
     steady and with 20 % turbulence: the turbulence's side force shakes the car body sideways, ISO 2631's lateral
-    a_w up more than twofold (measured 0.015 -> 0.061 m/s^2); the steady wind alone loads it, it does not shake it."""
+    a_w up more than twofold (measured 0.015 -> 0.070 m/s^2); the steady wind alone loads it, it does not shake it."""
     from maglev_mj.sim import run_scenario
     from maglev_mj.wind import TURBULENCE_DT_S, turbulence_table
 
@@ -104,11 +133,14 @@ def test_a_turbulent_wind_roughens_the_lateral_ride():
         assert r.summary["trip_completed"], r.summary.get("trip_reason")
         t, w = np.asarray(r.channels["time_s"]), np.asarray(r.channels["wind_speed_m_s"])
         out[ti] = r.summary["ride_comfort_awy_m_s2"]
-        # the wind the car met is the mean and the generated record (linear between its samples; the row's time is
-        # its period's end, a period after the wind was taken: 0.2 ms of a wind changing by a few m/s^2)
+        # the wind the car met is the mean and the generated record at its path through the frozen field, the
+        # polyline of (station, 10 m/s x time) (linear between the record's samples; the row's time and station are
+        # its period's end, a period after the wind was taken: 6 mm of path at 31.6 m/s)
         table = turbulence_table(p) if ti else np.zeros(2)
-        want = 10.0 + (np.interp(t, np.arange(len(table)) * TURBULENCE_DT_S, table) if ti else 0.0)
-        np.testing.assert_allclose(w, want, atol=0.01)
+        x = np.asarray(r.channels["station_m"])
+        path = 10.0 * t[0] + np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(x), 10.0 * np.diff(t)))])
+        want = 10.0 + (np.interp(path, np.arange(len(table)) * 10.0 * TURBULENCE_DT_S, table) if ti else 0.0)
+        np.testing.assert_allclose(w, want, atol=0.02)
         assert (np.std(w) > 1.0) if ti else np.all(w == 10.0)
     assert out[0.2] > 2.0 * out[0.0], out
 
