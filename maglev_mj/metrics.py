@@ -543,6 +543,12 @@ def landing_speed_m_s(channels: Mapping[str, np.ndarray], after_s: float, *,
     return None
 
 
+def first_standstill(speed_m_s: np.ndarray, start: int) -> int | None:
+    """The first sample from ``start`` on whose speed is below :data:`ARRIVE_SPEED_M_S` (None: none is)."""
+    rest = np.flatnonzero(np.abs(speed_m_s[start:]) < ARRIVE_SPEED_M_S)
+    return start + int(rest[0]) if rest.size else None
+
+
 def fault_outcome(params: Params, channels: Mapping[str, np.ndarray], *, fault_time_s: float,
                   completed: bool, reason: str | None) -> dict:
     """What a fault at ``fault_time_s`` did (module rules): the fault catalogue's row (SI; None where undefined).
@@ -590,10 +596,10 @@ def fault_outcome(params: Params, channels: Mapping[str, np.ndarray], *, fault_t
     out["distance_to_rest_m"] = None
     if after.any() and "station_m" in channels:
         i0 = int(np.argmax(after))
-        rest = np.flatnonzero(np.abs(speed[i0:]) < ARRIVE_SPEED_M_S)
-        if rest.size:
+        i1 = first_standstill(speed, i0)
+        if i1 is not None:
             x = np.asarray(channels["station_m"], dtype=float)
-            out["distance_to_rest_m"] = float(x[i0 + int(rest[0])] - x[i0])
+            out["distance_to_rest_m"] = float(x[i1] - x[i0])
     out["trip_completed"], out["trip_reason"] = trip_verdict(params, channels, completed=completed, reason=reason)
     sched = schedule(channels)
     out["schedule_delay_s"] = None if sched is None else sched["delay_s"]
@@ -640,9 +646,9 @@ def emergency_stop(params: Params, channels: Mapping[str, np.ndarray]) -> dict |
     v0, x0 = float(np.interp(t_e, t, v)), float(np.interp(t_e, t, x))
     after = t >= t_e
     i0 = int(np.argmax(after))
-    slow = np.flatnonzero(np.abs(v[i0:]) < ARRIVE_SPEED_M_S)
-    stopped = bool(slow.size)
-    i1 = i0 + int(slow[0]) if stopped else t.size - 1
+    rest = first_standstill(v, i0)
+    stopped = rest is not None
+    i1 = rest if stopped else t.size - 1
     window = np.zeros(t.size, bool)
     window[i0:i1 + 1] = True
     out: dict = {"trigger_time_s": t_e, "speed_at_brake_m_s": v0, "station_at_brake_m": x0, "stopped": stopped,

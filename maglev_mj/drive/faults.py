@@ -64,7 +64,8 @@ from .inverter import _LEG_WEIGHT
 from .lsm import lsm_step
 
 __all__ = ["DriveFaults", "drive_faults", "drive_is_off", "dc_link_now_v", "failed_level_now", "freewheel_period",
-           "TERMINALS", "terminal_state", "short_circuit_period", "open_period", "short_circuit_current"]
+           "TERMINALS", "terminal_state", "short_circuit_period", "open_period", "off_period",
+           "short_circuit_current"]
 
 #: what a drive's terminals do over a period (:func:`terminal_state`): its inverter switches the controller's
 #: command; its gates off, the diodes; shorted, all three tied; its output contactor open, no current
@@ -194,6 +195,18 @@ def open_period(l, vfac, i0, theta_e, omega_e, psi_wb, period_s, dts, vs):
     dts[0] = period_s
     vs[0] = 1j * omega_e * psi_wb * complex(math.cos(theta_e), math.sin(theta_e)) / vfac
     return 0j, 0j, 0.0, 0.75 * l * (i0.real * i0.real + i0.imag * i0.imag), 0.0, 1
+
+
+@inlined
+def off_period(terminals, r, l, vfac, ifac, i0, theta_e, omega_e, psi_wb, dc_link_v, period_s, dts, vs, memo):
+    """One period of a drive that is not switching, by its :data:`TERMINALS` state: the diodes
+    (:func:`freewheel_period`), shorted (:func:`short_circuit_period`) or its contactor open (:func:`open_period`).
+    Arguments and returns as :func:`freewheel_period`."""
+    if terminals == TERMINALS.diodes:
+        return freewheel_period(r, l, vfac, ifac, i0, theta_e, omega_e, psi_wb, dc_link_v, period_s, dts, vs, memo)
+    if terminals == TERMINALS.shorted:
+        return short_circuit_period(r, l, vfac, i0, theta_e, omega_e, psi_wb, period_s, dts, vs, memo)
+    return open_period(l, vfac, i0, theta_e, omega_e, psi_wb, period_s, dts, vs)
 
 
 def short_circuit_current(r_ohm: float, l_h: float, psi_wb: float, omega_e: float) -> complex:

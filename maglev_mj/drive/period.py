@@ -9,7 +9,7 @@ from __future__ import annotations
 
 
 from .bank import APPLIED
-from .faults import TERMINALS, freewheel_period, open_period, short_circuit_period, terminal_state
+from .faults import TERMINALS, off_period, terminal_state
 from .inverter import inverter_period
 from .lsm import lsm_step
 from .protection import gates_blocked
@@ -38,15 +38,9 @@ def drive_period(db, sc, j, r_ohm, l_h, psi, theta, omega, vdc, failed, t, T):
                                      applied[APPLIED.angle_rad, j], vdc, T, dts, vs, poles, failed)
         i_end, i_avg, e_in, e_loss, e_gap, _ = lsm_step(r_ohm, l_h, db.voltage_factor, i_dq[j], theta, omega, psi,
                                                         dts, vs, n_iv, memo)
-    elif terminals == TERMINALS.diodes:
-        i_end, i_avg, e_in, e_loss, e_gap, n_iv = freewheel_period(
-            r_ohm, l_h, db.voltage_factor, db.current_factor, i_dq[j], theta, omega, psi, vdc, T, dts, vs, memo)
-    elif terminals == TERMINALS.shorted:
-        i_end, i_avg, e_in, e_loss, e_gap, n_iv = short_circuit_period(
-            r_ohm, l_h, db.voltage_factor, i_dq[j], theta, omega, psi, T, dts, vs, memo)
     else:
-        i_end, i_avg, e_in, e_loss, e_gap, n_iv = open_period(l_h, db.voltage_factor, i_dq[j], theta, omega, psi, T,
-                                                              dts, vs)
+        i_end, i_avg, e_in, e_loss, e_gap, n_iv = off_period(terminals, r_ohm, l_h, db.voltage_factor, db.current_factor,
+                                                             i_dq[j], theta, omega, psi, vdc, T, dts, vs, memo)
     i_dq[j] = i_end
     i_mean[j] = i_avg
     acc = 0j

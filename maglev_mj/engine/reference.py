@@ -23,8 +23,7 @@ from ..control.controller import CS, OUTPUTS, STATUS, VectorController
 from ..control.profile import Profile
 from ..control.protocol import CommandError, Readings, check_command
 from ..drive.bank import APPLIED
-from ..drive.faults import (TERMINALS, dc_link_now_v, failed_level_now, freewheel_period, open_period,
-                            short_circuit_period, terminal_state)
+from ..drive.faults import TERMINALS, dc_link_now_v, failed_level_now, off_period, terminal_state
 from ..drive.protection import gates_blocked, undervoltage_update
 from ..drive.lsm import interval_memo, lsm_step
 from ..drive import sections as _sections
@@ -168,15 +167,8 @@ class ReferenceLoop:
                     psi: float, vdc: float, T: float) -> tuple:
         """A period of a drive not switching (the diodes, shorted, or its contactor open), the pole-voltage
         interval into ``_fw_dts[0]``, ``_fw_vs[0]``; ``(i_end, i_mean, e_in, e_loss, e_gap)``."""
-        if terminals == TERMINALS.diodes:
-            res = freewheel_period(r_ohm, l_h, db.voltage_factor, db.current_factor, i0, theta, omega, psi, vdc, T,
-                                   self._fw_dts, self._fw_vs, self._fw_memo)
-        elif terminals == TERMINALS.shorted:
-            res = short_circuit_period(r_ohm, l_h, db.voltage_factor, i0, theta, omega, psi, T, self._fw_dts,
-                                       self._fw_vs, self._fw_memo)
-        else:
-            res = open_period(l_h, db.voltage_factor, i0, theta, omega, psi, T, self._fw_dts, self._fw_vs)
-        return res[:5]
+        return off_period(terminals, r_ohm, l_h, db.voltage_factor, db.current_factor, i0, theta, omega, psi, vdc, T,
+                          self._fw_dts, self._fw_vs, self._fw_memo)[:5]
 
     def _drives(self, sim, theta: float, omega: float, T: float) -> tuple[float, float]:
         """Every inverter and LSM over the period (the previous command); per-segment currents
