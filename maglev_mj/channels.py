@@ -87,6 +87,8 @@ SCALAR: dict[str, Channel] = {
                              "(inverter.undervoltage_trip_pu; the currents freewheel into the link), else 0"),
     "undervoltage_trips": Channel("1", "drive", "the undervoltage protection's trips so far (each a fall of the DC link "
                                   "below the trip level with the gates running)"),
+    "thermal_trips": Channel("1", "drive", "drives tripped by their thermal protection so far (inverter.thermal_trip; "
+                             "maglev_mj/drive/thermal.py), latched"),
     "feeding_substation": Channel("1", "drive", "the substation feeding the vehicle's sections at its position reading "
                                   "(0 at station 0, guideway.substations; a tripped one's live neighbour while it "
                                   "back-feeds; -1 while none does); 0 with vehicle-following drives"),
@@ -149,6 +151,12 @@ DRIVE_FAMILIES: dict[str, Channel] = {
     "drive_id_a": Channel("A", "drive", "d-axis winding current of the drive"),
     "drive_iq_a": Channel("A", "drive", "q-axis winding current of the drive"),
     "drive_voltage_v": Channel("V", "drive", "winding voltage magnitude of the drive (period mean)"),
+    "drive_terminals": Channel("1", "drive", "what the drive's terminals did over the period: 0 its inverter "
+                               "switching, 1 the diodes (gates off), 2 shorted, 3 open (drive/faults.py TERMINALS)"),
+    "drive_junction_pu": Channel("1", "drive", "the drive's junction thermal replica, as its equivalent current (pu of "
+                                 "i_ref; inverter.junction_*, maglev_mj/drive/thermal.py)"),
+    "drive_heatsink_pu": Channel("1", "drive", "the drive's heatsink thermal replica, as its equivalent current (pu of "
+                                 "i_ref; inverter.heatsink_*)"),
 }
 WHEEL_FAMILY: dict[str, Channel] = {
     "wheel_force_n": Channel("N", "mechanics", "wheel contact force magnitude (>= 0)"),

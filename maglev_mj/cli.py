@@ -256,6 +256,12 @@ def cmd_run(args) -> int:
     if uv:  # the inverters' undervoltage protection (inverter.undervoltage_trip_pu)
         first = f", first at {uv['first_trip_s']:.3f} s, blocked {uv['blocked_s']:.3g} s" if uv["trips"] else ""
         print(f"undervoltage_trips: {uv['trips']}{first}")
+    heat = result.summary.get("drive_thermal")
+    if heat and not heat["within_rating"]:  # a drive beyond its thermal rating (inverter.junction_*, heatsink_*)
+        tripped = (f", {heat['trips']} tripped, the first at {heat['first_trip_s']:.3f} s" if heat["trips"] else "")
+        print(f"drive_thermal: beyond rating (junction {heat['junction_peak_pu']:.3g} pu of "
+              f"{heat['junction_limit_pu']:.3g}, heatsink {heat['heatsink_peak_pu']:.3g} pu of "
+              f"{heat['heatsink_limit_pu']:.3g}{tripped})")
     wind = result.summary.get("wind")
     if wind and wind.get("wind_peak_m_s") is not None:  # a crosswind (wind.*): its peak and what it brought onto a face
         print(f"wind: peak {wind['wind_peak_m_s']:.3g} m/s, side force {wind['wind_peak_side_force_n'] / 1e3:.3g} kN, "

@@ -112,6 +112,7 @@ __all__ = [
     "energy_in_j",
     "family",
     "fault_outcome",
+    "drive_thermal",
     "felt_lateral_accel_m_s2",
     "finite_max",
     "finite_min",
@@ -558,7 +559,8 @@ def fault_outcome(params: Params, channels: Mapping[str, np.ndarray], *, fault_t
     (the largest of them over the vehicle's weight), ``peak_decel_along_g``,
     ``peak_accel_across_g``, ``least_lev_gap_m``, ``least_lsm_gap_m``, ``least_lateral_clearance_m``,
     ``landing_speed_m_s``, ``speed_at_fault_m_s``, ``peak_current_pu`` (the largest drive's current after the fault,
-    per unit: what its inverter and winding must carry), ``distance_to_rest_m`` (from the fault to the first
+    per unit: what its inverter and winding must carry), ``thermal_utilisation`` (the drives' largest thermal
+    heating after the fault, as a fraction of its limit: :func:`drive_thermal`; 1 trips), ``distance_to_rest_m`` (from the fault to the first
     standstill, below :data:`ARRIVE_SPEED_M_S`, whatever brought it there; None if still moving at the end),
     ``trip_completed``, ``trip_reason``, ``schedule_delay_s`` (how
     late the reference ran at the end: :func:`schedule`; 0 unless the service recovery or the supply limit made it
@@ -593,6 +595,8 @@ def fault_outcome(params: Params, channels: Mapping[str, np.ndarray], *, fault_t
     out["speed_at_fault_m_s"] = float(speed[after][0]) if after.any() else None
     cur = channels.get("current_pu")
     out["peak_current_pu"] = finite_max(np.asarray(cur, float)[after]) if cur is not None else None
+    heat = drive_thermal(params, channels, slice(int(np.argmax(after)), None)) if after.any() else None
+    out["thermal_utilisation"] = None if heat is None else heat["utilisation"]
     out["distance_to_rest_m"] = None
     if after.any() and "station_m" in channels:
         i0 = int(np.argmax(after))
@@ -816,6 +820,40 @@ def undervoltage(channels: Mapping[str, np.ndarray]) -> dict | None:
     first = float(np.asarray(t, float)[int(np.argmax(trips >= 1.0))]) if n else None
     return {"trips": n, "first_trip_s": first, "blocked_s": integral(t, blocked),
             "blocked_at_end": bool(blocked[-1] > 0.5)}
+
+
+def drive_thermal(params: Params, channels: Mapping[str, np.ndarray], window: slice = slice(None)) -> dict | None:
+    """The drives' thermal replicas within ``window`` of the record (:mod:`maglev_mj.drive.thermal`), from the
+    ``drive_junction_pu/*``, ``drive_heatsink_pu/*`` families and ``thermal_trips``: ``junction_peak_pu`` and
+    ``heatsink_peak_pu`` (each replica's largest equivalent current over the drives, pu) beside their limits
+    ``junction_limit_pu``, ``heatsink_limit_pu`` (``inverter.*``); ``utilisation``, the largest heating either
+    replica reached as a fraction of its limit's, ``(x / L)^2`` (the temperature rise over the one allowed: 1 trips),
+    and ``hottest_drive``, the drive that reached it (its ``<member>`` name); ``within_rating``, whether the
+    utilisation stayed below 1 (the drives' rating carries what the run asked of them, with
+    ``inverter.thermal_trip`` on or off); ``trips`` (drives tripped by the protection, at the window's end) and
+    ``first_trip_s`` (the first sample with a trip: late by up to a recording interval; None without). None
+    without the channels."""
+    t, trips = channels.get("time_s"), channels.get("thermal_trips")
+    names = [k.split("/", 1)[1] for k in family_members(channels, "drive_junction_pu")]
+    if t is None or trips is None or not names or not len(np.asarray(t)[window]):
+        return None
+    inv = params.inverter
+    lj, lh = inv.junction_limit_pu, inv.heatsink_limit_pu
+    peaks = {}
+    for m in names:
+        xj = finite_max(np.asarray(channels[f"drive_junction_pu/{m}"], float)[window]) or 0.0
+        xh = finite_max(np.asarray(channels[f"drive_heatsink_pu/{m}"], float)[window]) or 0.0
+        peaks[m] = (xj, xh, max((xj / lj) ** 2, (xh / lh) ** 2))
+    hottest = max(peaks, key=lambda m: peaks[m][2])
+    tt = np.asarray(t, float)[window]
+    tr = np.nan_to_num(np.asarray(trips, float)[window])
+    n = int(tr[-1])
+    first = float(tt[int(np.argmax(tr >= 1.0))]) if tr.max() >= 1.0 else None
+    util = peaks[hottest][2]
+    return {"junction_peak_pu": max(v[0] for v in peaks.values()), "junction_limit_pu": float(lj),
+            "heatsink_peak_pu": max(v[1] for v in peaks.values()), "heatsink_limit_pu": float(lh),
+            "utilisation": util, "hottest_drive": hottest, "within_rating": bool(util < 1.0 and n == 0),
+            "trips": n, "first_trip_s": first}
 
 
 #: the substations' protection's elements, by the relay's ``cause`` (1, 2: :mod:`maglev_mj.guideway.substations`)
@@ -1567,7 +1605,7 @@ def train_fault_outcome(car_params: list[Params], channels: Mapping[str, np.ndar
 
     ``car_params``: each car's parameters, lead first; ``channels``: the train's. Each car's
     :func:`fault_outcome` (on its own channels) gives ``car<i>_<key>`` for :data:`TRAIN_FAULT_CAR_KEYS`; the
-    train's keys are the worst over its cars (``least_*`` the smallest, ``peak_*`` the largest;
+    train's keys are the worst over its cars (``least_*`` the smallest, ``peak_*`` and ``thermal_utilisation`` the largest;
     ``stayed_on_guideway`` and ``trip_completed`` every car's), ``landing_speed_m_s`` the slowest landing of a
     faulted car (None if none landed), ``others_landing_speed_m_s`` the fastest landing of the other cars (None if
     none landed: they flew on), ``others_landed`` how many of them landed, ``speed_at_fault_m_s`` the lead's, and
@@ -1581,7 +1619,8 @@ def train_fault_outcome(car_params: list[Params], channels: Mapping[str, np.ndar
     for key in ("least_lev_gap_m", "least_lsm_gap_m", "least_lateral_clearance_m"):
         vals = [r[key] for r in per if r[key] is not None]
         out[key] = min(vals) if vals else None
-    for key in ("peak_decel_along_g", "peak_accel_across_g", "peak_wheel_weights", "peak_current_pu"):
+    for key in ("peak_decel_along_g", "peak_accel_across_g", "peak_wheel_weights", "peak_current_pu",
+                "thermal_utilisation"):
         vals = [r[key] for r in per if r[key] is not None]
         out[key] = max(vals) if vals else None
     faulted = [per[i]["landing_speed_m_s"] for i in fault_cars if per[i]["landing_speed_m_s"] is not None]

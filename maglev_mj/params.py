@@ -468,6 +468,25 @@ class InverterParams:
         "the short's braking grows as the speed falls, to its peak at w = R / L, 2.3 m/s on the test vehicle, so "
         "below some speed the diodes are the gentler state); the drive knows its electrical frequency (taken as "
         "the true one); 0 = short at every speed", ge=0)
+    junction_time_constant_s: float = p(
+        1.0, "the drives' thermal replica (maglev_mj/drive/thermal.py), its fast part: the time constant of each "
+        "drive's semiconductors above their heatsink; an IGBT module's junction-to-heatsink thermal impedance "
+        "settles within about 1 s", gt=0)
+    junction_limit_pu: float = p(
+        2.0, "the fast replica's limit, as the equivalent current (pu of lsm.i_ref_a) it may carry for good: an "
+        "IGBT module's repetitive peak current is 2-3 times its nominal (I_CRM, 1 ms pulses), 2 the conservative end, "
+        "above the 1.6 pu transient limit of controller.current_limit_pu", gt=0)
+    heatsink_time_constant_s: float = p(
+        300.0, "the replica's slow part: the heatsink and its cooling, a forced-air heatsink of a traction converter "
+        "taking 3-10 min to settle; 300 s lets 1.5 pu run 55 s after an hour at 1 pu, the usual drive "
+        "overload rating (150 % for 60 s)", gt=0)
+    heatsink_limit_pu: float = p(
+        1.1, "the slow replica's limit, pu: the continuous rating 1 pu with the margin a thermal overload "
+        "protection is set to (IEC 60255-149's k of 1.05-1.2)", gt=0)
+    thermal_trip: bool = p(
+        False, "true: a drive whose thermal replica reaches either limit trips, to the end of the run: every switch "
+        "off, its currents through the diodes whatever safe_state (the short would carry the current that heated "
+        "it); false: the replica is recorded and reported only (docs/guide/faults.md)")
 
 
 @dataclass

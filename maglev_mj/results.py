@@ -310,7 +310,8 @@ def summarize(params: Params, channels: Mapping[str, np.ndarray], *, completed: 
     :func:`maglev_mj.metrics.girder_metrics` (``girder_f1_hz``, ``girder_max_deflection_m``,
     ``girder_span_to_deflection``, ``girder_dynamic_amplification``, ``girder_accel_max_m_s2``), with the inverters'
     undervoltage protection on ``undervoltage`` (:func:`maglev_mj.metrics.undervoltage`: trips, the first's time, the
-    time blocked), with the service recovery or the supply limit on ``schedule`` (:func:`maglev_mj.metrics.schedule`:
+    time blocked), ``drive_thermal`` (:func:`maglev_mj.metrics.drive_thermal`: the drives' thermal replicas' peaks
+    against their limits, whether they stayed within their rating, the thermal protection's trips), with the service recovery or the supply limit on ``schedule`` (:func:`maglev_mj.metrics.schedule`:
     the delay at the end, the recoveries), for a trip (``mode = "run"``) the trip report
     of :func:`maglev_mj.metrics.trip_report` (``trip_time_s``, ``trip_distance_m``, ``legs``,
     ``energy_*_kwh``, ``energy_kwh_per_km``, ``energy_kwh_per_pax_km``,
@@ -390,6 +391,7 @@ def summarize(params: Params, channels: Mapping[str, np.ndarray], *, completed: 
     out.update(mx.girder_metrics(params, ch))  # a flexible guideway's keys (none for a rigid one)
     if params.wind.active:  # only in a crosswind: the summary's keys stay as they were without
         out["wind"] = mx.wind_metrics(params, ch)
+    out["drive_thermal"] = mx.drive_thermal(params, ch)
     if params.inverter.undervoltage_trip_pu > 0:  # only with the protection: the summary's keys stay as they were
         out["undervoltage"] = mx.undervoltage(ch)
     c = params.controller

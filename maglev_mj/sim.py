@@ -168,7 +168,7 @@ class Simulation:
         self._drives = drive_bank(self.lsm, p.inverter, drive_of_segment=self.drive_of_segment,
                                   drive_share=self.share, i_ref_a=lsm_p.i_ref_a, faults=p.faults,
                                   stator=stator if stator.enabled else None, position_m=initial_station_m(p),
-                                  bus_droop_per_w=bus_droop_per_w(p))
+                                  bus_droop_per_w=bus_droop_per_w(p), period_s=p.pwm_period_s)
         self.k = 0  # periods done
         self._n_rec = 0
         self.failure = None

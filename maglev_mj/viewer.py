@@ -725,6 +725,9 @@ def blueprint(result: Result, *, guideway_points_m: np.ndarray | None = None):
            "/drive/substation_release_w"),
         ts("Per drive", "/drive/drive_id_a/**", "/drive/drive_iq_a/**"),
         ts("Per drive voltage [V]", "/drive/drive_voltage_v/**"),
+        ts("Thermal replicas per drive [pu]: junction, heatsink; drives tripped", "/drive/drive_junction_pu/**",
+           "/drive/drive_heatsink_pu/**", "/drive/thermal_trips"),
+        ts("Per drive terminals: 0 switching, 1 diodes, 2 shorted, 3 open", "/drive/drive_terminals/**"),
         grid_columns=2, name="Drive")
     mechanics = rrb.Grid(
         ts("Lateral displacement [m]", "/mechanics/lateral_m/**", "/mechanics/lateral_mean_m"),

@@ -22,19 +22,30 @@ import dataclasses
 import numpy as np
 
 from maglev_mj.channels import DRIVE_FAMILIES, SCALAR, SEGMENT_FAMILIES, WHEEL_FAMILY
+from maglev_mj.metrics import release_filtered
 from maglev_mj.params import Params
 from maglev_mj.plant import WHEEL_NAMES
 from maglev_mj.results import Result, summarize
 
 N = 2000
 RATE_HZ = 1000.0
-#: the channels recorded since the golden recordings of tests/data were made (the substation bus's link, the
-#: undervoltage protection's two, the schedule's delay and recovery, the substations' five), which those recordings lack
-RECORDED_SINCE_GOLDENS = frozenset({"dc_link_v", "gates_blocked", "undervoltage_trips", "schedule_delay_s",
-                                    "recoveries", "feeding_substation", "substation_load_w", "substation_trips",
-                                    "substations_out", "substation_release_w", "wind_speed_m_s", "wind_side_force_n",
-                                    "wind_lift_n"})
 SEGMENTS = ("left_0", "left_1", "right_0", "right_1")
+#: the channels recorded since the golden recordings of tests/data were made (the substation bus's link, the
+#: undervoltage protection's two, the schedule's delay and recovery, the substations' five, the crosswind's three, the
+#: thermal protection's trips and each of the baseline's four drives' terminals and thermal replicas), which those
+#: recordings lack
+_SCALARS_SINCE_GOLDENS = ("dc_link_v", "gates_blocked", "undervoltage_trips", "schedule_delay_s", "recoveries",
+                          "feeding_substation", "substation_load_w", "substation_trips", "substations_out",
+                          "substation_release_w", "wind_speed_m_s", "wind_side_force_n", "wind_lift_n", "thermal_trips")
+
+
+def recorded_since_goldens(drives) -> frozenset:
+    """:data:`RECORDED_SINCE_GOLDENS` of a vehicle whose drives are named ``drives``."""
+    return frozenset(_SCALARS_SINCE_GOLDENS) | {f"{fam}/{d}" for fam in ("drive_terminals", "drive_junction_pu",
+                                                                         "drive_heatsink_pu") for d in drives}
+
+
+RECORDED_SINCE_GOLDENS = recorded_since_goldens(SEGMENTS)
 LIFTOFF_INDEX = 500
 TOUCHDOWN_INDEX = 1500
 AT_RATED = slice(650, 700)
@@ -106,6 +117,7 @@ def synthetic_channels(params: Params) -> dict[str, np.ndarray]:
     ch["dc_link_v"] = np.full(N, params.inverter.dc_link_v)
     ch["gates_blocked"] = np.zeros(N)  # no undervoltage protection acted
     ch["undervoltage_trips"] = np.zeros(N)
+    ch["thermal_trips"] = np.zeros(N)
     for name in ("feeding_substation", "substation_load_w", "substation_release_w", "substation_trips",
                  "substations_out"):
         ch[name] = np.zeros(N)  # vehicle-following drives: no substations
@@ -150,6 +162,11 @@ def synthetic_channels(params: Params) -> dict[str, np.ndarray]:
         ch[f"drive_id_a/{seg}"] = ch["id_a"] * (1 + 0.01 * k)
         ch[f"drive_iq_a/{seg}"] = ch["iq_a"] * (1 + 0.01 * k)
         ch[f"drive_voltage_v/{seg}"] = ch["voltage_v"] * (1 + 0.01 * k)
+        ch[f"drive_terminals/{seg}"] = np.zeros(N)  # switching throughout
+        x2 = (ch[f"drive_id_a/{seg}"] ** 2 + ch[f"drive_iq_a/{seg}"] ** 2) / params.lsm.i_ref_a ** 2
+        for part in ("junction", "heatsink"):  # the replicas of that current (drive/thermal.py)
+            tau = getattr(params.inverter, f"{part}_time_constant_s")
+            ch[f"drive_{part}_pu/{seg}"] = np.sqrt(release_filtered(t, x2, tau))
     assert {f.split("/")[0] for f in ch if "/" in f} == set(SEGMENT_FAMILIES) | set(DRIVE_FAMILIES)
 
     for name in WHEEL_NAMES:

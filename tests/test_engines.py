@@ -15,6 +15,7 @@ import pytest
 
 from maglev_mj import metrics as mx
 from maglev_mj.control import Command, Controller, Readings, VectorController
+from maglev_mj.drive.faults import TERMINALS
 from maglev_mj.params import load_scenario
 from maglev_mj.sim import Simulation, run_scenario
 
@@ -420,6 +421,12 @@ FAULT_SETS = {
                                      "faults.short_circuit_index": 2, "faults.short_circuit_duration_s": 0.2,
                                      "faults.drive_off_s": 0.2, "faults.drive_off_index": 1,
                                      "inverter.safe_state": "short_circuit", "inverter.short_circuit_above_m_s": 0.04},
+    # the drives' thermal protection (drive/thermal.py), its replicas made fast and low so that the start trips it: each
+    # drive in turn, the one whose gates are off and shorted by the safe state as well (then its diodes)
+    "thermal_trips": {"profile.start_delay_s": 0.0, "inverter.thermal_trip": True, "inverter.safe_state": "short_circuit",
+                      "inverter.junction_time_constant_s": 0.05, "inverter.junction_limit_pu": 0.3,
+                      "inverter.heatsink_time_constant_s": 0.5, "inverter.heatsink_limit_pu": 0.1,
+                      "faults.drive_off_s": 0.1, "faults.drive_off_index": 1},
 }
 
 
@@ -473,6 +480,18 @@ def test_engines_agree_bit_for_bit_under_faults(name):
         assert np.all(shorted[t > 0.3] == 0.0) and np.max(np.abs(shorted[(t > 0.15) & (t < 0.3)])) > 20.0
         assert np.max(np.abs(opened[(t > 0.21) & (t < 0.25)])) == 0.0  # off, below 0.04 m/s: the diodes block
         assert np.max(np.abs(opened[t > 0.3])) > 20.0  # off, shorted above it: its current is the back-EMF's
+    if name == "thermal_trips":  # the three switching drives tripped in turn, latched, to their diodes (not to the
+        # safe state's short); the one whose gates went off stays shorted, its replica below the limits
+        t, trips = a["time_s"], a["thermal_trips"]
+        assert trips[-1] == 3 and np.all(np.diff(trips) >= 0) and len(set(trips)) >= 3  # not all in one period
+        for d in ("left_0", "right_0", "right_1"):
+            state = a[f"drive_terminals/{d}"]
+            k = int(np.argmax(state == TERMINALS.diodes))
+            assert k > 0 and np.all(state[:k] == TERMINALS.switching) and np.all(state[k:] == TERMINALS.diodes), d
+            assert max(a[f"drive_junction_pu/{d}"][k - 1] / 0.3, a[f"drive_heatsink_pu/{d}"][k - 1] / 0.1) >= 1.0, d
+            assert max(a[f"drive_junction_pu/{d}"][k - 2] / 0.3, a[f"drive_heatsink_pu/{d}"][k - 2] / 0.1) < 1.0, d
+        assert np.all(a["drive_terminals/left_1"][t >= 0.1] == TERMINALS.shorted)
+        assert a["drive_heatsink_pu/left_1"].max() < 0.1 and a["drive_junction_pu/left_1"].max() < 0.3
     if "faults.power_off_s" in FAULT_SETS[name]:  # the faults acted: the currents fell to zero after the gates went off
         after = a["time_s"] > 0.45
         assert np.max(np.abs(a["drive_iq_a/left_0"][after])) == 0.0

@@ -18,7 +18,7 @@ from maglev_mj.guideway.stator import NOT_HELD, section_dead, stator_map
 from maglev_mj.params import load_scenario
 from maglev_mj.sim import Simulation, run_scenario
 from maglev_mj.train.line import Blocks, LineSimulation, plan_line, shortest_headway_s, train_params
-from synthetic import RECORDED_SINCE_GOLDENS
+from synthetic import recorded_since_goldens
 
 BASELINE = "scenarios/baseline.toml"
 URBAN = "scenarios/urban_line_two_trains.toml"
@@ -138,10 +138,11 @@ def test_one_vehicle_over_sections_is_the_vehicle_before_lines():
 
     ref = np.load(Path(__file__).parent / "data" / "sections_before_line.npz")
     p = load_scenario(BASELINE).replace({"lsm.stator": "sections", "sim.duration_s": 1.2, "sim.record_every": 10})
-    ch, completed, reason = Simulation(p).run()
+    sim = Simulation(p)
+    ch, completed, reason = sim.run()
     assert completed, reason
     names = {k.replace("|", "/") for k in ref.files}
-    assert set(ch) - names == RECORDED_SINCE_GOLDENS and names <= set(ch)  # the channels recorded since, no other
+    assert set(ch) - names == recorded_since_goldens(sim.drive_names) and names <= set(ch)  # recorded since, no other
     for key in ref.files:
         name = key.replace("|", "/")
         scale = float(np.nanmax(np.abs(ref[key]))) or 1.0

@@ -106,18 +106,18 @@ def test_the_opened_contactor_leaves_no_current_and_spends_the_stored_energy():
 def test_the_terminals_state_in_time():
     one = drive_faults(FaultParams(short_circuit_s=1.0, short_circuit_index=2, short_circuit_duration_s=0.1,
                                    drive_off_s=0.5, drive_off_index=1))
-    assert [terminal_state(one, False, 0.0, 10.0, False, 2, t) for t in (0.99, 1.0, 1.0999, 1.1, 9.0)] == [
+    assert [terminal_state(one, False, 0.0, 10.0, False, False, 2, t) for t in (0.99, 1.0, 1.0999, 1.1, 9.0)] == [
         TERMINALS.switching, TERMINALS.shorted, TERMINALS.shorted, TERMINALS.open, TERMINALS.open]
-    assert terminal_state(one, False, 0.0, 10.0, False, 0, 1.05) == TERMINALS.switching  # only drive 2
-    assert terminal_state(one, False, 0.0, 10.0, False, 1, 0.6) == TERMINALS.diodes  # gates off: the diodes ...
-    assert terminal_state(one, True, 0.0, 10.0, False, 1, 0.6) == TERMINALS.shorted  # ... or the safe state's short
-    assert terminal_state(one, True, 20.0, -19.9, False, 1, 0.6) == TERMINALS.diodes  # below its speed: the diodes
-    assert terminal_state(one, True, 20.0, -20.0, False, 1, 0.6) == TERMINALS.shorted  # either direction
-    assert terminal_state(one, True, 0.0, 0.0, True, 0, 0.0) == TERMINALS.shorted  # blocked by the protection
+    assert terminal_state(one, False, 0.0, 10.0, False, False, 0, 1.05) == TERMINALS.switching  # only drive 2
+    assert terminal_state(one, False, 0.0, 10.0, False, False, 1, 0.6) == TERMINALS.diodes  # gates off: the diodes ...
+    assert terminal_state(one, True, 0.0, 10.0, False, False, 1, 0.6) == TERMINALS.shorted  # ... or the safe state's short
+    assert terminal_state(one, True, 20.0, -19.9, False, False, 1, 0.6) == TERMINALS.diodes  # below its speed: the diodes
+    assert terminal_state(one, True, 20.0, -20.0, False, False, 1, 0.6) == TERMINALS.shorted  # either direction
+    assert terminal_state(one, True, 0.0, 0.0, True, False, 0, 0.0) == TERMINALS.shorted  # blocked by the protection
     every = drive_faults(FaultParams(short_circuit_s=1.0, short_circuit_index=-1))
-    held = {terminal_state(every, False, 0.0, 0.0, False, j, 50.0) for j in range(4)}
+    held = {terminal_state(every, False, 0.0, 0.0, False, False, j, 50.0) for j in range(4)}
     assert held == {TERMINALS.shorted}  # every drive, and no end
-    assert terminal_state(drive_faults(FaultParams()), True, 0.0, 0.0, False, 0, 1e9) == TERMINALS.switching
+    assert terminal_state(drive_faults(FaultParams()), True, 0.0, 0.0, False, False, 0, 1e9) == TERMINALS.switching
 
 
 @pytest.mark.parametrize("key, value, words", [

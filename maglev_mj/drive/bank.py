@@ -18,6 +18,7 @@ from ..params import FaultParams, InverterParams
 from .faults import DriveFaults, drive_faults
 from .lsm import DELTA_CURRENT_FACTOR, LSM, WAVENUMBER_PER_M
 from .protection import UV
+from .thermal import TH, replica_gains
 
 __all__ = ["DriveBank", "APPLIED", "drive_bank", "bus_droop_per_w"]
 
@@ -47,7 +48,13 @@ class DriveBank(NamedTuple):
     restart levels (pu of ``dc_link_v``; trip 0: none), its restart time (s; 0: latched) and ``uv_state``
     (:data:`~maglev_mj.drive.protection.UV` entries, advanced in place). ``safe_short``: a drive whose gates are
     off shorts its terminals (``inverter.safe_state = "short_circuit"``) rather than freewheeling, at electrical speeds
-    of ``safe_short_min_omega`` (rad/s) and above (``inverter.short_circuit_above_m_s``).
+    of ``safe_short_min_omega`` (rad/s) and above (``inverter.short_circuit_above_m_s``). ``terminals`` (n_drives,):
+    what each drive's terminals did in the last period (a :data:`~maglev_mj.drive.faults.TERMINALS` entry).
+
+    The thermal protection (``inverter.junction_*``, ``heatsink_*``, ``thermal_trip``; :mod:`maglev_mj.drive.thermal`):
+    ``thermal`` (:data:`~maglev_mj.drive.thermal.TH` rows, n_drives columns, advanced in place), the replicas' step
+    gains ``thermal_gain`` (junction, heatsink) and limits ``thermal_limit_pu2`` (pu^2), ``thermal_per_a2`` the
+    rating's ``1 / i_ref_a^2`` (1/A^2), and whether a replica at its limit trips the drive (``thermal_trip``).
     """
 
     drive_of_segment: int64[:]
@@ -76,19 +83,26 @@ class DriveBank(NamedTuple):
     uv_state: float64[:]
     safe_short: boolean
     safe_short_min_omega: float64
+    terminals: int64[:]
+    thermal: float64[:, :]
+    thermal_gain: float64[:]
+    thermal_limit_pu2: float64[:]
+    thermal_per_a2: float64
+    thermal_trip: boolean
 
 
 def drive_bank(lsms: Sequence[LSM], inverter: InverterParams, *, drive_of_segment: np.ndarray,
                drive_share: np.ndarray, i_ref_a: float, faults: FaultParams | None = None,
                stator: StatorMap | None = None, position_m: float = 0.0,
-               bus_droop_per_w: float = 0.0) -> DriveBank:
+               bus_droop_per_w: float = 0.0, period_s: float | None = None) -> DriveBank:
     """The bundle of ``lsms`` (one :class:`~maglev_mj.drive.lsm.LSM` per drive, their current
     copied in) fed by inverters of ``inverter``; zero volts applied; ``faults`` (default none).
 
     ``stator``: guideway-fixed sections (:func:`~maglev_mj.guideway.stator.stator_map`; the
     drives are then its wayside inverters, on their own DC link, switched as at ``position_m``);
     default: the vehicle-following drives. ``bus_droop_per_w``: the substation bus's regulation over its
-    rating (1/W; :func:`bus_droop_per_w`), on a bus of its own."""
+    rating (1/W; :func:`bus_droop_per_w`), on a bus of its own. ``period_s``: the control period the thermal
+    replicas step by (s; default ``1 / inverter.pwm_hz``)."""
     delta = lsms[0].params.connection == "delta"
     n_seg = len(drive_of_segment)
     on = stator is not None and bool(stator.enabled)
@@ -112,7 +126,11 @@ def drive_bank(lsms: Sequence[LSM], inverter: InverterParams, *, drive_of_segmen
         uv_trip_pu=float(inverter.undervoltage_trip_pu), uv_restart_pu=float(inverter.undervoltage_restart_pu),
         uv_restart_s=float(inverter.undervoltage_restart_s), uv_state=np.zeros(len(UV)),
         safe_short=inverter.safe_state == "short_circuit",
-        safe_short_min_omega=float(WAVENUMBER_PER_M * inverter.short_circuit_above_m_s))
+        safe_short_min_omega=float(WAVENUMBER_PER_M * inverter.short_circuit_above_m_s),
+        terminals=np.zeros(nd, np.int64), thermal=np.zeros((len(TH), nd)),
+        thermal_gain=np.array(replica_gains(inverter, 1.0 / inverter.pwm_hz if period_s is None else period_s)),
+        thermal_limit_pu2=np.array([inverter.junction_limit_pu ** 2, inverter.heatsink_limit_pu ** 2]),
+        thermal_per_a2=1.0 / (i_ref_a * i_ref_a), thermal_trip=bool(inverter.thermal_trip))
 
 
 def bus_droop_per_w(params) -> float:

@@ -163,15 +163,18 @@ def freewheel_period(r, l, vfac, ifac, i0, theta_e, omega_e, psi_wb, dc_link_v, 
 
 
 @inlined
-def terminal_state(df, safe_short, safe_short_min_omega, omega_e, blocked, j, time_s):
+def terminal_state(df, safe_short, safe_short_min_omega, omega_e, blocked, tripped, j, time_s):
     """What drive ``j``'s terminals do in the period starting at ``time_s`` (a :data:`TERMINALS` entry): shorted by
-    ``faults.short_circuit_*`` (open once its contactor has opened); gates off by a fault or ``blocked`` by the
-    protection: the diodes, or shorted with ``safe_short`` (``inverter.safe_state = "short_circuit"``) at an
-    electrical speed ``|omega_e|`` of ``safe_short_min_omega`` (rad/s) or more; else switching."""
+    ``faults.short_circuit_*`` (open once its contactor has opened); ``tripped`` by its thermal protection
+    (:mod:`~maglev_mj.drive.thermal`): every switch off, the diodes; gates off by a fault or ``blocked`` by the
+    undervoltage protection: the diodes, or shorted with ``safe_short`` (``inverter.safe_state = "short_circuit"``)
+    at an electrical speed ``|omega_e|`` of ``safe_short_min_omega`` (rad/s) or more; else switching."""
     if df.short_s > 0.0 and time_s >= df.short_s and (df.short_index < 0 or j == df.short_index):
         if df.short_open_s > 0.0 and time_s >= df.short_open_s:
             return TERMINALS.open
         return TERMINALS.shorted
+    if tripped:
+        return TERMINALS.diodes
     if blocked or drive_is_off(df, j, time_s):
         return TERMINALS.shorted if safe_short and abs(omega_e) >= safe_short_min_omega else TERMINALS.diodes
     return TERMINALS.switching

@@ -13,6 +13,7 @@ from .faults import TERMINALS, off_period, terminal_state
 from .inverter import inverter_period
 from .lsm import lsm_step
 from .protection import gates_blocked
+from .thermal import thermal_tripped, thermal_update
 from ..bundles import inlined
 
 __all__ = ["drive_period"]
@@ -22,8 +23,9 @@ __all__ = ["drive_period"]
 def drive_period(db, sc, j, r_ohm, l_h, psi, theta, omega, vdc, failed, t, T):
     """Drive ``j`` over one period: its inverter (the applied command; gates off by a fault or blocked by the
     undervoltage protection: the diodes, or the short of ``inverter.safe_state``; shorted, or its contactor open:
-    :func:`~maglev_mj.drive.faults.terminal_state`) and the exact dq step of its winding (``r_ohm``, ``l_h``, back-EMF
-    constant ``psi`` Wb, DC link ``vdc`` V).
+    :func:`~maglev_mj.drive.faults.terminal_state`; tripped by its thermal protection: the diodes) and the exact dq
+    step of its winding (``r_ohm``, ``l_h``, back-EMF constant ``psi`` Wb, DC link ``vdc`` V); then its thermal
+    replicas (:func:`~maglev_mj.drive.thermal.thermal_update`) and its ``db.terminals[j]``.
 
     ``sc``: the loop's :class:`~maglev_mj.engine.loop_state.LoopScratch` (its interval work arrays).
     Advances ``db.i_dq_a[j]``; writes the period-mean winding current ``sc.i_mean_a[j]`` and pole voltage
@@ -32,7 +34,8 @@ def drive_period(db, sc, j, r_ohm, l_h, psi, theta, omega, vdc, failed, t, T):
     i_dq, applied = db.i_dq_a, db.applied
     dts, vs, poles, memo, i_mean, v_mean = sc.interval_s, sc.interval_v, sc.interval_levels, sc.interval_memo, \
         sc.i_mean_a, sc.v_mean_v
-    terminals = terminal_state(db.faults, db.safe_short, db.safe_short_min_omega, omega, gates_blocked(db), j, t)
+    terminals = terminal_state(db.faults, db.safe_short, db.safe_short_min_omega, omega, gates_blocked(db),
+                               thermal_tripped(db, j), j, t)
     if terminals == TERMINALS.switching:
         n_iv, _, _ = inverter_period(db.switched, db.levels, applied[APPLIED.v_mag_v, j],
                                      applied[APPLIED.angle_rad, j], vdc, T, dts, vs, poles, failed)
@@ -43,6 +46,8 @@ def drive_period(db, sc, j, r_ohm, l_h, psi, theta, omega, vdc, failed, t, T):
                                                              i_dq[j], theta, omega, psi, vdc, T, dts, vs, memo)
     i_dq[j] = i_end
     i_mean[j] = i_avg
+    db.terminals[j] = terminals
+    thermal_update(db, j, i_avg)
     acc = 0j
     for q in range(n_iv):
         acc += dts[q] * vs[q]

@@ -34,7 +34,9 @@ from ..guideway.stator import feeder_ohm, overlap_weights, section_dead, switch_
 from ..guideway.substations import relay_period
 from ..magnetics import WAVENUMBER_PER_M
 from .bank import APPLIED
+from .faults import TERMINALS
 from .period import drive_period
+from .thermal import thermal_update
 
 __all__ = ["section_drives_period", "supply_split", "bus_now_v", "bus_add", "BUS_FLOOR_PU"]
 
@@ -126,6 +128,8 @@ def section_drives_period(db, sc, seg_station_m, seg_thrust_law_per_pu_n, positi
             i_dq[j] = 0j
             i_mean[j] = 0j
             v_mean[j] = 0j
+            db.terminals[j] = TERMINALS.open
+            thermal_update(db, j, 0j)
             applied[APPLIED.v_mag_v, j] = out_vmag[j]
             applied[APPLIED.angle_rad, j] = out_angle[j]
             continue

@@ -25,6 +25,7 @@ from ..channels import (DRIVE_FAMILIES, MODULE_POSE_FAMILY, SCALAR, SEGMENT_FAMI
                         module_pose_names)
 from ..control.controller import CS, OUT
 from ..drive.protection import UV
+from ..drive.thermal import TH
 from ..guideway.spans import girder_record
 from ..guideway.substations import RELAY, feeding_index, relay_load_w, substations_out
 from ..plant import SEG, TOT
@@ -198,7 +199,8 @@ def record_row(rec, i_row, mj, pk, db, signals, sample):
     r[COL.wind_speed_m_s], r[COL.wind_side_force_n] = tot[TOT.wind_speed_m_s], tot[TOT.wind_side_force_n]
     r[COL.wind_lift_n] = tot[TOT.wind_lift_n]
     r[COL.lift_total_n] = lift
-    id_s = iq_s = ipu = vd = vq = vmax = idc = iqc = 0.0
+    id_s = iq_s = ipu = vd = vq = vmax = idc = iqc = trips = 0.0
+    th = db.thermal
     i_ref = db.i_ref_a
     v_fac_abs = abs(db.voltage_factor)
     drv0 = N_SCALAR + N_SEG_FAMILIES * n_seg
@@ -215,6 +217,10 @@ def record_row(rec, i_row, mj, pk, db, signals, sample):
         r[drv0 + DRIVE_FAMILY.drive_id_a * nd + j] = i_mean[j].real
         r[drv0 + DRIVE_FAMILY.drive_iq_a * nd + j] = i_mean[j].imag
         r[drv0 + DRIVE_FAMILY.drive_voltage_v * nd + j] = vw
+        r[drv0 + DRIVE_FAMILY.drive_terminals * nd + j] = db.terminals[j]
+        r[drv0 + DRIVE_FAMILY.drive_junction_pu * nd + j] = math.sqrt(th[TH.junction_pu2, j])
+        r[drv0 + DRIVE_FAMILY.drive_heatsink_pu * nd + j] = math.sqrt(th[TH.heatsink_pu2, j])
+        trips += th[TH.tripped, j]
     r[COL.id_a], r[COL.iq_a], r[COL.current_pu] = id_s / nd, iq_s / nd, ipu
     r[COL.vd_v], r[COL.vq_v], r[COL.voltage_v] = vd / nd, vq / nd, vmax
     r[COL.power_w], r[COL.copper_loss_w] = sample.power_w, sample.copper_loss_w
@@ -222,6 +228,7 @@ def record_row(rec, i_row, mj, pk, db, signals, sample):
     r[COL.substation_power_w], r[COL.braking_resistor_w] = sample.substation_power_w, sample.braking_resistor_w
     r[COL.dc_link_v] = sample.dc_link_v
     r[COL.gates_blocked], r[COL.undervoltage_trips] = db.uv_state[UV.blocked], db.uv_state[UV.trips]
+    r[COL.thermal_trips] = trips
     sm = db.stator
     if sm.enabled:  # the wayside's substations (guideway.substations)
         feed = feeding_index(sm, sample.position_reading_m, sample.time_s)

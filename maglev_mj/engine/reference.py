@@ -25,6 +25,7 @@ from ..control.protocol import CommandError, Readings, check_command
 from ..drive.bank import APPLIED
 from ..drive.faults import TERMINALS, dc_link_now_v, failed_level_now, off_period, terminal_state
 from ..drive.protection import gates_blocked, undervoltage_update
+from ..drive.thermal import thermal_tripped, thermal_update
 from ..drive.lsm import interval_memo, lsm_step
 from ..drive import sections as _sections
 from ..guideway import stator as _stator
@@ -160,8 +161,8 @@ class ReferenceLoop:
 
     def _terminals(self, db, j: int, omega: float) -> int:
         """Drive ``j``'s :data:`~maglev_mj.drive.faults.TERMINALS` state this period (electrical speed ``omega``)."""
-        return terminal_state(db.faults, db.safe_short, db.safe_short_min_omega, omega, gates_blocked.py_func(db), j,
-                              self._t)
+        return terminal_state(db.faults, db.safe_short, db.safe_short_min_omega, omega, gates_blocked.py_func(db),
+                              thermal_tripped.py_func(db, j), j, self._t)
 
     def _off_period(self, terminals: int, r_ohm: float, l_h: float, db, i0: complex, theta: float, omega: float,
                     psi: float, vdc: float, T: float) -> tuple:
@@ -198,6 +199,8 @@ class ReferenceLoop:
                 res = lsm.step(intervals, theta_e_start=theta, omega_e=omega, psi_wb=psi)
                 i_avg, e_in, e_loss, e_gap = res.i_dq_mean, res.energy_in_j, res.copper_loss_j, res.airgap_j
             self._i_mean[j] = i_avg
+            db.terminals[j] = terminals
+            thermal_update.py_func(db, j, i_avg)
             acc = 0j
             for dt, v in intervals:
                 acc += dt * v
@@ -248,6 +251,8 @@ class ReferenceLoop:
                 lsm.i_dq = 0j
                 self._i_mean[j] = 0j
                 self._v_mean[j] = 0j
+                db.terminals[j] = TERMINALS.open
+                thermal_update.py_func(db, j, 0j)
                 continue
             r_ohm = sm.r_section_ohm + feeder_ohm(sm, j // nv, int(db.section[j]), self._t)
             psi = 0.0
@@ -268,6 +273,8 @@ class ReferenceLoop:
                                                                 dts, vs, len(intervals), self._fw_memo)
             lsm.i_dq = complex(i_end)
             self._i_mean[j] = i_avg
+            db.terminals[j] = terminals
+            thermal_update.py_func(db, j, i_avg)
             acc = 0j
             for dt, v in intervals:
                 acc += dt * v

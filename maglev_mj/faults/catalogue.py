@@ -146,6 +146,12 @@ _ALL_SHORTED_BRAKE = ("every winding shorted at 10 m/s: their back-EMF currents 
 _ALL_SHORTED_LIFT = ("the shorted windings' id of -4.3 pu lifts the vehicle by EQ5 (linear in current: an iron-cored "
                      "stator would saturate) onto its vertical limiting wheels with 1.6 times its weight, 0.06 mm "
                      "into their 5 mm")
+#: the same with the drives' thermal protection (drive/thermal.py): the short's 4.5 pu trips the junction replica (2 pu,
+#: 1 s, from 0.87 pu at cruise: 0.18 s by tau ln((x^2 - x0^2) / (x^2 - L^2))) 0.195 s into it
+_SHORT_UNTIL_TRIP_BRAKES = ("the short brakes at up to 0.88 g for the 0.195 s until the drives' junction replicas reach "
+                            "their 2 pu and trip them to their diodes (which then brake it to rest in 25 m)")
+_SHORT_UNTIL_TRIP_LIFTS = ("the short's id lifts the vehicle onto its vertical limiting wheels within 50 ms, before the "
+                           "thermal trip: 1.6 times its weight, as without the protection")
 #: a wayside inverter shorted: each section it is switched to carries the back-EMF's current as the arrays pass
 _SHORTED_SECTION_LIFTS = ("each section the shorted inverter is switched to carries its back-EMF's current (up to 4.6 "
                           "pu, id < 0) as the left arrays pass: it lifts them onto the vertical limiting wheels, one "
@@ -212,6 +218,14 @@ CASES: tuple[FaultCase, ...] = (
               known_broken=(("peak_decel_along_g", _ALL_SHORTED_BRAKE),
                             ("least_lsm_gap_m", _ALL_SHORTED_LIFT),
                             ("peak_wheel_weights", _ALL_SHORTED_LIFT))),
+    # ... and with the drives' thermal protection on (drive/thermal.py): the short's 4-6 pu heats the semiconductors'
+    # junction replica to its 2 pu limit within a quarter of a second, the drives trip to their diodes
+    FaultCase("power_off_short_circuit_thermal_cruise", "every drive off, their terminals shorted, the drives' thermal "
+              "protection on", "cruise", "faults.power_off_s",
+              (("inverter.safe_state", "short_circuit"), ("inverter.thermal_trip", True)), _common(),
+              known_broken=(("peak_decel_along_g", _SHORT_UNTIL_TRIP_BRAKES),
+                            ("least_lsm_gap_m", _SHORT_UNTIL_TRIP_LIFTS),
+                            ("peak_wheel_weights", _SHORT_UNTIL_TRIP_LIFTS))),
     FaultCase("inverter_level_top_speed", "inverter top level failed", "top_speed", "faults.inverter_level_fault_s",
               (("faults.inverter_failed_level", -1),), _common(),
               known_broken=(("peak_decel_along_g", _LANDING_BRAKES),)),

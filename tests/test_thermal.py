@@ -1,0 +1,196 @@
+"""The drives' thermal protection (``inverter.junction_*``, ``heatsink_*``, ``thermal_trip``; drive/thermal.py): the
+replicas against their closed form, the trip and what it does to the terminals, the recorded replicas against the
+recorded currents, the summary's verdict, and the active short circuit that the protection ends."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from maglev_mj import metrics as mx
+from maglev_mj.drive.faults import TERMINALS, drive_faults, terminal_state
+from maglev_mj.drive.thermal import TH, replica_gains, thermal_update, trip_time_s
+from maglev_mj.errors import ScenarioError
+from maglev_mj.params import FaultParams, InverterParams, load_scenario
+from maglev_mj.sim import Simulation, run_scenario
+
+BASELINE = str(Path(__file__).resolve().parent.parent / "scenarios" / "baseline.toml")
+T = 2e-4  # s: the 5 kHz period
+I_REF = 600.0  # A: the test vehicle's 1 pu
+
+
+def _bank(inverter: InverterParams, n: int = 1, trip: bool = True):
+    """The thermal fields of a DriveBank for ``n`` drives (what :func:`thermal_update` reads)."""
+    return SimpleNamespace(thermal=np.zeros((len(TH), n)), thermal_per_a2=1.0 / I_REF ** 2,
+                           thermal_gain=np.array(replica_gains(inverter, T)),
+                           thermal_limit_pu2=np.array([inverter.junction_limit_pu ** 2, inverter.heatsink_limit_pu ** 2]),
+                           thermal_trip=trip)
+
+
+def _hold(db, current_pu: float, seconds: float, j: int = 0) -> int | None:
+    """``seconds`` of a constant current ``current_pu`` (at a turning angle: only |i| counts) into drive ``j``; the
+    first period whose update tripped it (None: none)."""
+    first = None
+    for k in range(int(round(seconds / T))):
+        was = db.thermal[TH.tripped, j]
+        thermal_update.py_func(db, j, current_pu * I_REF * complex(math.cos(0.1 * k), math.sin(0.1 * k)))
+        if first is None and was == 0.0 and db.thermal[TH.tripped, j] != 0.0:
+            first = k
+    return first
+
+
+def test_each_replica_is_the_first_order_lag_of_the_current_squared():
+    """From cold, 1.5 pu for 2 s: the junction replica (1 s) at ``x^2 (1 - exp(-t / tau))`` period by period (the step
+    is exact for a current constant over its period), the heatsink replica (300 s) likewise; then 2 s at zero: each
+    falls as ``exp(-t / tau)``."""
+    inv = InverterParams()
+    db = _bank(inv, trip=False)
+    _hold(db, 1.5, 2.0)
+    t = 2.0
+    assert db.thermal[TH.junction_pu2, 0] == pytest.approx(2.25 * -math.expm1(-t / 1.0), rel=1e-9)
+    assert db.thermal[TH.heatsink_pu2, 0] == pytest.approx(2.25 * -math.expm1(-t / 300.0), rel=1e-9)
+    j0, h0 = db.thermal[TH.junction_pu2, 0], db.thermal[TH.heatsink_pu2, 0]
+    _hold(db, 0.0, 2.0)
+    assert db.thermal[TH.junction_pu2, 0] == pytest.approx(j0 * math.exp(-2.0), rel=1e-9)
+    assert db.thermal[TH.heatsink_pu2, 0] == pytest.approx(h0 * math.exp(-2.0 / 300.0), rel=1e-9)
+    assert db.thermal[TH.tripped, 0] == 0.0  # above the junction's limit for a while, but the protection is off
+    assert math.sqrt(j0) > inv.junction_limit_pu * 0.5
+
+
+@pytest.mark.parametrize("current_pu, replica, start_pu", [(4.3, "junction", 0.0), (3.0, "junction", 1.0),
+                                                           (1.5, "heatsink", 1.0), (1.6, "heatsink", 0.0)])
+def test_the_trip_comes_when_the_closed_form_says(current_pu, replica, start_pu):
+    """A constant current trips the replica it is above at ``tau ln((x^2 - x0^2) / (x^2 - L^2))`` from ``x0``, to
+    the period. The defaults' claims: 4.3 pu (the active short circuit's steady current) trips the junction in 0.24 s;
+    1.5 pu after long at 1 pu trips the heatsink in 55 s (the usual drive overload rating, 150 % for 60 s)."""
+    inv = InverterParams()
+    db = _bank(inv)
+    row = TH.junction_pu2 if replica == "junction" else TH.heatsink_pu2
+    db.thermal[row, 0] = start_pu ** 2
+    tau, limit = ((inv.junction_time_constant_s, inv.junction_limit_pu) if replica == "junction"
+                  else (inv.heatsink_time_constant_s, inv.heatsink_limit_pu))
+    expect = trip_time_s(current_pu, limit, tau, start_pu)
+    k = _hold(db, current_pu, expect + 0.01)
+    assert k is not None and (k + 1) * T == pytest.approx(expect, abs=T)
+    assert db.thermal[row, 0] >= limit ** 2
+    if (current_pu, start_pu) == (4.3, 0.0):
+        assert expect == pytest.approx(0.24, abs=0.005)
+    if (current_pu, start_pu) == (1.5, 1.0):
+        assert expect == pytest.approx(55.2, abs=0.1)
+
+
+def test_the_trip_is_latched_and_per_drive_and_below_the_limits_nothing_trips():
+    inv = InverterParams()
+    db = _bank(inv, n=2)
+    _hold(db, 1.05, 5.0, j=1)  # below both limits: never
+    assert db.thermal[TH.tripped, 1] == 0.0 and trip_time_s(1.05, inv.heatsink_limit_pu, 300.0) == math.inf
+    assert _hold(db, 5.0, 0.5, j=0) is not None
+    _hold(db, 0.0, 30.0, j=0)  # cooled right down: still tripped
+    assert db.thermal[TH.tripped, 0] == 1.0 and db.thermal[TH.junction_pu2, 0] < 1e-6
+    assert db.thermal[TH.tripped, 1] == 0.0  # the other drive is not touched
+    assert trip_time_s(3.0, 2.0, 1.0, start_pu=2.5) == 0.0
+
+
+def test_a_tripped_drive_freewheels_whatever_its_safe_state_but_a_failed_short_stays_shorted():
+    none = drive_faults(FaultParams())
+    assert terminal_state(none, False, 0.0, 10.0, False, True, 0, 1.0) == TERMINALS.diodes
+    assert terminal_state(none, True, 0.0, 10.0, False, True, 0, 1.0) == TERMINALS.diodes  # not the safe state's short
+    assert terminal_state(none, True, 0.0, 10.0, True, True, 0, 1.0) == TERMINALS.diodes  # blocked as well
+    short = drive_faults(FaultParams(short_circuit_s=0.5, short_circuit_index=0, short_circuit_duration_s=1.0))
+    assert terminal_state(short, True, 0.0, 10.0, False, True, 0, 1.0) == TERMINALS.shorted  # a switch failed short
+    assert terminal_state(short, True, 0.0, 10.0, False, True, 0, 2.0) == TERMINALS.open  # until its contactor opens
+
+
+@pytest.fixture(scope="module")
+def start_run():
+    """The baseline's first 2 s, every period recorded (compiled)."""
+    p = load_scenario(BASELINE, {"sim.duration_s": 2.0, "sim.record_every": 1, "profile.start_delay_s": 0.0})
+    sim = Simulation(p)
+    ch, completed, reason = sim.run()
+    assert completed, reason
+    return p, sim, ch
+
+
+def test_the_recorded_replicas_are_the_recorded_currents_through_the_lag(start_run):
+    """Recorded every period, each drive's replicas are its recorded period-mean current's square through the
+    first-order lag (metrics.release_filtered, the same exact step), to rounding; its terminals switched throughout."""
+    p, sim, ch = start_run
+    t = ch["time_s"]
+    for d in sim.drive_names:
+        x2 = (ch[f"drive_id_a/{d}"] ** 2 + ch[f"drive_iq_a/{d}"] ** 2) / p.lsm.i_ref_a ** 2
+        for name, tau in (("junction", p.inverter.junction_time_constant_s),
+                          ("heatsink", p.inverter.heatsink_time_constant_s)):
+            np.testing.assert_allclose(ch[f"drive_{name}_pu/{d}"] ** 2, mx.release_filtered(t, x2, tau),
+                                       rtol=1e-6, atol=1e-12, err_msg=f"{d} {name}")
+        assert np.all(ch[f"drive_terminals/{d}"] == TERMINALS.switching)
+    assert np.all(ch["thermal_trips"] == 0.0)
+
+
+def test_the_summary_says_how_near_the_drives_came_to_their_limits(start_run):
+    p, sim, ch = start_run
+    heat = mx.drive_thermal(p, ch)
+    peaks = {d: max((ch[f"drive_junction_pu/{d}"].max() / 2.0) ** 2, (ch[f"drive_heatsink_pu/{d}"].max() / 1.1) ** 2)
+             for d in sim.drive_names}
+    assert heat["hottest_drive"] == max(peaks, key=peaks.get) and heat["utilisation"] == pytest.approx(max(peaks.values()))
+    assert heat["junction_peak_pu"] == max(ch[f"drive_junction_pu/{d}"].max() for d in sim.drive_names)
+    assert heat["within_rating"] and heat["trips"] == 0 and heat["first_trip_s"] is None
+    assert 0.0 < heat["utilisation"] < 1.0
+    lower = load_scenario(BASELINE, {"inverter.junction_limit_pu": 0.5 * heat["junction_peak_pu"]})
+    assert not mx.drive_thermal(lower, ch)["within_rating"]
+    assert mx.drive_thermal(lower, ch)["utilisation"] == pytest.approx(4.0)  # (x / (x / 2))^2
+    later = mx.drive_thermal(p, ch, slice(len(ch["time_s"]) // 2, None))  # a window: its own peaks
+    assert later["junction_peak_pu"] <= heat["junction_peak_pu"]
+
+
+def test_maglev_run_prints_a_drive_beyond_its_thermal_rating(tmp_path, capsys):
+    from maglev_mj.cli import main
+
+    args = ["run", BASELINE, "--set", "sim.duration_s=1.0", "--set", "profile.start_delay_s=0"]
+    assert main(args + ["--out", str(tmp_path / "a")]) == 1  # a second of a trip: not done
+    assert "drive_thermal" not in capsys.readouterr().out
+    assert main(args + ["--set", "inverter.junction_limit_pu=0.1", "--out", str(tmp_path / "b")]) == 1
+    line = [x for x in capsys.readouterr().out.splitlines() if x.startswith("drive_thermal: ")]
+    assert len(line) == 1 and "beyond rating (junction " in line[0] and "of 0.1," in line[0] and "tripped" not in line[0]
+    assert main(args + ["--set", "inverter.junction_limit_pu=0.1", "--set", "inverter.thermal_trip=true",
+                        "--out", str(tmp_path / "c")]) == 1
+    line = [x for x in capsys.readouterr().out.splitlines() if x.startswith("drive_thermal: ")]
+    assert len(line) == 1 and "4 tripped, the first at " in line[0]
+
+
+@pytest.mark.parametrize("key", ["inverter.junction_limit_pu", "inverter.heatsink_time_constant_s"])
+def test_a_limit_or_time_constant_of_zero_is_a_one_line_error(key):
+    with pytest.raises(ScenarioError, match=key) as e:
+        load_scenario(BASELINE, {key: 0.0})
+    assert "\n" not in str(e.value)
+
+
+def test_the_active_short_circuit_trips_the_junction_replicas_and_the_vehicle_freewheels_to_rest():
+    """The test vehicle's power lost at 9.9 m/s with the active short circuit as its safe state: 4.5 pu through every
+    winding heats the junction replicas from their cruise 0.87 pu to 2 pu in 0.18 s by the closed form (the onset's
+    current rises over 20 ms: 0.2 s), and the drives trip to their diodes, which brake it much more gently than the
+    short (without the protection: to rest in 5.2 m; with it about 25 m, nearly the diodes' 27.6)."""
+    over = {"faults.power_off_s": 7.45, "inverter.safe_state": "short_circuit", "sim.duration_s": 16.0}
+    held = run_scenario(BASELINE, over)
+    cut = run_scenario(BASELINE, {**over, "inverter.thermal_trip": True})
+    heat = cut.summary["drive_thermal"]
+    assert heat["trips"] == 4 and 0.15 <= heat["first_trip_s"] - 7.45 <= 0.25
+    assert heat["junction_peak_pu"] == pytest.approx(2.0, abs=0.02)  # the trip holds it there
+    assert held.summary["drive_thermal"]["junction_peak_pu"] > 2.9 and held.summary["drive_thermal"]["trips"] == 0
+    c = cut.channels
+    late = c["time_s"] > heat["first_trip_s"] + 0.05
+    for d in ("left_0", "left_1", "right_0", "right_1"):
+        assert np.all(c[f"drive_terminals/{d}"][late] == TERMINALS.diodes)
+        assert np.all(held.channels[f"drive_terminals/{d}"][held.channels["time_s"] > 7.46] == TERMINALS.shorted)
+
+    def to_rest(r):
+        x, v, t = r.channels["station_m"], r.channels["speed_m_s"], r.channels["time_s"]
+        i0 = int(np.argmax(t >= 7.45))
+        i1 = mx.first_standstill(v, i0)
+        return None if i1 is None else float(x[i1] - x[i0])
+
+    assert to_rest(held) == pytest.approx(5.2, abs=0.3)
+    assert 20.0 < to_rest(cut) < 28.0
