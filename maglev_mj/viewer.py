@@ -34,7 +34,8 @@ called any number of times in one process) to an ``.rrd`` file and/or a spawned 
     ``speed_est_error_m_s``, ``lev_gap_est_error_m`` (against ``lev_gap_mean_m``) and
     ``lev_gap_sensor_error_m/<segment>``.
 ``/reference/...``
-    constant lines for the plots: ``weight_n`` (vehicle weight), ``rated_current_pu`` (1 pu).
+    constant lines for the plots: ``weight_n`` (vehicle weight), ``rated_current_pu`` (1 pu), ``junction_limit_pu``
+    and ``heatsink_limit_pu`` (the drives' thermal replicas' limits, ``inverter.*``).
 ``/summary``
     the summary metrics as a markdown document.
 
@@ -633,8 +634,11 @@ def _log_channels(rec, result: Result) -> None:
         rec.log(path, rr.SeriesLines(names=label), static=True)
         rec.send_columns(path, indexes=index, columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=float)))
     ends = [rr.TimeColumn(TIMELINE, duration=[t[0], t[-1]])]
+    inv = result.params.inverter
     for path, value in (("/reference/weight_n", result.params.vehicle.weight_n),
-                        ("/reference/rated_current_pu", 1.0)):
+                        ("/reference/rated_current_pu", 1.0),
+                        ("/reference/junction_limit_pu", inv.junction_limit_pu),
+                        ("/reference/heatsink_limit_pu", inv.heatsink_limit_pu)):
         rec.log(path, rr.SeriesLines(names=path.rsplit("/", 1)[1], colors=[200, 40, 40]), static=True)
         rec.send_columns(path, indexes=ends, columns=rr.Scalars.columns(scalars=[value, value]))
 
@@ -725,9 +729,10 @@ def blueprint(result: Result, *, guideway_points_m: np.ndarray | None = None):
            "/drive/substation_release_w"),
         ts("Per drive", "/drive/drive_id_a/**", "/drive/drive_iq_a/**"),
         ts("Per drive voltage [V]", "/drive/drive_voltage_v/**"),
-        ts("Thermal replicas per drive [pu]: junction, heatsink; drives tripped", "/drive/drive_junction_pu/**",
-           "/drive/drive_heatsink_pu/**", "/drive/thermal_trips"),
-        ts("Per drive terminals: 0 switching, 1 diodes, 2 shorted, 3 open", "/drive/drive_terminals/**"),
+        ts("Thermal replicas per drive [pu]: junction, heatsink, their limits", "/drive/drive_junction_pu/**",
+           "/drive/drive_heatsink_pu/**", "/reference/junction_limit_pu", "/reference/heatsink_limit_pu"),
+        ts("Terminals per drive: 0 switching, 1 diodes, 2 shorted, 3 open; drives tripped (thermal)",
+           "/drive/drive_terminals/**", "/drive/thermal_trips"),
         grid_columns=2, name="Drive")
     mechanics = rrb.Grid(
         ts("Lateral displacement [m]", "/mechanics/lateral_m/**", "/mechanics/lateral_mean_m"),

@@ -53,6 +53,24 @@ def test_places_are_where_the_catalogue_says(catalogue):
     assert rows["drive_off_curve"]["fault_station_m"] >= p.track.straight_in_m + p.track.transition_m - 1.0
 
 
+def test_the_thermal_protection_ends_the_active_short_circuit(catalogue):
+    """The row's thermal utilisation (metrics.drive_thermal): a nominal trip well inside its drives' rating; the
+    active short circuit far beyond it (its 4.5 pu through the 1 s junction replica: (3.1 / 2)^2 = 2.4); with the
+    thermal protection on, the drives trip at their limit (utilisation 1 to within a period's step) and their
+    diodes take over (the short's 5 m to rest becomes 25 m over the whole trip: docs/guide/faults.md)."""
+    _, rows, plots = catalogue
+    nominal, held, cut = (rows[k] for k in ("nominal", "power_off_short_circuit_cruise",
+                                             "power_off_short_circuit_thermal_cruise"))
+    assert 0.1 < nominal["thermal_utilisation"] < 0.5
+    assert held["thermal_utilisation"] > 2.0
+    assert 1.0 <= cut["thermal_utilisation"] < 1.01
+    ch = plots["power_off_short_circuit_thermal_cruise"]
+    assert np.all(ch["current_pu"][ch["time_s"] > cut["fault_time_s"] + 0.3] == 0.0)
+    # the short brakes it to rest within the 2 s recorded; after the trip the diodes brake more gently: still moving
+    assert held["distance_to_rest_m"] < 6.0 and cut["distance_to_rest_m"] is None
+    assert cut["peak_decel_along_g"] < 0.75 * held["peak_decel_along_g"]
+
+
 def test_power_loss_at_cruise_lands_on_the_wheels_at_speed(catalogue):
     _, rows, plots = catalogue
     r, ch = rows["power_off_cruise"], plots["power_off_cruise"]
