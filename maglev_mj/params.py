@@ -525,6 +525,11 @@ class ControllerParams:
         "against the at most 6 the loop spends at its limit in a switchover or transient of any nominal run measured "
         "(docs/guide/controllers.md)", gt=0)
     current_limit_pu: float = p(1.6, "current magnitude limit; inverter transient rating over the drag peak", gt=0)
+    thermal_foldback_pu: float = p(
+        0.0, "the drives' thermal foldback (maglev_mj/control/foldback.py): from this level of each drive's own "
+        "heatsink replica (its equivalent current, pu, from its measured current) its current limit falls linearly, "
+        "to this level where the replica would reach inverter.heatsink_limit_pu, so it settles below its trip; 1.0 "
+        "folds back once a drive has run above its rating; 0 = no foldback", ge=0)
     liftoff_speed_m_s: float = p(0.0, "speed above which the vertical loop engages; 0 = from the force laws", ge=0)
     lift_assist_pu: float = p(
         0.5, "d current the vertical loop may spend lifting a vehicle too heavy to lift passively by v_max; "
@@ -1291,6 +1296,15 @@ def _check_faults(pr: Params, bad) -> None:
     if f.drive_off_index >= n_drives:
         raise bad("faults.drive_off_index", f.drive_off_index, f"must be below the number of drives ({n_drives})")
     inv = pr.inverter
+    fb = pr.controller.thermal_foldback_pu
+    if fb > 0 and not fb < inv.heatsink_limit_pu:
+        raise bad("controller.thermal_foldback_pu", fb,
+                  f"must be below inverter.heatsink_limit_pu = {inv.heatsink_limit_pu:g} (the limit it keeps the "
+                  f"drives' heating below)")
+    if fb > pr.controller.current_limit_pu:
+        raise bad("controller.thermal_foldback_pu", fb,
+                  f"must be at most controller.current_limit_pu = {pr.controller.current_limit_pu:g} (the limit it "
+                  f"folds back from)")
     if inv.short_circuit_above_m_s > 0 and inv.safe_state != "short_circuit":
         raise bad("inverter.short_circuit_above_m_s", inv.short_circuit_above_m_s,
                   f'needs inverter.safe_state = "short_circuit", not "{inv.safe_state}"')

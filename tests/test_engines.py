@@ -427,6 +427,13 @@ FAULT_SETS = {
                       "inverter.junction_time_constant_s": 0.05, "inverter.junction_limit_pu": 0.3,
                       "inverter.heatsink_time_constant_s": 0.5, "inverter.heatsink_limit_pu": 0.1,
                       "faults.drive_off_s": 0.1, "faults.drive_off_index": 1},
+    # the drives' thermal foldback (control/foldback.py) on the same fast, low replica: it keeps them below the trip
+    "thermal_foldback": {"profile.start_delay_s": 0.0, "inverter.thermal_trip": True,
+                         "inverter.heatsink_time_constant_s": 0.2, "inverter.heatsink_limit_pu": 0.25,
+                         "controller.thermal_foldback_pu": 0.2},
+    "thermal_foldback_sections": {"lsm.stator": "sections", "profile.start_delay_s": 0.0, "inverter.thermal_trip": True,
+                                  "inverter.heatsink_time_constant_s": 0.2, "inverter.heatsink_limit_pu": 0.25,
+                                  "controller.thermal_foldback_pu": 0.2},
 }
 
 
@@ -492,6 +499,9 @@ def test_engines_agree_bit_for_bit_under_faults(name):
             assert max(a[f"drive_junction_pu/{d}"][k - 2] / 0.3, a[f"drive_heatsink_pu/{d}"][k - 2] / 0.1) < 1.0, d
         assert np.all(a["drive_terminals/left_1"][t >= 0.1] == TERMINALS.shorted)
         assert a["drive_heatsink_pu/left_1"].max() < 0.1 and a["drive_junction_pu/left_1"].max() < 0.3
+    if name.startswith("thermal_foldback"):  # it acted (above its level) and kept every drive below its trip
+        peaks = [a[k].max() for k in a if k.startswith("drive_heatsink_pu/")]
+        assert a["thermal_trips"][-1] == 0 and 0.2 < max(peaks) < 0.25, peaks
     if "faults.power_off_s" in FAULT_SETS[name]:  # the faults acted: the currents fell to zero after the gates went off
         after = a["time_s"] > 0.45
         assert np.max(np.abs(a["drive_iq_a/left_0"][after])) == 0.0

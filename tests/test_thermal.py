@@ -194,3 +194,80 @@ def test_the_active_short_circuit_trips_the_junction_replicas_and_the_vehicle_fr
 
     assert to_rest(held) == pytest.approx(5.2, abs=0.3)
     assert 20.0 < to_rest(cut) < 28.0
+
+
+def test_the_foldback_limit_falls_linearly_from_its_level_to_itself_at_the_trip():
+    from maglev_mj.control.foldback import foldback_limit, foldback_replica_step
+
+    f = foldback_limit.py_func
+    assert f(1.6, 0.0, 1.1, 5.0) == 1.6  # off
+    assert f(1.6, 1.0, 1.1, 0.99 ** 2) == 1.6 and f(1.6, 1.0, 1.1, 1.0) == 1.6  # up to its level
+    assert f(1.6, 1.0, 1.1, 1.05 ** 2) == pytest.approx(1.3)  # halfway: half the way down
+    assert f(1.6, 1.0, 1.1, 1.1 ** 2) == pytest.approx(1.0) and f(1.6, 1.0, 1.1, 4.0) == 1.0  # at the trip and beyond
+    # a drive asked for all it may give settles where its current is its limit: between the two levels, never at
+    # the trip (from cold, with the defaults' 300 s heatsink, an hour at 5 kHz would be slow: a 1 s lag, same fixed point)
+    gain, theta = -math.expm1(-T / 1.0), 0.0
+    for _ in range(int(20.0 / T)):
+        theta = foldback_replica_step.py_func(theta, gain, complex(f(1.6, 1.0, 1.1, theta) * I_REF, 0.0), I_REF)
+    x = math.sqrt(theta)
+    assert 1.0 < x < 1.1 and x == pytest.approx(f(1.6, 1.0, 1.1, theta), rel=1e-6)  # the fixed point x = limit(x)
+    assert x == pytest.approx(1.0 + 0.6 * 0.1 / 0.7, rel=1e-6)  # x = 1.6 - 0.6 (x - 1) / 0.1
+
+
+def test_the_foldback_keeps_the_drives_below_their_trip_where_without_it_they_trip():
+    """The baseline's start on a fast, low heatsink replica (2 s, 0.7 pu; the trip on): without the foldback every
+    drive trips 2.9 s in, in the EDS drag peak, and the vehicle stalls at 9 m; with it from 0.6 pu none trips, the
+    replicas peak between the two levels, and the vehicle, limited to about 0.65 pu, goes on below the drag peak."""
+    base = {"inverter.thermal_trip": True, "inverter.heatsink_time_constant_s": 2.0, "inverter.heatsink_limit_pu": 0.7,
+            "sim.duration_s": 12.0}
+    from maglev_mj.control.foldback import foldback_limit
+
+    tripped = run_scenario(BASELINE, base).summary
+    run = run_scenario(BASELINE, {**base, "controller.thermal_foldback_pu": 0.6})
+    held, ch = run.summary, run.channels
+    assert tripped["drive_thermal"]["trips"] == 4 and 2.5 < tripped["drive_thermal"]["first_trip_s"] < 3.3
+    h = held["drive_thermal"]
+    assert h["trips"] == 0 and h["within_rating"] and 0.6 < h["heatsink_peak_pu"] < 0.7
+    assert held["final_station_m"] > tripped["final_station_m"] + 20.0
+    # each drive's current within the limit its replica allows (the controller's own replica, from the sampled
+    # current, follows the plant's period-mean one to within 0.005 pu; the current loop tracks to within 0.03 pu)
+    for d in ("left_0", "left_1", "right_0", "right_1"):
+        x = ch[f"drive_heatsink_pu/{d}"]
+        cur = np.hypot(ch[f"drive_id_a/{d}"], ch[f"drive_iq_a/{d}"]) / 600.0
+        folded = x > 0.62
+        allowed = np.array([foldback_limit.py_func(1.6, 0.6, 0.7, (v - 0.005) ** 2) for v in x[folded]])
+        assert folded.sum() > 1000 and np.all(cur[folded] <= allowed + 0.03), d
+        assert np.min(allowed) < 0.8  # the foldback bit: its limit came down from 1.6 to near its floor of 0.6
+
+
+@pytest.mark.parametrize("value, words", [(1.1, "must be below inverter.heatsink_limit_pu = 1.1"),
+                                          (1.7, "must be below inverter.heatsink_limit_pu")])
+def test_a_foldback_level_at_or_above_the_trip_is_a_one_line_error(value, words):
+    with pytest.raises(ScenarioError, match="controller.thermal_foldback_pu") as e:
+        load_scenario(BASELINE, {"controller.thermal_foldback_pu": value})
+    assert words in str(e.value) and "\n" not in str(e.value)
+    with pytest.raises(ScenarioError, match="must be at most controller.current_limit_pu = 1.6"):
+        load_scenario(BASELINE, {"controller.thermal_foldback_pu": 1.7, "inverter.heatsink_limit_pu": 2.5})
+
+
+def test_a_current_level_controller_is_folded_back_to_the_closed_forms_fixed_point():
+    """A CurrentController asking 1 pu of iq of every drive from rest, on a fast, low replica (heatsink 0.1 s,
+    0.5 pu) with the foldback from 0.4 pu: each drive settles where its current is its folded limit,
+    ``x = 1.6 - 1.2 (x - 0.4) / 0.1``, x = 6.4 / 13 = 0.492 pu, below the trip it would otherwise reach at once."""
+    from maglev_mj.control import CurrentController
+
+    class Ask(CurrentController):
+        def currents(self, r):
+            return np.full(self.n_drives, 1j * self.i_ref_a)
+
+    p = load_scenario(BASELINE, {"sim.duration_s": 1.0, "inverter.heatsink_time_constant_s": 0.1,
+                                 "inverter.heatsink_limit_pu": 0.5, "controller.thermal_foldback_pu": 0.4,
+                                 "inverter.thermal_trip": True})
+    sim = Simulation(p, controller=Ask(p), engine="python")
+    ch, completed, reason = sim.run()
+    assert completed, reason
+    late = ch["time_s"] > 0.7
+    for d in sim.drive_names:
+        np.testing.assert_allclose(ch[f"drive_iq_a/{d}"][late] / p.lsm.i_ref_a, 6.4 / 13.0, rtol=0.03)
+        assert ch[f"drive_heatsink_pu/{d}"].max() < 0.5
+    assert ch["thermal_trips"][-1] == 0

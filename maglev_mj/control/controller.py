@@ -42,6 +42,7 @@ from ..vehicle_design import DriveLayout, initial_station_m, modal_design_mass, 
 from .protocol import Command, Readings
 from .loops import VS_INT, CurrentLoop, VelocityLoop, VerticalKernel, VerticalLoop, current_update_with, \
     limit_currents, prediction_factor, vertical_update, velocity_command
+from .foldback import foldback_limit, foldback_replica_step
 from .motion_table import sample_profile
 from .sections import SectionControl, SectionInputs, SectionOutputs, section_control, section_currents
 from .profile import Profile
@@ -56,7 +57,8 @@ PROFILE_WAIT_M = 0.25
 #: VectorController.config: the design constants of the kernel
 CONFIG = ("period_s", "gap_sum_m", "i_ref_a", "current_limit_pu", "mass_kg", "kv_1_s", "kx_1_s2", "start_station_m",
           "speed_filter_gain", "yaw_damping_n_m_s", "yaw_rate_filter_gain", "yaw_rate_filter_rad_s",
-          "dc_link_nominal_v", "supply_limit_from_pu", "supply_limit_to_pu", "supply_filter_gain", "following_periods")
+          "dc_link_nominal_v", "supply_limit_from_pu", "supply_limit_to_pu", "supply_filter_gain", "following_periods",
+          "foldback_from_pu", "foldback_to_pu", "foldback_gain")
 #: the scalar readings the kernel takes (the arrays come separately)
 SCALAR_READINGS = ("time_s", "position_m", "position_mark_m", "dc_link_v", "gates_blocked")
 #: rows of VectorController.out, per drive: the command for the next period and the current commands
@@ -95,7 +97,9 @@ class VectorKernel(NamedTuple):
     (:class:`~maglev_mj.control.sections.SectionControl`): with guideway-fixed stator sections the
     drives are the wayside inverters, the vertical loop and the yaw damper work per segment and
     :func:`~maglev_mj.control.sections.section_currents` allocates; ``recovery_config`` and ``recovery_state``
-    (:data:`~maglev_mj.control.recovery.RC`, :data:`~maglev_mj.control.recovery.RS`): the ATO's service recovery.
+    (:data:`~maglev_mj.control.recovery.RC`, :data:`~maglev_mj.control.recovery.RS`): the ATO's service recovery;
+    ``thermal_pu2`` (n_drives,) each drive's own heatsink replica from its measured current, pu^2 (the thermal
+    foldback, :mod:`~maglev_mj.control.foldback`; advanced only with ``controller.thermal_foldback_pu``).
     """
 
     config: float64[:]
@@ -125,6 +129,7 @@ class VectorKernel(NamedTuple):
     sections: SectionControl
     recovery_config: float64[:]
     recovery_state: float64[:]
+    thermal_pu2: float64[:]
 
 
 @inlined
@@ -258,9 +263,11 @@ def controller_step(vk, rd, lev_gap_m, lateral_m, line_current_a):
         iq_applied, lift_total, iq_measured, not_following = section_currents(
             vk, sx, lev_gap_m, line_current_a,
             SectionInputs(position_m, x_hat, v_hat, iq_pu, yaw_moment, omega, dc_link_v, to_rotor, to_pole, gap_sum,
-                          i_ref, T, cc[CC.current_limit_pu], cc[CC.following_periods]),
+                          i_ref, T, cc[CC.current_limit_pu], cc[CC.following_periods], cc[CC.foldback_from_pu],
+                          cc[CC.foldback_to_pu], cc[CC.foldback_gain]),
             SectionOutputs(out_vmag, out_angle, out_id, out_iq, out_lift))
         n_drives = 0  # the vehicle-following drives' loop below: none
+    fb_from = cc[CC.foldback_from_pu]
     a_r = a_l = math.nan  # the winding design whose prediction factor `a` is held (drives of one design share it)
     a = 0j
     for k in range(n_drives):
@@ -282,13 +289,18 @@ def controller_step(vk, rd, lev_gap_m, lateral_m, line_current_a):
         extra = vk.current_offset_a[k]
         if extra.real == extra.real:  # not NaN: the caller's current is added to the command (a residual)
             id_pu, iq_k = id_pu + extra.real / i_ref, iq_k + extra.imag / i_ref
-        id_pu, iq_k = limit_currents(id_pu, iq_k, cc[CC.current_limit_pu])
+        limit_k = cc[CC.current_limit_pu]
+        if fb_from > 0.0:  # the drive's thermal foldback (control/foldback.py), from its own replica
+            limit_k = foldback_limit(limit_k, fb_from, cc[CC.foldback_to_pu], vk.thermal_pu2[k])
+        id_pu, iq_k = limit_currents(id_pu, iq_k, limit_k)
         iq_applied += iq_k * share
         lift_total += out_lift[k]
         i_cmd = complex(id_pu, iq_k) * i_ref
         out_id[k], out_iq[k] = i_cmd.real, i_cmd.imag
         # measured current in the estimated rotor frame (winding quantity)
         i_w = line_current_a[k] * to_rotor
+        if fb_from > 0.0:
+            vk.thermal_pu2[k] = foldback_replica_step(vk.thermal_pu2[k], cc[CC.foldback_gain], i_w, i_ref)
         iq_measured += i_w.imag / i_ref * share
         if vk.saturated_periods[k] >= cc[CC.following_periods]:  # at its voltage limit for a while: not following
             not_following += (i_w.imag / i_ref - iq_k) * share
@@ -497,7 +509,10 @@ class VectorController:
                                    "sections" else params.inverter.dc_link_v,
                                    supply_limit_from_pu=c.supply_limit_from_pu, supply_limit_to_pu=c.supply_limit_to_pu,
                                    supply_filter_gain=1.0 - math.exp(-2.0 * math.pi * c.supply_limit_filter_hz * T),
-                                   following_periods=float(max(1, round(c.current_following_s / T))))
+                                   following_periods=float(max(1, round(c.current_following_s / T))),
+                                   foldback_from_pu=c.thermal_foldback_pu,
+                                   foldback_to_pu=params.inverter.heatsink_limit_pu,
+                                   foldback_gain=-math.expm1(-T / params.inverter.heatsink_time_constant_s))
         pr = params.profile
         self.recovery_config = named_vector(
             RC, speed_error_m_s=c.recovery_speed_error_m_s, position_error_m=c.recovery_position_error_m,
@@ -528,7 +543,8 @@ class VectorController:
             out_saturated=self.saturated, saturated_periods=np.zeros(n_out), segment_xy_m=_read_only(segment_xy_m),
             gap_used_m=np.zeros(self.n_seg),
             sections=section_control(self.stator, position_m=initial_position_m),
-            recovery_config=self.recovery_config, recovery_state=np.zeros(len(REC_STATE)))
+            recovery_config=self.recovery_config, recovery_state=np.zeros(len(REC_STATE)),
+            thermal_pu2=np.zeros(n_out))
 
     @property
     def state(self) -> ControllerState:

@@ -13,7 +13,8 @@ Gymnasium environment's path). Everything else is the built-in controller's
     position reading -> angle observer (every mark) -> theta_hat, omega_hat
                      -> gated motion observer      -> x_hat, v_hat (attributes, before currents())
     currents(readings) -> (n_drives,) id + j iq (A, winding current, estimated rotor frame)
-                     -> limited to controller.current_limit_pu * lsm.i_ref_a (d first)
+                     -> limited to controller.current_limit_pu * lsm.i_ref_a (d first; lower with the
+                        thermal foldback, controller.thermal_foldback_pu: control/foldback.py)
                      -> current loop per drive on the measured line current in the
                         estimated frame, back-EMF psi from the thrust law at the drive's
                         sensed LSM gap -> winding voltage, shortened to the linear range
@@ -44,6 +45,7 @@ from ..params import Params
 from ..sensing.estimator import PositionEstimator
 from ..vehicle_design import DriveLayout, initial_station_m
 from .controller import CS, STATUS
+from .foldback import foldback_limit, foldback_replica_step
 from .loops import CurrentLoop, limit_currents
 from .protocol import Command, Readings
 
@@ -100,6 +102,10 @@ class CurrentController:
         self.v_fac = 1.0 + 0j if lsm.connection == "y" else DELTA_VOLTAGE_FACTOR
         self.i_fac = 1.0 + 0j if lsm.connection == "y" else DELTA_CURRENT_FACTOR
         self.current_command_a = np.zeros(nd, complex)
+        #: (n_drives,) each drive's own heatsink replica (pu^2) of the thermal foldback (controller.thermal_foldback_pu)
+        self.thermal_pu2 = np.zeros(nd)
+        self._fb_from, self._fb_to = c.thermal_foldback_pu, params.inverter.heatsink_limit_pu
+        self._fb_gain = -math.expm1(-T / params.inverter.heatsink_time_constant_s)
         self.status = np.zeros(len(STATUS))
         self.x_hat_m, self.v_hat_m_s, self.theta_hat_rad, self.omega_hat_rad_s = x0, 0.0, WAVENUMBER_PER_M * x0, 0.0
 
@@ -135,13 +141,19 @@ class CurrentController:
         for k, loop in enumerate(self.loops):
             share = self.share[k]
             given = given_a[k]
-            id_pu, iq_pu = limit_currents(given.real / self.i_ref_a, given.imag / self.i_ref_a, self.limit_pu)
+            limit = self.limit_pu
+            if self._fb_from > 0.0:  # the drive's thermal foldback (control/foldback.py), from its own replica
+                limit = foldback_limit.py_func(limit, self._fb_from, self._fb_to, self.thermal_pu2[k])
+            id_pu, iq_pu = limit_currents(given.real / self.i_ref_a, given.imag / self.i_ref_a, limit)
             iq_applied += iq_pu * share
             segs = self.segments_of_drive[k]
             g3_k = self.gap_sum_m - float(np.sum(gaps[segs])) / len(segs)
             psi = lsm_per_unit(self.laws_c, g3_k, 0.0)[0] * share / (1.5 * WAVENUMBER_PER_M * self.i_ref_a)
             v_max = r.dc_link_v * share / _SQRT3 * abs(self.v_fac)
             i_meas = complex(r.line_current_a[k]) * to_rotor  # winding current in the estimated frame
+            if self._fb_from > 0.0:
+                self.thermal_pu2[k] = foldback_replica_step.py_func(self.thermal_pu2[k], self._fb_gain, i_meas,
+                                                                    self.i_ref_a)
             v_dq = loop.update(i_cmd=complex(id_pu, iq_pu) * self.i_ref_a, i_meas=i_meas, omega_e=omega, psi_wb=psi,
                                v_max=v_max)
             v_pole = v_dq * to_pole

@@ -36,6 +36,7 @@ from ..bundles import bundle
 from ..drive.lsm import WAVENUMBER_PER_M
 from ..guideway.stator import StatorMap, initial_sections, overlap_weights, section_span_m, switch_sections
 from ..magnetics import lsm_per_unit
+from .foldback import foldback_limit, foldback_replica_step
 from .loops import current_update, limit_currents
 
 __all__ = ["ALLOC_LAMBDA", "SectionControl", "SectionInputs", "SectionOutputs", "section_control", "section_currents"]
@@ -72,7 +73,9 @@ class SectionInputs(NamedTuple):
     ``yaw_moment_n_m``; the angle observer's electrical speed ``omega_rad_s``; the ``dc_link_v`` reading;
     ``to_rotor`` (line current -> winding, rotor frame) and ``to_pole`` (winding voltage -> pole voltage,
     at the period's mean rotor angle ahead); the design constants ``gap_sum_m``, ``i_ref_a``, ``period_s``,
-    the current limit ``limit_pu`` and ``following_periods`` (``controller.current_following_s`` in periods)."""
+    the current limit ``limit_pu`` and ``following_periods`` (``controller.current_following_s`` in periods); the
+    thermal foldback's ``foldback_from_pu`` (0: none), ``foldback_to_pu`` and its replica's step ``foldback_gain``
+    (:mod:`~maglev_mj.control.foldback`, each wayside inverter's replica in ``vk.thermal_pu2``)."""
 
     position_m: float64
     x_hat_m: float64
@@ -88,6 +91,9 @@ class SectionInputs(NamedTuple):
     period_s: float64
     limit_pu: float64
     following_periods: float64
+    foldback_from_pu: float64
+    foldback_to_pu: float64
+    foldback_gain: float64
 
 
 class SectionOutputs(NamedTuple):
@@ -208,7 +214,10 @@ def section_currents(vk, sx, lev_gap_m, line_current_a, inp, outs):
         given = vk.current_command_a[j]
         if given.real == given.real:  # not NaN: the caller's current command replaces the allocation's
             id_pu, iq_j = given.real / i_ref, given.imag / i_ref
-        id_pu, iq_j = limit_currents(id_pu, iq_j, limit_pu)
+        limit_j = limit_pu
+        if inp.foldback_from_pu > 0.0:  # the inverter's thermal foldback, from its own replica
+            limit_j = foldback_limit(limit_pu, inp.foldback_from_pu, inp.foldback_to_pu, vk.thermal_pu2[j])
+        id_pu, iq_j = limit_currents(id_pu, iq_j, limit_j)
         b[j] = complex(id_pu, iq_j)
         i_cmd = b[j] * i_ref
         out_id[j], out_iq[j] = i_cmd.real, i_cmd.imag
@@ -226,6 +235,8 @@ def section_currents(vk, sx, lev_gap_m, line_current_a, inp, outs):
             cur_int[j] = 0j
             vk.saturated_periods[j] = 0.0
         i_w = line_current_a[j] * to_rotor
+        if inp.foldback_from_pu > 0.0:
+            vk.thermal_pu2[j] = foldback_replica_step(vk.thermal_pu2[j], inp.foldback_gain, i_w, i_ref)
         iq_measured += wj * i_w.imag  # the segments' mean measured q current, summed by inverter (below)
         if vk.saturated_periods[j] >= n_following:  # at its voltage limit for a while: not following its command
             not_following += wj * (i_w.imag / i_ref - iq_j)
