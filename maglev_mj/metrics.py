@@ -831,8 +831,11 @@ def drive_thermal(params: Params, channels: Mapping[str, np.ndarray], window: sl
     and ``hottest_drive``, the drive that reached it (its ``<member>`` name); ``within_rating``, whether the
     utilisation stayed below 1 (the drives' rating carries what the run asked of them, with
     ``inverter.thermal_trip`` on or off); ``trips`` (drives tripped by the protection, at the window's end) and
-    ``first_trip_s`` (the first sample with a trip: late by up to a recording interval; None without). None
-    without the channels."""
+    ``first_trip_s`` (the first sample with a trip: late by up to a recording interval; None without); and
+    ``rms_current_pu``, the largest drive's r.m.s. current over the window (pu of ``lsm.i_ref_a``, from
+    ``drive_id_a/*`` and ``drive_iq_a/*``, each sample weighted by its duration): a service repeating the window
+    back to back heats a drive's heatsink as this continuous current does (its duty cycle's equivalent current,
+    the drive-sizing number; None without those channels). None without the channels."""
     t, trips = channels.get("time_s"), channels.get("thermal_trips")
     names = [k.split("/", 1)[1] for k in family_members(channels, "drive_junction_pu")]
     if t is None or trips is None or not names or not len(np.asarray(t)[window]):
@@ -850,10 +853,18 @@ def drive_thermal(params: Params, channels: Mapping[str, np.ndarray], window: sl
     n = int(tr[-1])
     first = float(tt[int(np.argmax(tr >= 1.0))]) if tr.max() >= 1.0 else None
     util = peaks[hottest][2]
+    rms = None
+    if all(f"drive_id_a/{m}" in channels and f"drive_iq_a/{m}" in channels for m in names):
+        w = sample_durations_s(np.asarray(t, float))[window]
+        i_ref = params.lsm.i_ref_a
+        rms = max(math.sqrt(float(np.sum(w * np.nan_to_num(
+            np.asarray(channels[f"drive_id_a/{m}"], float)[window] ** 2
+            + np.asarray(channels[f"drive_iq_a/{m}"], float)[window] ** 2))) / max(float(np.sum(w)), 1e-300)) / i_ref
+            for m in names)
     return {"junction_peak_pu": max(v[0] for v in peaks.values()), "junction_limit_pu": float(lj),
             "heatsink_peak_pu": max(v[1] for v in peaks.values()), "heatsink_limit_pu": float(lh),
             "utilisation": util, "hottest_drive": hottest, "within_rating": bool(util < 1.0 and n == 0),
-            "trips": n, "first_trip_s": first}
+            "trips": n, "first_trip_s": first, "rms_current_pu": rms}
 
 
 #: the substations' protection's elements, by the relay's ``cause`` (1, 2: :mod:`maglev_mj.guideway.substations`)

@@ -271,3 +271,21 @@ def test_a_current_level_controller_is_folded_back_to_the_closed_forms_fixed_poi
         np.testing.assert_allclose(ch[f"drive_iq_a/{d}"][late] / p.lsm.i_ref_a, 6.4 / 13.0, rtol=0.03)
         assert ch[f"drive_heatsink_pu/{d}"].max() < 0.5
     assert ch["thermal_trips"][-1] == 0
+
+
+def test_the_rms_current_is_the_duty_cycles_equivalent_continuous_current(start_run):
+    """``rms_current_pu``: the largest drive's r.m.s. over the record, duration-weighted; a service repeating the
+    record heats the heatsink replica to its square (the replica's steady state of a periodic load whose period is
+    short against its time constant), checked by repeating the record through the lag until it settles."""
+    p, sim, ch = start_run
+    heat = mx.drive_thermal(p, ch)
+    t = ch["time_s"]
+    w = mx.sample_durations_s(t)
+    per = {d: math.sqrt(np.sum(w * (ch[f"drive_id_a/{d}"] ** 2 + ch[f"drive_iq_a/{d}"] ** 2)) / np.sum(w))
+           / p.lsm.i_ref_a for d in sim.drive_names}
+    assert heat["rms_current_pu"] == pytest.approx(max(per.values()), rel=1e-12)
+    d = max(per, key=per.get)
+    x2 = (ch[f"drive_id_a/{d}"] ** 2 + ch[f"drive_iq_a/{d}"] ** 2) / p.lsm.i_ref_a ** 2
+    repeated = np.tile(x2, 200)  # 400 s of the 2 s record, back to back
+    theta = mx.release_filtered(np.arange(repeated.size) * (t[1] - t[0]), repeated, 30.0)
+    assert math.sqrt(theta[-x2.size:].mean()) == pytest.approx(heat["rms_current_pu"], rel=0.01)
