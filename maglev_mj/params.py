@@ -1223,6 +1223,7 @@ def _check_cross(pr: Params, source: str) -> None:
                   f"the vehicle (half length {half:g} m) would overhang the end of the track")
     _check_route(pr, bad)
     _check_faults(pr, bad)
+    _check_protection(pr, bad)
     _check_wayside(pr, bad)
     b = pr.brake
     if b.emergency_at_s > 0 and b.emergency_at_station_m > 0:
@@ -1286,15 +1287,8 @@ def _check_wayside(pr: Params, bad) -> None:
                       f"loop holds its own bus), not {pr.line.inverter_sets}")
 
 
-def _check_faults(pr: Params, bad) -> None:
-    """Fault indices within the vehicle's drives, segments and inverter levels."""
-    f = pr.faults
-    n_seg = 2 * pr.magnets.segments_per_side
-    n_drives = 1 if pr.lsm.drives == "single" else n_seg
-    if pr.lsm.stator == "sections":  # the wayside inverters (auto: at least 2 per side)
-        n_drives = 2 * max(pr.lsm.inverters_per_side, 2)
-    if f.drive_off_index >= n_drives:
-        raise bad("faults.drive_off_index", f.drive_off_index, f"must be below the number of drives ({n_drives})")
+def _check_protection(pr: Params, bad) -> None:
+    """The drives' safe state, thermal protection and foldback against each other."""
     inv = pr.inverter
     fb = pr.controller.thermal_foldback_pu
     if fb > 0 and not fb < inv.heatsink_limit_pu:
@@ -1308,6 +1302,17 @@ def _check_faults(pr: Params, bad) -> None:
     if inv.short_circuit_above_m_s > 0 and inv.safe_state != "short_circuit":
         raise bad("inverter.short_circuit_above_m_s", inv.short_circuit_above_m_s,
                   f'needs inverter.safe_state = "short_circuit", not "{inv.safe_state}"')
+
+
+def _check_faults(pr: Params, bad) -> None:
+    """Fault indices within the vehicle's drives, segments and inverter levels."""
+    f = pr.faults
+    n_seg = 2 * pr.magnets.segments_per_side
+    n_drives = 1 if pr.lsm.drives == "single" else n_seg
+    if pr.lsm.stator == "sections":  # the wayside inverters (auto: at least 2 per side)
+        n_drives = 2 * max(pr.lsm.inverters_per_side, 2)
+    if f.drive_off_index >= n_drives:
+        raise bad("faults.drive_off_index", f.drive_off_index, f"must be below the number of drives ({n_drives})")
     if f.short_circuit_index >= n_drives:
         raise bad("faults.short_circuit_index", f.short_circuit_index,
                   f"must be below the number of drives ({n_drives}), or -1 for every drive")

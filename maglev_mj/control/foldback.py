@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 
 from ..bundles import inlined
+from ..drive.thermal import replica_step
 
 __all__ = ["foldback_limit", "foldback_replica_step"]
 
@@ -43,6 +44,6 @@ def foldback_limit(limit_pu, from_pu, to_pu, theta_pu2):
 @inlined
 def foldback_replica_step(theta_pu2, gain, i_w, i_ref_a):
     """The replica ``theta_pu2`` (pu^2) one period on: the winding current measured ``i_w`` (A, complex) through the
-    lag of step gain ``gain`` (``1 - exp(-T / tau)``), per unit of ``i_ref_a``."""
-    x2 = (i_w.real * i_w.real + i_w.imag * i_w.imag) / (i_ref_a * i_ref_a)
-    return theta_pu2 + gain * (x2 - theta_pu2)
+    lag of step gain ``gain`` (``1 - exp(-T / tau)``), per unit of ``i_ref_a``: the drive's own replica, stepped as
+    the protection's is (:func:`~maglev_mj.drive.thermal.replica_step`)."""
+    return replica_step(theta_pu2, gain, (i_w.real * i_w.real + i_w.imag * i_w.imag) / (i_ref_a * i_ref_a))

@@ -42,7 +42,7 @@ import math
 
 from ..bundles import index_map, inlined
 
-__all__ = ["TH", "thermal_update", "thermal_tripped", "replica_gains", "trip_time_s"]
+__all__ = ["TH", "thermal_update", "thermal_tripped", "replica_gains", "replica_step", "trip_time_s"]
 
 #: rows of ``DriveBank.thermal``: the junction and heatsink replicas' filtered square of the current (pu^2), and 1.0
 #: once the drive's thermal protection has tripped (else 0.0)
@@ -69,6 +69,13 @@ def trip_time_s(current_pu: float, limit_pu: float, tau_s: float, start_pu: floa
 
 
 @inlined
+def replica_step(theta_pu2, gain, x2_pu2):
+    """A replica ``theta_pu2`` (pu^2) one period of a current squared ``x2_pu2`` (pu^2) on, through the lag of step
+    gain ``gain`` (``1 - exp(-T / tau)``, :func:`replica_gains`): exact for a current constant over the period."""
+    return theta_pu2 + gain * (x2_pu2 - theta_pu2)
+
+
+@inlined
 def thermal_update(db, j, i_mean_a):
     """Advance drive ``j``'s replicas in ``db`` (:class:`~maglev_mj.drive.bank.DriveBank`) by a period of mean
     winding current ``i_mean_a`` (A, complex), and trip it when one reaches its limit with ``db.thermal_trip``
@@ -76,8 +83,8 @@ def thermal_update(db, j, i_mean_a):
     th = db.thermal
     x2 = (i_mean_a.real * i_mean_a.real + i_mean_a.imag * i_mean_a.imag) * db.thermal_per_a2
     gains, limits = db.thermal_gain, db.thermal_limit_pu2
-    th[TH.junction_pu2, j] += gains[0] * (x2 - th[TH.junction_pu2, j])
-    th[TH.heatsink_pu2, j] += gains[1] * (x2 - th[TH.heatsink_pu2, j])
+    th[TH.junction_pu2, j] = replica_step(th[TH.junction_pu2, j], gains[0], x2)
+    th[TH.heatsink_pu2, j] = replica_step(th[TH.heatsink_pu2, j], gains[1], x2)
     if db.thermal_trip and (th[TH.junction_pu2, j] >= limits[0] or th[TH.heatsink_pu2, j] >= limits[1]):
         th[TH.tripped, j] = 1.0
 
