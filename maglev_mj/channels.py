@@ -61,6 +61,10 @@ SCALAR: dict[str, Channel] = {
     "wind_side_force_n": Channel("N", "mechanics", "the crosswind's side force on the car body along the track's n "
                                  "(+ left), 1/2 rho A (v^2 + w^2) C_y(yaw)"),
     "wind_lift_n": Channel("N", "mechanics", "the crosswind's lift on the car body, up, 1/2 rho A (v^2 + w^2) C_z(yaw)"),
+    "eddy_brake_n": Channel("N", "mechanics", "the eddy-current brake's force, all segments, against the motion "
+                            "(brake.eddy_*; maglev_mj/eddy_brake.py; 0 not applied)"),
+    "eddy_brake_deployed": Channel("1", "mechanics", "the fraction of the eddy-current brake's force applied (0 "
+                                   "clear of the fin, 1 fully on it), latched once applied"),
     # drive (truth; means over the drives unless said otherwise)
     "id_a": Channel("A", "drive", "d-axis winding current, mean over the drives"),
     "iq_a": Channel("A", "drive", "q-axis winding current, mean over the drives"),

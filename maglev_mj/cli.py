@@ -677,8 +677,8 @@ def build_parser() -> argparse.ArgumentParser:
                     "drive shorted), each from where it hurts most (the drag peak, top speed, cruise, the curve), "
                     "on a local process pool. Writes DIR/faults.parquet and DIR/faults.csv (a row per case: the "
                     "fault, where, stayed on the guideway, peak wheel forces, peak decelerations in g, least "
-                    "clearances, landing speed, peak current, thermal utilisation, distance to rest, trip done, the limits broken), "
-                    "DIR/summary.png and "
+                    "clearances, landing speed, peak current, thermal utilisation, when the eddy-current brake "
+                    "applied, distance to rest, trip done, the limits broken), DIR/summary.png and "
                     "DIR/cases/<case>.png. Exit code 0: written; 2: bad input.")
     p_faults.add_argument("scenario", help=SCENARIO_HELP)
     p_faults.add_argument("--out", required=True, metavar="DIR", help="output directory")

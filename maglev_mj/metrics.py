@@ -113,6 +113,7 @@ __all__ = [
     "family",
     "fault_outcome",
     "drive_thermal",
+    "eddy_brake",
     "felt_lateral_accel_m_s2",
     "finite_max",
     "finite_min",
@@ -560,7 +561,8 @@ def fault_outcome(params: Params, channels: Mapping[str, np.ndarray], *, fault_t
     ``peak_accel_across_g``, ``least_lev_gap_m``, ``least_lsm_gap_m``, ``least_lateral_clearance_m``,
     ``landing_speed_m_s``, ``speed_at_fault_m_s``, ``peak_current_pu`` (the largest drive's current after the fault,
     per unit: what its inverter and winding must carry), ``thermal_utilisation`` (the drives' largest thermal
-    heating after the fault, as a fraction of its limit: :func:`drive_thermal`; 1 trips), ``distance_to_rest_m`` (from the fault to the first
+    heating after the fault, as a fraction of its limit: :func:`drive_thermal`; 1 trips), ``eddy_brake_applied_s`` (when
+    the eddy-current brake applied: :func:`eddy_brake`; None if it is not fitted or never applied), ``distance_to_rest_m`` (from the fault to the first
     standstill, below :data:`ARRIVE_SPEED_M_S`, whatever brought it there; None if still moving at the end),
     ``trip_completed``, ``trip_reason``, ``schedule_delay_s`` (how
     late the reference ran at the end: :func:`schedule`; 0 unless the service recovery or the supply limit made it
@@ -597,6 +599,8 @@ def fault_outcome(params: Params, channels: Mapping[str, np.ndarray], *, fault_t
     out["peak_current_pu"] = finite_max(np.asarray(cur, float)[after]) if cur is not None else None
     heat = drive_thermal(params, channels, slice(int(np.argmax(after)), None)) if after.any() else None
     out["thermal_utilisation"] = None if heat is None else heat["utilisation"]
+    eddy = eddy_brake(params, channels)
+    out["eddy_brake_applied_s"] = None if eddy is None else eddy["applied_s"]
     out["distance_to_rest_m"] = None
     if after.any() and "station_m" in channels:
         i0 = int(np.argmax(after))
@@ -762,7 +766,8 @@ def trip_energy_j(channels: Mapping[str, np.ndarray]) -> dict[str, float] | None
     ``recovered`` (out of the windings while they brake, ``power_w < 0``: returned to the DC
     link, assuming the inverters regenerate and the wayside supply takes it), ``net`` (in
     minus recovered), ``copper`` (``copper_loss_w``), ``eds_drag`` (``drag_n x |speed|``),
-    ``aero`` (``aero_drag_n x |speed|``, 0 without that channel).
+    ``aero`` (``aero_drag_n x |speed|``, 0 without that channel), ``eddy_brake`` (``eddy_brake_n x |speed|``, the
+    eddy-current brake's heat, 0 without that channel).
     """
     t, power = channels.get("time_s"), channels.get("power_w")
     if t is None or power is None:
@@ -775,6 +780,8 @@ def trip_energy_j(channels: Mapping[str, np.ndarray]) -> dict[str, float] | None
     out["eds_drag"] = integral(t, np.asarray(channels["drag_n"], float) * speed) if "drag_n" in channels else math.nan
     aero = channels.get("aero_drag_n")
     out["aero"] = integral(t, np.abs(np.asarray(aero, float)) * speed) if aero is not None else 0.0
+    eddy = channels.get("eddy_brake_n")
+    out["eddy_brake"] = integral(t, np.asarray(eddy, float) * speed) if eddy is not None else 0.0
     # the wayside's share (guideway-fixed stator sections; vehicle-following drives: no feeder, no
     # inverter loss, a fully receptive supply): from the substations, back into them, into the resistor
     for key, name in (("feeder", "feeder_loss_w"), ("inverter", "inverter_loss_w"),
@@ -865,6 +872,24 @@ def drive_thermal(params: Params, channels: Mapping[str, np.ndarray], window: sl
             "heatsink_peak_pu": max(v[1] for v in peaks.values()), "heatsink_limit_pu": float(lh),
             "utilisation": util, "hottest_drive": hottest, "within_rating": bool(util < 1.0 and n == 0),
             "trips": n, "first_trip_s": first, "rms_current_pu": rms}
+
+
+def eddy_brake(params: Params, channels: Mapping[str, np.ndarray]) -> dict | None:
+    """What the eddy-current brake did (:mod:`maglev_mj.eddy_brake`; None unless fitted, ``brake.eddy_peak_decel_m_s2``
+    > 0, or without its channels): ``applied_s`` (the first sample with it applied, ``eddy_brake_deployed`` > 0: it
+    pulls from the period after its trigger, so one period and up to a recording interval late; None if it never was), ``peak_force_n`` (the largest ``eddy_brake_n``),
+    ``peak_decel_m_s2`` (that force over the vehicle's mass: the brake's share of the deceleration) and
+    ``energy_j`` (``eddy_brake_n x |speed|`` integrated: the heat it put into the fin)."""
+    t, force, dep = channels.get("time_s"), channels.get("eddy_brake_n"), channels.get("eddy_brake_deployed")
+    if params.brake.eddy_peak_decel_m_s2 <= 0 or t is None or force is None or dep is None or not len(t):
+        return None
+    t = np.asarray(t, float)
+    force, dep = np.nan_to_num(np.asarray(force, float)), np.nan_to_num(np.asarray(dep, float))
+    speed = np.abs(np.nan_to_num(np.asarray(channels.get("speed_m_s", np.zeros_like(t)), float)))
+    on = np.flatnonzero(dep > 0.0)
+    peak = float(force.max())
+    return {"applied_s": float(t[on[0]]) if on.size else None, "peak_force_n": peak,
+            "peak_decel_m_s2": peak / params.vehicle.mass_kg, "energy_j": integral(t, force * speed)}
 
 
 #: the substations' protection's elements, by the relay's ``cause`` (1, 2: :mod:`maglev_mj.guideway.substations`)
@@ -1156,7 +1181,7 @@ def energy_closure(params: Params, channels: Mapping[str, np.ndarray]) -> dict[s
 
     ``dc_link_in``: the inverters' net DC input, ``supply - regenerated + braking_resistor`` of
     :func:`trip_energy_j`; ``accounted``: copper (the whole energised sections), feeder, inverter,
-    EDS drag, aero drag and the change of kinetic and potential energy
+    EDS drag, aero drag, the eddy-current brake and the change of kinetic and potential energy
     (:func:`mechanical_energy_change_j`); ``residual`` their difference and ``relative`` it over the
     DC-link input (what is left: the suspension's dampers, the wheels, the stored magnetic energy).
     """
@@ -1164,7 +1189,8 @@ def energy_closure(params: Params, channels: Mapping[str, np.ndarray]) -> dict[s
     if e is None or m is None:
         return None
     dc_in = e["supply"] - e["regenerated"] + e["braking_resistor"]
-    acc = e["copper"] + e["feeder"] + e["inverter"] + e["eds_drag"] + e["aero"] + m["kinetic"] + m["potential"]
+    acc = (e["copper"] + e["feeder"] + e["inverter"] + e["eds_drag"] + e["aero"] + e["eddy_brake"] + m["kinetic"]
+           + m["potential"])
     return {"dc_link_in": dc_in, "accounted": acc, "residual": dc_in - acc,
             "relative": (dc_in - acc) / dc_in if dc_in else math.nan}
 

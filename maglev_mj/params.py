@@ -813,7 +813,9 @@ class BrakeParams:
     """The emergency brake (issue 24): from its trigger every car's drives brake the train to rest at
     ``emergency_decel_m_s2`` (the LSM in regenerative braking, up to its current limit), whatever the trip
     planned (:mod:`maglev_mj.control.emergency`). Off unless a trigger is given. The service braking is the
-    trip's (``profile.a_max_m_s2``)."""
+    trip's (``profile.a_max_m_s2``). And the eddy-current brake (``eddy_*``, :mod:`maglev_mj.eddy_brake`): a
+    fail-safe permanent-magnet brake on a guideway fin, applied by the emergency trigger or a loss of propulsion;
+    not fitted unless ``eddy_peak_decel_m_s2`` > 0."""
 
     emergency_at_s: float = p(
         0.0, "the emergency brake applies at this time (the train line's command to every car); 0 = never", ge=0)
@@ -826,6 +828,22 @@ class BrakeParams:
     emergency_jerk_m_s3: float = p(
         4.0, "jerk of the emergency brake's build-up and release: full rate within 0.4 s (not a comfort limit: "
         "EN 13452-1 lets the emergency brake build within about 0.5-1 s); the release ramps off at the stop", gt=0)
+    eddy_peak_decel_m_s2: float = p(
+        0.0, "the eddy-current brake's peak force over the vehicle's mass, at its critical speed; 0 = not fitted. An "
+        "assumed design value: 2 brakes a vehicle at the metro emergency rate over 0.5-2 v_c", ge=0, le=10)
+    eddy_critical_speed_m_s: float = p(
+        10.0, "the speed of the brake's peak force, 2 / (mu0 sigma d) of its fin (thin-sheet model): 10 m/s for a 5 mm "
+        "aluminium fin (3.2e7 S/m); a thinner or less conductive fin moves the peak up", gt=0, le=200)
+    eddy_detect_s: float = p(
+        0.3, "how long every drive must be without switching before the brake applies (a loss of propulsion, not a "
+        "section's changeover or a short dip: the undervoltage protection's 50 ms restart rides through)", ge=0, le=10)
+    eddy_rise_s: float = p(
+        0.5, "time for the brake's force to build from its trigger (the springs swinging the magnets onto the fin; "
+        "EN 13452-1's 0.5-1 s build-up of an emergency brake)", ge=0, le=10)
+    eddy_on_emergency: bool = p(True, "the emergency brake's trigger (emergency_at_s, emergency_at_station_m) applies "
+                                "the eddy-current brake too (with the drives' braking)")
+    eddy_on_power_loss: bool = p(True, "a loss of propulsion (every drive without switching for eddy_detect_s) "
+                                 "applies the eddy-current brake: the fail-safe")
 
 
 @dataclass

@@ -37,6 +37,7 @@ import numpy as np
 from numba.types import boolean, float64, int64  # noqa: F401  (the bundle's field types)
 
 from .bundles import bundle, index_map, inlined
+from .eddy_brake import EB, EBS, eddy_brake_constants, eddy_brake_force_n, eddy_brake_state, eddy_brake_update
 from .guideway.ladder_track import LadderTrack, ladder_track_forces
 from .guideway.spans import SpanKernel, Spans, spans_locate, spans_offset, spans_step
 from .irregularity import guideway_offset, plant_table
@@ -69,7 +70,7 @@ def wheel_names(n_modules: int) -> tuple[str, ...]:
 # ``wheel`` (12 n_modules,): wheel_names order.
 
 TOTALS = ("thrust_n", "drag_n", "lift_eds_n", "lift_lsm_passive_n", "lift_lsm_active_n", "guidance_n",
-          "thrust_per_pu_n", "aero_drag_n", "wind_side_force_n", "wind_lift_n", "centre_station_m",
+          "thrust_per_pu_n", "aero_drag_n", "wind_side_force_n", "wind_lift_n", "eddy_brake_n", "centre_station_m",
           "centre_speed_m_s", "wind_speed_m_s")
 # thrust_law_per_pu_n: EQ4's thrust per unit iq at the sensed gaps (lsm_per_unit), for the drives' back-EMF
 # constant and the forces; thrust_per_pu_n: the thrust applied over iq (recorded)
@@ -106,6 +107,8 @@ class PlantKernel(NamedTuple):
     (:class:`~maglev_mj.guideway.spans.SpanKernel`; no units: a rigid guideway) and
     ``point_load_n`` (n_pts, 2) the force on the vehicle at each projected point along u and n
     (N; :func:`plant_forces` writes it, :func:`plant_guideway_step` puts its opposite on the girders).
+    ``eddy_c`` and ``eddy_s``: the eddy-current brake's constants and state (:data:`maglev_mj.eddy_brake.EB`,
+    :data:`~maglev_mj.eddy_brake.EBS`; :func:`~maglev_mj.eddy_brake.eddy_brake_update` steps it once a period).
     """
 
     proj_sites: int64[:]
@@ -145,6 +148,8 @@ class PlantKernel(NamedTuple):
     ladder: float64[:, :]
     gw: SpanKernel
     point_load_n: float64[:, :]
+    eddy_c: float64[:]
+    eddy_s: float64[:]
 
 
 @inlined
@@ -240,7 +245,8 @@ def plant_forces(pk, site_xpos, xipos, id_seg, iq_seg):
     for b in pk.bodies:
         for q in range(6):
             wrench[b, q] = 0.0
-    th_sum = dr_sum = fl_sum = lp_sum = la_sum = gd_sum = thpu_sum = 0.0
+    th_sum = dr_sum = fl_sum = lp_sum = la_sum = gd_sum = thpu_sum = eb_sum = 0.0
+    braking = pk.eddy_s[EBS.deployed] > 0.0  # the eddy-current brake applied (maglev_mj.eddy_brake)
     for k in range(n_seg):
         g = geo[k]
         b = pb[k]
@@ -259,6 +265,10 @@ def plant_forces(pk, site_xpos, xipos, id_seg, iq_seg):
             fl, dr = eds_forces(laws_c, g1, v)
             sgn = 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)
             f_t, f_u = -sgn * dr, fl
+        if braking:  # its pole pair on the fin, beside the array: along t only (the poles' attractions cancel)
+            f_b = eddy_brake_force_n(pk.eddy_c, pk.eddy_s, v)
+            f_t += f_b
+            eb_sum += -f_b if v >= 0.0 else f_b
         px, py, pz = site_xpos[pk.lev_sites[k]]
         ax = f_t * g[3] + f_u * g[9]
         ay = f_t * g[4] + f_u * g[10]
@@ -328,6 +338,7 @@ def plant_forces(pk, site_xpos, xipos, id_seg, iq_seg):
         _wind_wrench(pk, geo, n_seg, tot, wdc)
     tot[TOT.thrust_n], tot[TOT.drag_n], tot[TOT.lift_eds_n] = th_sum, dr_sum, fl_sum
     tot[TOT.lift_lsm_passive_n], tot[TOT.lift_lsm_active_n], tot[TOT.guidance_n] = lp_sum, la_sum, gd_sum
+    tot[TOT.eddy_brake_n] = eb_sum
     tot[TOT.thrust_per_pu_n] = thpu_sum
     tot[TOT.aero_drag_n] = aero
 
@@ -436,6 +447,7 @@ class PlantState:
     guidance_n: float = 0.0
     thrust_per_pu_n: float = 0.0
     aero_drag_n: float = 0.0
+    eddy_brake_n: float = 0.0
     wind_side_force_n: float = 0.0
     wind_lift_n: float = 0.0
     centre_station_m: float = 0.0
@@ -526,6 +538,8 @@ class Plant:
         self.spans = Spans(params.guideway, track_length_m=self.alignment.length_m, n_points=len(self.proj_sites),
                            dt_s=float(model.opt.timestep))
         self.point_load_n = np.zeros((len(self.proj_sites), 2))
+        self.eddy_c = eddy_brake_constants(params, self.n_seg)  # the emergency's trigger: set_emergency
+        self.eddy_s = eddy_brake_state()
         self.kernel = bundle(
             PlantKernel, proj_sites=self.proj_sites, lev_sites=self.lev_sites, lsm_sites=self.lsm_sites,
             wheel_sites=self.wheel_sites, guide_sites=self.guide_sites, track_rows=rows, track_geom=geom,
@@ -537,7 +551,8 @@ class Plant:
             wind_path=self.wind_path, lateral_limit_m=lateral_limit_m, station_min_m=station_min_m,
             station_max_m=station_max_m, irr_table=self.irr_table, irr_spacing_m=irr_spacing_m,
             eds_circuit=params.magnets.eds_model == "circuit", ladder_c=self.ladder_track.constants,
-            ladder=self.ladder_track.state, gw=self.spans.kernel, point_load_n=self.point_load_n)
+            ladder=self.ladder_track.state, gw=self.spans.kernel, point_load_n=self.point_load_n,
+            eddy_c=self.eddy_c, eddy_s=self.eddy_s)
 
     # ------------------------------------------------------------------ one step
 
@@ -581,6 +596,17 @@ class Plant:
         for name in TOTALS[:TOT.centre_station_m]:  # the force totals (the centre's station and speed: sense)
             setattr(st, name, float(t[getattr(TOT, name)]))
         return st
+
+    def set_emergency(self, emergency_s: float | None) -> None:
+        """The emergency brake's trigger (s; None: none) that applies the eddy-current brake
+        (``brake.eddy_on_emergency``; :mod:`maglev_mj.eddy_brake`)."""
+        if emergency_s is not None and self.params.brake.eddy_on_emergency:
+            self.eddy_c[EB.emergency_s] = float(emergency_s)
+
+    def update_eddy_brake(self, terminals, time_s: float) -> None:
+        """The eddy-current brake at the start of the period at ``time_s`` from the drives' ``terminals`` of that
+        period (the reference loop's call of :func:`~maglev_mj.eddy_brake.eddy_brake_update`)."""
+        eddy_brake_update.py_func(self.eddy_c, self.eddy_s, terminals, time_s)
 
     def step_guideway(self) -> None:
         """Advance the flexible girders over one physics step under the loads of the last

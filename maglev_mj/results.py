@@ -311,7 +311,9 @@ def summarize(params: Params, channels: Mapping[str, np.ndarray], *, completed: 
     ``girder_span_to_deflection``, ``girder_dynamic_amplification``, ``girder_accel_max_m_s2``), with the inverters'
     undervoltage protection on ``undervoltage`` (:func:`maglev_mj.metrics.undervoltage`: trips, the first's time, the
     time blocked), ``drive_thermal`` (:func:`maglev_mj.metrics.drive_thermal`: the drives' thermal replicas' peaks
-    against their limits, whether they stayed within their rating, the thermal protection's trips), with the service recovery or the supply limit on ``schedule`` (:func:`maglev_mj.metrics.schedule`:
+    against their limits, whether they stayed within their rating, the thermal protection's trips), with the
+    eddy-current brake fitted ``eddy_brake`` (:func:`maglev_mj.metrics.eddy_brake`: when it applied, its peak force,
+    its heat), with the service recovery or the supply limit on ``schedule`` (:func:`maglev_mj.metrics.schedule`:
     the delay at the end, the recoveries), for a trip (``mode = "run"``) the trip report
     of :func:`maglev_mj.metrics.trip_report` (``trip_time_s``, ``trip_distance_m``, ``legs``,
     ``energy_*_kwh``, ``energy_kwh_per_km``, ``energy_kwh_per_pax_km``,
@@ -392,6 +394,8 @@ def summarize(params: Params, channels: Mapping[str, np.ndarray], *, completed: 
     if params.wind.active:  # only in a crosswind: the summary's keys stay as they were without
         out["wind"] = mx.wind_metrics(params, ch)
     out["drive_thermal"] = mx.drive_thermal(params, ch)
+    if params.brake.eddy_peak_decel_m_s2 > 0:  # only with the brake fitted: the summary's keys stay as they were
+        out["eddy_brake"] = mx.eddy_brake(params, ch)
     if params.inverter.undervoltage_trip_pu > 0:  # only with the protection: the summary's keys stay as they were
         out["undervoltage"] = mx.undervoltage(ch)
     c = params.controller

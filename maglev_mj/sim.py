@@ -43,6 +43,7 @@ import numpy as np
 from .bundles import bundle, named_vector
 from .control.compiled import UR, USER_READINGS, is_compiled
 from .control.controller import CS, OUT, RD, VectorController, controller_step
+from .control.emergency import emergency_trigger_s
 from .control.profile import Profile
 from .control.protocol import Command, CommandError, Readings, check_command
 from .drive.bank import bus_droop_per_w, drive_bank
@@ -142,6 +143,8 @@ class Simulation:
             mujoco.mj_resetData(m, d)
             mujoco.mj_forward(m, d)
         self.plant = plant = Plant(m, p, alignment=self.alignment)
+        if p.brake.eddy_peak_decel_m_s2 > 0 and p.brake.eddy_on_emergency:  # the eddy-current brake's trigger
+            plant.set_emergency(emergency_trigger_s(p, Profile.from_params(p)))
         lsm_p = p.lsm
         self.stator = stator = stator_map(p)
         if stator.enabled:  # the wayside inverters' sections (their R and L: the section's, feeder aside)

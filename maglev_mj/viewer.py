@@ -744,7 +744,8 @@ def blueprint(result: Result, *, guideway_points_m: np.ndarray | None = None):
         ts("Station [m]", "/mechanics/station_m"),
         grid_columns=2, name="Mechanics")
     magnetics = rrb.Vertical(
-        ts("Thrust and drag [N]", "/magnetics/thrust_n", "/magnetics/drag_n", "/control/thrust_cmd_n"),
+        ts("Thrust and drag [N]: the LSM's thrust and its command, the EDS drag, the eddy-current brake",
+           "/magnetics/thrust_n", "/magnetics/drag_n", "/control/thrust_cmd_n", "/mechanics/eddy_brake_n"),
         ts("Lift [N]", "/magnetics/lift_eds_n", "/magnetics/lift_lsm_passive_n", "/magnetics/lift_lsm_active_n",
            "/magnetics/lift_total_n"),
         ts("Lateral forces [N]: the LSM's guidance, the crosswind's side force and lift", "/magnetics/guidance_n",

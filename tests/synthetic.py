@@ -32,11 +32,12 @@ RATE_HZ = 1000.0
 SEGMENTS = ("left_0", "left_1", "right_0", "right_1")
 #: the channels recorded since the golden recordings of tests/data were made (the substation bus's link, the
 #: undervoltage protection's two, the schedule's delay and recovery, the substations' five, the crosswind's three, the
-#: thermal protection's trips and each of the baseline's four drives' terminals and thermal replicas), which those
-#: recordings lack
+#: thermal protection's trips, the eddy-current brake's two and each of the baseline's four drives' terminals and
+#: thermal replicas), which those recordings lack
 _SCALARS_SINCE_GOLDENS = ("dc_link_v", "gates_blocked", "undervoltage_trips", "schedule_delay_s", "recoveries",
                           "feeding_substation", "substation_load_w", "substation_trips", "substations_out",
-                          "substation_release_w", "wind_speed_m_s", "wind_side_force_n", "wind_lift_n", "thermal_trips")
+                          "substation_release_w", "wind_speed_m_s", "wind_side_force_n", "wind_lift_n", "thermal_trips",
+                          "eddy_brake_n", "eddy_brake_deployed")
 
 
 def recorded_since_goldens(drives) -> frozenset:
@@ -95,6 +96,8 @@ def synthetic_channels(params: Params) -> dict[str, np.ndarray]:
     ch["guidance_n"] = -2.0e3 * np.sin(np.pi * t / 2.0)
     ch["aero_drag_n"] = np.zeros(N)  # the test vehicle: no aero drag
     for name in ("wind_speed_m_s", "wind_side_force_n", "wind_lift_n"):  # calm
+        ch[name] = np.zeros(N)
+    for name in ("eddy_brake_n", "eddy_brake_deployed"):  # no eddy-current brake fitted
         ch[name] = np.zeros(N)
     ch["id_a"] = 50.0 * np.sin(2 * np.pi * 5.0 * t)
     ch["iq_a"] = 500.0 * np.cos(np.pi * t / 2.0)

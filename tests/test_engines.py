@@ -434,6 +434,14 @@ FAULT_SETS = {
     "thermal_foldback_sections": {"lsm.stator": "sections", "profile.start_delay_s": 0.0, "inverter.thermal_trip": True,
                                   "inverter.heatsink_time_constant_s": 0.2, "inverter.heatsink_limit_pu": 0.25,
                                   "controller.thermal_foldback_pu": 0.2},
+    # the eddy-current brake (maglev_mj/eddy_brake.py), its critical speed low enough for the start to feel it: applied
+    # by the loss of propulsion (power off, held 50 ms) and, over sections, by the emergency trigger
+    "eddy_brake_power_loss": {"profile.start_delay_s": 0.0, "faults.power_off_s": 0.2, "brake.eddy_peak_decel_m_s2": 2.0,
+                              "brake.eddy_critical_speed_m_s": 0.2, "brake.eddy_detect_s": 0.05,
+                              "brake.eddy_rise_s": 0.1},
+    "eddy_brake_emergency_sections": {"lsm.stator": "sections", "profile.start_delay_s": 0.0,
+                                      "brake.emergency_at_s": 0.3, "brake.eddy_peak_decel_m_s2": 2.0,
+                                      "brake.eddy_critical_speed_m_s": 0.2, "brake.eddy_rise_s": 0.1},
 }
 
 
@@ -502,6 +510,10 @@ def test_engines_agree_bit_for_bit_under_faults(name):
     if name.startswith("thermal_foldback"):  # it acted (above its level) and kept every drive below its trip
         peaks = [a[k].max() for k in a if k.startswith("drive_heatsink_pu/")]
         assert a["thermal_trips"][-1] == 0 and 0.2 < max(peaks) < 0.25, peaks
+    if name.startswith("eddy_brake"):  # applied when it should be, and it pulled
+        t, dep = a["time_s"], a["eddy_brake_deployed"]
+        at = 0.25 if name == "eddy_brake_power_loss" else 0.3
+        assert np.all(dep[t < at - 2e-4] == 0.0) and dep[-1] == 1.0 and a["eddy_brake_n"].max() > 1e3
     if "faults.power_off_s" in FAULT_SETS[name]:  # the faults acted: the currents fell to zero after the gates went off
         after = a["time_s"] > 0.45
         assert np.max(np.abs(a["drive_iq_a/left_0"][after])) == 0.0

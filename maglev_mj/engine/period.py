@@ -36,6 +36,7 @@ from ..drive.faults import dc_link_now_v, failed_level_now
 from ..drive.period import drive_period
 from ..drive.protection import gates_blocked, undervoltage_update
 from ..drive.sections import bus_now_v, section_drives_period
+from ..eddy_brake import eddy_brake_update
 from ..magnetics import WAVENUMBER_PER_M
 from ..plant import FAIL_NONE, SEG, TOT, plant_failure, plant_forces, plant_guideway_step, plant_sense, plant_wind
 from ..sensing.sensors import position_reading, sample_sensors
@@ -139,6 +140,7 @@ def period_act(mj, pk, db, rec, sc, state, signals, cmd_v_mag, cmd_angle, k, t, 
         for i in range(n_seg):
             id_seg[i] = i_mean[dos[i]].real / i_ref
             iq_seg[i] = i_mean[dos[i]].imag / i_ref
+    eddy_brake_update(pk.eddy_c, pk.eddy_s, db.terminals, t)  # from this period's terminals (maglev_mj.eddy_brake)
     _forces_and_step(mj, pk, id_seg, iq_seg)
     for _ in range(nsub - 1):
         mj_step1(mj.model_ptr, mj.data_ptr)

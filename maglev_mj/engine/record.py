@@ -25,6 +25,7 @@ from ..channels import (DRIVE_FAMILIES, MODULE_POSE_FAMILY, SCALAR, SEGMENT_FAMI
                         module_pose_names)
 from ..control.controller import CS, OUT
 from ..drive.protection import UV
+from ..eddy_brake import EBS
 from ..drive.thermal import TH
 from ..guideway.spans import girder_record
 from ..guideway.substations import RELAY, feeding_index, relay_load_w, substations_out
@@ -198,6 +199,7 @@ def record_row(rec, i_row, mj, pk, db, signals, sample):
     r[COL.aero_drag_n] = tot[TOT.aero_drag_n]
     r[COL.wind_speed_m_s], r[COL.wind_side_force_n] = tot[TOT.wind_speed_m_s], tot[TOT.wind_side_force_n]
     r[COL.wind_lift_n] = tot[TOT.wind_lift_n]
+    r[COL.eddy_brake_n], r[COL.eddy_brake_deployed] = tot[TOT.eddy_brake_n], pk.eddy_s[EBS.deployed]
     r[COL.lift_total_n] = lift
     id_s = iq_s = ipu = vd = vq = vmax = idc = iqc = trips = 0.0
     th = db.thermal

@@ -129,6 +129,7 @@ class ReferenceLoop:
         applied = sim._drives.applied
         applied[APPLIED.v_mag_v] = v_mag  # over the next period
         applied[APPLIED.angle_rad] = angle
+        plant.update_eddy_brake(sim._drives.terminals, t)
         plant.apply_forces(d, self._id_seg, self._iq_seg)
         plant.step_guideway()
         mujoco.mj_step2(m, d)

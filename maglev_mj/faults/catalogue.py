@@ -152,6 +152,9 @@ _SHORT_UNTIL_TRIP_BRAKES = ("the short brakes at up to 0.88 g for the 0.195 s un
                             "their 2 pu and trip them to their diodes (which then brake it to rest in 25 m)")
 _SHORT_UNTIL_TRIP_LIFTS = ("the short's id lifts the vehicle onto its vertical limiting wheels within 50 ms, before the "
                            "thermal trip: 1.6 times its weight, as without the protection")
+#: the eddy-current brake's force on top of the EDS drag (maglev_mj/eddy_brake.py): measured on the baseline
+_EDDY_BRAKES = ("the eddy-current brake's 0.2 g (near its peak at 9.9 m/s) adds to the EDS drag and the landing's wheels: "
+                "0.40 g along; at rest in 17.5 m instead of 27.6")
 #: a wayside inverter shorted: each section it is switched to carries the back-EMF's current as the arrays pass
 _SHORTED_SECTION_LIFTS = ("each section the shorted inverter is switched to carries its back-EMF's current (up to 4.6 "
                           "pu, id < 0) as the left arrays pass: it lifts them onto the vertical limiting wheels, one "
@@ -226,6 +229,12 @@ CASES: tuple[FaultCase, ...] = (
               known_broken=(("peak_decel_along_g", _SHORT_UNTIL_TRIP_BRAKES),
                             ("least_lsm_gap_m", _SHORT_UNTIL_TRIP_LIFTS),
                             ("peak_wheel_weights", _SHORT_UNTIL_TRIP_LIFTS))),
+    # ... and with the eddy-current brake fitted (maglev_mj/eddy_brake.py): the fail-safe applies it 0.3 s into the
+    # loss of propulsion, its force built over 0.5 s
+    FaultCase("power_off_eddy_brake_cruise", "every drive off; the eddy-current brake (2 m/s^2 at its 10 m/s peak) "
+              "applies on the loss of propulsion", "cruise", "faults.power_off_s",
+              (("brake.eddy_peak_decel_m_s2", 2.0),), _common() + (_LANDS_AT_ONCE,),
+              known_broken=(("peak_decel_along_g", _EDDY_BRAKES),)),
     FaultCase("inverter_level_top_speed", "inverter top level failed", "top_speed", "faults.inverter_level_fault_s",
               (("faults.inverter_failed_level", -1),), _common(),
               known_broken=(("peak_decel_along_g", _LANDING_BRAKES),)),
