@@ -744,14 +744,15 @@ def blueprint(result: Result, *, guideway_points_m: np.ndarray | None = None):
         ts("Station [m]", "/mechanics/station_m"),
         grid_columns=2, name="Mechanics")
     magnetics = rrb.Vertical(
-        ts("Thrust and drag [N]: the LSM's thrust and its command, the EDS drag, the eddy-current brake",
-           "/magnetics/thrust_n", "/magnetics/drag_n", "/control/thrust_cmd_n", "/mechanics/eddy_brake_n"),
+        ts("Thrust and drag [N]", "/magnetics/thrust_n", "/magnetics/drag_n", "/control/thrust_cmd_n"),
+        ts("Forces against the motion [N]: EDS drag, aerodynamic drag, the eddy-current brake", "/magnetics/drag_n",
+           "/mechanics/aero_drag_n", "/mechanics/eddy_brake_n"),
         ts("Lift [N]", "/magnetics/lift_eds_n", "/magnetics/lift_lsm_passive_n", "/magnetics/lift_lsm_active_n",
            "/magnetics/lift_total_n"),
         ts("Lateral forces [N]: the LSM's guidance, the crosswind's side force and lift", "/magnetics/guidance_n",
            "/mechanics/wind_side_force_n", "/mechanics/wind_lift_n"),
         ts("Crosswind [m/s] (wind.*; + toward the track's left)", "/mechanics/wind_speed_m_s"),
-        row_shares=[3, 3, 3, 1], name="Magnetics")
+        row_shares=[3, 2, 3, 3, 1], name="Magnetics")
     control = rrb.Vertical(
         ts("Profile position [m]", "/control/pos_ref_m", "/mechanics/station_m"),
         ts("Profile acceleration [m/s^2]", "/control/accel_ref_m_s2"),

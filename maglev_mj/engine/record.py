@@ -25,8 +25,8 @@ from ..channels import (DRIVE_FAMILIES, MODULE_POSE_FAMILY, SCALAR, SEGMENT_FAMI
                         module_pose_names)
 from ..control.controller import CS, OUT
 from ..drive.protection import UV
-from ..eddy_brake import EBS
 from ..drive.thermal import TH
+from ..eddy_brake import EBS
 from ..guideway.spans import girder_record
 from ..guideway.substations import RELAY, feeding_index, relay_load_w, substations_out
 from ..plant import SEG, TOT
