@@ -245,8 +245,7 @@ def plant_forces(pk, site_xpos, xipos, id_seg, iq_seg):
     for b in pk.bodies:
         for q in range(6):
             wrench[b, q] = 0.0
-    th_sum = dr_sum = fl_sum = lp_sum = la_sum = gd_sum = thpu_sum = eb_sum = 0.0
-    braking = pk.eddy_s[EBS.deployed] > 0.0  # the eddy-current brake applied (maglev_mj.eddy_brake)
+    th_sum = dr_sum = fl_sum = lp_sum = la_sum = gd_sum = thpu_sum = 0.0
     for k in range(n_seg):
         g = geo[k]
         b = pb[k]
@@ -265,10 +264,6 @@ def plant_forces(pk, site_xpos, xipos, id_seg, iq_seg):
             fl, dr = eds_forces(laws_c, g1, v)
             sgn = 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)
             f_t, f_u = -sgn * dr, fl
-        if braking:  # its pole pair on the fin, beside the array: along t only (the poles' attractions cancel)
-            f_b = eddy_brake_force_n(pk.eddy_c, pk.eddy_s, v)
-            f_t += f_b
-            eb_sum += -f_b if v >= 0.0 else f_b
         px, py, pz = site_xpos[pk.lev_sites[k]]
         ax = f_t * g[3] + f_u * g[9]
         ay = f_t * g[4] + f_u * g[10]
@@ -318,6 +313,7 @@ def plant_forces(pk, site_xpos, xipos, id_seg, iq_seg):
         ax, ay, az = f * g[6], f * g[7], f * g[8]
         _add_force(wrench, b, px - cx, py - cy, pz - cz, ax, ay, az)
     tot = pk.tot
+    tot[TOT.eddy_brake_n] = _eddy_brake_wrench(pk, site_xpos, xipos) if pk.eddy_s[EBS.deployed] > 0.0 else 0.0
     # aerodynamic drag on the car body, at its CoM, against the travel along the mean segment tangent
     aero = 0.0
     if pk.aero_n_s2_m2 > 0.0:
@@ -338,9 +334,26 @@ def plant_forces(pk, site_xpos, xipos, id_seg, iq_seg):
         _wind_wrench(pk, geo, n_seg, tot, wdc)
     tot[TOT.thrust_n], tot[TOT.drag_n], tot[TOT.lift_eds_n] = th_sum, dr_sum, fl_sum
     tot[TOT.lift_lsm_passive_n], tot[TOT.lift_lsm_active_n], tot[TOT.guidance_n] = lp_sum, la_sum, gd_sum
-    tot[TOT.eddy_brake_n] = eb_sum
     tot[TOT.thrust_per_pu_n] = thpu_sum
     tot[TOT.aero_drag_n] = aero
+
+@inlined
+def _eddy_brake_wrench(pk, site_xpos, xipos):
+    """The eddy-current brake applied (:mod:`maglev_mj.eddy_brake`): each segment's pole pair on the fin, at its
+    levitation array's site, along the track only (the poles' attractions on the fin cancel), at the segment's own
+    speed; its forces into ``pk.wrench``. Returns the total against the motion (N)."""
+    geo, seg, pb = pk.geo, pk.seg, pk.point_body
+    total = 0.0
+    for k in range(seg.shape[1]):
+        g = geo[k]
+        b = pb[k]
+        v = seg[SEG.speed_m_s, k]
+        f = eddy_brake_force_n(pk.eddy_c, pk.eddy_s, v)
+        total += -f if v >= 0.0 else f
+        px, py, pz = site_xpos[pk.lev_sites[k]]
+        _add_force(pk.wrench, b, px - xipos[b, 0], py - xipos[b, 1], pz - xipos[b, 2], f * g[3], f * g[4], f * g[5])
+    return total
+
 
 @inlined
 def _wind_wrench(pk, geo, n_seg, tot, wdc):
