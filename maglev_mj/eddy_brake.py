@@ -24,7 +24,9 @@ goes into it), the skin effect of a thick plate above the critical speed, the en
 
 **When it applies** (latched to the end of the run):
 
-* on the emergency brake's trigger (``brake.eddy_on_emergency``; :func:`~maglev_mj.control.emergency.emergency_trigger_s`);
+* on the emergency brake's trigger, if ``brake.eddy_on_emergency`` (off by default:
+  :func:`~maglev_mj.control.emergency.emergency_trigger_s`; the drives follow the emergency's rate as a reference,
+  so they motor against a fin that brakes harder);
 * on a loss of propulsion (``brake.eddy_on_power_loss``): every drive of the vehicle without switching (gates off
   by a fault or a power loss, blocked by the undervoltage protection, tripped by the thermal protection, shorted,
   open: ``DriveBank.terminals``) for ``brake.eddy_detect_s`` in a row. What the vehicle's safety system knows of its

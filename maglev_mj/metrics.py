@@ -1645,7 +1645,8 @@ def train_fault_outcome(car_params: list[Params], channels: Mapping[str, np.ndar
     train's keys are the worst over its cars (``least_*`` the smallest, ``peak_*`` and ``thermal_utilisation`` the largest;
     ``stayed_on_guideway`` and ``trip_completed`` every car's), ``landing_speed_m_s`` the slowest landing of a
     faulted car (None if none landed), ``others_landing_speed_m_s`` the fastest landing of the other cars (None if
-    none landed: they flew on), ``others_landed`` how many of them landed, ``speed_at_fault_m_s`` the lead's, and
+    none landed: they flew on), ``others_landed`` how many of them landed, ``speed_at_fault_m_s`` and
+    ``distance_to_rest_m`` the lead's, ``eddy_brake_applied_s`` the first car's brake to apply (None: none did), and
     the couplers from the fault on (:func:`coupler_extremes_n`, ``coupler_within_rating``)."""
     from .channels import car_channels
 
@@ -1667,6 +1668,9 @@ def train_fault_outcome(car_params: list[Params], channels: Mapping[str, np.ndar
     out["others_landing_speed_m_s"] = max(others) if others else None
     out["others_landed"] = len(others)
     out["speed_at_fault_m_s"] = per[0]["speed_at_fault_m_s"]
+    applied = [r["eddy_brake_applied_s"] for r in per if r["eddy_brake_applied_s"] is not None]
+    out["eddy_brake_applied_s"] = min(applied) if applied else None
+    out["distance_to_rest_m"] = per[0]["distance_to_rest_m"]
     out.update(coupler_extremes_n(channels, t >= fault_time_s))
     c = car_params[0].coupler
     ten, com = out["coupler_max_tension_n"], out["coupler_max_compression_n"]

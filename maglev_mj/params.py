@@ -840,8 +840,10 @@ class BrakeParams:
     eddy_rise_s: float = p(
         0.5, "time for the brake's force to build from its trigger (the springs swinging the magnets onto the fin; "
         "EN 13452-1's 0.5-1 s build-up of an emergency brake)", ge=0, le=10)
-    eddy_on_emergency: bool = p(True, "the emergency brake's trigger (emergency_at_s, emergency_at_station_m) applies "
-                                "the eddy-current brake too (with the drives' braking)")
+    eddy_on_emergency: bool = p(
+        False, "the emergency brake's trigger (emergency_at_s, emergency_at_station_m) applies the eddy-current brake "
+        "too. Off: the emergency's rate is a reference the drives follow, so with the fin braking as well they motor "
+        "against it (the grade's emergency at 6 s: the same stop, 35 % more energy from the supply, measured)")
     eddy_on_power_loss: bool = p(True, "a loss of propulsion (every drive without switching for eddy_detect_s) "
                                  "applies the eddy-current brake: the fail-safe")
 

@@ -105,7 +105,7 @@ def test_a_short_dip_does_not_apply_it_but_a_long_block_does():
 
 
 def test_the_emergency_trigger_and_the_switches():
-    """The emergency's trigger applies it at once (``eddy_on_emergency``), and not with that off; with
+    """The emergency's trigger applies it at once, and ``eddy_on_emergency`` off gives it none; with
     ``eddy_on_power_loss`` off a power loss does not; without a brake fitted nothing does."""
     off = [TERMINALS.diodes] * 4
     ok = [TERMINALS.switching] * 4
@@ -135,7 +135,7 @@ def test_the_plants_force_is_the_law_at_the_recorded_speed():
     their mean: 1 %) times the fraction deployed, the vehicle brakes harder than the same run without, and its heat is
     the force times the speed."""
     more = {"sim.duration_s": 2.0, "profile.start_delay_s": 0.0, "brake.emergency_at_s": 1.0,
-            "brake.eddy_critical_speed_m_s": 0.5, "sim.record_every": 1}
+            "brake.eddy_on_emergency": True, "brake.eddy_critical_speed_m_s": 0.5, "sim.record_every": 1}
     p = load_scenario(BASELINE, {**more, "brake.eddy_peak_decel_m_s2": 2.0})
     sim = Simulation(p)
     ch, completed, reason = sim.run()
@@ -150,8 +150,28 @@ def test_the_plants_force_is_the_law_at_the_recorded_speed():
     summary = mx.eddy_brake(p, ch)
     assert summary["applied_s"] == pytest.approx(1.0 + T, abs=1.5 * T)  # it pulls from the period after its trigger
     assert summary["energy_j"] == pytest.approx(mx.integral(t, f * np.abs(v)))
-    without = run_scenario(load_scenario(BASELINE, more)).channels
+    plain = run_scenario(load_scenario(BASELINE, more))
+    without = plain.channels
     assert without["speed_m_s"][-1] > v[-1] + 0.05  # the emergency alone brakes with the drives; the fin adds to it
+    # the energy closes with the brake's heat as it does without (the residual: dampers, wheels, stored field)
+    res_with = mx.energy_closure(p, ch)["residual"]
+    res_without = mx.energy_closure(plain.params, without)["residual"]
+    assert abs(res_with - res_without) < 0.02 * summary["energy_j"]
+
+
+def test_applied_by_the_emergency_the_drives_motor_against_it():
+    """Why ``eddy_on_emergency`` is off by default: the drives follow the emergency's 1.5 m/s^2 as a reference, so on
+    the grade, where the fin brakes harder, they motor against it: the same stop, more energy from the supply (by
+    about the fin's heat)."""
+    runs = {}
+    for on in (False, True):
+        r = run_scenario("grade", {"brake.emergency_at_s": 6.0, "brake.eddy_peak_decel_m_s2": 2.0,
+                                   "brake.eddy_on_emergency": on})
+        runs[on] = (mx.emergency_stop(r.params, r.channels), mx.trip_energy_j(r.channels))
+    (stop_off, e_off), (stop_on, e_on) = runs[False], runs[True]
+    assert e_off["eddy_brake"] == 0.0 and e_on["eddy_brake"] > 1e5
+    assert stop_on["stop_distance_m"] == pytest.approx(stop_off["stop_distance_m"], abs=0.1)
+    assert e_on["in"] - e_off["in"] > 0.8 * e_on["eddy_brake"]
 
 
 def test_a_power_loss_at_cruise_with_the_brake():
@@ -173,3 +193,25 @@ def test_a_power_loss_at_cruise_with_the_brake():
     energy = mx.trip_energy_j(with_brake.channels)
     assert energy["eddy_brake"] == pytest.approx(s["energy_j"]) and energy["eddy_brake"] > 0
     assert "eddy_brake" not in without.summary
+
+
+def test_a_train_brakes_car_by_car():
+    """A 3-car train of test vehicles, its power lost at cruise, every car fitted: each car's brake applies the
+    detection time after the fault, from its own drives, and the train is at rest within 20 m (without the brake: 26.0
+    m, docs/guide/faults.md); the train's fault row carries the first application and the distance."""
+    from maglev_mj.channels import car_channels
+    from maglev_mj.train import TrainSimulation, car_params
+
+    fault_s = 7.459
+    p = load_scenario(BASELINE, {"train.cars": 3, "profile.start_station_m": 14.0, "faults.power_off_s": fault_s,
+                                 "train.fault_car": -1, "brake.eddy_peak_decel_m_s2": 2.0, "sim.duration_s": 14.0})
+    ch, completed, reason = TrainSimulation(p).run()
+    assert completed, reason
+    row = mx.train_fault_outcome([car_params(p, i) for i in range(3)], ch, fault_cars=[0, 1, 2], fault_time_s=fault_s,
+                                 completed=completed, reason=reason)
+    assert row["eddy_brake_applied_s"] == pytest.approx(fault_s + 0.3, abs=2e-3)
+    assert row["distance_to_rest_m"] < 20.0
+    for i in range(3):
+        car = car_channels(ch, i)
+        dep = car["eddy_brake_deployed"]
+        assert dep[-1] == 1.0 and np.all(dep[car["time_s"] < fault_s + 0.3 - 1e-3] == 0.0), i

@@ -440,7 +440,8 @@ FAULT_SETS = {
                               "brake.eddy_critical_speed_m_s": 0.2, "brake.eddy_detect_s": 0.05,
                               "brake.eddy_rise_s": 0.1},
     "eddy_brake_emergency_sections": {"lsm.stator": "sections", "profile.start_delay_s": 0.0,
-                                      "brake.emergency_at_s": 0.3, "brake.eddy_peak_decel_m_s2": 2.0,
+                                      "brake.emergency_at_s": 0.3, "brake.eddy_on_emergency": True,
+                                      "brake.eddy_peak_decel_m_s2": 2.0,
                                       "brake.eddy_critical_speed_m_s": 0.2, "brake.eddy_rise_s": 0.1},
 }
 

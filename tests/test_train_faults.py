@@ -57,6 +57,8 @@ def test_a_dead_car_lands_and_the_others_pull_it_flying(catalogue):
 
 
 def test_a_whole_train_power_loss_lands_every_car(catalogue):
+    """... still rolling at the end of the settling time, no eddy-current brake fitted."""
     _, rows, _ = catalogue
     r = rows["train_power_off_cruise"]
     assert all(r[f"car{i}_landing_speed_m_s"] is not None and r[f"car{i}_landing_speed_m_s"] >= 7.5 for i in range(3))
+    assert r["distance_to_rest_m"] is None and r["eddy_brake_applied_s"] is None
