@@ -215,3 +215,16 @@ def test_a_train_brakes_car_by_car():
         car = car_channels(ch, i)
         dep = car["eddy_brake_deployed"]
         assert dep[-1] == 1.0 and np.all(dep[car["time_s"] < fault_s + 0.3 - 1e-3] == 0.0), i
+
+
+def test_maglev_run_prints_the_brake_when_it_applied(tmp_path, capsys):
+    """One line when it applied (its time, peak and heat); none fitted but never applied, none not fitted."""
+    from maglev_mj.cli import main
+
+    args = ["run", BASELINE, "--set", "sim.duration_s=1.5", "--set", "profile.start_delay_s=0"]
+    assert main(args + ["--set", "brake.eddy_peak_decel_m_s2=2", "--out", str(tmp_path / "a")]) == 1  # not done
+    assert "eddy_brake" not in capsys.readouterr().out
+    assert main(args + ["--set", "brake.eddy_peak_decel_m_s2=2", "--set", "faults.power_off_s=0.5",
+                        "--out", str(tmp_path / "b")]) == 1
+    line = [x for x in capsys.readouterr().out.splitlines() if x.startswith("eddy_brake: ")]
+    assert len(line) == 1 and line[0].startswith("eddy_brake: applied at 0.80") and "kJ into the fin" in line[0]
