@@ -562,10 +562,10 @@ def fault_outcome(params: Params, channels: Mapping[str, np.ndarray], *, fault_t
     ``landing_speed_m_s``, ``speed_at_fault_m_s``, ``peak_current_pu`` (the largest drive's current after the fault,
     per unit: what its inverter and winding must carry), ``thermal_utilisation`` (the drives' largest thermal
     heating after the fault, as a fraction of its limit: :func:`drive_thermal`; 1 trips), ``eddy_brake_applied_s`` (when
-    the eddy-current brake applied: :func:`eddy_brake`; None if it is not fitted or never applied), ``distance_to_rest_m`` (from the fault to the first
-    standstill, below :data:`ARRIVE_SPEED_M_S`, whatever brought it there; None if still moving at the end),
-    ``trip_completed``, ``trip_reason``, ``schedule_delay_s`` (how
-    late the reference ran at the end: :func:`schedule`; 0 unless the service recovery or the supply limit made it
+    the eddy-current brake applied: :func:`eddy_brake`; None if it is not fitted or never applied),
+    ``distance_to_rest_m`` (from the fault to the first standstill, below :data:`ARRIVE_SPEED_M_S`, whatever brought
+    it there; None if still moving at the end), ``trip_completed``, ``trip_reason``, ``schedule_delay_s`` (how late
+    the reference ran at the end: :func:`schedule`; 0 unless the service recovery or the supply limit made it
     late; None with a foreign controller).
     """
     t = np.asarray(channels["time_s"], dtype=float)
@@ -877,9 +877,10 @@ def drive_thermal(params: Params, channels: Mapping[str, np.ndarray], window: sl
 def eddy_brake(params: Params, channels: Mapping[str, np.ndarray]) -> dict | None:
     """What the eddy-current brake did (:mod:`maglev_mj.eddy_brake`; None unless fitted, ``brake.eddy_peak_decel_m_s2``
     > 0, or without its channels): ``applied_s`` (the first sample with it applied, ``eddy_brake_deployed`` > 0: it
-    pulls from the period after its trigger, so one period and up to a recording interval late; None if it never was), ``peak_force_n`` (the largest ``eddy_brake_n``),
-    ``peak_decel_m_s2`` (that force over the vehicle's mass: the brake's share of the deceleration) and
-    ``energy_j`` (``eddy_brake_n x |speed|`` integrated: the heat it put into the fin)."""
+    pulls from the period after its trigger, so one period and up to a recording interval late; None if it never
+    was), ``peak_force_n`` (the largest ``eddy_brake_n``), ``peak_decel_m_s2`` (that force over the vehicle's mass: the
+    brake's share of the deceleration) and ``energy_j`` (``eddy_brake_n x |speed|`` integrated: the heat it put into
+    the fin)."""
     t, force, dep = channels.get("time_s"), channels.get("eddy_brake_n"), channels.get("eddy_brake_deployed")
     if params.brake.eddy_peak_decel_m_s2 <= 0 or t is None or force is None or dep is None or not len(t):
         return None
