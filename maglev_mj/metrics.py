@@ -114,6 +114,7 @@ __all__ = [
     "fault_outcome",
     "drive_thermal",
     "eddy_brake",
+    "eddy_brake_heat_j",
     "felt_lateral_accel_m_s2",
     "finite_max",
     "finite_min",
@@ -780,8 +781,7 @@ def trip_energy_j(channels: Mapping[str, np.ndarray]) -> dict[str, float] | None
     out["eds_drag"] = integral(t, np.asarray(channels["drag_n"], float) * speed) if "drag_n" in channels else math.nan
     aero = channels.get("aero_drag_n")
     out["aero"] = integral(t, np.abs(np.asarray(aero, float)) * speed) if aero is not None else 0.0
-    eddy = channels.get("eddy_brake_n")
-    out["eddy_brake"] = integral(t, np.asarray(eddy, float) * speed) if eddy is not None else 0.0
+    out["eddy_brake"] = eddy_brake_heat_j(channels)
     # the wayside's share (guideway-fixed stator sections; vehicle-following drives: no feeder, no
     # inverter loss, a fully receptive supply): from the substations, back into them, into the resistor
     for key, name in (("feeder", "feeder_loss_w"), ("inverter", "inverter_loss_w"),
@@ -885,12 +885,20 @@ def eddy_brake(params: Params, channels: Mapping[str, np.ndarray]) -> dict | Non
     if params.brake.eddy_peak_decel_m_s2 <= 0 or t is None or force is None or dep is None or not len(t):
         return None
     t = np.asarray(t, float)
-    force, dep = np.nan_to_num(np.asarray(force, float)), np.nan_to_num(np.asarray(dep, float))
-    speed = np.abs(np.nan_to_num(np.asarray(channels.get("speed_m_s", np.zeros_like(t)), float)))
-    on = np.flatnonzero(dep > 0.0)
-    peak = float(force.max())
+    on = np.flatnonzero(np.nan_to_num(np.asarray(dep, float)) > 0.0)
+    peak = float(np.nan_to_num(np.asarray(force, float)).max())
     return {"applied_s": float(t[on[0]]) if on.size else None, "peak_force_n": peak,
-            "peak_decel_m_s2": peak / params.vehicle.mass_kg, "energy_j": integral(t, force * speed)}
+            "peak_decel_m_s2": peak / params.vehicle.mass_kg, "energy_j": eddy_brake_heat_j(channels)}
+
+
+def eddy_brake_heat_j(channels: Mapping[str, np.ndarray]) -> float:
+    """The eddy-current brake's heat (J): ``eddy_brake_n x |speed_m_s|`` integrated over ``time_s`` (the fin takes
+    the work of a force against the motion); 0 without its channel."""
+    force, t = channels.get("eddy_brake_n"), channels.get("time_s")
+    if force is None or t is None:
+        return 0.0
+    force = np.asarray(force, float)
+    return integral(t, force * np.abs(np.asarray(channels.get("speed_m_s", np.zeros_like(force)), float)))
 
 
 #: the substations' protection's elements, by the relay's ``cause`` (1, 2: :mod:`maglev_mj.guideway.substations`)

@@ -37,7 +37,7 @@ import numpy as np
 from numba.types import boolean, float64, int64  # noqa: F401  (the bundle's field types)
 
 from .bundles import bundle, index_map, inlined
-from .eddy_brake import EB, EBS, eddy_brake_constants, eddy_brake_force_n, eddy_brake_state, eddy_brake_update
+from .eddy_brake import EBS, eddy_brake_constants, eddy_brake_force_n, eddy_brake_state, eddy_brake_update
 from .guideway.ladder_track import LadderTrack, ladder_track_forces
 from .guideway.spans import SpanKernel, Spans, spans_locate, spans_offset, spans_step
 from .irregularity import guideway_offset, plant_table
@@ -613,8 +613,7 @@ class Plant:
     def set_emergency(self, emergency_s: float | None) -> None:
         """The emergency brake's trigger (s; None: none) that applies the eddy-current brake
         (``brake.eddy_on_emergency``; :mod:`maglev_mj.eddy_brake`)."""
-        if emergency_s is not None and self.params.brake.eddy_on_emergency:
-            self.eddy_c[EB.emergency_s] = float(emergency_s)
+        self.eddy_c[:] = eddy_brake_constants(self.params, self.n_seg, emergency_s)
 
     def update_eddy_brake(self, terminals, time_s: float) -> None:
         """The eddy-current brake at the start of the period at ``time_s`` from the drives' ``terminals`` of that
