@@ -41,7 +41,7 @@ import numba
 import numpy as np
 
 from .bundles import bundle, named_vector
-from .control.compiled import UR, USER_READINGS, is_compiled
+from .control.compiled import UR, UR_DRIVES, is_compiled, user_readings_length
 from .control.controller import CS, OUT, RD, VectorController, controller_step
 from .control.emergency import emergency_trigger_s
 from .control.profile import Profile
@@ -212,10 +212,12 @@ class Simulation:
             return self._loop.readings
         if self._user_compiled:
             return self._user.readings(self)
-        rd, cs, ur = self._scratch.readings, self.controller.status, np.empty(len(USER_READINGS))
+        rd, cs = self._scratch.readings, self.controller.status
+        ur = np.empty(user_readings_length(self._drives.terminals.shape[0]))
         ur[[UR.time_s, UR.position_m, UR.position_mark_m, UR.dc_link_v, UR.gates_blocked]] = rd[
             [RD.time_s, RD.position_m, RD.position_mark_m, RD.dc_link_v, RD.gates_blocked]]
         ur[[UR.pos_ref_m, UR.speed_ref_m_s, UR.accel_ref_m_s2]] = cs[[CS.x_ref_m, CS.v_ref_m_s, CS.a_ref_m_s2]]
+        ur[UR_DRIVES:] = self._scratch.drive_status  # the drives' status words sampled with the readings
         return loop_readings(self, ur)  # the scalars as the Python engine holds them, the arrays from the scratch
 
     # ------------------------------------------------------------------ stepping
@@ -302,7 +304,7 @@ class _UserCompiled:
 
     def __init__(self, sim: Simulation):
         self.signals = foreign_signals(sim.n_drives)
-        self.user_readings = np.zeros(len(USER_READINGS))
+        self.user_readings = np.zeros(user_readings_length(sim._drives.terminals.shape[0]))
         self.command = np.zeros((2, sim.n_drives))
 
     def readings(self, sim: Simulation) -> Readings:

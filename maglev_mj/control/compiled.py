@@ -6,10 +6,14 @@ no Python per period. The step is called once a PWM period as::
 
     step(readings, lev_gap_m, lateral_m, line_current_a, state, command)
 
-``readings`` (7,) float64, :data:`UR` order: ``time_s`` (s, the sampling instant t_k),
-``position_m`` (m, the pulse counter's reading), ``position_mark_m`` (m), ``dc_link_v`` (V, the full
-drive's), ``pos_ref_m`` (m), ``speed_ref_m_s`` (m/s), ``accel_ref_m_s2`` (m/s^2) (the trip profile at
-t_k); ``lev_gap_m``, ``lateral_m`` (n_segments,) float64 (m; lateral: left +); ``line_current_a``
+``readings`` (8 + 2 n_drives,) float64 (:func:`user_readings_length`), the scalars in :data:`UR` order:
+``time_s`` (s, the sampling instant t_k), ``position_m`` (m, the pulse counter's reading),
+``position_mark_m`` (m), ``dc_link_v`` (V, the full drive's), ``gates_blocked`` (1.0 while the
+inverters' undervoltage protection blocks their gates, else 0.0), ``pos_ref_m`` (m), ``speed_ref_m_s``
+(m/s), ``accel_ref_m_s2`` (m/s^2) (the trip profile at t_k); then from :data:`UR_DRIVES` the drives'
+status words (:mod:`maglev_mj.drive.status`): ``n_drives`` terminal states (0.0 switching, 1.0 the
+diodes, 2.0 shorted, 3.0 contactor open, over the period just ended), then ``n_drives`` thermal
+utilisations (1.0 at the trip); ``lev_gap_m``, ``lateral_m`` (n_segments,) float64 (m; lateral: left +); ``line_current_a``
 (n_drives,) complex128 (A, stationary frame); ``state`` the controller's own float64 vector (its
 constants and its memory, laid out as it likes, kept between periods); ``command`` (2, n_drives)
 float64, written by the step: row 0 ``v_mag_v`` (V, >= 0), row 1 ``angle_rad`` (rad, stationary
@@ -42,13 +46,24 @@ from .protocol import Command, Readings
 # experimental with a warning at each compilation: a user running a controller is told nothing by it.
 warnings.filterwarnings("ignore", message="First-class function type feature is experimental")
 
-__all__ = ["STEP_SIGNATURE", "USER_READINGS", "UR", "compiled_step", "CompiledController", "is_compiled"]
+__all__ = ["STEP_SIGNATURE", "USER_READINGS", "UR", "UR_DRIVES", "user_readings_length", "compiled_step",
+           "CompiledController", "is_compiled"]
 
 #: the scalar readings of the compiled step, in order (SI: s, m, m, V, 1.0 while the inverters' gates are blocked
 #: else 0.0, m, m/s, m/s^2)
 USER_READINGS = ("time_s", "position_m", "position_mark_m", "dc_link_v", "gates_blocked", "pos_ref_m",
                  "speed_ref_m_s", "accel_ref_m_s2")
 UR = index_map("UserReadings", USER_READINGS)
+#: where the drives' status words begin in the readings vector, after its scalars: ``readings[UR_DRIVES + j]`` drive
+#: ``j``'s terminal state over the period just ended (a :data:`~maglev_mj.drive.faults.TERMINALS` entry as a float),
+#: ``readings[UR_DRIVES + n_drives + j]`` its thermal utilisation (1.0 at its trip); :mod:`maglev_mj.drive.status`
+UR_DRIVES = len(USER_READINGS)
+
+
+def user_readings_length(n_drives: int) -> int:
+    """The readings vector's length for ``n_drives`` drives: the :data:`UR` scalars, then two entries per drive."""
+    return UR_DRIVES + 2 * int(n_drives)
+
 #: ``step(readings, lev_gap_m, lateral_m, line_current_a, state, command) -> None`` (module docstring)
 STEP_SIGNATURE = types.void(types.float64[::1], types.float64[::1], types.float64[::1], types.complex128[::1],
                             types.float64[::1], types.float64[:, ::1])
@@ -101,7 +116,7 @@ class CompiledController:
         self.state = np.ascontiguousarray(self.initial_state(params), dtype=np.float64)
         n_drives = DriveLayout.from_params(params).n_drives
         self.command = np.zeros((2, n_drives))
-        self._ur = np.zeros(len(USER_READINGS))
+        self._ur = np.zeros(user_readings_length(n_drives))
 
     @property
     def compiled_step(self):
@@ -118,6 +133,11 @@ class CompiledController:
             r.time_s, r.position_m, r.position_mark_m, r.dc_link_v)
         ur[UR.gates_blocked] = 1.0 if r.gates_blocked else 0.0
         ur[UR.pos_ref_m], ur[UR.speed_ref_m_s], ur[UR.accel_ref_m_s2] = r.pos_ref_m, r.speed_ref_m_s, r.accel_ref_m_s2
+        n = (ur.shape[0] - UR_DRIVES) // 2
+        if r.drive_terminals is not None:
+            ur[UR_DRIVES:UR_DRIVES + n] = r.drive_terminals
+        if r.drive_thermal_utilisation is not None:
+            ur[UR_DRIVES + n:] = r.drive_thermal_utilisation
         self.kernel.python_step(ur, np.ascontiguousarray(r.lev_gap_m, np.float64),
                                 np.ascontiguousarray(r.lateral_m, np.float64),
                                 np.ascontiguousarray(r.line_current_a, np.complex128), self.state, self.command)

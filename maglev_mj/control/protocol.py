@@ -34,10 +34,11 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from ..drive.faults import TERMINALS as DRIVE_TERMINALS
 from ..params import Params
 from ..vehicle_design import DriveLayout
 
-__all__ = ["Command", "Controller", "DriveLayout", "Readings", "CommandError", "check_command"]
+__all__ = ["Command", "Controller", "DriveLayout", "DRIVE_TERMINALS", "Readings", "CommandError", "check_command"]
 
 
 @dataclass(slots=True)
@@ -59,6 +60,16 @@ class Readings:
       blocked over this period (``inverter.undervoltage_trip_pu``; no voltage reaches the windings, the
       currents freewheel through the diodes), so the command of the last period is not being applied.
 
+    The drives' status words (what each drive's own electronics report, :mod:`maglev_mj.drive.status`):
+
+    * ``drive_terminals`` (n_drives,) int64: what each drive's terminals did over the period just ended, a
+      :data:`DRIVE_TERMINALS` entry (0 switching the command, 1 the diodes: its gates off, 2 shorted, 3 its
+      output contactor open).
+    * ``drive_thermal_utilisation`` (n_drives,): each drive's thermal utilisation (its replicas' ``(x / L)^2``), 1.0
+      at its trip.
+
+    Every engine fills both; a :class:`Readings` built by hand may leave them None.
+
     Reference (the trip profile at ``time_s``): ``pos_ref_m``, ``speed_ref_m_s``,
     ``accel_ref_m_s2``. Static layout: ``layout`` (:class:`~maglev_mj.vehicle_design.DriveLayout`:
     drive of each segment, shares, segment positions and names, the period).
@@ -75,6 +86,8 @@ class Readings:
     speed_ref_m_s: float = math.nan
     accel_ref_m_s2: float = math.nan
     gates_blocked: bool = False
+    drive_terminals: np.ndarray | None = None
+    drive_thermal_utilisation: np.ndarray | None = None
     layout: DriveLayout | None = field(default=None, repr=False)
 
     @property

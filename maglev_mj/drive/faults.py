@@ -18,8 +18,8 @@ back-EMF's line-to-line peak ``sqrt(3) w psi`` is below the DC link (no diode ca
 forward-biased), i.e. below about 25 m/s here. Above that the diodes rectify and the same
 clamped vector keeps conducting (the model continues to apply it). A drive off on a
 segment-drive vehicle leaves that segment's LSM with no current: no thrust, no active
-vertical force, the passive forces unchanged. The controller is not told: it finds out
-from its sensors.
+vertical force, the passive forces unchanged. The built-in controller finds out from its
+sensors; the drive's status word (:mod:`~maglev_mj.drive.status`) tells a controller that reads it.
 
 DC-link sag (``faults.dc_sag_s``, ``dc_sag_fraction``, ``dc_sag_duration_s``): every inverter and the
 DC-link sensor see ``Vdc (1 - fraction)`` from the sag on, to its end (a supply dip the link capacitors

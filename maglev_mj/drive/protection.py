@@ -9,7 +9,9 @@ as with gates switched off by a fault): no thrust, no active levitation or guida
 
 The restart is automatic, as traction converters restart after a supply interruption: once the link has stood at
 or above ``inverter.undervoltage_restart_pu`` for ``inverter.undervoltage_restart_s`` (0: never, a latched trip)
-the gates are released and the controller's commands apply again. The controller is not told: it sees its
+the gates are released and the controller's commands apply again. The controller reads the block as
+``gates_blocked`` (and each drive's terminals, the diodes or the safe state's short, :mod:`~maglev_mj.drive.status`),
+and sees its
 currents fall and its DC-link reading, as with any drive fault.
 
 Per period, from the link of the period (:func:`~maglev_mj.drive.sections.bus_now_v`): a link below the trip level

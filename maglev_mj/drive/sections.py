@@ -19,7 +19,8 @@ and the losses: :mod:`maglev_mj.guideway.stator`). Per period, in this order:
 
 A section a wayside fault leaves dead (:func:`~maglev_mj.guideway.stator.section_dead`: its feeder
 open, or its switch late) carries no current: its inverter's current is dropped (booked as
-switching loss) and it does no work; the controller is not told.
+switching loss) and it does no work. Its inverter's status word says so (its terminals ``open``,
+:mod:`~maglev_mj.drive.status`), which the built-in controller does not read.
 
 The Python reference loop (:mod:`maglev_mj.engine.reference`) does the same from the component
 classes; the two agree bit for bit (tests/test_sections.py).

@@ -33,7 +33,8 @@ class LoopScratch(NamedTuple):
     and voltage per drive, the per-unit currents per segment, the inverter's voltage
     intervals (up to 7: durations, vectors, leg levels), the LSM step's interval memo
     (:func:`~maglev_mj.drive.lsm.interval_memo`: the drives of one design share a period's
-    terms) and each drive's flux linkage.
+    terms), each drive's flux linkage, and the drives' status words sampled with the readings
+    (``drive_status`` (2 n_drives,): :func:`~maglev_mj.drive.status.status_into`'s layout).
     """
 
     readings: float64[:]
@@ -50,6 +51,7 @@ class LoopScratch(NamedTuple):
     interval_levels: int64[:, :]
     interval_memo: float64[:]
     psi_wb: float64[:]
+    drive_status: float64[:]
 
 
 def loop_scratch(n_seg: int, n_drives: int) -> LoopScratch:
@@ -61,4 +63,4 @@ def loop_scratch(n_seg: int, n_drives: int) -> LoopScratch:
                   v_mean_v=np.zeros(nd, complex), id_seg_pu=np.zeros(n_seg), iq_seg_pu=np.zeros(n_seg),
                   interval_s=np.zeros(7), interval_v=np.zeros(7, complex),
                   interval_levels=np.zeros((7, 3), np.int64), interval_memo=interval_memo(),
-                  psi_wb=np.zeros(nd))
+                  psi_wb=np.zeros(nd), drive_status=np.zeros(2 * nd))

@@ -28,13 +28,14 @@ import math
 
 import numba
 
-from ..control.compiled import UR, USER_READINGS
+from ..control.compiled import UR, UR_DRIVES, USER_READINGS
 from ..control.controller import CS, RD
 from ..control.motion_table import sample_profile
 from ..drive.bank import APPLIED
 from ..drive.faults import dc_link_now_v, failed_level_now
 from ..drive.period import drive_period
 from ..drive.protection import gates_blocked, undervoltage_update
+from ..drive.status import status_into
 from ..drive.sections import bus_now_v, section_drives_period
 from ..eddy_brake import eddy_brake_update
 from ..magnetics import WAVENUMBER_PER_M
@@ -85,6 +86,7 @@ def period_sense(mj, pk, sk, db, sc, k, noise_base, t):
                         sc.gap_reading_m, sc.lateral_reading_m, sc.line_current_reading_a)
     rd[RD.time_s], rd[RD.position_m], rd[RD.position_mark_m], rd[RD.dc_link_v] = t, reading, sk.position_mark_m, dc
     rd[RD.gates_blocked] = 1.0 if gates_blocked(db) else 0.0  # the inverters' status word: pulses blocked
+    status_into(db, sc.drive_status, 0)  # and each drive's: its terminals over the period just ended, its heat
     return x_c, v_c, theta, omega, vdc, failed, reading
 
 
@@ -190,13 +192,18 @@ def _forces_and_step(mj, pk, id_seg, iq_seg):
 
 
 @inlined
-def _user_readings(ur, rd, profile_table, start_station_m, signals, foreign):
-    """The controller's scalar readings :data:`UR`: the sensors' (``rd``) and the profile's reference at
-    their time; a foreign controller's recorded reference (``foreign``) is the profile's too."""
+def _user_readings(ur, sc, profile_table, start_station_m, signals, foreign):
+    """The controller's readings vector: the scalars :data:`UR` (the sensors', ``sc.readings``, and the
+    profile's reference at their time), then from :data:`UR_DRIVES` the drives' status words sampled with
+    them (``sc.drive_status``); a foreign controller's recorded reference (``foreign``) is the profile's too."""
+    rd = sc.readings
     x_ref, v_ref, a_ref, _ = sample_profile(profile_table, start_station_m, rd[RD.time_s])
     for q in range(rd.shape[0]):
         ur[q] = rd[q]
     ur[UR.pos_ref_m], ur[UR.speed_ref_m_s], ur[UR.accel_ref_m_s2] = x_ref, v_ref, a_ref
+    ds = sc.drive_status
+    for q in range(ds.shape[0]):
+        ur[UR_DRIVES + q] = ds[q]
     if foreign:
         cs = signals.status
         cs[CS.x_ref_m], cs[CS.v_ref_m_s], cs[CS.a_ref_m_s2] = x_ref, v_ref, a_ref
@@ -227,7 +234,7 @@ def run_python_periods(python, mj, pk, sk, db, rec, sc, state, signals, profile,
     t = state[LS.time_s]
     for k in range(k0, k1):
         sensed = period_sense(mj, pk, sk, db, sc, k, noise_base, t)
-        _user_readings(ur, sc.readings, profile_table, start_station_m, signals, foreign)
+        _user_readings(ur, sc, profile_table, start_station_m, signals, foreign)
         flag[0] = 1
         step()
         if flag[0] != 0:  # period k not done
@@ -257,7 +264,7 @@ def run_user_periods(user, mj, pk, sk, db, rec, sc, state, signals, profile, io,
     t = state[LS.time_s]
     for k in range(k0, k1):
         sensed = period_sense(mj, pk, sk, db, sc, k, noise_base, t)
-        _user_readings(ur, sc.readings, profile_table, start_station_m, signals, True)
+        _user_readings(ur, sc, profile_table, start_station_m, signals, True)
         step(ur, sc.gap_reading_m, sc.lateral_reading_m, sc.line_current_reading_a, user_state, cmd)
         for j in range(cmd.shape[1]):
             if not (math.isfinite(cmd[0, j]) and math.isfinite(cmd[1, j])):  # period k not done, as in Python

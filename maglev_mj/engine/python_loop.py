@@ -20,7 +20,7 @@ import numba.experimental.function_type  # noqa: F401  (numba types a wrapper-ad
 import numpy as np
 from numba.core import types
 
-from ..control.compiled import UR, USER_READINGS
+from ..control.compiled import UR, UR_DRIVES, USER_READINGS, user_readings_length
 from ..control.controller import OUTPUTS, STATUS, VectorController
 from ..control.protocol import Readings
 from ..plant import FAIL_NONE
@@ -46,11 +46,15 @@ def loop_readings(sim, ur: np.ndarray) -> Readings:
     """The :class:`~maglev_mj.control.protocol.Readings` of the period whose scalars are ``ur``
     (:data:`~maglev_mj.control.compiled.UR`) and whose array readings are in ``sim``'s scratch (copied)."""
     sc = sim._scratch
-    time_s, position_m, mark_m, dc_link_v, blocked, pos_ref_m, speed_ref_m_s, accel_ref_m_s2 = ur.tolist()  # UR order
+    time_s, position_m, mark_m, dc_link_v, blocked, pos_ref_m, speed_ref_m_s, accel_ref_m_s2 = (
+        ur[:UR_DRIVES].tolist())  # UR order
+    n = (ur.shape[0] - UR_DRIVES) // 2  # then the drives' status words (maglev_mj.drive.status)
     return Readings(time_s=time_s, position_m=position_m, position_mark_m=mark_m, lev_gap_m=sc.gap_reading_m.copy(),
                     lateral_m=sc.lateral_reading_m.copy(), line_current_a=sc.line_current_reading_a.copy(),
                     dc_link_v=dc_link_v, pos_ref_m=pos_ref_m, speed_ref_m_s=speed_ref_m_s,
-                    accel_ref_m_s2=accel_ref_m_s2, gates_blocked=blocked != 0.0, layout=sim.layout)
+                    accel_ref_m_s2=accel_ref_m_s2, gates_blocked=blocked != 0.0,
+                    drive_terminals=ur[UR_DRIVES:UR_DRIVES + n].astype(np.int64),
+                    drive_thermal_utilisation=ur[UR_DRIVES + n:].copy(), layout=sim.layout)
 
 
 class PythonStep(types.WrapperAddressProtocol):
@@ -86,7 +90,7 @@ class PythonLoop:
         self.foreign = not isinstance(ctrl, VectorController)
         self.signals = foreign_signals(nd) if self.foreign else ControllerSignals(status=ctrl.status, out=ctrl.out,
                                                                                      out_vdq_v=ctrl.v_dq)
-        self.user_readings = np.zeros(len(USER_READINGS))
+        self.user_readings = np.zeros(user_readings_length(sim._drives.terminals.shape[0]))
         self.command = np.zeros((2, nd))  # what the controller answered, over the next period
         self.flag = np.zeros(1, np.int32)  # set by the loop before each step, cleared by a step that finished
         self.readings: Readings | None = None

@@ -25,6 +25,7 @@ from ..control.protocol import CommandError, Readings, check_command
 from ..drive.bank import APPLIED
 from ..drive.faults import TERMINALS, dc_link_now_v, failed_level_now, off_period, terminal_state
 from ..drive.protection import gates_blocked, undervoltage_update
+from ..drive.status import status_into
 from ..drive.thermal import thermal_tripped, thermal_update
 from ..drive.lsm import interval_memo, lsm_step
 from ..drive import sections as _sections
@@ -117,9 +118,12 @@ class ReferenceLoop:
         omega = WAVENUMBER_PER_M * v_c
         lines = [lsm.line_current_ab(theta) for lsm in sim.lsm]
         x_ref, v_ref, a_ref, _ = self.profile.sample(t)
+        status = np.zeros(2 * sim.n_drives)
+        status_into.py_func(sim._drives, status, 0)  # each drive's status word: the period just ended, its heat
         r = sens.read(time_s=t, station_m=x_c, lev_gap_m=st.lev_gap_m, lateral_m=st.lateral_m,
                       line_current_a=lines, dc_link_v=self._vdc, reference=(x_ref, v_ref, a_ref),
-                      gates_blocked=bool(gates_blocked.py_func(sim._drives)), layout=sim.layout)
+                      gates_blocked=bool(gates_blocked.py_func(sim._drives)), drive_status=status,
+                      layout=sim.layout)
         self.readings = r
         v_mag, angle = controller_command(ctrl, r, sim.n_drives, k, t)
         if sim.stator.enabled:

@@ -183,12 +183,13 @@ class Sensors:
 
     def read(self, *, time_s: float, station_m: float, lev_gap_m: np.ndarray, lateral_m: np.ndarray,
              line_current_a, dc_link_v: float, reference: tuple[float, float, float] = (math.nan,) * 3,
-             gates_blocked: bool = False, layout=None) -> Readings:
+             gates_blocked: bool = False, drive_status=None, layout=None) -> Readings:
         """Sample every sensor for the true quantities of this period.
 
         ``reference`` (position m, speed m/s, acceleration m/s^2 of the profile), the inverters' status
-        ``gates_blocked`` and ``layout`` are passed through into the :class:`Readings` (no sensor of this
-        module measures them).
+        ``gates_blocked``, the drives' status words ``drive_status`` ((2 n_drives,): terminal states, then
+        thermal loads, :func:`maglev_mj.drive.status.status_into`; None: left out) and ``layout`` are passed
+        through into the :class:`Readings` (no sensor of this module measures them).
         """
         if self._i >= self._n_periods:
             self._draw()
@@ -203,6 +204,8 @@ class Sensors:
                         position_mark_m=self.p.position_step_m, lev_gap_m=gap, lateral_m=lat,
                         line_current_a=cur, dc_link_v=float(dc), pos_ref_m=reference[0],
                         speed_ref_m_s=reference[1], accel_ref_m_s2=reference[2], gates_blocked=bool(gates_blocked),
+                        drive_terminals=None if drive_status is None else drive_status[:self.n_drives].astype(np.int64),
+                        drive_thermal_utilisation=None if drive_status is None else drive_status[self.n_drives:].copy(),
                         layout=layout)
 
 

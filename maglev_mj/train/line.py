@@ -15,8 +15,9 @@ stretch of every substation its switched stretch reaches (a propulsion block: a 
 stretch finds every inverter busy); with as many sets as trains, it holds only the sections it is over,
 padded by one section each way. The interlock: during each chunk, every section whose centre lies in
 the block of the train ahead (at the chunk's start) is not energised for the train behind
-(``StatorMap.held_m``, :func:`~maglev_mj.guideway.stator.section_dead`), and its controller is not told,
-as a real block-switched long stator would leave the follower's drive dead there.
+(``StatorMap.held_m``, :func:`~maglev_mj.guideway.stator.section_dead`), as a real block-switched long stator
+would leave the follower's drive dead there: only the inverter's status word says so (its terminals ``open``,
+:mod:`~maglev_mj.drive.status`), which the built-in controller does not read.
 
 **The supervision** (``line.supervision = "moving_block"``, :func:`plan_line`). The system must keep the
 trains apart so that the interlock never bites: a follower may only be where it can stop, at the
