@@ -91,8 +91,9 @@ SCALAR: dict[str, Channel] = {
                              "(inverter.undervoltage_trip_pu; the currents freewheel into the link), else 0"),
     "undervoltage_trips": Channel("1", "drive", "the undervoltage protection's trips so far (each a fall of the DC link "
                                   "below the trip level with the gates running)"),
-    "thermal_trips": Channel("1", "drive", "drives tripped by their thermal protection so far (inverter.thermal_trip; "
-                             "maglev_mj/drive/thermal.py), latched"),
+    "thermal_trips": Channel("1", "drive", "the drives' thermal protection's trips so far (inverter.thermal_trip; "
+                             "maglev_mj/drive/thermal.py): latched, each drive's one; with "
+                             "inverter.thermal_reset_utilisation, every trip after each reset too"),
     "feeding_substation": Channel("1", "drive", "the substation feeding the vehicle's sections at its position reading "
                                   "(0 at station 0, guideway.substations; a tripped one's live neighbour while it "
                                   "back-feeds; -1 while none does); 0 with vehicle-following drives"),

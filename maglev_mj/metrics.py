@@ -837,7 +837,8 @@ def drive_thermal(params: Params, channels: Mapping[str, np.ndarray], window: sl
     replica reached as a fraction of its limit's, ``(x / L)^2`` (the temperature rise over the one allowed: 1 trips),
     and ``hottest_drive``, the drive that reached it (its ``<member>`` name); ``within_rating``, whether the
     utilisation stayed below 1 (the drives' rating carries what the run asked of them, with
-    ``inverter.thermal_trip`` on or off); ``trips`` (drives tripped by the protection, at the window's end) and
+    ``inverter.thermal_trip`` on or off); ``trips`` (the protection's trips so far at the window's end: each drive's
+    one when latched, every one after a reset with ``inverter.thermal_reset_utilisation``) and
     ``first_trip_s`` (the first sample with a trip: late by up to a recording interval; None without); and
     ``rms_current_pu``, the largest drive's r.m.s. current over the window (pu of ``lsm.i_ref_a``, from
     ``drive_id_a/*`` and ``drive_iq_a/*``, each sample weighted by its duration): a service repeating the window

@@ -487,6 +487,11 @@ class InverterParams:
         False, "true: a drive whose thermal replica reaches either limit trips, to the end of the run: every switch "
         "off, its currents through the diodes whatever safe_state (the short would carry the current that heated "
         "it); false: the replica is recorded and reported only (docs/guide/faults.md)")
+    thermal_reset_utilisation: float = p(
+        0.0, "with thermal_trip: a tripped drive restarts by itself once both its replicas have cooled to this "
+        "utilisation, (x / L)^2 (a drive's automatic fault reset after its I^2 t trip, which drives allow once the "
+        "image has fallen below a level such as 80-90 %); 0 = latched to the end of the run (a reset by the "
+        "operator)", ge=0, lt=1)
 
 
 @dataclass
@@ -1319,6 +1324,9 @@ def _check_protection(pr: Params, bad) -> None:
         raise bad("controller.thermal_foldback_pu", fb,
                   f"must be at most controller.current_limit_pu = {pr.controller.current_limit_pu:g} (the limit it "
                   f"folds back from)")
+    if inv.thermal_reset_utilisation > 0 and not inv.thermal_trip:
+        raise bad("inverter.thermal_reset_utilisation", inv.thermal_reset_utilisation,
+                  "needs inverter.thermal_trip = true (without the trip there is nothing to reset)")
     if inv.short_circuit_above_m_s > 0 and inv.safe_state != "short_circuit":
         raise bad("inverter.short_circuit_above_m_s", inv.short_circuit_above_m_s,
                   f'needs inverter.safe_state = "short_circuit", not "{inv.safe_state}"')

@@ -28,7 +28,7 @@ def _bank(inverter: InverterParams, n: int = 1, trip: bool = True):
     return SimpleNamespace(thermal=np.zeros((len(TH), n)), thermal_per_a2=1.0 / I_REF ** 2,
                            thermal_gain=np.array(replica_gains(inverter, T)),
                            thermal_limit_pu2=np.array([inverter.junction_limit_pu ** 2, inverter.heatsink_limit_pu ** 2]),
-                           thermal_trip=trip)
+                           thermal_trip=trip, thermal_reset=0.0)
 
 
 def _hold(db, current_pu: float, seconds: float, j: int = 0) -> int | None:
@@ -103,6 +103,37 @@ def test_a_tripped_drive_freewheels_whatever_its_safe_state_but_a_failed_short_s
     short = drive_faults(FaultParams(short_circuit_s=0.5, short_circuit_index=0, short_circuit_duration_s=1.0))
     assert terminal_state(short, True, 0.0, 10.0, False, True, 0, 1.0) == TERMINALS.shorted  # a switch failed short
     assert terminal_state(short, True, 0.0, 10.0, False, True, 0, 2.0) == TERMINALS.open  # until its contactor opens
+
+
+def test_a_tripped_drive_resets_once_its_replicas_have_cooled_to_the_reset_level_and_trips_again():
+    """``inverter.thermal_reset_utilisation`` 0.8, junction limit 1 pu: 1.5 pu trips it (one trip); with its current
+    gone the junction replica falls as ``exp(-t / 1 s)`` and the trip resets when it is down to 0.8 of the limit's
+    square, ``tau ln(theta_trip / (0.8 L^2))`` after the trip (to the period); the heatsink's, 300 s, is far below its
+    reset level. Heated again, it trips again (two trips). Latched (0), it never resets."""
+    inv = InverterParams(junction_limit_pu=1.0, thermal_trip=True, thermal_reset_utilisation=0.8)
+    db = _bank(inv)
+    db.thermal_reset = 0.8
+    first = _hold(db, 1.5, 1.0)
+    assert first == pytest.approx(trip_time_s(1.5, 1.0, 1.0) / T, abs=1)
+    assert db.thermal[TH.trips, 0] == 1.0 and db.thermal[TH.tripped, 0] == 1.0
+    theta = db.thermal[TH.junction_pu2, 0]
+    k = 0
+    while db.thermal[TH.tripped, 0] != 0.0:
+        thermal_update.py_func(db, 0, 0j)
+        k += 1
+    assert k * T == pytest.approx(1.0 * math.log(theta / 0.8), abs=T)
+    assert db.thermal[TH.heatsink_pu2, 0] < 0.8 * 1.1 ** 2
+    assert _hold(db, 1.5, 1.0) is not None and db.thermal[TH.trips, 0] == 2.0
+    latched = _bank(InverterParams(junction_limit_pu=1.0))
+    _hold(latched, 1.5, 1.0)
+    _hold(latched, 0.0, 5.0)
+    assert latched.thermal[TH.tripped, 0] == 1.0 and latched.thermal[TH.trips, 0] == 1.0
+
+
+def test_a_reset_level_without_the_trip_is_a_one_line_error():
+    with pytest.raises(ScenarioError, match="inverter.thermal_reset_utilisation") as e:
+        load_scenario(BASELINE, {"inverter.thermal_reset_utilisation": 0.8})
+    assert "needs inverter.thermal_trip = true" in str(e.value) and "\n" not in str(e.value)
 
 
 @pytest.fixture(scope="module")
@@ -238,6 +269,33 @@ def test_the_foldback_keeps_the_drives_below_their_trip_where_without_it_they_tr
         allowed = np.array([foldback_limit.py_func(1.6, 0.6, 0.7, (v - 0.005) ** 2) for v in x[folded]])
         assert folded.sum() > 1000 and np.all(cur[folded] <= allowed + 0.03), d
         assert np.min(allowed) < 0.8  # the foldback bit: its limit came down from 1.6 to near its floor of 0.6
+
+
+def test_with_a_reset_the_tripped_drives_restart_as_their_heatsinks_cool_and_trip_again():
+    """The foldback test's fast, low heatsink (2 s, 0.7 pu) with a reset at 0.8: every drive trips 2.9 s in, as
+    latched; its current gone within milliseconds, it switches again ``2 s ln(u / 0.8)`` later (u the replica's
+    utilisation at the trip, just over 1: 0.446 s; every period recorded) and, at the current limit on the drag peak, trips again
+    within 0.1 s: the protection's hiccup, each trip counted. The vehicle crawls on (22 m in the 21 s trip against the
+    latched trip's 8.6 m: tests of the whole trip in docs/guide/faults.md); the foldback does better."""
+    over = {"inverter.thermal_trip": True, "inverter.heatsink_time_constant_s": 2.0, "inverter.heatsink_limit_pu": 0.7,
+            "inverter.thermal_reset_utilisation": 0.8, "sim.duration_s": 4.0, "sim.record_every": 1}
+    p = load_scenario(BASELINE, over)
+    sim = Simulation(p)
+    ch, completed, reason = sim.run()
+    assert completed, reason
+    t = ch["time_s"]
+    for d in sim.drive_names:
+        off = ch[f"drive_terminals/{d}"] != TERMINALS.switching
+        edges = np.flatnonzero(np.diff(off.astype(int)))
+        assert len(edges) >= 4, d  # tripped, restarted, tripped, restarted at least
+        k_trip, k_back = edges[0] + 1, edges[1] + 1
+        assert 2.5 < t[k_trip] < 3.3
+        u_trip = ch[f"drive_heatsink_pu/{d}"][k_trip - 1] ** 2 / 0.7 ** 2
+        assert u_trip >= 1.0
+        # late by the diodes' fall of the current, about 2 ms from 1.6 pu, which heats on: 1 ms measured
+        assert t[k_back] - t[k_trip] == pytest.approx(2.0 * math.log(u_trip / 0.8), abs=0.003)
+        assert t[edges[2] + 1] - t[k_back] < 0.15  # heated again at the limit: the next trip
+    assert ch["thermal_trips"][-1] >= 8 and np.all(np.diff(ch["thermal_trips"]) >= 0)
 
 
 @pytest.mark.parametrize("value, words", [(1.1, "must be below inverter.heatsink_limit_pu = 1.1"),

@@ -54,7 +54,8 @@ class DriveBank(NamedTuple):
     The thermal protection (``inverter.junction_*``, ``heatsink_*``, ``thermal_trip``; :mod:`maglev_mj.drive.thermal`):
     ``thermal`` (:data:`~maglev_mj.drive.thermal.TH` rows, n_drives columns, advanced in place), the replicas' step
     gains ``thermal_gain`` (junction, heatsink) and limits ``thermal_limit_pu2`` (pu^2), ``thermal_per_a2`` the
-    rating's ``1 / i_ref_a^2`` (1/A^2), and whether a replica at its limit trips the drive (``thermal_trip``).
+    rating's ``1 / i_ref_a^2`` (1/A^2), whether a replica at its limit trips the drive (``thermal_trip``), and the
+    utilisation both must cool to for a tripped drive to restart (``thermal_reset``; 0: latched).
     """
 
     drive_of_segment: int64[:]
@@ -89,6 +90,7 @@ class DriveBank(NamedTuple):
     thermal_limit_pu2: float64[:]
     thermal_per_a2: float64
     thermal_trip: boolean
+    thermal_reset: float64
 
 
 def drive_bank(lsms: Sequence[LSM], inverter: InverterParams, *, drive_of_segment: np.ndarray,
@@ -130,7 +132,8 @@ def drive_bank(lsms: Sequence[LSM], inverter: InverterParams, *, drive_of_segmen
         terminals=np.zeros(nd, np.int64), thermal=np.zeros((len(TH), nd)),
         thermal_gain=np.array(replica_gains(inverter, 1.0 / inverter.pwm_hz if period_s is None else period_s)),
         thermal_limit_pu2=np.array([inverter.junction_limit_pu ** 2, inverter.heatsink_limit_pu ** 2]),
-        thermal_per_a2=1.0 / (i_ref_a * i_ref_a), thermal_trip=bool(inverter.thermal_trip))
+        thermal_per_a2=1.0 / (i_ref_a * i_ref_a), thermal_trip=bool(inverter.thermal_trip),
+        thermal_reset=float(inverter.thermal_reset_utilisation))
 
 
 def bus_droop_per_w(params) -> float:

@@ -22,14 +22,17 @@ constant over the period, ``theta += (1 - exp(-T / tau)) (|i|^2 / i_ref^2 - thet
 is not in it (a few per cent of the current, its square's mean a tenth of a per cent more). From cold, a constant
 current ``x`` pu reaches a limit ``L`` after ``tau ln(x^2 / (x^2 - L^2))`` (:func:`trip_time_s`).
 
-With ``inverter.thermal_trip`` a drive whose replica reaches either limit trips, latched to the end of the run: every
-switch off, its currents through the diodes (:func:`~maglev_mj.drive.faults.terminal_state`), whatever
-``inverter.safe_state``: the active short circuit is a state of the switches, and would carry the very current that
-heated them. Without it the replicas are recorded and reported (:func:`maglev_mj.metrics.drive_thermal`: whether the
+With ``inverter.thermal_trip`` a drive whose replica reaches either limit trips: every switch off, its currents
+through the diodes (:func:`~maglev_mj.drive.faults.terminal_state`), whatever ``inverter.safe_state``: the active
+short circuit is a state of the switches, and would carry the very current that heated them. The trip is latched to
+the end of the run, or, with ``inverter.thermal_reset_utilisation`` ``r`` > 0, reset by the protection itself once
+both replicas have cooled to ``r`` of their limits' squares (a drive's automatic fault reset): from a replica at its
+limit, with the current gone, after ``tau ln(1 / r)`` (0.22 s for the junction's 1 s at 0.8). The drive then switches
+the controller's command again from the next period, and trips again if it heats again. Without it the replicas are recorded and reported (:func:`maglev_mj.metrics.drive_thermal`: whether the
 run stays within its drives' thermal rating) and change nothing. Not modelled: the cooling's own dynamics beyond
-one lag each, the temperature dependence of the losses, the switching losses' share (the replica is of the current
-alone, as a drive's I^2 t protection is), and a derating of the current limit before the trip (a drive's thermal
-foldback).
+one lag each, the temperature dependence of the losses, and the switching losses' share (the replica is of the current
+alone, as a drive's I^2 t protection is). A derating of the current limit before the trip, a drive's thermal foldback,
+is the controller's (:mod:`maglev_mj.control.foldback`).
 
 The state is ``DriveBank.thermal`` (:data:`TH` rows, one column per drive), advanced by :func:`thermal_update` from
 every drive's period-mean current at the end of its period, in both engines (the reference loop calls its
@@ -44,9 +47,9 @@ from ..bundles import index_map, inlined
 
 __all__ = ["TH", "thermal_update", "thermal_tripped", "replica_gains", "replica_step", "trip_time_s"]
 
-#: rows of ``DriveBank.thermal``: the junction and heatsink replicas' filtered square of the current (pu^2), and 1.0
-#: once the drive's thermal protection has tripped (else 0.0)
-TH = index_map("ThermalState", ("junction_pu2", "heatsink_pu2", "tripped"))
+#: rows of ``DriveBank.thermal``: the junction and heatsink replicas' filtered square of the current (pu^2), 1.0
+#: while the drive's thermal protection holds it tripped (else 0.0), and its trips so far
+TH = index_map("ThermalState", ("junction_pu2", "heatsink_pu2", "tripped", "trips"))
 
 
 def replica_gains(inverter, period_s: float) -> tuple[float, float]:
@@ -79,17 +82,23 @@ def replica_step(theta_pu2, gain, x2_pu2):
 def thermal_update(db, j, i_mean_a):
     """Advance drive ``j``'s replicas in ``db`` (:class:`~maglev_mj.drive.bank.DriveBank`) by a period of mean
     winding current ``i_mean_a`` (A, complex), and trip it when one reaches its limit with ``db.thermal_trip``
-    (module docstring)."""
+    (module docstring), or reset a tripped one that has cooled to ``db.thermal_reset``."""
     th = db.thermal
     x2 = (i_mean_a.real * i_mean_a.real + i_mean_a.imag * i_mean_a.imag) * db.thermal_per_a2
     gains, limits = db.thermal_gain, db.thermal_limit_pu2
     th[TH.junction_pu2, j] = replica_step(th[TH.junction_pu2, j], gains[0], x2)
     th[TH.heatsink_pu2, j] = replica_step(th[TH.heatsink_pu2, j], gains[1], x2)
-    if db.thermal_trip and (th[TH.junction_pu2, j] >= limits[0] or th[TH.heatsink_pu2, j] >= limits[1]):
+    if th[TH.tripped, j] != 0.0:
+        reset = db.thermal_reset
+        if reset > 0.0 and th[TH.junction_pu2, j] <= reset * limits[0] and th[TH.heatsink_pu2, j] <= reset * limits[1]:
+            th[TH.tripped, j] = 0.0  # cooled to the reset level: it switches again from the next period
+    elif db.thermal_trip and (th[TH.junction_pu2, j] >= limits[0] or th[TH.heatsink_pu2, j] >= limits[1]):
         th[TH.tripped, j] = 1.0
+        th[TH.trips, j] += 1.0
 
 
 @inlined
 def thermal_tripped(db, j):
-    """Whether drive ``j``'s thermal protection has tripped (its gates off to the end of the run)."""
+    """Whether drive ``j``'s thermal protection holds it tripped (its gates off: to the end of the run, or to its
+    reset)."""
     return db.thermal[TH.tripped, j] != 0.0

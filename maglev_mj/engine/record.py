@@ -222,7 +222,7 @@ def record_row(rec, i_row, mj, pk, db, signals, sample):
         r[drv0 + DRIVE_FAMILY.drive_terminals * nd + j] = db.terminals[j]
         r[drv0 + DRIVE_FAMILY.drive_junction_pu * nd + j] = math.sqrt(th[TH.junction_pu2, j])
         r[drv0 + DRIVE_FAMILY.drive_heatsink_pu * nd + j] = math.sqrt(th[TH.heatsink_pu2, j])
-        trips += th[TH.tripped, j]
+        trips += th[TH.trips, j]
     r[COL.id_a], r[COL.iq_a], r[COL.current_pu] = id_s / nd, iq_s / nd, ipu
     r[COL.vd_v], r[COL.vq_v], r[COL.voltage_v] = vd / nd, vq / nd, vmax
     r[COL.power_w], r[COL.copper_loss_w] = sample.power_w, sample.copper_loss_w
