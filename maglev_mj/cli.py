@@ -265,7 +265,8 @@ def cmd_run(args) -> int:
     eddy = result.summary.get("eddy_brake")
     if eddy and eddy["applied_s"] is not None:  # the eddy-current brake applied (brake.eddy_*)
         print(f"eddy_brake: applied at {eddy['applied_s']:.3f} s, peak {eddy['peak_force_n'] / 1e3:.3g} kN "
-              f"({eddy['peak_decel_m_s2']:.3g} m/s^2), {eddy['energy_j'] / 1e3:.3g} kJ into the fin")
+              f"({eddy['peak_decel_m_s2']:.3g} m/s^2), {eddy['energy_j'] / 1e3:.3g} kJ into the fin, "
+              f"which it warms by up to {eddy['fin_temperature_rise_k']:.2g} K")
     wind = result.summary.get("wind")
     if wind and wind.get("wind_peak_m_s") is not None:  # a crosswind (wind.*): its peak and what it brought onto a face
         print(f"wind: peak {wind['wind_peak_m_s']:.3g} m/s, side force {wind['wind_peak_side_force_n'] / 1e3:.3g} kN, "

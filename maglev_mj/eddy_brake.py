@@ -19,8 +19,10 @@ aluminium fin, sigma = 3.2e7 S/m), falling as ``1/v`` above it and vanishing at 
 nothing still (Chen et al. 2019 analyse the peak force and the critical speed of a high-speed maglev's brake with the
 plate's skin effect; its shape is this one's). ``F_peak`` is ``brake.eddy_peak_decel_m_s2`` times the vehicle's mass,
 shared equally by its segments, each at its levitation array's site, at its own speed. The fin sits between the
-poles, so their attractions cancel: no normal force. Not modelled: the fin's heating (the brake's energy, recorded,
-goes into it), the skin effect of a thick plate above the critical speed, the end effect at a fin's joints.
+poles, so their attractions cancel: no normal force. The fin's heating is a number derived from the record
+(:func:`maglev_mj.metrics.eddy_fin_temperature_rise_k`: a fin takes per metre the force that passed over it); it does
+not act back (the conductivity's fall as the fin warms is not modelled), nor do the skin effect of a thick plate above
+the critical speed and the end effect at a fin's joints.
 
 **When it applies** (latched to the end of the run):
 

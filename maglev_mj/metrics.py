@@ -115,6 +115,8 @@ __all__ = [
     "drive_thermal",
     "eddy_brake",
     "eddy_brake_heat_j",
+    "eddy_fin_thickness_m",
+    "eddy_fin_temperature_rise_k",
     "felt_lateral_accel_m_s2",
     "finite_max",
     "finite_min",
@@ -563,7 +565,8 @@ def fault_outcome(params: Params, channels: Mapping[str, np.ndarray], *, fault_t
     ``landing_speed_m_s``, ``speed_at_fault_m_s``, ``peak_current_pu`` (the largest drive's current after the fault,
     per unit: what its inverter and winding must carry), ``thermal_utilisation`` (the drives' largest thermal
     heating after the fault, as a fraction of its limit: :func:`drive_thermal`; 1 trips), ``eddy_brake_applied_s`` (when
-    the eddy-current brake applied: :func:`eddy_brake`; None if it is not fitted or never applied),
+    the eddy-current brake applied: :func:`eddy_brake`; None if it is not fitted or never applied) and
+    ``eddy_fin_temperature_rise_k`` (its fin's hottest rise, :func:`eddy_fin_temperature_rise_k`; None likewise),
     ``distance_to_rest_m`` (from the fault to the first standstill, below :data:`ARRIVE_SPEED_M_S`, whatever brought
     it there; None if still moving at the end), ``trip_completed``, ``trip_reason``, ``schedule_delay_s`` (how late
     the reference ran at the end: :func:`schedule`; 0 unless the service recovery or the supply limit made it
@@ -602,6 +605,8 @@ def fault_outcome(params: Params, channels: Mapping[str, np.ndarray], *, fault_t
     out["thermal_utilisation"] = None if heat is None else heat["utilisation"]
     eddy = eddy_brake(params, channels)
     out["eddy_brake_applied_s"] = None if eddy is None else eddy["applied_s"]
+    out["eddy_fin_temperature_rise_k"] = None if eddy is None or eddy["applied_s"] is None else (
+        eddy["fin_temperature_rise_k"])
     out["distance_to_rest_m"] = None
     if after.any() and "station_m" in channels:
         i0 = int(np.argmax(after))
@@ -880,8 +885,9 @@ def eddy_brake(params: Params, channels: Mapping[str, np.ndarray]) -> dict | Non
     > 0, or without its channels): ``applied_s`` (the first sample with it applied, ``eddy_brake_deployed`` > 0: it
     pulls from the period after its trigger, so one period and up to a recording interval late; None if it never
     was), ``peak_force_n`` (the largest ``eddy_brake_n``), ``peak_decel_m_s2`` (that force over the vehicle's mass: the
-    brake's share of the deceleration) and ``energy_j`` (``eddy_brake_n x |speed|`` integrated: the heat it put into
-    the fin)."""
+    brake's share of the deceleration), ``energy_j`` (``eddy_brake_n x |speed|`` integrated: the heat it put into
+    the fin), ``fin_thickness_m`` (:func:`eddy_fin_thickness_m`) and ``fin_temperature_rise_k`` (the fin's hottest
+    point, :func:`eddy_fin_temperature_rise_k` of the peak force)."""
     t, force, dep = channels.get("time_s"), channels.get("eddy_brake_n"), channels.get("eddy_brake_deployed")
     if params.brake.eddy_peak_decel_m_s2 <= 0 or t is None or force is None or dep is None or not len(t):
         return None
@@ -889,7 +895,35 @@ def eddy_brake(params: Params, channels: Mapping[str, np.ndarray]) -> dict | Non
     on = np.flatnonzero(np.nan_to_num(np.asarray(dep, float)) > 0.0)
     peak = float(np.nan_to_num(np.asarray(force, float)).max())
     return {"applied_s": float(t[on[0]]) if on.size else None, "peak_force_n": peak,
-            "peak_decel_m_s2": peak / params.vehicle.mass_kg, "energy_j": eddy_brake_heat_j(channels)}
+            "peak_decel_m_s2": peak / params.vehicle.mass_kg, "energy_j": eddy_brake_heat_j(channels),
+            "fin_thickness_m": eddy_fin_thickness_m(params.brake),
+            "fin_temperature_rise_k": eddy_fin_temperature_rise_k(params.brake, peak)}
+
+
+#: the permeability of free space (H/m)
+MU0_H_M = 4e-7 * math.pi
+
+
+def eddy_fin_thickness_m(brake) -> float:
+    """The eddy-current brake's fin thickness (m) its critical speed implies with its conductivity, ``2 / (mu0 sigma
+    v_c)`` (the thin-sheet model, :mod:`maglev_mj.eddy_brake`; ``brake``: :class:`~maglev_mj.params.BrakeParams`):
+    5 mm for 10 m/s in aluminium of 3.2e7 S/m."""
+    return 2.0 / (MU0_H_M * brake.eddy_fin_conductivity_s_m * brake.eddy_critical_speed_m_s)
+
+
+def eddy_fin_temperature_rise_k(brake, force_n: float) -> float:
+    """The temperature rise (K) of the fin where the brake's total force was ``force_n`` (N) as it passed.
+
+    Heat per metre of fin is force: each pole pair passing a point of the fin leaves there its braking force's
+    work per metre, ``F dx / dx``, so a fin takes per metre the force of the poles on it, in J/m. The vehicle's
+    two sides straddle a fin each and brake alike: each takes half. Within the band the poles face
+    (``eddy_pole_height_m``, of the fin's thickness :func:`eddy_fin_thickness_m`) it heats adiabatically: the poles
+    pass a point in well under a second, and the heat spreads over the fin's height in minutes. So
+    ``dT = (F / 2) / (rho c d h)``. Not in it: conduction and convection (the fin cools over minutes to hours, so a
+    second stop within minutes at the same place adds its rise), and the conductivity's fall with temperature
+    (aluminium's 0.4 %/K: the critical speed rises as much)."""
+    d = eddy_fin_thickness_m(brake)
+    return 0.5 * force_n / (brake.eddy_fin_heat_capacity_j_m3_k * d * brake.eddy_pole_height_m)
 
 
 def eddy_brake_heat_j(channels: Mapping[str, np.ndarray]) -> float:
@@ -1656,7 +1690,9 @@ def train_fault_outcome(car_params: list[Params], channels: Mapping[str, np.ndar
     ``stayed_on_guideway`` and ``trip_completed`` every car's), ``landing_speed_m_s`` the slowest landing of a
     faulted car (None if none landed), ``others_landing_speed_m_s`` the fastest landing of the other cars (None if
     none landed: they flew on), ``others_landed`` how many of them landed, ``speed_at_fault_m_s`` and
-    ``distance_to_rest_m`` the lead's, ``eddy_brake_applied_s`` the first car's brake to apply (None: none did), and
+    ``distance_to_rest_m`` the lead's, ``eddy_brake_applied_s`` the first car's brake to apply (None: none did),
+    ``eddy_fin_temperature_rise_k`` the sum of the cars' (their poles pass over the same fin within a second: the
+    rises add where their peaks coincide, so an upper bound), and
     the couplers from the fault on (:func:`coupler_extremes_n`, ``coupler_within_rating``)."""
     from .channels import car_channels
 
@@ -1680,6 +1716,8 @@ def train_fault_outcome(car_params: list[Params], channels: Mapping[str, np.ndar
     out["speed_at_fault_m_s"] = per[0]["speed_at_fault_m_s"]
     applied = [r["eddy_brake_applied_s"] for r in per if r["eddy_brake_applied_s"] is not None]
     out["eddy_brake_applied_s"] = min(applied) if applied else None
+    rises = [r["eddy_fin_temperature_rise_k"] for r in per if r["eddy_fin_temperature_rise_k"] is not None]
+    out["eddy_fin_temperature_rise_k"] = sum(rises) if rises else None  # every car's poles pass the same fin
     out["distance_to_rest_m"] = per[0]["distance_to_rest_m"]
     out.update(coupler_extremes_n(channels, t >= fault_time_s))
     c = car_params[0].coupler

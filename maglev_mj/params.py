@@ -851,6 +851,15 @@ class BrakeParams:
         "against it (the grade's emergency at 6 s: the same stop, 35 % more energy from the supply, measured)")
     eddy_on_power_loss: bool = p(True, "a loss of propulsion (every drive without switching for eddy_detect_s) "
                                  "applies the eddy-current brake: the fail-safe")
+    eddy_fin_conductivity_s_m: float = p(
+        3.2e7, "the fin's conductivity, which with eddy_critical_speed_m_s sets its thickness, 2 / (mu0 sigma v_c): "
+        "an aluminium of busbar grade (EN AW-6101, about 55 % IACS); for the fin's heating only", gt=0)
+    eddy_pole_height_m: float = p(
+        0.1, "the height of fin the brake's poles face, the band its eddy currents heat (heat spreads over a "
+        "fin's height in minutes, h^2 / alpha ~ 100 s in aluminium, a stop takes seconds); for the fin's heating "
+        "only", gt=0, le=1)
+    eddy_fin_heat_capacity_j_m3_k: float = p(
+        2.43e6, "the fin's volumetric heat capacity, rho c: aluminium's 2700 kg/m^3 x 900 J/(kg K)", gt=0)
 
 
 @dataclass

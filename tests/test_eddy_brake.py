@@ -193,6 +193,16 @@ def test_a_power_loss_at_cruise_with_the_brake():
     energy = mx.trip_energy_j(with_brake.channels)
     assert energy["eddy_brake"] == pytest.approx(s["energy_j"]) and energy["eddy_brake"] > 0
     assert "eddy_brake" not in without.summary
+    # the fin: 5 mm thick for 10 m/s in 3.2e7 S/m; at its hottest the half of the peak force each side's fin takes
+    # per metre, over 2.43e6 J/(m^3 K) x 5 mm x 0.1 m: 7.4 K for the 18 kN of 9000 kg at 2 m/s^2
+    assert s["fin_thickness_m"] == pytest.approx(2.0 / (4e-7 * math.pi * 3.2e7 * 10.0)) == pytest.approx(4.97e-3, 1e-3)
+    heat_per_m = 2.43e6 * s["fin_thickness_m"] * 0.1  # J/(m K) of one fin's heated band
+    assert s["fin_temperature_rise_k"] == pytest.approx(0.5 * s["peak_force_n"] / heat_per_m)
+    assert 7.0 < s["fin_temperature_rise_k"] < 7.5
+    # and the fins' heat along the stop is the brake's: each metre of the two fins holds the force passed over it
+    ch = with_brake.channels
+    x = ch["station_m"]
+    assert mx.integral(x, ch["eddy_brake_n"]) == pytest.approx(s["energy_j"], rel=0.01)
 
 
 def test_a_train_brakes_car_by_car():
@@ -211,6 +221,10 @@ def test_a_train_brakes_car_by_car():
                                  completed=completed, reason=reason)
     assert row["eddy_brake_applied_s"] == pytest.approx(fault_s + 0.3, abs=2e-3)
     assert row["distance_to_rest_m"] < 20.0
+    # the fin: every car's poles pass it, each near its peak force (9000 kg at 2 m/s^2) when fully applied: just
+    # under three cars' 7.4 K (21.8 K: 0.5 s at 0.4 g after the application, fully applied at 7.9 m/s, 0.97 of it)
+    single = mx.eddy_fin_temperature_rise_k(p.brake, 2.0 * car_params(p, 0).vehicle.mass_kg)
+    assert 0.95 * 3 * single < row["eddy_fin_temperature_rise_k"] <= 3 * single
     for i in range(3):
         car = car_channels(ch, i)
         dep = car["eddy_brake_deployed"]
@@ -228,3 +242,4 @@ def test_maglev_run_prints_the_brake_when_it_applied(tmp_path, capsys):
                         "--out", str(tmp_path / "b")]) == 1
     line = [x for x in capsys.readouterr().out.splitlines() if x.startswith("eddy_brake: ")]
     assert len(line) == 1 and line[0].startswith("eddy_brake: applied at 0.80") and "kJ into the fin" in line[0]
+    assert line[0].endswith(" K")

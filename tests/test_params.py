@@ -34,7 +34,7 @@ def test_defaults_are_the_paper_values():
 
 def test_every_field_is_documented_and_si_named():
     units = ("_kg", "_m", "_s", "_n", "_a", "_v", "_hz", "_ohm", "_h", "_pu", "_n_m", "_m_s", "_m_s2", "_m_s3",
-             "_deg", "_bytes", "_m2", "_kg_m3", "_n_m_rad", "_ohm_per_km", "_rad", "_w")  # degrees only for the test-stand motor angle, as the paper tables it
+             "_deg", "_bytes", "_m2", "_kg_m3", "_s_m", "_j_m3_k", "_n_m_rad", "_ohm_per_km", "_rad", "_w")  # degrees only for the test-stand motor angle, as the paper tables it
     unitless = {"description", "mode", "turn", "grade", "connection", "levels", "model", "segments_per_side",
                 "damping_ratio", "gap_damping_ratio", "lateral_damping_ratio", "yaw_damping_ratio", "physics_substeps",
                 "record_every", "seed", "drives", "current_delay_compensation", "roll_damping_ratio",

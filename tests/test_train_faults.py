@@ -62,3 +62,4 @@ def test_a_whole_train_power_loss_lands_every_car(catalogue):
     r = rows["train_power_off_cruise"]
     assert all(r[f"car{i}_landing_speed_m_s"] is not None and r[f"car{i}_landing_speed_m_s"] >= 7.5 for i in range(3))
     assert r["distance_to_rest_m"] is None and r["eddy_brake_applied_s"] is None
+    assert r["eddy_fin_temperature_rise_k"] is None
