@@ -731,8 +731,8 @@ def blueprint(result: Result, *, guideway_points_m: np.ndarray | None = None):
         ts("Per drive voltage [V]", "/drive/drive_voltage_v/**"),
         ts("Thermal replicas per drive [pu]: junction, heatsink, their limits", "/drive/drive_junction_pu/**",
            "/drive/drive_heatsink_pu/**", "/reference/junction_limit_pu", "/reference/heatsink_limit_pu"),
-        ts("Terminals per drive: 0 switching, 1 diodes, 2 shorted, 3 open; thermal trips so far",
-           "/drive/drive_terminals/**", "/drive/thermal_trips"),
+        rrb.Vertical(ts("Terminals per drive: 0 switching, 1 diodes, 2 shorted, 3 open", "/drive/drive_terminals/**"),
+                     ts("Thermal trips so far", "/drive/thermal_trips"), row_shares=[3, 1]),  # a reset's hiccup: dozens
         grid_columns=2, name="Drive")
     mechanics = rrb.Grid(
         ts("Lateral displacement [m]", "/mechanics/lateral_m/**", "/mechanics/lateral_mean_m"),

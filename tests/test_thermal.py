@@ -189,7 +189,7 @@ def test_maglev_run_prints_a_drive_beyond_its_thermal_rating(tmp_path, capsys):
     assert main(args + ["--set", "inverter.junction_limit_pu=0.1", "--set", "inverter.thermal_trip=true",
                         "--out", str(tmp_path / "c")]) == 1
     line = [x for x in capsys.readouterr().out.splitlines() if x.startswith("drive_thermal: ")]
-    assert len(line) == 1 and "4 tripped, the first at " in line[0]
+    assert len(line) == 1 and "4 trips, the first at " in line[0]
 
 
 @pytest.mark.parametrize("key", ["inverter.junction_limit_pu", "inverter.heatsink_time_constant_s"])
