@@ -298,6 +298,19 @@ def test_with_a_reset_the_tripped_drives_restart_as_their_heatsinks_cool_and_tri
     assert ch["thermal_trips"][-1] >= 8 and np.all(np.diff(ch["thermal_trips"]) >= 0)
 
 
+def test_a_hiccup_longer_than_the_detection_time_applies_the_eddy_current_brake():
+    """Every drive tripped at once and off 0.45 s, longer than ``brake.eddy_detect_s`` (0.3 s): the vehicle's safety
+    system, which reads the drives' terminals, cannot tell the hiccup from a loss of propulsion, and applies the fin
+    0.3 s after the trip; latched, it stays on through the restarts."""
+    over = {"inverter.thermal_trip": True, "inverter.heatsink_time_constant_s": 2.0, "inverter.heatsink_limit_pu": 0.7,
+            "inverter.thermal_reset_utilisation": 0.8, "brake.eddy_peak_decel_m_s2": 2.0, "sim.duration_s": 4.0}
+    r = run_scenario(BASELINE, over)
+    heat, eddy = r.summary["drive_thermal"], r.summary["eddy_brake"]
+    assert heat["trips"] >= 8
+    assert eddy["applied_s"] == pytest.approx(heat["first_trip_s"] + 0.3, abs=2e-3)  # recorded at 1 kHz
+    assert r.channels["eddy_brake_deployed"][-1] == 1.0
+
+
 @pytest.mark.parametrize("value, words", [(1.1, "must be below inverter.heatsink_limit_pu = 1.1"),
                                           (1.7, "must be below inverter.heatsink_limit_pu")])
 def test_a_foldback_level_at_or_above_the_trip_is_a_one_line_error(value, words):
