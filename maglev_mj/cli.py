@@ -258,7 +258,8 @@ def cmd_run(args) -> int:
         print(f"undervoltage_trips: {uv['trips']}{first}")
     heat = result.summary.get("drive_thermal")
     if heat and not heat["within_rating"]:  # a drive beyond its thermal rating (inverter.junction_*, heatsink_*)
-        tripped = (f", {heat['trips']} trip{'s' if heat['trips'] > 1 else ''}, the first at {heat['first_trip_s']:.3f} s" if heat["trips"] else "")
+        n = heat["trips"]
+        tripped = f", {n} trip{'s' if n > 1 else ''}, the first at {heat['first_trip_s']:.3f} s" if n else ""
         print(f"drive_thermal: beyond rating (junction {heat['junction_peak_pu']:.3g} pu of "
               f"{heat['junction_limit_pu']:.3g}, heatsink {heat['heatsink_peak_pu']:.3g} pu of "
               f"{heat['heatsink_limit_pu']:.3g}{tripped})")

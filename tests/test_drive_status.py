@@ -1,6 +1,6 @@
 """The drives' status words in the readings (drive/status.py): each drive's terminals over the period just ended and
-its thermal protection's utilisation, as every engine hands them to a controller; what each fault makes of them; and that a
-compiled controller gets the same numbers in its readings' tail."""
+its thermal protection's utilisation, as every engine hands them to a controller; what each fault makes of them; and
+that a compiled controller gets the same numbers in its readings' tail."""
 
 from __future__ import annotations
 

@@ -272,11 +272,11 @@ def test_the_foldback_keeps_the_drives_below_their_trip_where_without_it_they_tr
 
 
 def test_with_a_reset_the_tripped_drives_restart_as_their_heatsinks_cool_and_trip_again():
-    """The foldback test's fast, low heatsink (2 s, 0.7 pu) with a reset at 0.8: every drive trips 2.9 s in, as
-    latched; its current gone within milliseconds, it switches again ``2 s ln(u / 0.8)`` later (u the replica's
-    utilisation at the trip, just over 1: 0.446 s; every period recorded) and, at the current limit on the drag peak, trips again
-    within 0.1 s: the protection's hiccup, each trip counted. The vehicle crawls on (22 m in the 21 s trip against the
-    latched trip's 8.6 m: tests of the whole trip in docs/guide/faults.md); the foldback does better."""
+    """The foldback test's fast, low heatsink (2 s, 0.7 pu) with a reset at 0.8: every drive trips 2.9 s in, as latched;
+    its current gone within milliseconds, it switches again ``2 s ln(u / 0.8)`` later (u the replica's utilisation
+    at the trip, just over 1: 0.446 s; every period recorded) and, at the current limit on the drag peak, trips
+    again within 0.1 s: the protection's hiccup, each trip counted. The vehicle crawls on (22 m in the 21 s trip
+    against the latched trip's 8.6 m: the whole trip measured in docs/guide/faults.md); the foldback does better."""
     over = {"inverter.thermal_trip": True, "inverter.heatsink_time_constant_s": 2.0, "inverter.heatsink_limit_pu": 0.7,
             "inverter.thermal_reset_utilisation": 0.8, "sim.duration_s": 4.0, "sim.record_every": 1}
     p = load_scenario(BASELINE, over)

@@ -13,12 +13,12 @@ inverters' undervoltage protection blocks their gates, else 0.0), ``pos_ref_m`` 
 (m/s), ``accel_ref_m_s2`` (m/s^2) (the trip profile at t_k); then from :data:`UR_DRIVES` the drives'
 status words (:mod:`maglev_mj.drive.status`): ``n_drives`` terminal states (0.0 switching, 1.0 the
 diodes, 2.0 shorted, 3.0 contactor open, over the period just ended), then ``n_drives`` thermal
-utilisations (1.0 at the trip); ``lev_gap_m``, ``lateral_m`` (n_segments,) float64 (m; lateral: left +); ``line_current_a``
-(n_drives,) complex128 (A, stationary frame); ``state`` the controller's own float64 vector (its
-constants and its memory, laid out as it likes, kept between periods); ``command`` (2, n_drives)
-float64, written by the step: row 0 ``v_mag_v`` (V, >= 0), row 1 ``angle_rad`` (rad, stationary
-frame), applied over the NEXT period. Conventions, timing and signs: :mod:`maglev_mj.control.protocol`
-(the same as :class:`~maglev_mj.control.protocol.Readings` and
+utilisations (1.0 at the trip); ``lev_gap_m``, ``lateral_m`` (n_segments,) float64 (m; lateral: left +);
+``line_current_a`` (n_drives,) complex128 (A, stationary frame); ``state`` the controller's own float64
+vector (its constants and its memory, laid out as it likes, kept between periods); ``command`` (2,
+n_drives) float64, written by the step: row 0 ``v_mag_v`` (V, >= 0), row 1 ``angle_rad`` (rad,
+stationary frame), applied over the NEXT period. Conventions, timing and signs:
+:mod:`maglev_mj.control.protocol` (the same as :class:`~maglev_mj.control.protocol.Readings` and
 :class:`~maglev_mj.control.protocol.Command`). All arrays are C-contiguous.
 
 Why a ``cfunc``: the compiled loop calls it through its address (a first-class function of

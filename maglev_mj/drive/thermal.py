@@ -28,11 +28,12 @@ short circuit is a state of the switches, and would carry the very current that 
 the end of the run, or, with ``inverter.thermal_reset_utilisation`` ``r`` > 0, reset by the protection itself once
 both replicas have cooled to ``r`` of their limits' squares (a drive's automatic fault reset): from a replica at its
 limit, with the current gone, after ``tau ln(1 / r)`` (0.22 s for the junction's 1 s at 0.8). The drive then switches
-the controller's command again from the next period, and trips again if it heats again. Without it the replicas are recorded and reported (:func:`maglev_mj.metrics.drive_thermal`: whether the
-run stays within its drives' thermal rating) and change nothing. Not modelled: the cooling's own dynamics beyond
-one lag each, the temperature dependence of the losses, and the switching losses' share (the replica is of the current
-alone, as a drive's I^2 t protection is). A derating of the current limit before the trip, a drive's thermal foldback,
-is the controller's (:mod:`maglev_mj.control.foldback`).
+the controller's command again from the next period, and trips again if it heats again. Without it the replicas are
+recorded and reported (:func:`maglev_mj.metrics.drive_thermal`: whether the run stays within its drives' thermal
+rating) and change nothing. Not modelled: the cooling's own dynamics beyond one lag each, the temperature dependence
+of the losses, and the switching losses' share (the replica is of the current alone, as a drive's I^2 t protection
+is). A derating of the current limit before the trip, a drive's thermal foldback, is the controller's
+(:mod:`maglev_mj.control.foldback`).
 
 The state is ``DriveBank.thermal`` (:data:`TH` rows, one column per drive), advanced by :func:`thermal_update` from
 every drive's period-mean current at the end of its period, in both engines (the reference loop calls its
