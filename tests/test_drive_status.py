@@ -183,3 +183,21 @@ def test_a_compiled_controller_reads_the_status_in_its_readings_tail():
     assert np.all(s[4:8] >= 0.0) and np.all(s[4:8] < 1e-5)  # zero volts: only the settling's back-EMF's current
     assert s[8] == pytest.approx(0.3 - T)
     assert user_readings_length(4) == UR_DRIVES + 8 == 16
+
+
+def test_over_stator_sections_a_dead_sections_inverter_reports_its_terminals_open():
+    """The long stator (``lsm.stator = "sections"``): the drives are the wayside inverters, and their status words
+    are theirs. The left section holding 30 m has its feeder open from 0.5 s: one inverter, a left one (0), reports
+    open, and only while the vehicle's arrays are over that section (their centre within the array's length and a
+    section's of 30 m; measured 25.9-32.8 m); no other inverter, and none before."""
+    sim, t, term, _ = _logged_run({"lsm.stator": "sections", "faults.wayside_fault_station_m": 30.0,
+                                   "faults.feeder_fault_s": 0.5}, duration_s=10.0)
+    assert term.shape[1] == sim.n_drives == 6  # the wayside inverters (three sets a side), not the four segments
+    opened = term == DRIVE_TERMINALS.open
+    assert opened[:, 1:].sum() == 0 and opened[:, 0].sum() > 1000
+    ch = sim.channels()
+    at = np.interp(t[opened[:, 0]], ch["time_s"], ch["station_m"])  # the array's centre while it is open
+    m = sim.params.magnets
+    section = m.array_length_m * 0.6  # lsm.section_length_m = 0: 0.6 of the array
+    assert at.min() < 30.0 < at.max() and m.array_length_m < at.max() - at.min() < m.array_length_m + 2 * section
+    assert not opened[t < 5.0].any()
