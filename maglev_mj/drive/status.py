@@ -32,10 +32,12 @@ readings its ``py_func``), so the readings agree bit for bit.
 
 from __future__ import annotations
 
+import numpy as np
+
 from ..bundles import inlined
 from .thermal import TH
 
-__all__ = ["thermal_utilisation", "status_into"]
+__all__ = ["thermal_utilisation", "status_into", "status_arrays"]
 
 
 @inlined
@@ -56,3 +58,10 @@ def status_into(db, out, offset):
     for j in range(n):
         out[offset + j] = float(db.terminals[j])
         out[offset + n + j] = thermal_utilisation(db, j)
+
+
+def status_arrays(status: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`status_into`'s ``(2 n,)`` layout split into fresh arrays: the ``n`` terminal states (int64) and the ``n``
+    thermal utilisations (float64), as :class:`~maglev_mj.control.protocol.Readings` holds them."""
+    n = status.shape[0] // 2
+    return status[:n].astype(np.int64), status[n:].copy()

@@ -23,6 +23,7 @@ from numba.core import types
 from ..control.compiled import UR, UR_DRIVES, USER_READINGS, user_readings_length
 from ..control.controller import OUTPUTS, STATUS, VectorController
 from ..control.protocol import Readings
+from ..drive.status import status_arrays
 from ..plant import FAIL_NONE
 from .failure import FAIL_COMMAND, failure_reason
 from .period import run_python_periods
@@ -48,13 +49,12 @@ def loop_readings(sim, ur: np.ndarray) -> Readings:
     sc = sim._scratch
     time_s, position_m, mark_m, dc_link_v, blocked, pos_ref_m, speed_ref_m_s, accel_ref_m_s2 = (
         ur[:UR_DRIVES].tolist())  # UR order
-    n = (ur.shape[0] - UR_DRIVES) // 2  # then the drives' status words (maglev_mj.drive.status)
+    terminals, utilisation = status_arrays(ur[UR_DRIVES:])  # then the drives' status words
     return Readings(time_s=time_s, position_m=position_m, position_mark_m=mark_m, lev_gap_m=sc.gap_reading_m.copy(),
                     lateral_m=sc.lateral_reading_m.copy(), line_current_a=sc.line_current_reading_a.copy(),
                     dc_link_v=dc_link_v, pos_ref_m=pos_ref_m, speed_ref_m_s=speed_ref_m_s,
                     accel_ref_m_s2=accel_ref_m_s2, gates_blocked=blocked != 0.0,
-                    drive_terminals=ur[UR_DRIVES:UR_DRIVES + n].astype(np.int64),
-                    drive_thermal_utilisation=ur[UR_DRIVES + n:].copy(), layout=sim.layout)
+                    drive_terminals=terminals, drive_thermal_utilisation=utilisation, layout=sim.layout)
 
 
 class PythonStep(types.WrapperAddressProtocol):

@@ -40,6 +40,7 @@ from numba.types import complex128, float64, int64  # noqa: F401  (the bundle's 
 
 from ..bundles import bundle, inlined
 from ..control.protocol import Readings
+from ..drive.status import status_arrays
 from ..params import Params
 from .ziggurat import standard_normal_into
 
@@ -200,13 +201,12 @@ class Sensors:
                             gap, lat, cur)
         self._i += 1
         self._k += 1
+        terminals, utilisation = (None, None) if drive_status is None else status_arrays(np.asarray(drive_status))
         return Readings(time_s=time_s, position_m=self.position_reading(station_m, time_s),
                         position_mark_m=self.p.position_step_m, lev_gap_m=gap, lateral_m=lat,
                         line_current_a=cur, dc_link_v=float(dc), pos_ref_m=reference[0],
                         speed_ref_m_s=reference[1], accel_ref_m_s2=reference[2], gates_blocked=bool(gates_blocked),
-                        drive_terminals=None if drive_status is None else drive_status[:self.n_drives].astype(np.int64),
-                        drive_thermal_utilisation=None if drive_status is None else drive_status[self.n_drives:].copy(),
-                        layout=layout)
+                        drive_terminals=terminals, drive_thermal_utilisation=utilisation, layout=layout)
 
 
 @inlined
