@@ -732,6 +732,24 @@ class FaultParams:
     substation_trip_duration_s: float = p(
         0.0, "how long that substation stays out: its breaker recloses after this long (an auto-reclose is "
         "typically 0.5-5 s); 0 = to the end of the run", ge=0)
+    demagnetisation_s: float = p(
+        0.0, "one magnet segment's arrays lose part of their field from this time (a hot spot past the magnets' "
+        "knee, a cracked or detached block): the EDS and the PM-iron forces fall as the field squared, the "
+        "thrust, active forces and back-EMF as the field; 0 = never (docs/guide/faults.md)", ge=0)
+    demagnetisation_index: int = p(
+        0, "which magnet segment (0 = left front; order: module by module, left then right, front to rear); "
+        "-1 = every segment (the whole vehicle's magnets, e.g. all of them hot)", ge=-1)
+    demagnetisation_fraction: float = p(
+        0.1, "fraction of the arrays' remanent field lost: NdFeB loses 0.11-0.12 %/K reversibly, and irreversibly "
+        "several per cent once its grade's maximum working temperature is exceeded by tens of kelvin; 0.1 = a "
+        "design case, a hot array's loss", ge=0, lt=1)
+    demagnetisation_ramp_s: float = p(
+        1.0, "the loss grows linearly over this long: a hot spot heats over seconds; 0 = at once (a block lost; the "
+        "ladder track's circuits then follow the field at once, their 18.5 ms transient not modelled)", ge=0)
+    demagnetisation_array: str = p(
+        "both", "which of the segment's arrays lose it: both (a module-level event), levitation (the array over "
+        "the ladder track: EQ1-EQ2) or propulsion (the array under the LSM: EQ4-EQ8 and the back-EMF)",
+        choices=("both", "levitation", "propulsion"))
     substation_trip_backfeed: bool = p(
         False, "false: the tripped substation's stretch is dead; true: its neighbours feed it through their tie "
         "switches meanwhile (the N-1 contingency), each section from the nearer over a feeder a stretch longer; "
@@ -1355,6 +1373,10 @@ def _check_faults(pr: Params, bad) -> None:
                   f"must be below the number of drives ({n_drives}), or -1 for every drive")
     if f.gap_sensor_index >= n_seg:
         raise bad("faults.gap_sensor_index", f.gap_sensor_index, f"must be below the number of segments ({n_seg})")
+    n_arrays = n_seg * pr.vehicle.modules
+    if f.demagnetisation_index >= n_arrays:
+        raise bad("faults.demagnetisation_index", f.demagnetisation_index,
+                  f"must be below the number of magnet segments ({n_arrays}), or -1 for every segment")
     if f.inverter_failed_level >= pr.inverter.levels:
         raise bad("faults.inverter_failed_level", f.inverter_failed_level,
                   f"must be below inverter.levels ({pr.inverter.levels})")

@@ -37,6 +37,7 @@ import numpy as np
 from numba.types import boolean, float64, int64  # noqa: F401  (the bundle's field types)
 
 from .bundles import bundle, index_map, inlined
+from .demagnetisation import FC, FIELD, field_constants, field_now, field_rows
 from .eddy_brake import EBS, eddy_brake_constants, eddy_brake_force_n, eddy_brake_state, eddy_brake_update
 from .guideway.ladder_track import LadderTrack, ladder_track_forces
 from .guideway.spans import SpanKernel, Spans, spans_locate, spans_offset, spans_step
@@ -109,6 +110,8 @@ class PlantKernel(NamedTuple):
     (N; :func:`plant_forces` writes it, :func:`plant_guideway_step` puts its opposite on the girders).
     ``eddy_c`` and ``eddy_s``: the eddy-current brake's constants and state (:data:`maglev_mj.eddy_brake.EB`,
     :data:`~maglev_mj.eddy_brake.EBS`; :func:`~maglev_mj.eddy_brake.eddy_brake_update` steps it once a period).
+    ``field_c`` and ``field``: a demagnetisation's constants and each segment's arrays' field scales
+    (:data:`maglev_mj.demagnetisation.FC`, :data:`~maglev_mj.demagnetisation.FIELD`; :func:`plant_field` steps them).
     """
 
     proj_sites: int64[:]
@@ -150,6 +153,8 @@ class PlantKernel(NamedTuple):
     point_load_n: float64[:, :]
     eddy_c: float64[:]
     eddy_s: float64[:]
+    field_c: float64[:]
+    field: float64[:, :]
 
 
 @inlined
@@ -212,7 +217,8 @@ def plant_sense(pk, site_xpos, cvel, subtree_com):
             seg[SEG.lateral_m, k] = lat - pk.array_y_m[k]
             seg[SEG.speed_m_s, k] = g[12]
             seg[SEG.station_m, k] = sk
-            seg[SEG.thrust_law_per_pu_n, k] = lsm_per_unit(pk.laws_c, seg[SEG.lsm_gap_m, k], seg[SEG.lateral_m, k])[0]
+            th_law = lsm_per_unit(pk.laws_c, seg[SEG.lsm_gap_m, k], seg[SEG.lateral_m, k])[0]
+            seg[SEG.thrust_law_per_pu_n, k] = th_law * pk.field[FIELD.propulsion, k]  # its array's field (1: healthy)
             s_sum += sk
             v_sum += g[12]
     tot[TOT.centre_station_m] = s_sum / n_seg
@@ -239,6 +245,7 @@ def plant_forces(pk, site_xpos, xipos, id_seg, iq_seg):
     body CoMs; ``id_seg``, ``iq_seg``: (n_seg,) per-unit currents of each segment's drive.
     """
     geo, seg, wheel, wrench, laws_c, wc = pk.geo, pk.seg, pk.wheel_force_n, pk.wrench, pk.laws_c, pk.wheel_c
+    field = pk.field  # each array's field scale (1: healthy); the thrust law has the propulsion array's already
     load = pk.point_load_n
     pb = pk.point_body
     n_seg = seg.shape[1]
@@ -253,15 +260,21 @@ def plant_forces(pk, site_xpos, xipos, id_seg, iq_seg):
         g1, g3, d, v = seg[SEG.lev_gap_m, k], seg[SEG.lsm_gap_m, k], seg[SEG.lateral_m, k], seg[SEG.speed_m_s, k]
         law = seg[SEG.thrust_law_per_pu_n, k]
         th, lp, la, gp, ga = lsm_forces_at(laws_c, g3, d, id_seg[k], iq_seg[k], law)
+        fb, fb2 = field[FIELD.propulsion, k], field[FIELD.propulsion_sq, k]
+        lp, gp, la, ga = lp * fb2, gp * fb2, la * fb, ga * fb  # the PM-iron attraction as the field squared
         thpu = th / iq_seg[k] if iq_seg[k] != 0.0 else law  # law * 1.0: segment_forces at iq = 1, as before
         seg[SEG.thrust_per_pu_n, k] = thpu
         # levitation array: EDS lift along u, drag against the motion along t
         if pk.eds_circuit:  # the ladder track's currents (their state advanced one step here)
             fl, f_drag = ladder_track_forces(laws_c, pk.ladder_c, pk.ladder, k, g1, v)
+            fb2 = field[FIELD.levitation_sq, k]  # the induced currents go as the field: the forces as its square
+            fl, f_drag = fl * fb2, f_drag * fb2
             f_t, f_u = -f_drag, fl
             dr = f_drag if v >= 0.0 else -f_drag  # the drag against the motion (recorded)
         else:  # EQ1-EQ2 at every instant (segment_forces_at's EDS half)
             fl, dr = eds_forces(laws_c, g1, v)
+            fb2 = field[FIELD.levitation_sq, k]
+            fl, dr = fl * fb2, dr * fb2
             sgn = 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)
             f_t, f_u = -sgn * dr, fl
         px, py, pz = site_xpos[pk.lev_sites[k]]
@@ -387,6 +400,14 @@ def plant_wind(pk, t):
         if c[WD.turbulence_ds_m] > 0.0:  # the car's path through the frozen turbulence, to its station now
             path = wind_path_step(c, pk.wind_path, pk.tot[TOT.centre_station_m], t)
         pk.tot[TOT.wind_speed_m_s] = wind_speed_at(c, pk.wind_table, t, path)
+
+
+@inlined
+def plant_field(pk, t):
+    """The arrays' field at the period's time ``t`` (s) into ``pk.field`` (:func:`maglev_mj.demagnetisation.field_now`),
+    before that period's :func:`plant_sense`; no demagnetisation: nothing."""
+    if pk.field_c[FC.start_s] > 0.0:
+        field_now(pk.field_c, pk.field, t)
 
 
 @inlined
@@ -553,6 +574,9 @@ class Plant:
         self.point_load_n = np.zeros((len(self.proj_sites), 2))
         self.eddy_c = eddy_brake_constants(params, self.n_seg)  # the emergency's trigger: set_emergency
         self.eddy_s = eddy_brake_state()
+        self.field_c = field_constants(params)  # a demagnetisation (faults.demagnetisation_*): plant_field
+        self.field = field_rows(self.n_seg)
+        self._demagnetised = params.faults.demagnetisation_s > 0.0
         self.kernel = bundle(
             PlantKernel, proj_sites=self.proj_sites, lev_sites=self.lev_sites, lsm_sites=self.lsm_sites,
             wheel_sites=self.wheel_sites, guide_sites=self.guide_sites, track_rows=rows, track_geom=geom,
@@ -565,7 +589,7 @@ class Plant:
             station_max_m=station_max_m, irr_table=self.irr_table, irr_spacing_m=irr_spacing_m,
             eds_circuit=params.magnets.eds_model == "circuit", ladder_c=self.ladder_track.constants,
             ladder=self.ladder_track.state, gw=self.spans.kernel, point_load_n=self.point_load_n,
-            eddy_c=self.eddy_c, eddy_s=self.eddy_s)
+            eddy_c=self.eddy_c, eddy_s=self.eddy_s, field_c=self.field_c, field=self.field)
 
     # ------------------------------------------------------------------ one step
 
@@ -585,6 +609,12 @@ class Plant:
         if self._windy:
             plant_wind(self.kernel, t)
             self.state.wind_speed_m_s = float(self.tot[TOT.wind_speed_m_s])
+
+    def set_field_time(self, t: float) -> None:
+        """The period's time ``t`` (s) for the arrays' field, before that period's :meth:`sense` (:func:`plant_field`;
+        no demagnetisation: nothing, and no kernel call)."""
+        if self._demagnetised:
+            plant_field.py_func(self.kernel, t)
 
     def sense(self, data: mujoco.MjData) -> PlantState:
         """Update the geometry: gaps, lateral offsets, speeds and stations per segment (truth)."""

@@ -443,6 +443,13 @@ FAULT_SETS = {
                                       "brake.emergency_at_s": 0.3, "brake.eddy_on_emergency": True,
                                       "brake.eddy_peak_decel_m_s2": 2.0,
                                       "brake.eddy_critical_speed_m_s": 0.2, "brake.eddy_rise_s": 0.1},
+    # a magnet segment's arrays losing 30 % of their field over 0.2 s (maglev_mj/demagnetisation.py); over sections,
+    # every propulsion array's 20 % at once (the wayside inverters' back-EMF from the weak arrays)
+    "demagnetised": {"profile.start_delay_s": 0.0, "faults.demagnetisation_s": 0.1, "faults.demagnetisation_index": 1,
+                     "faults.demagnetisation_fraction": 0.3, "faults.demagnetisation_ramp_s": 0.2},
+    "demagnetised_sections": {"lsm.stator": "sections", "profile.start_delay_s": 0.0, "faults.demagnetisation_s": 0.1,
+                              "faults.demagnetisation_index": -1, "faults.demagnetisation_fraction": 0.2,
+                              "faults.demagnetisation_ramp_s": 0.0, "faults.demagnetisation_array": "propulsion"},
 }
 
 
@@ -515,6 +522,11 @@ def test_engines_agree_bit_for_bit_under_faults(name):
         t, dep = a["time_s"], a["eddy_brake_deployed"]
         at = 0.25 if name == "eddy_brake_power_loss" else 0.3
         assert np.all(dep[t < at - 2e-4] == 0.0) and dep[-1] == 1.0 and a["eddy_brake_n"].max() > 1e3
+    if name.startswith("demagnetised"):  # at rest on its wheels the passive lift fell as the field squared
+        t, lp = a["time_s"], a["lift_lsm_passive_n"]
+        before, after = lp[(t > 0.08) & (t < 0.1)].mean(), lp[t > 0.35].mean()
+        share = 0.25 * (1 - 0.7 ** 2) if name == "demagnetised" else 1 - 0.8 ** 2  # one segment of four, or all
+        assert after == pytest.approx(before * (1 - share), rel=0.02), (before, after)
     if "faults.power_off_s" in FAULT_SETS[name]:  # the faults acted: the currents fell to zero after the gates went off
         after = a["time_s"] > 0.45
         assert np.max(np.abs(a["drive_iq_a/left_0"][after])) == 0.0

@@ -44,6 +44,7 @@ def test_every_field_is_documented_and_si_named():
                 "irregularity", "enabled", "spectrum", "fra_class", "power_exponent", "side_correlation",
                 "drive_off_index", "gap_sensor_index", "gap_sensor_mode", "dc_sag_fraction",
                 "inverter_failed_level", "short_circuit_index",  # faults: which one, what mode, a fraction
+                "demagnetisation_index", "demagnetisation_fraction", "demagnetisation_array",
                 "safe_state", "thermal_trip", "thermal_reset_utilisation",  # inverter: a choice, a switch, a fraction
                     "eddy_on_emergency", "eddy_on_power_loss",  # brake: switches
                 "passengers", "max_record_rows",  # counts

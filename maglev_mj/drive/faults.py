@@ -44,8 +44,9 @@ the winding current, ``L di/dt = -(R + j w L) i - j w psi``, integrated exactly 
   ``L / R`` (30 ms).
 
 No power flows into the DC link. This is the symmetrical three-phase short: a protection that turns one failed
-switch into it is assumed (the asymmetric one-leg short, and the magnets' demagnetisation under the d-axis current,
-are not modelled). After ``faults.short_circuit_duration_s`` the drive's output contactor opens
+switch into it is assumed (the asymmetric one-leg short, and the magnets' demagnetisation by the d-axis current,
+are not modelled; a given loss of field is a fault of its own, ``faults.demagnetisation_*``,
+:mod:`maglev_mj.demagnetisation`). After ``faults.short_circuit_duration_s`` the drive's output contactor opens
 (:func:`open_period`): no current from then on, its stored energy ``0.75 L |i|^2`` booked as copper loss (the
 contactor's arc), the terminals following the back-EMF.
 """

@@ -39,7 +39,8 @@ from ..drive.status import status_into
 from ..drive.sections import bus_now_v, section_drives_period
 from ..eddy_brake import eddy_brake_update
 from ..magnetics import WAVENUMBER_PER_M
-from ..plant import FAIL_NONE, SEG, TOT, plant_failure, plant_forces, plant_guideway_step, plant_sense, plant_wind
+from ..plant import (FAIL_NONE, SEG, TOT, plant_failure, plant_field, plant_forces, plant_guideway_step, plant_sense,
+                     plant_wind)
 from ..sensing.sensors import position_reading, sample_sensors
 from .failure import FAIL_COMMAND, FAIL_POWER
 from .loop_state import LS
@@ -67,6 +68,7 @@ def period_sense(mj, pk, sk, db, sc, k, noise_base, t):
     the failed inverter level (-1: none), the position reading (m).
     """
     mj_step1(mj.model_ptr, mj.data_ptr)
+    plant_field(pk, t)  # a demagnetised array's field now (none: nothing)
     plant_sense(pk, mj.site_xpos, mj.cvel, mj.subtree_com)
     plant_wind(pk, t)
     x_c, v_c = pk.tot[TOT.centre_station_m], pk.tot[TOT.centre_speed_m_s]

@@ -111,6 +111,7 @@ class ReferenceLoop:
         self._failed_level = failed_level_now(faults, t)
         self._t = t
         mujoco.mj_step1(m, d)
+        plant.set_field_time(t)  # a demagnetised array's field now
         st = plant.sense(d)
         plant.set_time(t)  # the period's crosswind
         x_c, v_c = st.centre_station_m, st.centre_speed_m_s

@@ -121,6 +121,10 @@ _LANDS_AT_ONCE = Limit("landing_speed_m_s", ">=", 7.5,
 _HOLDS = Limit("landing_speed_m_s", "<=", 5.5,
                "the controller replaces the dead reading by its estimate: it flies on, landing (if at all) "
                "where the trip brings it down (nominal touch-down 4.81 m/s)", none_holds=True)
+_FLIES_ON = Limit("landing_speed_m_s", "<=", 7.0,
+                  "the vertical loop's integrators make up the lift the weak arrays lost with the d current: it flies "
+                  "on, landing (if at all) as the trip slows it (nominal touch-down 4.81 m/s; weak arrays lift less "
+                  "at a speed and set it down sooner: 4.89 m/s, and 5.69 on the full-size car)", none_holds=True)
 _LANDING_BRAKES = ("the vehicle lands at 10 m/s with the normal force lost or swinging: the landing on the "
                    "wheels brakes the secondary beyond the drag's 0.35 g")
 
@@ -235,6 +239,16 @@ CASES: tuple[FaultCase, ...] = (
               "applies on the loss of propulsion", "cruise", "faults.power_off_s",
               (("brake.eddy_peak_decel_m_s2", 2.0),), _common() + (_LANDS_AT_ONCE,),
               known_broken=(("peak_decel_along_g", _EDDY_BRAKES),)),
+    # a magnet segment's arrays, or every segment's, lose part of their field (maglev_mj/demagnetisation.py): the
+    # controller finds the lift lost in its gaps and makes it up with the d current (docs/guide/faults.md)
+    FaultCase("demagnetised_cruise", "magnet segment 0 (left front) loses 30 % of its field over 1 s", "cruise",
+              "faults.demagnetisation_s",
+              (("faults.demagnetisation_index", 0), ("faults.demagnetisation_fraction", 0.3),
+               ("faults.demagnetisation_ramp_s", 1.0)), _common() + (_FLIES_ON,)),
+    FaultCase("demagnetised_all_cruise", "every magnet segment loses 10 % of its field over 1 s (the magnets hot)",
+              "cruise", "faults.demagnetisation_s",
+              (("faults.demagnetisation_index", -1), ("faults.demagnetisation_fraction", 0.1),
+               ("faults.demagnetisation_ramp_s", 1.0)), _common() + (_FLIES_ON,)),
     FaultCase("inverter_level_top_speed", "inverter top level failed", "top_speed", "faults.inverter_level_fault_s",
               (("faults.inverter_failed_level", -1),), _common(),
               known_broken=(("peak_decel_along_g", _LANDING_BRAKES),)),
