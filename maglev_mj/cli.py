@@ -680,7 +680,7 @@ def build_parser() -> argparse.ArgumentParser:
         "faults", help="run the fault catalogue: each fault where it hurts most; table and figures",
         description="Run SCENARIO fault-free, then once per fault of the catalogue (power loss, one drive off, a "
                     "gap sensor dead or stuck, position marks lost, a DC-link sag, a failed inverter level, a "
-                    "drive shorted), each from where it hurts most (the drag peak, top speed, cruise, the curve), "
+                    "drive shorted, weak magnets, the long stator's wayside faults), each from where it hurts most (the drag peak, top speed, cruise, the curve), "
                     "on a local process pool. Writes DIR/faults.parquet and DIR/faults.csv (a row per case: the "
                     "fault, where, stayed on the guideway, peak wheel forces, peak decelerations in g, least "
                     "clearances, landing speed, peak current, thermal utilisation, when the eddy-current brake "
