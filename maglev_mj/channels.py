@@ -55,7 +55,9 @@ SCALAR: dict[str, Channel] = {
     "lift_lsm_active_n": Channel("N", "magnetics", "LSM active vertical force La from id, up positive"),
     "lift_total_n": Channel("N", "magnetics", "EDS lift + Lp + La + start-off wheels - vertical limit wheels"),
     "guidance_n": Channel("N", "magnetics", "LSM lateral guidance force, positive left"),
-    "aero_drag_n": Channel("N", "mechanics", "aerodynamic drag on the car body, 1/2 rho Cd A v^2, against the travel"),
+    "aero_drag_n": Channel("N", "mechanics", "aerodynamic drag on the car body, 1/2 rho Cd A u |u| at its speed "
+                           "through the air along the track u (its own less an oblique wind's along-track part), "
+                           "against the travel: below 0 a tail wind faster than the car pushes it on"),
     "wind_speed_m_s": Channel("m/s", "mechanics", "crosswind at the car body, across the track, + toward the track's "
                               "left (n): the mean and its gust (wind.*; 0 calm)"),
     "wind_side_force_n": Channel("N", "mechanics", "the crosswind's side force on the car body along the track's n "

@@ -478,7 +478,7 @@ def cmd_guideway(args) -> int:
 
 
 def cmd_wind(args) -> int:
-    from .wind_study import TABLE_FILE, run_wind_study, speed_params, write_study
+    from .wind_study import TABLE_FILE, run_wind_study, speed_params, worst_angles, write_study
 
     speeds = _speeds(args)
     if not 0 < args.max_gust <= 80:
@@ -492,6 +492,15 @@ def cmd_wind(args) -> int:
     if args.cant is not None and (args.radius is None or not 0 <= args.cant <= 0.3):
         raise ScenarioError(f"--cant {args.cant:g}: needs --radius and must be within 0-0.3 rad")
     curve = {"radius_m": args.radius or 0.0, "cant_rad": args.cant or 0.0}
+    angles = None
+    if args.angles is not None:
+        try:
+            angles = [float(a) for a in args.angles.split(",")]
+        except ValueError:
+            angles = []
+        if not angles or not all(0 <= a <= 180 for a in angles) or len(set(angles)) != len(angles):
+            raise ScenarioError(f"--angles {args.angles}: a comma list of distinct wind angles to the track, 0-180 "
+                                "deg (90: across)")
 
     def check(params):
         if params.wind.speed_m_s >= args.max_gust:
@@ -503,14 +512,20 @@ def cmd_wind(args) -> int:
     def report(r):
         w = r.get("cwc_gust_m_s")
         gust = f"gust up to {w:.3g} m/s" if w is not None else "no gust"
-        print(f"{r['speed_m_s']:g} m/s: {gust} within the limit ({r.get('limit')}; {r.get('runs', 0)} runs)",
+        at = f" at {r['angle_deg']:g} deg" if angles else ""
+        print(f"{r['speed_m_s']:g} m/s{at}: {gust} within the limit ({r.get('limit')}; {r.get('runs', 0)} runs)",
               flush=True)
 
     rows = run_wind_study(params, speeds, out, max_gust_m_s=args.max_gust, tolerance_m_s=args.tolerance,
-                          wheel_force_limit_n=args.wheel_force_limit, **curve,
+                          wheel_force_limit_n=args.wheel_force_limit, **curve, angles_deg=angles,
                           workers=2 if args.workers is None else args.workers, progress=report)
     write_study(rows, params, out)
-    print(f"wrote: {out / TABLE_FILE} ({len(rows)} speeds)")
+    if angles and len(angles) > 1:
+        for r in worst_angles(rows):
+            print(f"{r['speed_m_s']:g} m/s: the worst wind angle {r['angle_deg']:g} deg, gust up to "
+                  f"{r['cwc_gust_m_s']:.3g} m/s")
+    n = f"{len(speeds)} speeds" + (f" x {len(angles)} angles" if angles and len(angles) > 1 else "")
+    print(f"wrote: {out / TABLE_FILE} ({n})")
     return 0
 
 
@@ -723,7 +738,8 @@ def build_parser() -> argparse.ArgumentParser:
                     "gust (its [wind] gust_rise_s, gust_hold_s, coefficients), and bisect the gust's peak for the "
                     "largest one that brings no wheel onto its face for longer than the calm run does (or, with "
                     "--wheel-force-limit, that loads no wheel by more than that). Writes DIR/wind.parquet and "
-                    "DIR/wind.csv (a row per speed: speed_m_s, cwc_gust_m_s, exceeded_gust_m_s, limit, yaw_deg, "
+                    "DIR/wind.csv (a row per speed and wind angle: speed_m_s, angle_deg, cwc_gust_m_s, "
+                    "exceeded_gust_m_s, limit, yaw_deg, "
                     "max_lateral_m, min_lev_gap_m, peak_side_force_n, max_guidance_wheel_force_n, then the rest) and "
                     "DIR/wind.png. Re-running the same command reuses the finished runs (DIR/cases). Exit code 0: "
                     "written; 2: bad input.")
@@ -742,6 +758,10 @@ def build_parser() -> argparse.ArgumentParser:
                         help="meet the gust in a left-hand curve of radius R m (default: on a straight); the wind is "
                              "then bisected both ways, toward the curve's outside and its inside")
     p_wind.add_argument("--cant", type=float, metavar="RAD", help="the curve's cant (rad; with --radius; default 0)")
+    p_wind.add_argument("--angles", metavar="DEGREES",
+                        help="the wind's angles to the track, a comma list (0-180 deg: 90 across, below it a tail "
+                             "component, above a head one; default the scenario's wind.angle_deg): a curve per "
+                             "angle, and at each speed the worst")
     p_wind.add_argument("--workers", type=int, metavar="N", help="worker processes (default 2; 0: in this one)")
     p_wind.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE", help="override a parameter")
     p_wind.add_argument("--force", action="store_true", help="run the finished runs of our own study in DIR again")

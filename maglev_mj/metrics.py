@@ -772,7 +772,8 @@ def trip_energy_j(channels: Mapping[str, np.ndarray]) -> dict[str, float] | None
     ``recovered`` (out of the windings while they brake, ``power_w < 0``: returned to the DC
     link, assuming the inverters regenerate and the wayside supply takes it), ``net`` (in
     minus recovered), ``copper`` (``copper_loss_w``), ``eds_drag`` (``drag_n x |speed|``),
-    ``aero`` (``aero_drag_n x |speed|``, 0 without that channel), ``eddy_brake`` (``eddy_brake_n x |speed|``, the
+    ``aero`` (``aero_drag_n x |speed|``, the drag's work against the travel, less where a tail wind pushes the car
+    on; 0 without that channel), ``eddy_brake`` (``eddy_brake_n x |speed|``, the
     eddy-current brake's heat, 0 without that channel).
     """
     t, power = channels.get("time_s"), channels.get("power_w")
@@ -785,7 +786,7 @@ def trip_energy_j(channels: Mapping[str, np.ndarray]) -> dict[str, float] | None
     out["copper"] = integral(t, channels["copper_loss_w"]) if "copper_loss_w" in channels else math.nan
     out["eds_drag"] = integral(t, np.asarray(channels["drag_n"], float) * speed) if "drag_n" in channels else math.nan
     aero = channels.get("aero_drag_n")
-    out["aero"] = integral(t, np.abs(np.asarray(aero, float)) * speed) if aero is not None else 0.0
+    out["aero"] = integral(t, np.asarray(aero, float) * speed) if aero is not None else 0.0  # a tail wind's push: < 0
     out["eddy_brake"] = eddy_brake_heat_j(channels)
     # the wayside's share (guideway-fixed stator sections; vehicle-following drives: no feeder, no
     # inverter loss, a fully receptive supply): from the substations, back into them, into the resistor

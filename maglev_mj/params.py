@@ -885,11 +885,18 @@ class WindParams:
     """A crosswind on the car body (:mod:`maglev_mj.wind`): a steady mean wind across the guideway and a 1-cos
     gust on it, as quasi-steady aerodynamic forces (EN 14067-6's approach, reduced to a side force and a lift at a
     centre of pressure). Off unless a wind is given. Sign: a positive wind blows toward the track's +n, the left
-    of the direction of increasing station. The wind is across the track only (no head or tail component: the
-    drag stays ``vehicle.drag_coefficient``'s); each car of a train takes it alike (no shielding)."""
+    of the direction of increasing station. ``angle_deg`` turns it from across the track (90) toward along it: its
+    along-track component then adds to or takes from the car's speed through the air, in the side force and in the
+    aerodynamic drag; each car of a train takes it alike (no shielding)."""
 
     speed_m_s: float = p(
-        0.0, "mean crosswind across the track at the car body (+: toward +n, the track's left); 0 = calm", ge=-60, le=60)
+        0.0, "mean wind at the car body, blowing at angle_deg to the track (+: toward +n, the track's left); 0 = calm",
+        ge=-60, le=60)
+    angle_deg: float = p(
+        90.0, "the wind's angle to the track: from the direction of increasing station to where the wind blows, "
+        "toward the side the speed's sign gives; 90 = straight across; below 90 a component along increasing "
+        "station (a tail wind to a car running that way), above 90 against it (a head wind); 0 and 180 along the "
+        "track (EN 14067-6 rates a vehicle over its wind angles)", ge=0, le=180)
     gust_peak_m_s: float = p(
         0.0, "the gust's peak crosswind, the mean's sign convention (EN 14067-6 rates a vehicle by the gust's peak); "
         "0 = no gust", ge=-80, le=80)

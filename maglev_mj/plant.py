@@ -47,7 +47,8 @@ from .model import BEAM_HALF_WIDTH_M, ENDS, SIDES, Layout, module_body, module_p
 from .params import Params
 from .track import Alignment, project_axes_near
 from .vehicle_design import vehicle_force_laws
-from .wind import WD, WP, turbulence_table, wind_constants, wind_forces, wind_path_step, wind_speed_at
+from .wind import (WD, WP, relative_wind, turbulence_table, wind_constants, wind_forces, wind_path_step,
+                   wind_speed_at)
 
 WHEEL_KINDS = ("start_off", "vertical_limit", "guidance")
 WHEEL_NAMES = tuple(f"{kind}_{side}_{end}" for kind in WHEEL_KINDS for side in SIDES for end in ENDS)
@@ -327,8 +328,10 @@ def plant_forces(pk, site_xpos, xipos, id_seg, iq_seg):
         _add_force(wrench, b, px - cx, py - cy, pz - cz, ax, ay, az)
     tot = pk.tot
     tot[TOT.eddy_brake_n] = _eddy_brake_wrench(pk, site_xpos, xipos) if pk.eddy_s[EBS.deployed] > 0.0 else 0.0
-    # aerodynamic drag on the car body, at its CoM, against the travel along the mean segment tangent
+    # aerodynamic drag on the car body, at its CoM, along the mean segment tangent: against the car's speed through
+    # the air along the track, its own less the wind's along-track component (maglev_mj.wind.relative_wind)
     aero = 0.0
+    wdc = pk.wind_c
     if pk.aero_n_s2_m2 > 0.0:
         tx = ty = tz = 0.0
         for k in range(n_seg):
@@ -337,12 +340,13 @@ def plant_forces(pk, site_xpos, xipos, id_seg, iq_seg):
             tz += geo[k, 5]
         norm = math.sqrt(tx * tx + ty * ty + tz * tz)
         v = tot[TOT.centre_speed_m_s]
-        aero = pk.aero_n_s2_m2 * v * v
-        f = -(aero if v >= 0.0 else -aero) / norm
+        u = -relative_wind(wdc, v, tot[TOT.wind_speed_m_s])[0] if wdc[WD.on] != 0.0 else v
+        f_t = -pk.aero_n_s2_m2 * u * abs(u)  # along +t
+        aero = -f_t if v >= 0.0 else f_t  # against the travel (recorded): below 0 a tail wind pushes the car on
+        f = f_t / norm
         wrench[pk.aero_body, 0] += f * tx
         wrench[pk.aero_body, 1] += f * ty
         wrench[pk.aero_body, 2] += f * tz
-    wdc = pk.wind_c
     if wdc[WD.on] != 0.0:  # the crosswind's side force and lift at the centre of pressure (maglev_mj.wind)
         _wind_wrench(pk, geo, n_seg, tot, wdc)
     tot[TOT.thrust_n], tot[TOT.drag_n], tot[TOT.lift_eds_n] = th_sum, dr_sum, fl_sum
@@ -461,7 +465,7 @@ class PlantState:
     (lateral, positive left), ``thrust_per_pu_n`` (the thrust 1 pu iq would give now).
     ``wheel_force_n``: magnitude per wheel in :func:`wheel_names` order (>= 0).
     ``wrench``: the force (3) and torque about the CoM (3) applied to the primary (module 0), world frame.
-    ``aero_drag_n``: the aerodynamic drag on the car body (magnitude, N).
+    ``aero_drag_n``: the aerodynamic drag on the car body against the travel (N; below 0: a tail wind pushes it on).
     ``wind_side_force_n`` (along n, + toward the track's left), ``wind_lift_n`` (up): the crosswind's forces on
     the car body (:mod:`maglev_mj.wind`); ``wind_speed_m_s`` the crosswind of the period (+ toward n).
     """

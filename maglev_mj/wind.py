@@ -2,22 +2,28 @@
 
 The approach is EN 14067-6's (railway crosswind assessment), reduced to what the parameters can defend:
 
-* **The wind** (:func:`wind_speed_at`): a steady mean crosswind ``wind.speed_m_s`` across the track and a gust
+* **The wind** (:func:`wind_speed_at`): a steady mean wind ``wind.speed_m_s`` at ``wind.angle_deg`` to the track
+  (90: across it; :func:`relative_wind`) and a gust
   on it that rises along a 1-cos flank over ``gust_rise_s`` from ``gust_start_s``, holds its peak
   ``gust_peak_m_s`` for ``gust_hold_s`` and falls back along the mirrored flank. (EN 14067-6 prescribes a
   "Chinese hat" gust built from a spectrum; a 1-cos gust of the same peak and rise is the usual deterministic
-  stand-in.) The wind is across the track, in the track's frame: its component along +n (the left of
-  increasing station) is positive. It is the same along the car (one quasi-steady load, no spatial gust).
+  stand-in.) In the track's frame a positive wind blows toward +n (the left of increasing station), and at an
+  angle below 90 deg also along increasing station, above it against it. It is the same along the car (one
+  quasi-steady load, no spatial gust).
   With ``turbulence_intensity`` the mean carries a turbulence of that standard deviation over the mean wind, of the
   von Karman spectrum with the integral length ``turbulence_length_m``, seeded (:func:`turbulence`). The car meets
   it as it moves through the field (:func:`wind_path_step`): the turbulence is frozen (Taylor's hypothesis) and
-  carried across the track by the mean wind, so the car's path through it, in the field's frame, runs at
-  ``sqrt(v^2 + U^2)``; the record is read at the distance along that path. At rest that is ``U t``, the fixed
+  carried by the mean wind at its angle, so the car's path through it, in the field's frame, runs at
+  ``sqrt((v - |U| cos a)^2 + (U sin a)^2)`` (across the track ``sqrt(v^2 + U^2)``); the record is read at the
+  distance along that path. At rest that is ``U t``, the fixed
   point's record; at 30 m/s in a 10 m/s wind the eddies pass 3.2 times as fast. The correlation along the path is
   taken as the along-wind one at the same distance, whatever the path's direction (the across-wind one, which a
   fast car's path is nearer, holds more of the variance at short distances: Cooper 1984).
-* **The relative wind** at the car travelling at ``v`` along the track: ``V^2 = v^2 + w^2`` and the yaw angle
-  ``beta = atan(|w| / |v|)``, 90 deg at rest.
+* **The relative wind** at the car travelling at ``v`` along the track (:func:`relative_wind`): along the track
+  ``|w| cos a - v``, across it ``w sin a``; ``V^2`` their squares' sum and the yaw angle ``beta = atan(|across| /
+  |along|)``. Across the track ``V^2 = v^2 + w^2`` and ``beta = atan(|w| / |v|)``, 90 deg at rest. The car body's
+  aerodynamic drag (:func:`maglev_mj.plant.plant_forces`) takes the along-track part: ``1/2 rho Cd A u |u|`` at
+  ``u = v - |w| cos a``.
 * **The forces** (:func:`wind_forces`): ``F = 1/2 rho A V^2 C(beta)`` with ``A`` the side area (vehicle length x
   height) and each coefficient linear in ``beta`` up to ``saturation_yaw_deg``, constant beyond: the side force
   ``C_y`` along the wind's side of n, the lift ``C_z`` along u. At a given wind the side force therefore grows
@@ -30,7 +36,7 @@ The approach is EN 14067-6's (railway crosswind assessment), reduced to what the
   (the wind is held over a PWM period's physics substeps: it changes over seconds).
 
 Recorded: ``wind_speed_m_s``, ``wind_side_force_n``, ``wind_lift_n`` (:mod:`maglev_mj.channels`). Not modelled:
-the head or tail component of an oblique wind (the drag is the calm drag), the aerodynamic moments of the
+the drag coefficient's change with the yaw, the aerodynamic moments of the
 body's own shape beyond the centre of pressure, unsteady aerodynamics, the turbulence's variation along the car
 (one wind for the whole body), and the shielding of a train's middle cars (each car reads the record at its own
 path, so a train's cars meet nearly the same wind at once).
@@ -46,16 +52,17 @@ from .bundles import index_map, inlined, named_vector
 from .params import Params
 
 __all__ = ["WIND_CONSTANTS", "WD", "TURBULENCE_DT_S", "WP", "wind_constants", "wind_speed_at", "wind_path_step",
-           "wind_forces", "side_area_m2", "pressure_centre_height_m", "von_karman_psd", "turbulence",
-           "turbulence_table", "turbulence_band_fraction", "turbulence_path_m"]
+           "wind_forces", "relative_wind", "wind_angle_cos_sin", "side_area_m2", "pressure_centre_height_m",
+           "von_karman_psd", "turbulence", "turbulence_table", "turbulence_band_fraction", "turbulence_path_m"]
 
 WIND_CONSTANTS = ("on", "mean_m_s", "gust_m_s", "start_s", "rise_s", "hold_s", "q_area_m2", "cy", "cz",
-                  "yaw_sat_rad", "cp_above_cg_m", "cp_ahead_m", "turbulence_ds_m")
+                  "yaw_sat_rad", "cp_above_cg_m", "cp_ahead_m", "turbulence_ds_m", "cos_angle", "sin_angle")
 #: wind constant -> index in :func:`wind_constants`' vector: ``on`` 1.0 when a wind blows; the mean and the gust
 #: above it (m/s); the gust's start, rise and hold (s); ``q_area_m2`` 1/2 rho A (kg/m, times V^2: N); the two
 #: coefficients at saturation; the saturation yaw (rad); the centre of pressure above the car body's centre of
 #: mass and ahead of it (m); the turbulence table's sample interval along the wind's path (m: ``|U|`` times
-#: :data:`TURBULENCE_DT_S`; 0: no turbulence)
+#: :data:`TURBULENCE_DT_S`; 0: no turbulence); the cosine and sine of the wind's angle to the track
+#: (:func:`wind_angle_cos_sin`: exactly 0 and 1 across it)
 WD = index_map("WindConstants", WIND_CONSTANTS)
 #: entries of the plant's ``wind_path`` state (:func:`wind_path_step`): the distance along the car's path through
 #: the frozen field (m), the station and time it was last advanced at, whether it has started (1.0)
@@ -81,16 +88,29 @@ def pressure_centre_height_m(params: Params) -> float:
     return params.wind.pressure_centre_height_m or params.vehicle.height_m / 2
 
 
+def wind_angle_cos_sin(angle_deg: float) -> tuple[float, float]:
+    """``(cos, sin)`` of the wind's angle to the direction of increasing station (``wind.angle_deg``), exactly
+    ``(0, 1)`` at 90 deg, so a wind across the track gives the same bits as before the angle was a parameter, and
+    exactly ``(1, 0)`` and ``(-1, 0)`` along the track (no side force at all)."""
+    exact = {90.0: (0.0, 1.0), 0.0: (1.0, 0.0), 180.0: (-1.0, 0.0)}
+    if angle_deg in exact:
+        return exact[angle_deg]
+    a = math.radians(angle_deg)
+    return math.cos(a), math.sin(a)
+
+
 def wind_constants(params: Params) -> np.ndarray:
     """The :data:`WD` vector of ``params`` (all zero but the shape constants when calm)."""
     w, v = params.wind, params.vehicle
+    cos_a, sin_a = wind_angle_cos_sin(w.angle_deg)
     return named_vector(
         WD, on=1.0 if w.active else 0.0, mean_m_s=w.speed_m_s, gust_m_s=w.gust_peak_m_s - w.speed_m_s
         if w.gust_peak_m_s != 0.0 else 0.0, start_s=w.gust_start_s, rise_s=w.gust_rise_s, hold_s=w.gust_hold_s,
         q_area_m2=0.5 * v.air_density_kg_m3 * side_area_m2(params), cy=w.side_force_coefficient,
         cz=w.lift_coefficient, yaw_sat_rad=math.radians(w.saturation_yaw_deg),
         cp_above_cg_m=pressure_centre_height_m(params) - v.secondary_cg_height_m, cp_ahead_m=w.pressure_centre_ahead_m,
-        turbulence_ds_m=abs(w.speed_m_s) * TURBULENCE_DT_S if w.turbulence_intensity > 0 else 0.0)
+        turbulence_ds_m=abs(w.speed_m_s) * TURBULENCE_DT_S if w.turbulence_intensity > 0 else 0.0, cos_angle=cos_a,
+        sin_angle=sin_a)
 
 
 def von_karman_psd(f_hz, sigma_m_s: float, length_m: float, mean_m_s: float) -> np.ndarray:
@@ -102,10 +122,14 @@ def von_karman_psd(f_hz, sigma_m_s: float, length_m: float, mean_m_s: float) -> 
 
 
 def turbulence_path_m(params: Params) -> float:
-    """How far the car's path through the frozen field may run in the run (m): ``sim.duration_s`` at
-    ``sqrt(v^2 + U^2)`` with ``v`` the profile's ``v_max_m_s`` (the record repeats beyond)."""
+    """How far the car's path through the frozen field may run in the run (m): ``sim.duration_s`` at the car's
+    fastest speed through the air, ``sqrt((v + |U cos a|)^2 + (U sin a)^2)`` with ``v`` the profile's ``v_max_m_s``
+    and ``a`` the wind's angle (across the track: ``sqrt(v^2 + U^2)``; the record repeats beyond)."""
     w = params.wind
-    return params.sim.duration_s * math.hypot(params.profile.v_max_m_s, w.speed_m_s)
+    cos_a, sin_a = wind_angle_cos_sin(w.angle_deg)
+    if cos_a == 0.0:
+        return params.sim.duration_s * math.hypot(params.profile.v_max_m_s, w.speed_m_s)
+    return params.sim.duration_s * math.hypot(params.profile.v_max_m_s + abs(w.speed_m_s * cos_a), w.speed_m_s * sin_a)
 
 
 def _turbulence_grid(params: Params, path_m: float) -> tuple[int, float]:
@@ -155,11 +179,13 @@ def turbulence_table(params: Params) -> np.ndarray:
 @inlined
 def wind_path_step(c, path, station_m, t):
     """Advance the car's path through the frozen field (``path``: :data:`WP` entries) to station ``station_m`` (m)
-    at time ``t`` (s): the field moves across the track at the mean wind ``U``, so the step is
-    ``sqrt(dx^2 + (U dt)^2)``, its polyline period by period. Returns the path (m)."""
+    at time ``t`` (s): the field moves with the mean wind ``U`` at its angle ``a`` to the track, so the step is
+    ``sqrt((dx - |U| cos a dt)^2 + (U sin a dt)^2)`` (across the track: ``sqrt(dx^2 + (U dt)^2)``), its polyline
+    period by period. Returns the path (m)."""
     if path[WP.started] != 0.0:
-        dx = station_m - path[WP.station_m]
-        dy = c[WD.mean_m_s] * (t - path[WP.time_s])
+        dt = t - path[WP.time_s]
+        dx = station_m - path[WP.station_m] - abs(c[WD.mean_m_s]) * c[WD.cos_angle] * dt
+        dy = c[WD.mean_m_s] * c[WD.sin_angle] * dt
         path[WP.path_m] += math.sqrt(dx * dx + dy * dy)
     else:
         path[WP.started] = 1.0
@@ -200,16 +226,27 @@ def wind_speed_at(c, table, t, path_m):
 
 
 @inlined
+def relative_wind(c, v, w):
+    """The air's velocity relative to a car at speed ``v`` (m/s, along the track) in the wind ``w`` (m/s, at the
+    wind's angle ``a``; its sign the side it blows toward): ``(along, across)`` = ``(|w| cos a - v, w sin a)``
+    (m/s; across the track: ``(-v, w)``)."""
+    return abs(w) * c[WD.cos_angle] - v, w * c[WD.sin_angle]
+
+
+@inlined
 def wind_forces(c, v, w):
     """The quasi-steady side force along n and lift along u (N) on a car at speed ``v`` (m/s, along the track)
-    in the crosswind ``w`` (m/s, along n): ``1/2 rho A (v^2 + w^2) C(beta)`` with each coefficient linear in
-    the yaw ``beta = atan(|w| / |v|)`` to the saturation yaw; the side force takes the wind's sign."""
-    if w == 0.0:
+    in the wind ``w`` (m/s) at its angle to the track: ``1/2 rho A V^2 C(beta)`` with the relative wind
+    (:func:`relative_wind`) ``V^2 = along^2 + across^2`` at the yaw ``beta = atan(|across| / |along|)``, each
+    coefficient linear in it to the saturation yaw; the side force takes the across component's sign. Across the
+    track ``V^2 = v^2 + w^2`` and ``beta = atan(|w| / |v|)``."""
+    along, across = relative_wind(c, v, w)
+    if across == 0.0:
         return 0.0, 0.0
-    beta = math.atan2(abs(w), abs(v))
+    beta = math.atan2(abs(across), abs(along))
     share = beta / c[WD.yaw_sat_rad]
     if share > 1.0:
         share = 1.0
-    q = c[WD.q_area_m2] * (v * v + w * w) * share
+    q = c[WD.q_area_m2] * (along * along + across * across) * share
     f_n = q * c[WD.cy]
-    return (f_n if w > 0.0 else -f_n), q * c[WD.cz]
+    return (f_n if across > 0.0 else -f_n), q * c[WD.cz]

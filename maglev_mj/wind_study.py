@@ -40,10 +40,10 @@ from .atomic import atomic_file, write_study_files
 from .params import Params, ScenarioError
 
 __all__ = ["COLUMNS", "GUST_AFTER_CRUISE_S", "run_wind_study", "speed_params", "gust_params", "speed_case",
-           "write_study"]
+           "worst_angles", "write_study"]
 
 #: the table's leading columns
-COLUMNS = ("speed_m_s", "cwc_gust_m_s", "exceeded_gust_m_s", "limit", "yaw_deg", "max_lateral_m",
+COLUMNS = ("speed_m_s", "angle_deg", "cwc_gust_m_s", "exceeded_gust_m_s", "limit", "yaw_deg", "max_lateral_m",
            "min_lev_gap_m", "peak_side_force_n", "max_guidance_wheel_force_n")
 GUST_AFTER_CRUISE_S = 1.0  #: the gust starts this long after the profile reaches its top speed (its jerk settled)
 TABLE_FILE, CSV_FILE, PLOT_FILE = "wind.parquet", "wind.csv", "wind.png"
@@ -134,14 +134,15 @@ def run_gust(p: Params, window: Params) -> dict:
     return m
 
 
-def _case_file(out: Path | None, speed: float, gust: float) -> Path | None:
-    return None if out is None else out / "cases" / f"v{speed:g}_g{gust:.4g}.json"
+def _case_file(out: Path | None, speed: float, gust: float, angle_deg: float = 90.0) -> Path | None:
+    angle = "" if angle_deg == 90.0 else f"_a{angle_deg:g}"
+    return None if out is None else out / "cases" / f"v{speed:g}{angle}_g{gust:.4g}.json"
 
 
 def _cached_gust(base: Params, gust: float, out: Path | None, window: Params) -> dict:
     p = gust_params(base, gust)
     stamp = json.dumps(p.to_dict(), sort_keys=True, default=str)
-    f = _case_file(out, base.profile.v_max_m_s, gust)
+    f = _case_file(out, base.profile.v_max_m_s, gust, base.wind.angle_deg)
     if f is not None and f.exists():
         try:
             saved = json.loads(f.read_text())
@@ -187,17 +188,23 @@ def _bisect(base: Params, sign: float, calm: dict, lo: float, hi: float, toleran
 
 def speed_case(params: Params, speed_m_s: float, *, max_gust_m_s: float = 40.0, tolerance_m_s: float = 0.5,
                wheel_force_limit_n: float = 0.0, radius_m: float = 0.0, cant_rad: float = 0.0,
-               out: str | Path | None = None) -> dict:
+               angle_deg: float | None = None, out: str | Path | None = None) -> dict:
     """One speed's row: the bisected gust (module docstring) and the runs at the largest gust within the limit. On
     a straight the wind blows toward +n (the vehicle is symmetric); in a curve (``radius_m``, a left turn) both ways,
-    toward its outside (-n) and its inside (+n), and the row's curve is the lower of the two."""
+    toward its outside (-n) and its inside (+n), and the row's curve is the lower of the two. ``angle_deg``: the
+    wind's angle to the track (``wind.angle_deg``; None: the scenario's); the vehicle runs toward increasing
+    station, so below 90 the wind has a tail component, above 90 a head one."""
     from .metrics import WIND_CONTACT_TOLERANCE_S
 
     out = None if out is None else Path(out)
+    if angle_deg is not None:
+        params = params.replace({"wind.angle_deg": float(angle_deg)})
+    angle = params.wind.angle_deg
     base = speed_params(params, speed_m_s, radius_m=radius_m, cant_rad=cant_rad)
     window = gust_params(base, max_gust_m_s)  # the calm run is judged over the same window
     calm = _cached_gust(base, base.wind.speed_m_s, out, window)  # the mean wind alone (no gust above it)
-    row = {"speed_m_s": float(speed_m_s), "radius_m": float(radius_m), "cant_rad": float(cant_rad),
+    row = {"speed_m_s": float(speed_m_s), "angle_deg": float(angle), "radius_m": float(radius_m),
+           "cant_rad": float(cant_rad),
            "calm_max_lateral_m": calm.get("wind_max_lateral_m"),
            "criterion": "load" if wheel_force_limit_n > 0 else "contact", "runs": 1}
     if calm["stopped"]:
@@ -225,7 +232,9 @@ def speed_case(params: Params, speed_m_s: float, *, max_gust_m_s: float = 40.0, 
     row.update({"cwc_gust_m_s": r["within"], "exceeded_gust_m_s": r["beyond"],
                 "limit": f"{worst_side}: {r['why']}" if worst_side else r["why"]})
     w, best = row["cwc_gust_m_s"], r["best"]
-    row["yaw_deg"] = math.degrees(math.atan2(w, speed_m_s))
+    along, across = w * math.cos(math.radians(angle)) - speed_m_s, w * math.sin(math.radians(angle))
+    row["yaw_deg"] = math.degrees(math.atan2(w, speed_m_s)) if angle == 90.0 else math.degrees(
+        math.atan2(abs(across), abs(along)))  # the relative wind's (maglev_mj.wind.relative_wind)
     row.update({"max_lateral_m": best.get("wind_max_lateral_m"), "min_lev_gap_m": best.get("wind_min_lev_gap_m"),
                 "peak_side_force_n": best.get("wind_peak_side_force_n"),
                 "max_guidance_wheel_force_n": best.get("wind_max_guidance_wheel_force_n")})
@@ -234,9 +243,10 @@ def speed_case(params: Params, speed_m_s: float, *, max_gust_m_s: float = 40.0, 
 
 def run_wind_study(params: Params, speeds_m_s: Sequence[float], out: str | Path, *, max_gust_m_s: float = 40.0,
                    tolerance_m_s: float = 0.5, wheel_force_limit_n: float = 0.0, radius_m: float = 0.0,
-                   cant_rad: float = 0.0, workers: int = 2,
+                   cant_rad: float = 0.0, angles_deg: Sequence[float] | None = None, workers: int = 2,
                    progress: Callable[[dict], None] | None = None) -> list[dict]:
-    """Every speed's row (speed order), the speeds in parallel; finished runs in ``out/cases`` are reused."""
+    """Every speed's row at each wind angle (``angles_deg``; None: the scenario's ``wind.angle_deg``), angle by
+    angle in speed order, the cases in parallel; finished runs in ``out/cases`` are reused."""
     from .pool import Pool
     from .sim import Simulation
     from .validate.runs import forks
@@ -245,24 +255,39 @@ def run_wind_study(params: Params, speeds_m_s: Sequence[float], out: str | Path,
     (out / "cases").mkdir(parents=True, exist_ok=True)
     first = speed_params(params, speeds_m_s[0], radius_m=radius_m, cant_rad=cant_rad)
     Simulation(first.replace({"sim.duration_s": 0.01})).run()  # compile (or load) before forking
-    jobs = [(float(v), params, max_gust_m_s, tolerance_m_s, wheel_force_limit_n, radius_m, cant_rad, str(out))
-            for v in speeds_m_s]
+    angles = [float(a) for a in angles_deg] if angles_deg else [params.wind.angle_deg]
+    jobs = [(float(v), params, max_gust_m_s, tolerance_m_s, wheel_force_limit_n, radius_m, cant_rad, a, str(out))
+            for a in angles for v in speeds_m_s]
     rows = {}
     with Pool(min(workers, len(jobs)) if workers > 0 else 0, start_method="fork" if forks() else None,
               preload=("maglev_mj.sim",), name="wind speed") as pool:
         for done in pool.imap_unordered(_run_job, jobs):
-            v = done.item[0]
-            rows[v] = done.value if done.failure is None else {
-                "speed_m_s": v, "cwc_gust_m_s": None, "limit": f"case failed: {done.failure.error}"}
+            v, a = done.item[0], done.item[7]
+            rows[v, a] = done.value if done.failure is None else {
+                "speed_m_s": v, "angle_deg": a, "cwc_gust_m_s": None, "limit": f"case failed: {done.failure.error}"}
             if progress is not None:
-                progress(rows[v])
-    return [rows[float(v)] for v in speeds_m_s]
+                progress(rows[v, a])
+    return [rows[float(v), a] for a in angles for v in speeds_m_s]
 
 
 def _run_job(job):
-    v, params, g, tol, lim, radius, cant, out = job
+    v, params, g, tol, lim, radius, cant, angle, out = job
     return speed_case(params, v, max_gust_m_s=g, tolerance_m_s=tol, wheel_force_limit_n=lim, radius_m=radius,
-                      cant_rad=cant, out=out)
+                      cant_rad=cant, angle_deg=angle, out=out)
+
+
+def worst_angles(rows: Sequence[dict]) -> list[dict]:
+    """At each speed the row of the wind angle whose characteristic wind is the lowest (EN 14067-6 rates a vehicle
+    by its worst angle), speed order; a speed without a curve at any angle is left out."""
+    best: dict[float, dict] = {}
+    for r in rows:
+        w = r.get("cwc_gust_m_s")
+        if w is None:
+            continue
+        v = r["speed_m_s"]
+        if v not in best or w < best[v]["cwc_gust_m_s"]:
+            best[v] = r
+    return [best[v] for v in sorted(best)]
 
 
 def write_study(rows: Sequence[dict], params: Params, out: str | Path) -> Path:
@@ -273,36 +298,50 @@ def write_study(rows: Sequence[dict], params: Params, out: str | Path) -> Path:
 
 def study_figure(rows: Sequence[dict], params: Params, path) -> None:
     """The characteristic wind curve (the largest gust within the limit and the first beyond it, against speed)
-    and the relative wind's yaw angle at it."""
+    and the relative wind's yaw angle at it; with several wind angles, a curve per angle and the worst angle's
+    envelope (:func:`worst_angles`)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    v = np.array([r["speed_m_s"] for r in rows], dtype=float)
+    def col(rs, key):
+        return np.array([np.nan if r.get(key) is None else r[key] for r in rs], dtype=float)
 
-    def col(key):
-        return np.array([np.nan if r.get(key) is None else r[key] for r in rows], dtype=float)
-
+    angles = sorted({r.get("angle_deg", 90.0) for r in rows})
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True, gridspec_kw={"height_ratios": [2, 1]})
-    ok, bad = col("cwc_gust_m_s"), col("exceeded_gust_m_s")
-    a1.fill_between(v, ok, bad, color="tab:orange", alpha=0.25, label="bisection interval")
-    a1.plot(v, ok, "o-", color="tab:blue", label="largest gust within the limit")
-    a1.plot(v, bad, "v--", color="tab:red", lw=1, label="first gust beyond it")
     radius = rows[0].get("radius_m", 0.0) if rows else 0.0
-    if radius:  # in a curve, each side's curve (the row's is the lower)
-        a1.plot(v, col("cwc_outward_gust_m_s"), "s:", color="tab:purple", lw=1, label="toward the curve's outside")
-        a1.plot(v, col("cwc_inward_gust_m_s"), "^:", color="tab:cyan", lw=1, label="toward its inside")
+    if len(angles) == 1:
+        v = col(rows, "speed_m_s")
+        ok, bad = col(rows, "cwc_gust_m_s"), col(rows, "exceeded_gust_m_s")
+        a1.fill_between(v, ok, bad, color="tab:orange", alpha=0.25, label="bisection interval")
+        a1.plot(v, ok, "o-", color="tab:blue", label="largest gust within the limit")
+        a1.plot(v, bad, "v--", color="tab:red", lw=1, label="first gust beyond it")
+        if radius:  # in a curve, each side's curve (the row's is the lower)
+            a1.plot(v, col(rows, "cwc_outward_gust_m_s"), "s:", color="tab:purple", lw=1,
+                    label="toward the curve's outside")
+            a1.plot(v, col(rows, "cwc_inward_gust_m_s"), "^:", color="tab:cyan", lw=1, label="toward its inside")
+        a2.plot(v, col(rows, "yaw_deg"), "o-", color="tab:green")
+    else:
+        colours = plt.get_cmap("viridis")(np.linspace(0.0, 0.9, len(angles)))
+        for a, c in zip(angles, colours):
+            rs = [r for r in rows if r.get("angle_deg", 90.0) == a]
+            v = col(rs, "speed_m_s")
+            a1.plot(v, col(rs, "cwc_gust_m_s"), "o-", color=c, lw=1, ms=4, label=f"wind at {a:g} deg")
+            a2.plot(v, col(rs, "yaw_deg"), "o-", color=c, lw=1, ms=4)
+        worst = worst_angles(rows)
+        a1.plot(col(worst, "speed_m_s"), col(worst, "cwc_gust_m_s"), "-", color="black", lw=2.5, alpha=0.5,
+                label="the worst angle's (the curve)")
     crit = rows[0].get("criterion", "contact") if rows else "contact"
-    a1.set_ylabel("gust peak across the track (m/s)")
+    a1.set_ylabel("gust peak (m/s)" if len(angles) > 1 or angles[0] != 90.0 else "gust peak across the track (m/s)")
     cant = rows[0].get("cant_rad", 0.0) if rows else 0.0
     where = (f" in a {radius:g} m curve" + (f", cant {cant:g} rad" if cant else "")) if radius else ""
-    a1.set_title(f"{params.name}: characteristic wind curve{where} ({crit}: "
+    at = "" if angles == [90.0] else (f", wind at {angles[0]:g} deg" if len(angles) == 1 else "")
+    a1.set_title(f"{params.name}: characteristic wind curve{where}{at} ({crit}: "
                  + ("a wheel brought onto its face" if crit == "contact" else "a wheel's added load") + ")",
                  fontsize=10)
     a1.grid(alpha=0.3)
     a1.legend(fontsize=8)
-    a2.plot(v, col("yaw_deg"), "o-", color="tab:green")
     a2.set_ylabel("yaw of the relative\nwind at it (deg)", fontsize=9)
     a2.set_xlabel("vehicle speed (m/s)")
     a2.grid(alpha=0.3)

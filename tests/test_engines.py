@@ -415,6 +415,10 @@ FAULT_SETS = {
     "crosswind_gust": {"wind.speed_m_s": 5.0, "wind.gust_peak_m_s": -30.0, "wind.gust_start_s": 0.2,
                        "wind.gust_rise_s": 0.1, "wind.gust_hold_s": 0.1, "wind.pressure_centre_ahead_m": 0.5,
                        "wind.turbulence_intensity": 0.2},
+    # an oblique wind (135 deg: a head component), turbulent, with a gust, on a car body with aerodynamic drag
+    "oblique_wind_gust": {"wind.speed_m_s": 8.0, "wind.angle_deg": 135.0, "wind.gust_peak_m_s": 25.0,
+                          "wind.gust_start_s": 0.2, "wind.gust_rise_s": 0.1, "wind.gust_hold_s": 0.1,
+                          "wind.turbulence_intensity": 0.2, "vehicle.drag_coefficient": 1.0},
     # a drive shorted (drive/faults.py) and its contactor opened 0.2 s later; another drive's gates off with the
     # active short circuit as its safe state from 0.04 m/s (the diodes below: reached at 0.27 s)
     "short_circuit_and_safe_state": {"profile.start_delay_s": 0.0, "faults.short_circuit_s": 0.1,
@@ -498,6 +502,14 @@ def test_engines_agree_bit_for_bit_under_faults(name):
         np.testing.assert_allclose(a["wind_side_force_n"][hold], -0.5 * 1.225 * 12.0 * w ** 2, rtol=1e-6)
         before = a["time_s"] < 0.2
         assert np.min(a["lateral_mean_m"][hold]) < np.min(a["lateral_mean_m"][before]) - 1e-4  # pushed toward -n
+    if name == "oblique_wind_gust":  # the head component's drag on the car at rest, the across part's side force
+        hold = (a["time_s"] > 0.3) & (a["time_s"] < 0.4)
+        w = a["wind_speed_m_s"][hold]
+        k = sim_c.plant.aero_n_s2_m2
+        v = a["speed_m_s"][hold]
+        np.testing.assert_allclose(np.abs(a["aero_drag_n"][hold]), k * (w * np.sqrt(0.5) + v) ** 2, rtol=1e-6)
+        np.testing.assert_allclose(a["wind_side_force_n"][hold], 0.5 * 1.225 * 12.0 * (
+            (w * np.sqrt(0.5) + v) ** 2 + 0.5 * w ** 2), rtol=1e-3)  # at 90 deg of yaw or above 40: full C_y
     if name == "short_circuit_and_safe_state":  # the back-EMF drove the shorted windings, the opened one carries none
         t, shorted, opened = a["time_s"], a["drive_iq_a/right_0"], a["drive_iq_a/left_1"]
         assert np.all(shorted[t > 0.3] == 0.0) and np.max(np.abs(shorted[(t > 0.15) & (t < 0.3)])) > 20.0

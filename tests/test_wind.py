@@ -65,6 +65,71 @@ def test_the_forces_follow_the_relative_winds_yaw():
     assert f(c, 10.0, 10.0)[0] < f(c, 30.0, 10.0)[0] < f(c, 60.0, 10.0)[0]
 
 
+def test_an_oblique_wind_adds_its_along_track_part_to_the_cars_speed_through_the_air():
+    """The relative wind at the wind's angle a: along the track |w| cos a - v, across w sin a. Across the track it is
+    the crosswind's to the bit; along it (0, 180 deg) there is no side force; in between the closed form."""
+    from maglev_mj.wind import relative_wind
+
+    f, rel = wind_forces.py_func, relative_wind.py_func
+    across = _c(speed_m_s=10.0)
+    p = load_scenario(BASELINE, {"wind.speed_m_s": 10.0})
+    q = 0.5 * p.vehicle.air_density_kg_m3 * side_area_m2(p)
+    for v, w in ((0.0, 20.0), (30.0, 10.0), (-30.0, 10.0), (12.0, -7.0)):  # the law before the angle, literally
+        beta = math.atan2(abs(w), abs(v))
+        side = q * (v * v + w * w) * min(beta / math.radians(40), 1.0)
+        assert f(across, v, w) == ((side if w > 0 else -side), side * 0.2)
+    assert rel(across, 10.0, 7.0) == (-10.0, 7.0)
+    head, tail = _c(speed_m_s=10.0, angle_deg=180.0), _c(speed_m_s=10.0, angle_deg=0.0)
+    assert rel(head, 10.0, 10.0) == pytest.approx((-20.0, 0.0), abs=1e-12) and f(head, 10.0, 10.0)[0] == 0.0
+    assert rel(tail, 10.0, 10.0) == pytest.approx((0.0, 0.0), abs=1e-12)  # the car runs with the air
+    oblique = _c(speed_m_s=10.0, angle_deg=120.0)
+    v, w = 20.0, -8.0  # toward -n, from ahead: along -8 cos 60 - 20 = -24, across -8 sin 60
+    a_t, a_n = -20.0 - 8.0 * 0.5, -8.0 * math.sin(math.radians(60))
+    assert rel(oblique, v, w) == pytest.approx((a_t, a_n), rel=1e-12)
+    beta = math.atan2(abs(a_n), abs(a_t))
+    assert f(oblique, v, w)[0] == pytest.approx(-q * (a_t ** 2 + a_n ** 2) * beta / math.radians(40), rel=1e-12)
+
+
+def test_at_speed_the_worst_wind_angle_has_a_head_component():
+    """Below the saturation yaw the side force is q V^2 beta / beta_s, about q w sin a (v - w cos a) / beta_s at small
+    yaw: largest where v cos a = w cos 2a, at a = 90 deg + asin(w / v) to first order: 99.2 deg for a 7 m/s wind on the
+    full-size car at 44 m/s (the whole law: 98.2), 1.2 % above the side force across the track (``maglev wind
+    --angles`` finds the curve's worst angle there, docs/guide/wind.md)."""
+    p = load_scenario(ROOT / "scenarios" / "full_size.toml", {"wind.speed_m_s": 7.0})
+    angles = np.arange(60.0, 150.0, 0.05)
+    side = np.array([wind_forces.py_func(wind_constants(p.replace({"wind.angle_deg": float(a)})), 44.0, 7.0)[0]
+                     for a in angles])
+    worst = angles[np.argmax(side)]
+    assert worst == pytest.approx(90.0 + math.degrees(math.asin(7.0 / 44.0)), abs=1.5)
+    assert 95.0 < worst < 100.0
+    across = wind_forces.py_func(wind_constants(p), 44.0, 7.0)[0]
+    assert side.max() / across == pytest.approx(1.012, abs=0.003)
+
+
+def test_the_drag_takes_the_winds_along_track_part():
+    """At 6 m/s in a 10 m/s head wind the car body's drag is 1/2 rho Cd A (6 + 10)^2; in a tail wind faster than the
+    car it pushes the car on (the drag against the travel below 0); across the track the calm drag."""
+    from conftest import make_harness
+
+    for angle, u in ((180.0, 16.0), (0.0, -4.0), (90.0, 6.0), (120.0, 11.0)):
+        h = make_harness({"profile.start_station_m": 20.0, "wind.speed_m_s": 10.0, "wind.angle_deg": angle})
+        h.set_speed(6.0)
+        mujoco_forward(h)
+        h.plant.set_time(0.0)
+        st = h.plant.apply(h.data, 0.0, 0.0)
+        k = h.plant.aero_n_s2_m2
+        assert st.centre_speed_m_s == pytest.approx(6.0, rel=1e-9)
+        assert st.aero_drag_n == pytest.approx(k * u * abs(u), rel=1e-9), angle
+        body = h.plant.wrench[h.plant.secondary_id]  # on the car body, against +x (the track's +t here) if u > 0
+        assert body[0] == pytest.approx(-k * u * abs(u), rel=1e-6) if angle in (0.0, 180.0) else True
+
+
+def mujoco_forward(h):
+    import mujoco
+
+    mujoco.mj_forward(h.model, h.data)
+
+
 def test_the_turbulence_has_its_spectrum_its_variance_and_its_seed():
     from scipy.signal import welch
 
@@ -220,6 +285,47 @@ def test_wind_metrics_and_the_limit_against_the_calm_run(monkeypatch):
     assert mx.wind_metrics(load_scenario(BASELINE), ch) == {}  # calm scenario: no keys
 
 
+def test_a_moving_car_meets_an_oblique_winds_frozen_turbulence_at_its_speed_through_the_air():
+    """The field moves with the mean wind at its angle: a car at 30 m/s in a 10 m/s wind at 120 deg (a head
+    component) runs through it at sqrt((30 + 10 cos 60)^2 + (10 sin 60)^2) = 36.1 m/s, at 60 deg at 26.5 m/s."""
+    from maglev_mj.wind import WP, turbulence_path_m, wind_path_step
+
+    for angle, expect in ((120.0, math.hypot(35.0, 10 * math.sin(math.radians(60)))),
+                          (60.0, math.hypot(25.0, 10 * math.sin(math.radians(60))))):
+        p = load_scenario(BASELINE, {"wind.speed_m_s": 10.0, "wind.turbulence_intensity": 0.15,
+                                     "wind.angle_deg": angle, "sim.duration_s": 20.0})
+        c, path = wind_constants(p), np.zeros(len(WP))
+        for k in range(2001):
+            wind_path_step.py_func(c, path, 5.0 + 30.0 * k * 0.01, k * 0.01)
+        assert path[WP.path_m] == pytest.approx(expect * 20.0, rel=1e-9), angle
+    # the record is long enough for the fastest of them, the head wind's: (10 + 10 cos 60) along, 10 sin 60 across
+    assert turbulence_path_m(p.replace({"wind.angle_deg": 120.0})) == pytest.approx(
+        20.0 * math.hypot(10.0 + 5.0, 10 * math.sin(math.radians(60))))
+
+
+def test_a_head_wind_costs_the_trip_its_drag_and_the_energy_still_closes():
+    """The baseline in a 10 m/s head wind along the track (180 deg): no side force; the aerodynamic drag is the
+    car's speed through the air's, and the trip's energy closes with it as well as calm."""
+    runs = {}
+    for name, more in (("calm", {}), ("head", {"wind.speed_m_s": 10.0, "wind.angle_deg": 180.0})):
+        p = load_scenario(BASELINE, {"vehicle.drag_coefficient": 1.0, **more})
+        sim = Simulation(p)
+        ch, completed, reason = sim.run()
+        assert completed, reason
+        runs[name] = (p, ch)
+    p, ch = runs["head"]
+    k = 0.5 * p.vehicle.air_density_kg_m3 * p.vehicle.drag_coefficient * p.vehicle.aero_area_m2
+    v = ch["speed_m_s"]
+    # against the car's own motion, as drag_n: at rest (v a hair below 0) the head wind's push reads negative
+    expected = k * (v + 10.0) * np.abs(v + 10.0) * np.where(v >= 0.0, 1.0, -1.0)
+    np.testing.assert_allclose(ch["aero_drag_n"], expected, rtol=1e-6, atol=1e-6)
+    assert np.all(ch["wind_side_force_n"] == 0.0)
+    e_head, e_calm = mx.trip_energy_j(ch), mx.trip_energy_j(runs["calm"][1])
+    assert e_head["aero"] > 1.5 * e_calm["aero"] > 0  # (v + 10)^2 against v^2 at up to 10 m/s
+    for name, (q, c) in runs.items():
+        assert abs(mx.energy_closure(q, c)["relative"]) < 1e-3, name
+
+
 def test_the_study_brackets_the_gust_that_first_brings_a_wheel_on(tmp_path):
     from maglev_mj.wind_study import COLUMNS, run_wind_study, speed_params, write_study
 
@@ -245,6 +351,21 @@ def test_the_study_brackets_the_gust_that_first_brings_a_wheel_on(tmp_path):
     assert run_wind_study(p, [6.0], tmp_path, max_gust_m_s=40.0, tolerance_m_s=5.0, workers=0) == rows  # reused
     assert [c.stat().st_mtime_ns for c in cases] == stamps
     assert json.loads(cases[0].read_text())["metrics"]["wind_wheel_contact_s"]
+    # over wind angles: across the track the same row (its runs reused), at 150 deg (a head component) a row of its
+    # own, and the worst of them at the speed
+    from maglev_mj.wind_study import worst_angles
+
+    both = run_wind_study(p, [6.0], tmp_path, max_gust_m_s=40.0, tolerance_m_s=5.0, angles_deg=[90.0, 150.0],
+                          workers=0)
+    assert [r["angle_deg"] for r in both] == [90.0, 150.0] and both[0] == row
+    head = both[1]
+    w = head["cwc_gust_m_s"]
+    assert w > 0 and head["yaw_deg"] == pytest.approx(math.degrees(math.atan2(w * 0.5, w * math.cos(
+        math.radians(30)) + 6.0)))  # the relative wind: across w sin 150, along -(w cos 30 + 6)
+    assert worst_angles(both) == [min(both, key=lambda r: r["cwc_gust_m_s"])]
+    write_study(both, p, tmp_path)
+    assert (tmp_path / "wind.png").stat().st_size > 10_000
+    assert [r["angle_deg"] for r in pq.read_table(tmp_path / "wind.parquet").to_pylist()] == [90.0, 150.0]
 
 
 def test_in_a_curve_the_gust_meets_the_vehicle_in_the_arc_and_the_wind_toward_its_outside_is_the_lower():
@@ -294,7 +415,11 @@ def test_bad_wind_input_is_one_line_exit_2(tmp_path, capsys):
                         (["baseline", "--speeds", "5", "--radius", "-5"], "--radius"),
                         (["baseline", "--speeds", "5", "--cant", "0.05"], "--cant"),
                         (["baseline", "--speeds", "5", "--set", "wind.pressure_centre_ahead_m=3"],
-                         "wind.pressure_centre_ahead_m")):
+                         "wind.pressure_centre_ahead_m"),
+                        (["baseline", "--speeds", "5", "--angles", "90,200"], "--angles"),
+                        (["baseline", "--speeds", "5", "--angles", "90,x"], "--angles"),
+                        (["baseline", "--speeds", "5", "--angles", "90,90"], "--angles"),
+                        (["baseline", "--speeds", "5", "--set", "wind.angle_deg=190"], "wind.angle_deg")):
         assert main(["wind", *args, "--out", str(tmp_path / "x")]) == 2, args
         err = capsys.readouterr().err.strip()
         assert len(err.splitlines()) == 1 and match in err, (args, err)
