@@ -21,8 +21,8 @@ __version__ = "0.1.0"
 _NOT_ENGINE = {"__init__.py", "__main__.py", "cli.py", "sweep", "pool.py", "plots.py", "viewer.py", "validate",
                "results.py", "render.py", "comfort.py", "metrics.py", "resources.py", "atomic.py",
                "output.py", "first_run.py", "guards.py", "terminal.py", "errors.py", "lift_bound.py",
-               "trip_plots.py", "line_plots.py", "modes", "faults", "sections_study.py", "guideway_study.py", "gym_registry.py",
-               "bench", "env"}  # the env's two kernels (observation, reward) call nothing of another file: numba's own check
+               "trip_plots.py", "line_plots.py", "modes", "faults", "sections_study.py", "guideway_study.py",
+               "wind_study.py", "gym_registry.py", "bench", "env"}  # the env's two kernels (observation, reward) call nothing of another file: numba's own check
 #: modules inside an engine package that hold no kernel (their edits need no recompilation)
 _NOT_ENGINE_FILES = {"train/line.py", "train/line_report.py"}
 

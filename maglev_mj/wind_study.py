@@ -20,10 +20,13 @@ the gust meets it, :data:`CURVE_LEAD_S` after it entered the arc. The gust (``wi
 peak the unknown) starts :data:`GUST_AFTER_CRUISE_S` after the vehicle reaches its speed (and the lead), and the run
 ends :data:`maglev_mj.metrics.WIND_SETTLE_S` after the gust. The gust's peak is bisected between the scenario's mean
 wind and ``max_gust_m_s`` to ``tolerance_m_s``: on a straight toward the track's +n (the vehicle is symmetric), in
-a curve both ways, toward its outside and its inside, the lower of the two the curve's. Output::
+a curve both ways, toward its outside and its inside, the lower of the two the curve's. With ``angles_deg`` the whole
+is done at each wind angle to the track (``wind.angle_deg``; EN 14067-6 rates a vehicle over its wind angles), and
+:func:`worst_angles` gives each speed's worst. Output::
 
-    out/wind.parquet, out/wind.csv   a row per speed (:data:`COLUMNS` first)
-    out/wind.png                     the characteristic wind curve, and the yaw angle of the relative wind at it
+    out/wind.parquet, out/wind.csv   a row per speed and wind angle (:data:`COLUMNS` first)
+    out/wind.png                     the characteristic wind curve (per angle, and the worst's envelope), and the
+                                     yaw angle of the relative wind at it
     out/cases/v<speed>_g<gust>.json  each run's metrics, written as it finishes: a rerun of the same study reuses them
 """
 

@@ -20,7 +20,8 @@ ROOT = Path(__file__).resolve().parent.parent / PACKAGE
 LAYERS: dict[str, tuple[str, ...]] = {
     "data": ("errors", "params", "bundles", "channels", "metrics", "results", "atomic", "resources", "comfort"),
     "models": ("track", "track_elements", "irregularity", "model", "plant", "magnetics", "guideway", "drive", "sensing",
-               "control", "vehicle_design", "guards", "lift_bound", "wind", "eddy_brake"),
+               "control", "vehicle_design", "guards", "lift_bound", "wind", "eddy_brake",
+               "demagnetisation"),
     "run": ("sim", "engine", "test_stand", "reduced2d", "first_run", "train"),
     "presentation": ("plots", "trip_plots", "line_plots", "viewer", "render", "output", "terminal"),
     "studies": ("sweep", "validate", "modes", "faults", "pool", "guideway_study", "sections_study", "wind_study", "bench"),
