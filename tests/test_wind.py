@@ -95,14 +95,22 @@ def test_at_speed_the_worst_wind_angle_has_a_head_component():
     yaw: largest where v cos a = w cos 2a, at a = 90 deg + asin(w / v) to first order: 99.2 deg for a 7 m/s wind on the
     full-size car at 44 m/s (the whole law: 98.2), 1.2 % above the side force across the track (``maglev wind
     --angles`` finds the curve's worst angle there, docs/guide/wind.md)."""
+    from maglev_mj.wind import wind_angle_cos_sin
+
     p = load_scenario(ROOT / "scenarios" / "full_size.toml", {"wind.speed_m_s": 7.0})
+    c = wind_constants(p)
+    assert np.array_equal(wind_constants(p.replace({"wind.angle_deg": 120.0}))[[WD.cos_angle, WD.sin_angle]],
+                          wind_angle_cos_sin(120.0))
     angles = np.arange(60.0, 150.0, 0.05)
-    side = np.array([wind_forces.py_func(wind_constants(p.replace({"wind.angle_deg": float(a)})), 44.0, 7.0)[0]
-                     for a in angles])
+    side = []
+    for a in angles:  # the constants at each angle: only its cosine and sine change
+        c[WD.cos_angle], c[WD.sin_angle] = wind_angle_cos_sin(float(a))
+        side.append(wind_forces.py_func(c, 44.0, 7.0)[0])
+    side = np.array(side)
     worst = angles[np.argmax(side)]
     assert worst == pytest.approx(90.0 + math.degrees(math.asin(7.0 / 44.0)), abs=1.5)
     assert 95.0 < worst < 100.0
-    across = wind_forces.py_func(wind_constants(p), 44.0, 7.0)[0]
+    across = wind_forces.py_func(wind_constants(p), 44.0, 7.0)[0]  # the scenario's: 90 deg
     assert side.max() / across == pytest.approx(1.012, abs=0.003)
 
 
