@@ -751,7 +751,7 @@ def blueprint(result: Result, *, guideway_points_m: np.ndarray | None = None):
            "/magnetics/lift_total_n"),
         ts("Lateral forces [N]: the LSM's guidance, the crosswind's side force and lift", "/magnetics/guidance_n",
            "/mechanics/wind_side_force_n", "/mechanics/wind_lift_n"),
-        ts("Crosswind [m/s] (wind.*; + toward the track's left)", "/mechanics/wind_speed_m_s"),
+        ts("Wind [m/s] (wind.*, at wind.angle_deg to the track; + toward its left)", "/mechanics/wind_speed_m_s"),
         row_shares=[3, 2, 3, 3, 1], name="Magnetics")
     control = rrb.Vertical(
         ts("Profile position [m]", "/control/pos_ref_m", "/mechanics/station_m"),
