@@ -198,6 +198,7 @@ def speed_case(params: Params, speed_m_s: float, *, max_gust_m_s: float = 40.0, 
     wind's angle to the track (``wind.angle_deg``; None: the scenario's); the vehicle runs toward increasing
     station, so below 90 the wind has a tail component, above 90 a head one."""
     from .metrics import WIND_CONTACT_TOLERANCE_S
+    from .wind import wind_angle_cos_sin
 
     out = None if out is None else Path(out)
     if angle_deg is not None:
@@ -235,9 +236,8 @@ def speed_case(params: Params, speed_m_s: float, *, max_gust_m_s: float = 40.0, 
     row.update({"cwc_gust_m_s": r["within"], "exceeded_gust_m_s": r["beyond"],
                 "limit": f"{worst_side}: {r['why']}" if worst_side else r["why"]})
     w, best = row["cwc_gust_m_s"], r["best"]
-    along, across = w * math.cos(math.radians(angle)) - speed_m_s, w * math.sin(math.radians(angle))
-    row["yaw_deg"] = math.degrees(math.atan2(w, speed_m_s)) if angle == 90.0 else math.degrees(
-        math.atan2(abs(across), abs(along)))  # the relative wind's (maglev_mj.wind.relative_wind)
+    cos_a, sin_a = wind_angle_cos_sin(angle)  # the relative wind's yaw (maglev_mj.wind.relative_wind)
+    row["yaw_deg"] = math.degrees(math.atan2(abs(w * sin_a), abs(w * cos_a - speed_m_s)))
     row.update({"max_lateral_m": best.get("wind_max_lateral_m"), "min_lev_gap_m": best.get("wind_min_lev_gap_m"),
                 "peak_side_force_n": best.get("wind_peak_side_force_n"),
                 "max_guidance_wheel_force_n": best.get("wind_max_guidance_wheel_force_n")})

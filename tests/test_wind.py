@@ -12,6 +12,7 @@ import json
 import math
 from pathlib import Path
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -122,7 +123,7 @@ def test_the_drag_takes_the_winds_along_track_part():
     for angle, u in ((180.0, 16.0), (0.0, -4.0), (90.0, 6.0), (120.0, 11.0)):
         h = make_harness({"profile.start_station_m": 20.0, "wind.speed_m_s": 10.0, "wind.angle_deg": angle})
         h.set_speed(6.0)
-        mujoco_forward(h)
+        mujoco.mj_forward(h.model, h.data)
         h.plant.set_time(0.0)
         st = h.plant.apply(h.data, 0.0, 0.0)
         k = h.plant.aero_n_s2_m2
@@ -130,12 +131,6 @@ def test_the_drag_takes_the_winds_along_track_part():
         assert st.aero_drag_n == pytest.approx(k * u * abs(u), rel=1e-9), angle
         body = h.plant.wrench[h.plant.secondary_id]  # on the car body, against +x (the track's +t here) if u > 0
         assert body[0] == pytest.approx(-k * u * abs(u), rel=1e-6) if angle in (0.0, 180.0) else True
-
-
-def mujoco_forward(h):
-    import mujoco
-
-    mujoco.mj_forward(h.model, h.data)
 
 
 def test_the_turbulence_has_its_spectrum_its_variance_and_its_seed():
