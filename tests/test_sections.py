@@ -425,6 +425,29 @@ def test_wayside_fault_cases_hit_the_section_the_vehicle_reaches_next():
     assert substation_outage(jobs["substation_trip_top_speed"]) == ((0.0, 120.0), (7.75, math.inf))
 
 
+def test_a_dead_wayside_inverter_does_not_wind_up_the_vertical_loop():
+    """Wayside inverter 0 tripped at 7.75 s, 9.9 m/s (the catalogue's case): every third left section is dead as
+    the arrays pass it. Its current loop sits at the voltage limit (not following), and the allocation reports the
+    d current it does not deliver, per segment in its overlap's share, to the vertical loop's anti-windup, as a
+    vehicle-following drive does. Before, the integrators integrated on: the lift command wound up to -382 kN,
+    4.3 weights, by 11.9 s, and pulled the vehicle down onto its start-off wheels at 9.7 m/s, where it ran from
+    12 s to the stop (up to 68 kN on them). Now the command stays within the weight (at most 88 kN) and the vehicle
+    flies between the dead sections (on its start-off wheels 41 % of 12-15 s, at most 22 kN)."""
+    from maglev_mj import run_scenario
+
+    weight = 9000.0 * 9.80665
+    res = run_scenario(BASELINE, {"lsm.stator": "sections", "faults.drive_off_s": 7.75, "faults.drive_off_index": 0,
+                                  "sim.duration_s": 15.0})
+    ch = res.channels
+    assert np.max(np.abs(ch["lift_active_cmd_n"])) < 1.2 * weight  # 88.3 kN; 382 kN wound up
+    late = (ch["time_s"] >= 12.0) & (ch["time_s"] < 15.0)
+    start_off = sum(ch[k] for k in ch if k.startswith("wheel_force_n/start_off"))
+    assert np.mean(start_off[late] > 0.0) < 0.7  # 0.41; 1.0 wound up (on its wheels throughout)
+    assert np.max(start_off[late]) < 35e3  # 22 kN; 51 kN wound up
+    vertical_limit = sum(ch[k] for k in ch if k.startswith("wheel_force_n/vertical_limit"))
+    assert np.max(vertical_limit[ch["time_s"] > 8.0]) > 5e3  # the dead sections' corner does go up onto them
+
+
 def test_ringdown_gives_the_eigenvalue_of_the_least_damped_mode():
     """On the vehicle-following drives, where ``maglev modes`` has eigenvalues, the roll kick's ringdown at
     10 m/s finds the least damped mode, the secondary's sway (docs/guide/modes.md: 0.9127 Hz, damping ratio

@@ -209,6 +209,10 @@ def section_currents(vk, sx, lev_gap_m, line_current_a, inp, outs):
     v_max = dc_link_v / _SQRT3 * v_fac_abs
     lift_total = iq_measured = not_following = 0.0
     n_following = inp.following_periods
+    excess = vk.vertical.lift_excess_n  # (n_seg,): the segments' d current not delivered, pu, then N (below)
+    for i in range(n_seg):
+        excess[i] = 0.0
+    cut_any = False
     for j in range(nd):
         id_pu, iq_j = b[j].real, b[j].imag
         given = vk.current_command_a[j]
@@ -217,6 +221,7 @@ def section_currents(vk, sx, lev_gap_m, line_current_a, inp, outs):
         limit_j = limit_pu
         if inp.foldback_from_pu > 0.0:  # the inverter's thermal foldback, from its own replica
             limit_j = foldback_limit(limit_pu, inp.foldback_from_pu, inp.foldback_to_pu, vk.thermal_pu2[j])
+        id_wish = id_pu
         id_pu, iq_j = limit_currents(id_pu, iq_j, limit_j)
         b[j] = complex(id_pu, iq_j)
         i_cmd = b[j] * i_ref
@@ -238,8 +243,17 @@ def section_currents(vk, sx, lev_gap_m, line_current_a, inp, outs):
         if inp.foldback_from_pu > 0.0:
             vk.thermal_pu2[j] = foldback_replica_step(vk.thermal_pu2[j], inp.foldback_gain, i_w, i_ref)
         iq_measured += wj * i_w.imag  # the segments' mean measured q current, summed by inverter (below)
+        # the allocation's d current this inverter does not deliver (pu), for the vertical loop's anti-windup next
+        # period, as the vehicle-following drives report theirs: what the current limit cut off it, or, from an
+        # inverter not following its command, all it does not carry; none while a current command is given
+        cut = id_wish - id_pu
         if vk.saturated_periods[j] >= n_following:  # at its voltage limit for a while: not following its command
             not_following += wj * (i_w.imag / i_ref - iq_j)
+            cut = id_wish - i_w.real / i_ref
+        if cut != 0.0 and given.real != given.real:
+            cut_any = True
+            for i in range(n_seg):  # the segments over its section lose it in their overlap's share
+                excess[i] += w[j, i] * cut
         v_dq, cur_int[j], sat = current_update(cur[0, j], cur[1, j], cur[2, j], cur[3, j], T, cur[4, j], cur_int[j],
                                                vk.current_last_v[j], i_cmd, i_w, omega, psi, v_max)
         vk.current_last_v[j] = v_dq
@@ -249,6 +263,10 @@ def section_currents(vk, sx, lev_gap_m, line_current_a, inp, outs):
         v_pole = v_dq * to_pole
         out_vmag[j] = math.sqrt(v_pole.real * v_pole.real + v_pole.imag * v_pole.imag)
         out_angle[j] = cmath.phase(v_pole)
+    if cut_any:  # each segment's lift not delivered (N, up), at its active-lift law (rare: no exponential else)
+        for i in range(n_seg):
+            if excess[i] != 0.0:
+                excess[i] *= lsm_per_unit(vk.laws_c, gap_sum - lev_gap_m[i], 0.0)[1] * share
     iq_applied = 0.0
     for i in range(n_seg):
         q = 0.0

@@ -141,7 +141,7 @@ _RIDES_THROUGH = Limit("landing_speed_m_s", "<=", 5.5,
                        "at all) where the trip brings it down (nominal touch-down 4.81 m/s)", none_holds=True)
 _DEAD_SECTION_LANDS = ("a whole dead section (0.6 of an array) leaves the left segments over it without id, and the "
                        "sections are sized for pitch authority, not redundancy: the left side touches its wheels "
-                       "at speed (9.93 m/s on the baseline; least LSM gap 11.8 mm, 0.11 g along)")
+                       "at speed (9.95 m/s on the baseline; least LSM gap 11.8 mm, 0.12-0.16 g along)")
 #: a dip below the back-EMF: measured on the baseline, the deceleration peaks inside the dip, before any wheel touches
 _DIODES_BRAKE = ("through the dip the blocked inverters' diodes rectify the LSM's back-EMF (850 V line peak at 10 m/s) "
                  "into the halved 600 V link: their current brakes the vehicle (about -46 kN) beyond the drag's 0.35 g; "
@@ -167,7 +167,7 @@ _EDDY_BRAKES = ("the eddy-current brake's 0.2 g (near its peak at 9.9 m/s) adds 
 #: a wayside inverter shorted: each section it is switched to carries the back-EMF's current as the arrays pass
 _SHORTED_SECTION_LIFTS = ("each section the shorted inverter is switched to carries its back-EMF's current (up to 4.6 "
                           "pu, id < 0) as the left arrays pass: it lifts them onto the vertical limiting wheels, one "
-                          "with 1.06 times the weight, 0.33 mm into their 5 mm")
+                          "with 0.97 of the weight, 0.22 mm into their 5 mm")
 _SHORTED_SECTION_LANDS = ("lifted and braked at one corner, section after section, the vehicle loses its attitude and "
                           "touches its start-off wheels at speed (9.96 m/s on the baseline)")
 #: a changeover 100 ms late: a vacuum contactor's closing time is 30-100 ms (so "late" is a second one's
@@ -263,8 +263,7 @@ CASES: tuple[FaultCase, ...] = (
     FaultCase("wayside_inverter_short_top_speed", "wayside inverter 0 shorted (every N-th left section shorted as "
               "the vehicle passes)", "top_speed", "faults.short_circuit_s",
               _SECTIONS + (("faults.short_circuit_index", 0),), _common() + (_RIDES_THROUGH,),
-              known_broken=(("landing_speed_m_s", _SHORTED_SECTION_LANDS), ("least_lsm_gap_m", _SHORTED_SECTION_LIFTS),
-                            ("peak_wheel_weights", _SHORTED_SECTION_LIFTS))),
+              known_broken=(("landing_speed_m_s", _SHORTED_SECTION_LANDS), ("least_lsm_gap_m", _SHORTED_SECTION_LIFTS))),
     FaultCase("switch_late_top_speed", "a left section switched on 100 ms late", "top_speed", None,
               _SECTIONS, _common() + (_RIDES_THROUGH,), station_key="faults.wayside_fault_station_m",
               late_s=_LATE_S),
