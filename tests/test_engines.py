@@ -447,6 +447,10 @@ FAULT_SETS = {
                                       "brake.emergency_at_s": 0.3, "brake.eddy_on_emergency": True,
                                       "brake.eddy_peak_decel_m_s2": 2.0,
                                       "brake.eddy_critical_speed_m_s": 0.2, "brake.eddy_rise_s": 0.1},
+    # wayside inverter 0 tripped from 0.1 s: every third left section dead as the arrays reach it; its current loop at
+    # the voltage limit reports the d current it does not carry to the vertical loop's anti-windup (control/sections.py)
+    "wayside_inverter_trip_sections": {"lsm.stator": "sections", "profile.start_delay_s": 0.0,
+                                       "faults.drive_off_s": 0.1, "faults.drive_off_index": 0},
     # a magnet segment's arrays losing 30 % of their field over 0.2 s (maglev_mj/demagnetisation.py); over sections,
     # every propulsion array's 20 % at once (the wayside inverters' back-EMF from the weak arrays)
     "demagnetised": {"profile.start_delay_s": 0.0, "faults.demagnetisation_s": 0.1, "faults.demagnetisation_index": 1,
