@@ -145,3 +145,23 @@ def test_the_back_fed_trip_is_a_case_where_there_are_neighbours_and_is_ridden_th
     row = {r["case"]: r for r in rows}[case.name]
     assert row["stop_reason"] is None and row["limits_hold"] and row["as_catalogued"], row["limits_broken"]
     assert row["landing_speed_m_s"] is None
+
+
+def test_over_the_whole_trip_the_shorted_wayside_inverter_breaks_what_its_case_says():
+    """The shorted wayside inverter's whole trip breaks, beyond its 2 s run's two limits, the deceleration: 0.55 g at
+    3.2 m/s in the service braking, on its wheels over a shorted section, the EDS drag near its peak. The case lists
+    it among the breaks of the trip only (``known_broken_trip``), so the whole trip is as catalogued, and so is the
+    2 s run without it (above); a break catalogued for neither is not."""
+    from dataclasses import replace
+
+    from maglev_mj.faults.catalogue import as_catalogued
+
+    (case,) = [c for c in CASES if c.name == "wayside_inverter_short_top_speed"]
+    nominal = next(c for c in CASES if c.nominal)
+    rows, _ = run_catalogue(load_scenario(BASELINE), workers=1, cases=(nominal, case))
+    row = {r["case"]: r for r in rows}[case.name]
+    broken = {lim.key for lim in broken_limits(case, row)}
+    assert broken == {k for k, _ in case.known_broken} | {k for k, _ in case.known_broken_trip}, row["limits_broken"]
+    assert row["as_catalogued"] and 0.45 < row["peak_decel_along_g"] < 0.7  # 0.55
+    assert not as_catalogued(replace(case, known_broken_trip=()), row)
+    assert not as_catalogued(replace(case, known_broken=case.known_broken[:1]), row)  # one known break uncatalogued

@@ -36,7 +36,7 @@ from ..metrics import acceleration_end_index, cruise_mask, fault_outcome, peak_c
 from ..params import Params
 from ..track import Alignment
 
-__all__ = ["CASES", "TRAIN_CASES", "catalogue_for", "fault_cars", "simulation", "plot_channels", "FaultCase", "Limit",
+__all__ = ["CASES", "TRAIN_CASES", "as_catalogued", "catalogue_for", "fault_cars", "simulation", "plot_channels", "FaultCase", "Limit",
            "PLACES", "broken_limits", "case_overrides", "check_limits", "fault_places", "outcome_line", "plan", "run_case",
            "PLOT_CHANNELS", "section_ahead_m"]
 
@@ -68,7 +68,8 @@ class FaultCase:
     """One case: ``fault`` (what fails), ``where`` (a :data:`PLACES` name, or "" for the
     nominal run), the ``[faults]`` key that takes the time (None: no fault) and the other
     overrides, its :class:`Limit` rows and the limits it is known to break (a finding of the
-    catalogue with its reason; the tests hold it to exactly those)."""
+    catalogue with its reason; the tests hold it to exactly those), and those it breaks only over a
+    whole trip, beyond the 2 s after the fault that the tests run (``known_broken_trip``)."""
 
     name: str
     fault: str
@@ -77,6 +78,8 @@ class FaultCase:
     overrides: tuple[tuple[str, Any], ...] = ()
     limits: tuple[Limit, ...] = field(default=())
     known_broken: tuple[tuple[str, str], ...] = ()  #: (limit key, why): what the catalogue finds broken
+    #: (limit key, why): broken only later in the trip (a row of a shorter run may hold it)
+    known_broken_trip: tuple[tuple[str, str], ...] = ()
     #: a wayside case: the ``[faults]`` key that takes the station of the left section it hits
     #: (:func:`section_ahead_m` at the place); None: not a wayside case
     station_key: str | None = None
@@ -168,6 +171,9 @@ _EDDY_BRAKES = ("the eddy-current brake's 0.2 g (near its peak at 9.9 m/s) adds 
 _SHORTED_SECTION_LIFTS = ("each section the shorted inverter is switched to carries its back-EMF's current (up to 4.6 "
                           "pu, id < 0) as the left arrays pass: it lifts them onto the vertical limiting wheels, one "
                           "with 0.97 of the weight, 0.22 mm into their 5 mm")
+_SHORTED_SECTION_BRAKES = ("later in the trip, at 3.2 m/s in the service braking (8.7 s after the fault on the "
+                           "baseline: 0.55 g), the vehicle, on its wheels, crosses a shorted section carrying 3.3 pu "
+                           "while the EDS drag is near its 3-4 m/s peak")
 _SHORTED_SECTION_LANDS = ("lifted and braked at one corner, section after section, the vehicle loses its attitude and "
                           "touches its start-off wheels at speed (9.96 m/s on the baseline)")
 #: a changeover 100 ms late: a vacuum contactor's closing time is 30-100 ms (so "late" is a second one's
@@ -263,7 +269,8 @@ CASES: tuple[FaultCase, ...] = (
     FaultCase("wayside_inverter_short_top_speed", "wayside inverter 0 shorted (every N-th left section shorted as "
               "the vehicle passes)", "top_speed", "faults.short_circuit_s",
               _SECTIONS + (("faults.short_circuit_index", 0),), _common() + (_RIDES_THROUGH,),
-              known_broken=(("landing_speed_m_s", _SHORTED_SECTION_LANDS), ("least_lsm_gap_m", _SHORTED_SECTION_LIFTS))),
+              known_broken=(("landing_speed_m_s", _SHORTED_SECTION_LANDS), ("least_lsm_gap_m", _SHORTED_SECTION_LIFTS)),
+              known_broken_trip=(("peak_decel_along_g", _SHORTED_SECTION_BRAKES),)),
     FaultCase("switch_late_top_speed", "a left section switched on 100 ms late", "top_speed", None,
               _SECTIONS, _common() + (_RIDES_THROUGH,), station_key="faults.wayside_fault_station_m",
               late_s=_LATE_S),
@@ -374,6 +381,13 @@ def broken_limits(case: FaultCase, row: dict) -> list[Limit]:
     return [lim for lim in case.limits if not lim.holds(row)]
 
 
+def as_catalogued(case: FaultCase, row: dict) -> bool:
+    """Whether ``row`` breaks what ``case`` knows and nothing else: every limit of ``known_broken``, and of
+    ``known_broken_trip`` any (a row of a run shorter than the trip may not reach where those break)."""
+    keys, known = {lim.key for lim in broken_limits(case, row)}, {k for k, _ in case.known_broken}
+    return known <= keys <= known | {k for k, _ in case.known_broken_trip}
+
+
 def _shown(value: Any) -> str:
     """A limit's or a row's value as a reader wants it: a float to 4 significant digits, anything else as is."""
     return f"{value:.4g}" if isinstance(value, float) else repr(value)
@@ -388,7 +402,7 @@ def check_limits(case: FaultCase, row: dict) -> list[str]:
 
 def outcome_line(row: dict) -> str:
     """One line for a finished case's row (:func:`run_case`): ``case: limits hold`` or the limits broken,
-    each marked whether it is what the catalogue knows (``as_catalogued``: exactly the case's known breaks)."""
+    each marked whether it is what the catalogue knows (``as_catalogued``: the case's known breaks, no other)."""
     text = "limits hold" if row.get("limits_hold") else row.get("limits_broken") or "limits broken"
     if not row.get("as_catalogued"):
         text += " [not as catalogued]"
@@ -493,7 +507,8 @@ def case_row(case: FaultCase, params: Params, channels: dict[str, np.ndarray], *
              station_m: float, completed: bool, reason: str | None) -> dict:
     """The catalogue row of ``case`` from its run's ``channels`` (time and station of the fault):
     :func:`~maglev_mj.metrics.fault_outcome`, the broken limits (``limits_hold``, ``limits_broken``)
-    and whether exactly the known ones broke (``as_catalogued``)."""
+    and whether the known ones broke and nothing else (``as_catalogued``: every one of ``known_broken``, and of
+    ``known_broken_trip`` any, since a row of a shorter run may not reach where those break)."""
     if params.train.cars > 1:  # every car's outcome and the train's worst
         from ..train import car_params
 
@@ -507,7 +522,7 @@ def case_row(case: FaultCase, params: Params, channels: dict[str, np.ndarray], *
     broken = check_limits(case, row)
     row["limits_hold"] = not broken
     row["limits_broken"] = "; ".join(broken)
-    row["as_catalogued"] = {lim.key for lim in broken_limits(case, row)} == {k for k, _ in case.known_broken}
+    row["as_catalogued"] = as_catalogued(case, row)
     return row
 
 
