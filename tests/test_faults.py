@@ -165,3 +165,23 @@ def test_over_the_whole_trip_the_shorted_wayside_inverter_breaks_what_its_case_s
     assert row["as_catalogued"] and 0.45 < row["peak_decel_along_g"] < 0.7  # 0.55
     assert not as_catalogued(replace(case, known_broken_trip=()), row)
     assert not as_catalogued(replace(case, known_broken=case.known_broken[:1]), row)  # one known break uncatalogued
+
+
+def test_a_scenario_other_than_the_catalogues_is_told_whose_findings_the_marks_compare_with(tmp_path, capsys):
+    """The known breaks are the baseline's (a train's: three cars of it). On another scenario -- the full-size car,
+    another track, a shorter run -- maglev faults says once, before the marks, that they compare with those findings;
+    on the baseline itself it says nothing."""
+    from maglev_mj.faults.catalogue import catalogued_on
+
+    assert catalogued_on(load_scenario(BASELINE)) is None
+    assert catalogued_on(load_scenario(BASELINE, {"train.cars": 3, "profile.start_station_m": 14.0})) is None
+    assert catalogued_on(load_scenario("full_size")) == "vehicle"
+    assert catalogued_on(load_scenario("grade")) == "track"
+    assert catalogued_on(load_scenario(BASELINE, {"train.cars": 3})) == "profile"
+    args = ["faults", "baseline", "--cases", "marks_lost_cruise", "--settle", "0.05", "--workers", "0"]
+    assert main([*args, "--set", "vehicle.mass_kg=9500", "--out", str(tmp_path / "a")]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0].startswith("note: the catalogue's known breaks were measured on baseline; this scenario's "
+                             "[vehicle] differs")
+    assert main([*args, "--out", str(tmp_path / "b")]) == 0
+    assert not any(line.startswith("note:") for line in capsys.readouterr().out.splitlines())

@@ -38,7 +38,7 @@ from ..track import Alignment
 
 __all__ = ["CASES", "TRAIN_CASES", "as_catalogued", "catalogue_for", "fault_cars", "simulation", "plot_channels", "FaultCase", "Limit",
            "PLACES", "broken_limits", "case_overrides", "check_limits", "fault_places", "outcome_line", "plan", "run_case",
-           "PLOT_CHANNELS", "section_ahead_m"]
+           "PLOT_CHANNELS", "section_ahead_m", "CATALOGUED_ON", "catalogued_on"]
 
 PLACES = ("drag_peak", "top_speed", "cruise", "curve")
 
@@ -355,6 +355,28 @@ def catalogue_for(params: Params) -> tuple[FaultCase, ...]:
     if params.train.cars > 1:
         return TRAIN_CASES
     return tuple(c for c in CASES if params.n_substations >= c.min_substations)
+
+
+#: the scenario each catalogue's known breaks were measured on (and the tests hold them to): the shipped baseline,
+#: and for :data:`TRAIN_CASES` three cars of it from 14 m (tests/test_train_faults.py)
+CATALOGUED_ON = {"cars": ("baseline", {}), "train": ("baseline", {"train.cars": 3, "profile.start_station_m": 14.0})}
+_NOT_PHYSICS = ("scenario", "stand", "name", "source")  # Params fields that do not change a fault run
+
+
+def catalogued_on(params: Params) -> str | None:
+    """None if ``params`` are the scenario its catalogue's known breaks were measured on (:data:`CATALOGUED_ON`),
+    else the first ``[section]`` in which they differ: the marks ``[as catalogued]`` and ``[not as catalogued]``
+    then compare with the test vehicle's findings, not with this scenario's."""
+    import dataclasses
+
+    from ..params import load_scenario
+
+    name, overrides = CATALOGUED_ON["train" if params.train.cars > 1 else "cars"]
+    ref = load_scenario(name, overrides)
+    for f in dataclasses.fields(params):
+        if f.name not in _NOT_PHYSICS and getattr(params, f.name) != getattr(ref, f.name):
+            return f.name
+    return None
 
 
 def fault_cars(params: Params) -> list[int]:
