@@ -5,6 +5,10 @@ the machine code in its cache (``maglev_mj/__init__.py`` puts it under ``MAGLEV_
 one directory per engine-source digest). :func:`loop_is_compiled` says, without compiling,
 whether this process already holds the loop or the cache has a fresh entry for it, so the
 command line can say why the first run waits (:func:`announce_compile`).
+
+:func:`~maglev_mj.engine.compiling.compile_once` keeps processes that start together on a machine
+without the loops (a sweep's workers, a test suite's) from compiling the same loop side by side: the
+first compiles it, the others wait for its cache entry and load it.
 """
 
 from __future__ import annotations
@@ -12,24 +16,11 @@ from __future__ import annotations
 import sys
 from typing import TextIO
 
-__all__ = ["COMPILE_MESSAGE", "announce_compile", "dispatcher_is_cached", "loop_is_compiled"]
+from .engine.compiling import compile_once, dispatcher_is_cached
+
+__all__ = ["COMPILE_MESSAGE", "announce_compile", "compile_once", "dispatcher_is_cached", "loop_is_compiled"]
 
 COMPILE_MESSAGE = "compiling the simulation loop (once per install, about a minute)"
-
-
-def dispatcher_is_cached(dispatcher) -> bool:
-    """True if the numba ``dispatcher`` (``cache=True``) has a compiled version in this process or
-    an entry in its on-disk cache that numba would load: the same source file stamp, the same
-    bytecode and closure, the same CPU target. False when unsure (numba's cache API is private)."""
-    if dispatcher.overloads:
-        return True
-    try:
-        cache = dispatcher._cache
-        index = cache._cache_file._load_index()  # {} if absent, another numba version or stale
-        codegen = dispatcher.targetctx.codegen()
-        return any(key == cache._index_key(key[0], codegen) for key in index)
-    except Exception:  # noqa: BLE001 - a numba without this layout: say "not cached"
-        return False
 
 
 def loop_is_compiled() -> bool:

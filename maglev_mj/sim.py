@@ -51,6 +51,7 @@ from .drive.inverter import Inverter
 from .drive.lsm import LSM
 from .guideway.stator import stator_map
 from .engine.chunks import run_in_chunks
+from .engine.compiling import compile_once
 from .engine.failure import FAIL_COMMAND, failure_reason
 from .engine.loop_state import ENERGY_KEYS, LS, SECTION_ENERGY_KEYS, loop_scratch
 from .engine.mujoco_api import mj_arrays, mj_step1, mj_step2, mujoco_timers_off
@@ -278,17 +279,19 @@ class Simulation:
     def _compiled_periods(self, k0: int, k1: int) -> tuple[int, str | None]:
         sensors, k, code, idx = self.sensors, k0, FAIL_NONE, -1
         if k1 <= k0:  # zero periods: the call compiles run_periods (or loads it from the cache) and does nothing
-            run_periods(self._mj, self.plant.kernel, sensors.kernel, self.controller.kernel, self._drives,
-                        self._recorder, self._scratch, self._state, k0, k0, self._n_rec, sensors.noise_base)
+            with compile_once(run_periods):
+                run_periods(self._mj, self.plant.kernel, sensors.kernel, self.controller.kernel, self._drives,
+                            self._recorder, self._scratch, self._state, k0, k0, self._n_rec, sensors.noise_base)
             return k0, None
         while k < k1 and code == FAIL_NONE:  # block by block of the sensors' pre-drawn noise
             if k >= sensors.noise_base + sensors.noise_block_periods:
                 sensors.next_noise_block()
             end = min(k1, sensors.noise_base + sensors.noise_block_periods)
-            k, self._n_rec, code, idx = run_periods(self._mj, self.plant.kernel, sensors.kernel,
-                                                    self.controller.kernel, self._drives, self._recorder,
-                                                    self._scratch, self._state, k, end, self._n_rec,
-                                                    sensors.noise_base)
+            with compile_once(run_periods):  # (a lock only while no process has compiled it yet)
+                k, self._n_rec, code, idx = run_periods(self._mj, self.plant.kernel, sensors.kernel,
+                                                        self.controller.kernel, self._drives, self._recorder,
+                                                        self._scratch, self._state, k, end, self._n_rec,
+                                                        sensors.noise_base)
         return k, self.compiled_done(k, code, idx)
 
     def compiled_done(self, k: int, code: int, idx: int) -> str | None:
@@ -322,10 +325,11 @@ class _UserCompiled:
             if k >= sens.noise_base + sens.noise_block_periods:
                 sens.next_noise_block()
             end = min(k1, sens.noise_base + sens.noise_block_periods)
-            k, sim._n_rec, code, idx = run_user_periods(
-                (ctrl.compiled_step, state), sim._mj, sim.plant.kernel, sens.kernel, sim._drives, sim._recorder,
-                sim._scratch, sim._state, self.signals, (sim._profile.table, sim._profile.start_station_m),
-                (self.user_readings, self.command), k, end, sim._n_rec, sens.noise_base)
+            with compile_once(run_user_periods):
+                k, sim._n_rec, code, idx = run_user_periods(
+                    (ctrl.compiled_step, state), sim._mj, sim.plant.kernel, sens.kernel, sim._drives, sim._recorder,
+                    sim._scratch, sim._state, self.signals, (sim._profile.table, sim._profile.start_station_m),
+                    (self.user_readings, self.command), k, end, sim._n_rec, sens.noise_base)
             if k >= k1 or code != FAIL_NONE:
                 break
         if code == FAIL_COMMAND:

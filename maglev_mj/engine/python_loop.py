@@ -25,6 +25,7 @@ from ..control.controller import OUTPUTS, STATUS, VectorController
 from ..control.protocol import Readings
 from ..drive.status import status_arrays
 from ..plant import FAIL_NONE
+from .compiling import compile_once
 from .failure import FAIL_COMMAND, failure_reason
 from .period import run_python_periods
 from .record import ControllerSignals
@@ -152,10 +153,11 @@ class PythonLoop:
             self._k, self._failure, self._raised = k, None, None
             self._previous_hook, sys.unraisablehook = sys.unraisablehook, self._unraisable
             try:
-                k, sim._n_rec, code, idx = run_python_periods(
-                    (self._step, self.foreign), sim._mj, sim.plant.kernel, sens.kernel, sim._drives, sim._recorder,
-                    sim._scratch, sim._state, self.signals, (profile.table, profile.start_station_m),
-                    (self.user_readings, self.command, self.flag), k, end, sim._n_rec, sens.noise_base)
+                with compile_once(run_python_periods):
+                    k, sim._n_rec, code, idx = run_python_periods(
+                        (self._step, self.foreign), sim._mj, sim.plant.kernel, sens.kernel, sim._drives,
+                        sim._recorder, sim._scratch, sim._state, self.signals, (profile.table, profile.start_station_m),
+                        (self.user_readings, self.command, self.flag), k, end, sim._n_rec, sens.noise_base)
             finally:
                 sys.unraisablehook = self._previous_hook
             if self._raised is not None:

@@ -20,6 +20,7 @@ import numpy as np
 from ..bundles import bundle
 from ..control.controller import VectorController
 from ..engine.chunks import run_in_chunks
+from ..engine.compiling import compile_once
 from ..engine.mujoco_api import mujoco_timers_off
 from ..engine.mujoco_warnings import mujoco_warnings_counted
 from ..model import COUPLER_MOUNTS
@@ -135,8 +136,9 @@ class TrainSimulation:
                     s.sensors.next_noise_block()
             bases = np.array([s.sensors.noise_base for s in self.cars], dtype=np.int64)
             end = min(k1, min(s.sensors.noise_base + s.sensors.noise_block_periods for s in self.cars))
-            k = run_train_periods(self._bundles, self.links, self.couplers.kernel, k, end, n_recs, bases, every,
-                                  self._dt, fail)
+            with compile_once(run_train_periods):
+                k = run_train_periods(self._bundles, self.links, self.couplers.kernel, k, end, n_recs, bases, every,
+                                      self._dt, fail)
         for s, n_rec in zip(self.cars, n_recs):
             s._n_rec = int(n_rec)
         car = int(fail[0])
