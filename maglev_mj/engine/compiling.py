@@ -43,8 +43,8 @@ def compile_once(dispatcher) -> Iterator[None]:
     install compiled it once each, side by side, a minute or more of a core apiece (``maglev sweep --workers 8``:
     eight times over); the test suite's two workers and the worker processes its sweeps start did the same.
     Nothing is locked once the loop is cached, and nothing without POSIX locks or a writable cache directory."""
-    if fcntl is None or dispatcher_is_cached(dispatcher):
-        yield
+    if fcntl is None or not hasattr(dispatcher, "py_func") or dispatcher_is_cached(dispatcher):
+        yield  # (not a numba dispatcher, e.g. a test's spy in its place: nothing to compile)
         return
     try:
         import numba
