@@ -398,7 +398,7 @@ def cmd_modes(args) -> int:
 
 def cmd_faults(args) -> int:
     from .faults import catalogue_for, run_catalogue, write_catalogue
-    from .faults.catalogue import CATALOGUED_ON, catalogued_on, outcome_line
+    from .faults.catalogue import catalogue_reference, catalogued_on, outcome_line
     from .first_run import announce_compile
 
     if args.settle is not None and not args.settle > 0:
@@ -426,7 +426,7 @@ def cmd_faults(args) -> int:
     _claim_out(Path(args.out), kind="faults", force=args.force)
     differs = catalogued_on(params)
     if differs:  # the known breaks are the test vehicle's: say so once, before the marks that compare with them
-        name, over = CATALOGUED_ON["train" if params.train.cars > 1 else "cars"]
+        name, over = catalogue_reference(params)
         on = name + (" with " + ", ".join(f"{k}={v}" for k, v in over.items()) if over else "")
         print(f"note: the catalogue's known breaks were measured on {on}; this scenario's [{differs}] differs, so "
               f"[not as catalogued] marks where it differs from those findings", flush=True)

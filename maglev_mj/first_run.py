@@ -16,9 +16,9 @@ from __future__ import annotations
 import sys
 from typing import TextIO
 
-from .engine.compiling import compile_once, dispatcher_is_cached
+from .engine.compiling import dispatcher_is_cached
 
-__all__ = ["COMPILE_MESSAGE", "announce_compile", "compile_once", "dispatcher_is_cached", "loop_is_compiled"]
+__all__ = ["COMPILE_MESSAGE", "announce_compile", "loop_is_compiled"]
 
 COMPILE_MESSAGE = "compiling the simulation loop (once per install, about a minute)"
 

@@ -279,7 +279,7 @@ class Simulation:
     def _compiled_periods(self, k0: int, k1: int) -> tuple[int, str | None]:
         sensors, k, code, idx = self.sensors, k0, FAIL_NONE, -1
         if k1 <= k0:  # zero periods: the call compiles run_periods (or loads it from the cache) and does nothing
-            with compile_once(run_periods):
+            with compile_once(run_periods):  # (the constructor's call: every later one finds it compiled)
                 run_periods(self._mj, self.plant.kernel, sensors.kernel, self.controller.kernel, self._drives,
                             self._recorder, self._scratch, self._state, k0, k0, self._n_rec, sensors.noise_base)
             return k0, None
@@ -287,11 +287,10 @@ class Simulation:
             if k >= sensors.noise_base + sensors.noise_block_periods:
                 sensors.next_noise_block()
             end = min(k1, sensors.noise_base + sensors.noise_block_periods)
-            with compile_once(run_periods):  # (a lock only while no process has compiled it yet)
-                k, self._n_rec, code, idx = run_periods(self._mj, self.plant.kernel, sensors.kernel,
-                                                        self.controller.kernel, self._drives, self._recorder,
-                                                        self._scratch, self._state, k, end, self._n_rec,
-                                                        sensors.noise_base)
+            k, self._n_rec, code, idx = run_periods(self._mj, self.plant.kernel, sensors.kernel,
+                                                    self.controller.kernel, self._drives, self._recorder,
+                                                    self._scratch, self._state, k, end, self._n_rec,
+                                                    sensors.noise_base)
         return k, self.compiled_done(k, code, idx)
 
     def compiled_done(self, k: int, code: int, idx: int) -> str | None:

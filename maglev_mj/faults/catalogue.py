@@ -36,9 +36,10 @@ from ..metrics import acceleration_end_index, cruise_mask, fault_outcome, peak_c
 from ..params import Params
 from ..track import Alignment
 
-__all__ = ["CASES", "TRAIN_CASES", "as_catalogued", "catalogue_for", "fault_cars", "simulation", "plot_channels", "FaultCase", "Limit",
-           "PLACES", "broken_limits", "case_overrides", "check_limits", "fault_places", "outcome_line", "plan", "run_case",
-           "PLOT_CHANNELS", "section_ahead_m", "CATALOGUED_ON", "catalogued_on"]
+__all__ = ["CASES", "TRAIN_CASES", "as_catalogued", "catalogue_for", "fault_cars", "simulation", "plot_channels",
+           "FaultCase", "Limit", "PLACES", "broken_limits", "case_overrides", "check_limits", "fault_places",
+           "outcome_line", "plan", "run_case", "PLOT_CHANNELS", "section_ahead_m", "CATALOGUED_ON", "catalogued_on",
+           "catalogue_reference"]
 
 PLACES = ("drag_peak", "top_speed", "cruise", "curve")
 
@@ -363,6 +364,11 @@ CATALOGUED_ON = {"cars": ("baseline", {}), "train": ("baseline", {"train.cars": 
 _NOT_PHYSICS = ("scenario", "stand", "name", "source")  # Params fields that do not change a fault run
 
 
+def catalogue_reference(params: Params) -> tuple[str, dict]:
+    """``(shipped scenario, overrides)`` that ``params``' catalogue's known breaks were measured on."""
+    return CATALOGUED_ON["train" if params.train.cars > 1 else "cars"]
+
+
 def catalogued_on(params: Params) -> str | None:
     """None if ``params`` are the scenario its catalogue's known breaks were measured on (:data:`CATALOGUED_ON`),
     else the first ``[section]`` in which they differ: the marks ``[as catalogued]`` and ``[not as catalogued]``
@@ -371,8 +377,7 @@ def catalogued_on(params: Params) -> str | None:
 
     from ..params import load_scenario
 
-    name, overrides = CATALOGUED_ON["train" if params.train.cars > 1 else "cars"]
-    ref = load_scenario(name, overrides)
+    ref = load_scenario(*catalogue_reference(params))
     for f in dataclasses.fields(params):
         if f.name not in _NOT_PHYSICS and getattr(params, f.name) != getattr(ref, f.name):
             return f.name
